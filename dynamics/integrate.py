@@ -1,0 +1,177 @@
+"""Integration: a fixed-step RK4 for the live loop and batches, solve_ivp for accurate runs.
+
+Both integrate first-order systems y' = f(t, y) with y = (q, q̇). Both stop with a
+:class:`BlowUpError` naming the time and the state when the state stops being finite or grows
+past ``max_abs``; neither ever returns a trajectory full of NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.integrate
+from numpy.typing import NDArray
+
+from dynamics import engine
+
+Rhs = Callable[[float, NDArray], NDArray]
+
+MAX_ABS = 1e8
+"""A state component larger than this is treated as a blow-up."""
+
+
+class BlowUpError(RuntimeError):
+    """The integration produced a non-finite or exploding state."""
+
+    def __init__(self, t: float, state: NDArray, reason: str):
+        self.t = float(t)
+        self.state = np.array(state, dtype=float, copy=True)
+        self.reason = reason
+        with np.printoptions(precision=4, threshold=20):
+            super().__init__(
+                f"simulation blew up at t = {self.t:.6g} s ({reason}); state = {state}"
+            )
+
+
+def _check(t: float, y: NDArray, max_abs: float) -> None:
+    if not np.all(np.isfinite(y)):
+        raise BlowUpError(t, y, "non-finite state")
+    if np.max(np.abs(y)) > max_abs:
+        raise BlowUpError(t, y, f"|state| exceeded {max_abs:g}")
+
+
+def rk4_step(f: Rhs, t: float, y: NDArray, dt: float) -> NDArray:
+    """One classical Runge-Kutta step; ``y`` may carry leading batch axes."""
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * dt, y + 0.5 * dt * k1)
+    k3 = f(t + 0.5 * dt, y + 0.5 * dt * k2)
+    k4 = f(t + dt, y + dt * k3)
+    return y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4(
+    f: Rhs,
+    t0: float,
+    y0: NDArray,
+    dt: float,
+    n_steps: int,
+    *,
+    project: Callable[[NDArray], NDArray] | None = None,
+    max_abs: float = MAX_ABS,
+) -> tuple[NDArray, NDArray]:
+    """Integrate ``n_steps`` fixed steps of size ``dt``; return (t, y) at every step, y[0] = y0.
+
+    ``project``, if given, is applied after every step (for example to put q̇ back onto D).
+    """
+    y = np.array(y0, dtype=float)
+    ys = np.empty((n_steps + 1, *y.shape))
+    ys[0] = y
+    t = t0
+    for i in range(n_steps):
+        y = rk4_step(f, t, y, dt)
+        if project is not None:
+            y = project(y)
+        t = t0 + (i + 1) * dt
+        _check(t, y, max_abs)
+        ys[i + 1] = y
+    return t0 + dt * np.arange(n_steps + 1), ys
+
+
+@dataclass(frozen=True)
+class Solution:
+    """An accurate trajectory from :func:`solve`."""
+
+    t: NDArray
+    """Sample times, shape (N,)."""
+    y: NDArray
+    """States, shape (N, dim)."""
+    t_events: list[NDArray]
+    y_events: list[NDArray]
+    terminated: bool
+    """True when a terminal event stopped the run before the end time."""
+    nfev: int
+
+
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-12
+
+
+def solve(
+    f: Rhs,
+    t_span: tuple[float, float],
+    y0: NDArray,
+    *,
+    t_eval: NDArray | None = None,
+    events: Sequence[Callable] | Callable | None = None,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    method: str = "DOP853",
+    max_abs: float = MAX_ABS,
+) -> Solution:
+    """Integrate with scipy's adaptive ``solve_ivp``; events locate switching times.
+
+    The right-hand side is guarded: a non-finite derivative or a state past ``max_abs`` raises
+    :class:`BlowUpError` at the time it happens.
+    """
+
+    def guarded(t, y):
+        _check(t, y, max_abs)
+        dy = f(t, y)
+        if not np.all(np.isfinite(dy)):
+            raise BlowUpError(t, y, "non-finite derivative")
+        return dy
+
+    sol = scipy.integrate.solve_ivp(
+        guarded, t_span, np.asarray(y0, dtype=float), method=method, t_eval=t_eval,
+        events=events, rtol=rtol, atol=atol, dense_output=False,
+    )  # fmt: skip
+    if sol.status == -1:
+        raise BlowUpError(sol.t[-1], sol.y[:, -1], f"integrator failed: {sol.message}")
+    return Solution(
+        t=sol.t,
+        y=sol.y.T,
+        t_events=list(sol.t_events) if sol.t_events is not None else [],
+        y_events=list(sol.y_events) if sol.y_events is not None else [],
+        terminated=sol.status == 1,
+        nfev=sol.nfev,
+    )
+
+
+def generic_rhs(system: engine.MechanicalSystem, force: Callable) -> Rhs:
+    """y' = (q̇, q̈) from the generic engine; ``force(t, q, q̇)`` returns the covector F."""
+    n = len(system.coordinates)
+
+    def f(t, y):
+        q, qdot = y[:n], y[n:]
+        acc = engine.constrained_acceleration(system, q, qdot, force(t, q, qdot))
+        return np.concatenate([qdot, acc.qddot])
+
+    return f
+
+
+def vehicle_rhs(vehicle, torque: Callable) -> Rhs:
+    """y' = (q̇, q̈) from a vehicle's closed form; ``torque(t, q, q̇)`` returns τ (..., k).
+
+    Works on batches: y of shape (..., 2n).
+    """
+    n = vehicle.n
+
+    def f(t, y):
+        q, qdot = y[..., :n], y[..., n:]
+        return np.concatenate([qdot, vehicle.accelerations(q, qdot, torque(t, q, qdot))], axis=-1)
+
+    return f
+
+
+def velocity_projector(system: engine.MechanicalSystem) -> Callable[[NDArray], NDArray]:
+    """Return y -> y with q̇ replaced by P_D q̇ (removes constraint drift in fixed-step runs)."""
+    n = len(system.coordinates)
+
+    def project(y):
+        y = np.array(y, dtype=float)
+        y[n:] = engine.project_velocity(system, y[:n], y[n:])
+        return y
+
+    return project

@@ -1,0 +1,31 @@
+"""Small colour maps for height fields (nine control points each, linear in between).
+
+The control points are matplotlib's maps sampled at 0, 1/8, ..., 1, so that the surface reads
+the same as the figures; no plotting library is needed to colour a mesh.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+_MAPS = {
+    "viridis": [(68, 1, 84), (71, 45, 123), (59, 82, 139), (44, 114, 142), (33, 145, 140),
+                (40, 174, 128), (94, 201, 98), (173, 220, 48), (253, 231, 37)],
+    "terrain": [(51, 51, 153), (8, 136, 238), (1, 204, 102), (129, 230, 128), (254, 254, 152),
+                (190, 172, 118), (129, 94, 86), (193, 176, 172), (255, 255, 255)],
+    "coolwarm": [(59, 76, 192), (98, 130, 234), (141, 176, 254), (185, 208, 249),
+                 (221, 220, 220), (245, 196, 172), (244, 152, 122), (221, 95, 75), (180, 4, 38)],
+}  # fmt: skip
+COLORMAPS = tuple(_MAPS)
+
+
+def colormap(t: NDArray, name: str = "viridis") -> NDArray:
+    """RGB uint8 colours (..., 3) for values ``t`` in [0, 1] (clipped)."""
+    if name not in _MAPS:
+        raise ValueError(f"colour map {name!r}: must be one of {', '.join(COLORMAPS)}")
+    table = np.asarray(_MAPS[name], dtype=float)
+    x = np.clip(np.nan_to_num(np.asarray(t, dtype=float), nan=0.0), 0.0, 1.0) * (len(table) - 1)
+    i = np.minimum(x.astype(int), len(table) - 2)
+    f = (x - i)[..., None]
+    return np.round(table[i] * (1 - f) + table[i + 1] * f).astype(np.uint8)

@@ -1,0 +1,163 @@
+"""A virtual surface: an immutable sum of terms, evaluated with far obstacles left out.
+
+Obstacle bumps decay like Gaussians, so each one is evaluated only within its truncation
+radius R (see :meth:`surfaces.terms.GaussianObstacle.radius`): leaving it out beyond R changes
+the value and each gradient component by at most ``TRUNCATION_TOL`` = 1e-12 per obstacle. A
+uniform grid of cells no smaller than the largest R indexes the obstacles, so a point only meets
+the obstacles of its own and the eight neighbouring cells: far obstacles cost nothing.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
+
+
+class ObstacleIndex:
+    """Gaussian bumps bucketed on a grid of cells of side ``cell`` ≥ every truncation radius."""
+
+    def __init__(self, obstacles: Iterable[GaussianObstacle], tol: float = TRUNCATION_TOL):
+        obs = list(obstacles)
+        self.count = len(obs)
+        self.xo = np.array([o.x_o for o in obs], dtype=float)
+        self.yo = np.array([o.y_o for o in obs], dtype=float)
+        self.amp = np.array([0.5 * o.weight * o.alpha for o in obs], dtype=float)
+        self.beta = np.array([o.beta for o in obs], dtype=float)
+        self.R2 = np.array([o.radius(tol) ** 2 for o in obs], dtype=float)
+        self.cell = float(np.sqrt(self.R2.max())) if obs and self.R2.max() > 0 else 1.0
+        buckets: dict[tuple[int, int], list[int]] = defaultdict(list)
+        for k in range(self.count):
+            buckets[self._cell_of(self.xo[k], self.yo[k])].append(k)
+        self._buckets = {c: np.array(v) for c, v in buckets.items()}
+        self._near_cache: dict[tuple[int, int], NDArray] = {}
+
+    def _cell_of(self, x: float, y: float) -> tuple[int, int]:
+        return int(np.floor(x / self.cell)), int(np.floor(y / self.cell))
+
+    def near(self, cell: tuple[int, int]) -> NDArray:
+        """Indices of the obstacles that can reach any point of ``cell``."""
+        hit = self._near_cache.get(cell)
+        if hit is None:
+            i, j = cell
+            parts = [
+                self._buckets[(i + a, j + b)]
+                for a in (-1, 0, 1)
+                for b in (-1, 0, 1)
+                if (i + a, j + b) in self._buckets
+            ]
+            hit = np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+            self._near_cache[cell] = hit
+        return hit
+
+    def evaluate(self, x: NDArray, y: NDArray, want_value: bool, want_gradient: bool):
+        """Sum of the bumps (value, V_x, V_y) at points (flat arrays); None for what is not wanted."""
+        n = x.shape[0]
+        V = np.zeros(n) if want_value else None
+        Gx = np.zeros(n) if want_gradient else None
+        Gy = np.zeros(n) if want_gradient else None
+        if self.count == 0 or n == 0:
+            return V, Gx, Gy
+        ci = np.floor(x / self.cell).astype(np.int64)
+        cj = np.floor(y / self.cell).astype(np.int64)
+        if n == 1:
+            groups = [((int(ci[0]), int(cj[0])), np.zeros(1, dtype=int))]
+        else:
+            keys = ci * 1_000_003 + cj
+            order = np.argsort(keys, kind="stable")
+            bounds = np.flatnonzero(np.diff(keys[order])) + 1
+            groups = [
+                ((int(ci[g[0]]), int(cj[g[0]])), g) for g in np.split(order, bounds) if g.size
+            ]
+        for cell, idx in groups:
+            k = self.near(cell)
+            if k.size == 0:
+                continue
+            dx = x[idx, None] - self.xo[k]
+            dy = y[idx, None] - self.yo[k]
+            r2 = dx * dx + dy * dy
+            e = np.where(r2 < self.R2[k], self.amp[k] * np.exp(-r2 / self.beta[k]), 0.0)
+            if want_value:
+                V[idx] += e.sum(axis=1)
+            if want_gradient:
+                g = (-2.0 / self.beta[k]) * e
+                Gx[idx] += (g * dx).sum(axis=1)
+                Gy[idx] += (g * dy).sum(axis=1)
+        return V, Gx, Gy
+
+
+@dataclass(frozen=True)
+class Surface:
+    """V*(x, y) as a sum of terms (the report's surfaces "added together")."""
+
+    terms: tuple = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "terms", tuple(self.terms))
+
+    @cached_property
+    def obstacles(self) -> tuple[GaussianObstacle, ...]:
+        return tuple(t for t in self.terms if isinstance(t, GaussianObstacle))
+
+    @cached_property
+    def base_terms(self) -> tuple:
+        """Every term that is not an obstacle bump."""
+        return tuple(t for t in self.terms if not isinstance(t, GaussianObstacle))
+
+    @cached_property
+    def _index(self) -> ObstacleIndex:
+        return ObstacleIndex(self.obstacles)
+
+    def with_terms(self, *terms) -> Surface:
+        return Surface((*self.terms, *terms))
+
+    def _evaluate(self, x: ArrayLike, y: ArrayLike, want_value: bool, want_gradient: bool):
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        shape = x.shape
+        V, Gx, Gy = self._index.evaluate(x.ravel(), y.ravel(), want_value, want_gradient)
+        if want_value:
+            V = V.reshape(shape)
+        if want_gradient:
+            Gx, Gy = Gx.reshape(shape), Gy.reshape(shape)
+        for term in self.base_terms:
+            if want_value:
+                V = V + term.value(x, y)
+            if want_gradient:
+                gx, gy = term.gradient(x, y)
+                Gx, Gy = Gx + gx, Gy + gy
+        return V, Gx, Gy
+
+    def value(self, x: ArrayLike, y: ArrayLike) -> NDArray:
+        """V*(x, y), shape of the broadcast inputs."""
+        return self._evaluate(x, y, True, False)[0]
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+        """(∂V*/∂x, ∂V*/∂y)."""
+        _, Gx, Gy = self._evaluate(x, y, False, True)
+        return Gx, Gy
+
+    def value_and_gradient(self, x: ArrayLike, y: ArrayLike):
+        return self._evaluate(x, y, True, True)
+
+    def hessian(self, x: ArrayLike, y: ArrayLike):
+        """(V_xx, V_xy, V_yy), exact (no truncation); every term must provide a Hessian."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = [np.zeros(x.shape) for _ in range(3)]
+        for term in self.terms:
+            if not hasattr(term, "hessian"):
+                raise NotImplementedError(f"{type(term).__name__} has no Hessian")
+            for acc, h in zip(out, term.hessian(x, y), strict=True):
+                acc += h
+        return tuple(out)
+
+
+TRUNCATION_NOTE = (
+    f"each obstacle is left out beyond the radius where both its value and gradient are below "
+    f"{TRUNCATION_TOL:g}; the error is at most {TRUNCATION_TOL:g} times the number of obstacles"
+)

@@ -1,0 +1,293 @@
+"""Terms of a virtual surface V*(x, y) (report section 6.5).
+
+Each term is a small immutable value: a ``weight`` and named parameters. Every term gives a
+vectorized ``value(x, y)`` and analytic ``gradient(x, y) -> (V_x, V_y)`` over scalars and arrays
+alike (inputs broadcast), and most give ``hessian(x, y) -> (V_xx, V_xy, V_yy)``. Terms add into a
+:class:`surfaces.surface.Surface`.
+
+This module is pure math on the plane: it knows nothing of vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from surfaces.curve import Curve
+
+
+def _xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+    return np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+
+
+@dataclass(frozen=True)
+class GoalBowl:
+    """½ weight |p − p_f|², the bowl of Example 6.4.1 (minimum at the goal)."""
+
+    x_f: float = 0.0
+    y_f: float = 0.0
+    weight: float = 1.0
+
+    kind: ClassVar[str] = "goal"
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        return 0.5 * self.weight * ((x - self.x_f) ** 2 + (y - self.y_f) ** 2)
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        return self.weight * (x - self.x_f), self.weight * (y - self.y_f)
+
+    def hessian(self, x, y):
+        x, _ = _xy(x, y)
+        w = np.full_like(x, self.weight)
+        return w, np.zeros_like(x), w
+
+
+@dataclass(frozen=True)
+class LineTrough:
+    """½ weight n², n the signed distance to the line through (x_f, y_f) at angle β.
+
+    n = (y − y_f) cos β − (x − x_f) sin β: the singularity-free form of the report's V_O and V_S
+    (section 6.5.1; the printed tan form equals sec²β times this and fails at β = ±π/2, ERRATA 7).
+    """
+
+    x_f: float = 0.0
+    y_f: float = 0.0
+    beta: float = 0.0
+    weight: float = 1.0
+
+    kind: ClassVar[str] = "line"
+
+    def signed_distance(self, x, y):
+        x, y = _xy(x, y)
+        return (y - self.y_f) * math.cos(self.beta) - (x - self.x_f) * math.sin(self.beta)
+
+    def value(self, x, y):
+        return 0.5 * self.weight * self.signed_distance(x, y) ** 2
+
+    def gradient(self, x, y):
+        n = self.signed_distance(x, y)
+        return -self.weight * n * math.sin(self.beta), self.weight * n * math.cos(self.beta)
+
+    def hessian(self, x, y):
+        x, _ = _xy(x, y)
+        s, c, w = math.sin(self.beta), math.cos(self.beta), self.weight
+        one = np.ones_like(x)
+        return w * s * s * one, -w * s * c * one, w * c * c * one
+
+
+@dataclass(frozen=True)
+class PathTrough:
+    """½ weight (y − f(x))², the path troughs of section 6.5.2.
+
+    ``shape = "line"``: f = y_0 (PT-1 with y_0 = 0); ``shape = "sine"``:
+    f = y_0 + amplitude · sin(wavenumber · x) (PT-2 with amplitude = wavenumber = 1, y_0 = 0).
+    """
+
+    shape: str = "line"
+    amplitude: float = 1.0
+    wavenumber: float = 1.0
+    y0: float = 0.0
+    weight: float = 1.0
+
+    kind: ClassVar[str] = "path"
+    SHAPES: ClassVar[tuple[str, ...]] = ("line", "sine")
+
+    def __post_init__(self) -> None:
+        if self.shape not in self.SHAPES:
+            raise ValueError(f"PathTrough.shape = {self.shape!r}: must be one of {self.SHAPES}")
+
+    def _f(self, x):
+        if self.shape == "line":
+            return self.y0 + 0.0 * x, 0.0 * x, 0.0 * x
+        k, A = self.wavenumber, self.amplitude
+        return self.y0 + A * np.sin(k * x), A * k * np.cos(k * x), -A * k * k * np.sin(k * x)
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        f, _, _ = self._f(x)
+        return 0.5 * self.weight * (y - f) ** 2
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        f, fp, _ = self._f(x)
+        e = y - f
+        return -self.weight * e * fp, self.weight * e
+
+    def hessian(self, x, y):
+        x, y = _xy(x, y)
+        f, fp, fpp = self._f(x)
+        e, w = y - f, self.weight
+        return w * (fp * fp - e * fpp), -w * fp, w * np.ones_like(x)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """−c (x cos γ + y sin γ): a constant slope downhill along the angle γ (−c x for γ = 0).
+
+    The report adds −x to the path troughs to keep the disk moving (section 6.5.2).
+    """
+
+    c: float = 1.0
+    gamma: float = 0.0
+    weight: float = 1.0
+
+    kind: ClassVar[str] = "drive"
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        return -self.weight * self.c * (x * math.cos(self.gamma) + y * math.sin(self.gamma))
+
+    def gradient(self, x, y):
+        x, _ = _xy(x, y)
+        k = self.weight * self.c
+        return np.full_like(x, -k * math.cos(self.gamma)), np.full_like(
+            x, -k * math.sin(self.gamma)
+        )
+
+    def hessian(self, x, y):
+        x, _ = _xy(x, y)
+        z = np.zeros_like(x)
+        return z, z, z
+
+
+TRUNCATION_TOL = 1e-12
+"""Absolute error allowed when far obstacles are left out: see :meth:`GaussianObstacle.radius`."""
+
+
+@dataclass(frozen=True)
+class GaussianObstacle:
+    """weight · α/2 · exp(−|p − p_o|²/β), the obstacle bump of section 6.5.3.
+
+    The bump's steepest slope is α e^(−1/2)/√(2β), at r = √(β/2); the report's α = β = 1 gives
+    about 0.43, less than the slope 1 of its −x drive, so a disk heading at it rolls over it.
+    """
+
+    x_o: float = 0.0
+    y_o: float = 0.0
+    alpha: float = 1.0
+    beta: float = 1.0
+    weight: float = 1.0
+
+    kind: ClassVar[str] = "obstacle"
+
+    def __post_init__(self) -> None:
+        if not self.beta > 0:
+            raise ValueError(f"GaussianObstacle.beta = {self.beta!r}: must be > 0")
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        r2 = (x - self.x_o) ** 2 + (y - self.y_o) ** 2
+        return 0.5 * self.weight * self.alpha * np.exp(-r2 / self.beta)
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        dx, dy = x - self.x_o, y - self.y_o
+        g = -(self.weight * self.alpha / self.beta) * np.exp(-(dx * dx + dy * dy) / self.beta)
+        return g * dx, g * dy
+
+    def hessian(self, x, y):
+        x, y = _xy(x, y)
+        dx, dy, b = x - self.x_o, y - self.y_o, self.beta
+        e = (self.weight * self.alpha / b) * np.exp(-(dx * dx + dy * dy) / b)
+        return e * (2 * dx * dx / b - 1), e * 2 * dx * dy / b, e * (2 * dy * dy / b - 1)
+
+    @property
+    def height(self) -> float:
+        return 0.5 * self.weight * self.alpha
+
+    def peak_slope(self) -> float:
+        """The largest |∇| of the bump: weight α e^(−1/2) / √(2β)."""
+        return abs(self.weight * self.alpha) * math.exp(-0.5) / math.sqrt(2 * self.beta)
+
+    def radius(self, tol: float = TRUNCATION_TOL) -> float:
+        """A distance R beyond which leaving the bump out costs at most ``tol``.
+
+        For r ≥ R: value ≤ tol and |gradient| ≤ tol. With h = |weight α|/2 and the gradient
+        magnitude (2r/β) h e^(−r²/β), which decreases for r > √(β/2), R solves
+        h e^(−R²/β) · max(1, 2R/β) = tol (found by a few fixed-point steps, rounded up).
+        """
+        h = abs(self.height)
+        if h <= tol:
+            return 0.0
+        R = math.sqrt(self.beta * math.log(h / tol))
+        for _ in range(30):
+            R = math.sqrt(self.beta * math.log(h * max(1.0, 2 * R / self.beta) / tol))
+        return max(R, math.sqrt(self.beta / 2)) * (1 + 1e-9)
+
+
+@dataclass(frozen=True)
+class _CurveTerm:
+    waypoints: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 0.0))
+    closed: bool = False
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "waypoints", tuple((float(a), float(b)) for a, b in self.waypoints)
+        )
+        _ = self.curve  # validates the waypoints now, not at first use
+
+    @cached_property
+    def curve(self) -> Curve:
+        return Curve(np.array(self.waypoints, dtype=float), closed=self.closed)
+
+
+@dataclass(frozen=True)
+class CurveTrough(_CurveTerm):
+    """½ weight d(p)², d the distance to a smooth curve through waypoints.
+
+    Works for curves that are not graphs y = f(x) (loops, switchbacks). The gradient is
+    weight · (p − c(p)), c the closest point (exact where the closest point is unique).
+    """
+
+    kind: ClassVar[str] = "curve"
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        cp = self.curve.closest(x, y)
+        return 0.5 * self.weight * ((x - cp.x) ** 2 + (y - cp.y) ** 2)
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        cp = self.curve.closest(x, y)
+        return self.weight * (x - cp.x), self.weight * (y - cp.y)
+
+
+@dataclass(frozen=True)
+class CurveDrive(_CurveTerm):
+    """−c · s(p), s the arc length of the closest point: a drive along the path's tangent.
+
+    The report's footnote 5 ("a plane with slope in the direction of the path"). Its gradient is
+    −c ∇s with ∇s = t / (1 − κ d) (t the unit tangent, κ d the curvature times the signed offset);
+    the factor is capped at 2 so that the force stays bounded near centres of curvature. On a
+    closed loop s jumps by the loop length at the seam: there the drive is a force, not the
+    gradient of a single-valued potential.
+    """
+
+    c: float = 1.0
+
+    kind: ClassVar[str] = "curve_drive"
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        return -self.weight * self.c * self.curve.closest(x, y).s
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        cp = self.curve.closest(x, y)
+        k = -self.weight * self.c * cp.arc_gradient_scale
+        return k * cp.tx, k * cp.ty
+
+
+TERM_KINDS = {
+    cls.kind: cls
+    for cls in (GoalBowl, LineTrough, PathTrough, Drive, GaussianObstacle, CurveTrough, CurveDrive)
+}
+"""Every term class by its ``kind`` (the name used in scenario files)."""

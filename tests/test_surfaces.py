@@ -1,0 +1,303 @@
+"""Surface terms: gradients and Hessians against central differences, sums, edits, meshes, rays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from surfaces import (
+    CurveDrive,
+    CurveTrough,
+    Drive,
+    GaussianObstacle,
+    GoalBowl,
+    Grid,
+    HeightField,
+    LineTrough,
+    PathTrough,
+    Surface,
+)
+from surfaces.colormap import colormap
+
+coord = st.floats(-8, 8, allow_nan=False)
+pos = st.floats(0.2, 5, allow_nan=False)
+ang = st.floats(-np.pi, np.pi, allow_nan=False)
+
+LOOP = ((0.0, 0.0), (4.0, 1.0), (5.0, 4.0), (1.0, 5.0), (-2.0, 2.5))
+S_CURVE = ((-6.0, 0.0), (-3.0, 3.0), (0.0, 0.0), (3.0, -3.0), (6.0, 0.0))
+
+terms = st.one_of(
+    st.builds(GoalBowl, coord, coord, pos),
+    st.builds(LineTrough, coord, coord, ang, pos),
+    st.builds(PathTrough, st.sampled_from(["line", "sine"]), pos, pos, coord, pos),
+    st.builds(Drive, pos, ang, pos),
+    st.builds(GaussianObstacle, coord, coord, pos, pos, pos),
+)
+
+
+def central_gradient(f, x, y, h=1e-5):
+    return (f(x + h, y) - f(x - h, y)) / (2 * h), (f(x, y + h) - f(x, y - h)) / (2 * h)
+
+
+@given(terms, coord, coord)
+def test_gradient_matches_central_differences(term, x, y):
+    gx, gy = term.gradient(x, y)
+    fx, fy = central_gradient(term.value, x, y)
+    scale = 1 + abs(float(term.value(x, y)))
+    assert abs(gx - fx) < 1e-5 * scale and abs(gy - fy) < 1e-5 * scale
+
+
+@given(terms, coord, coord)
+def test_hessian_matches_differences_of_the_gradient(term, x, y):
+    hxx, hxy, hyy = term.hessian(x, y)
+    h = 1e-5
+    gxp, gyp = term.gradient(x + h, y)
+    gxm, gym = term.gradient(x - h, y)
+    gxq, _ = term.gradient(x, y + h)
+    gxr, _ = term.gradient(x, y - h)
+    tol = 1e-4 * (1 + abs(float(term.value(x, y))))
+    assert abs(hxx - (gxp - gxm) / (2 * h)) < tol
+    assert abs(hxy - (gyp - gym) / (2 * h)) < tol
+    assert abs(hxy - (gxq - gxr) / (2 * h)) < tol
+
+
+@given(terms)
+def test_terms_are_vectorized_over_scalars_and_arrays(term):
+    xs = np.linspace(-3, 3, 12).reshape(3, 4)
+    ys = np.linspace(2, -2, 12).reshape(3, 4)
+    V = term.value(xs, ys)
+    gx, gy = term.gradient(xs, ys)
+    assert V.shape == gx.shape == gy.shape == (3, 4)
+    assert V[1, 2] == pytest.approx(float(term.value(xs[1, 2], ys[1, 2])), rel=1e-14, abs=1e-14)
+    assert np.ndim(term.value(1.0, 2.0)) == 0
+
+
+def test_line_trough_is_the_report_tan_form_times_cos_squared():
+    """ERRATA 7: ½(y − y_f − tan β (x − x_f))² = sec²β · the normal form."""
+    line = LineTrough(1.0, -2.0, 0.4)
+    x, y = 3.0, 5.0
+    tan_form = 0.5 * (y + 2.0 - np.tan(0.4) * (x - 1.0)) ** 2
+    assert line.value(x, y) == pytest.approx(np.cos(0.4) ** 2 * tan_form, rel=1e-13)
+    vertical = LineTrough(0.0, 0.0, np.pi / 2)  # the report's settle line for θ_f = 0
+    assert vertical.value(3.0, 7.0) == pytest.approx(4.5)
+
+
+def test_report_obstacle_is_too_weak_for_the_drive():
+    bump = GaussianObstacle(10, 1, alpha=1, beta=1)
+    assert bump.peak_slope() == pytest.approx(np.exp(-0.5) / np.sqrt(2), rel=1e-12)
+    assert bump.peak_slope() < 1.0 - 0.5  # about 0.43 < the drive's slope 1
+    r = np.linspace(0, 3, 3001)
+    slope = np.hypot(*bump.gradient(10 + r, 1 + 0 * r))
+    assert slope.max() == pytest.approx(bump.peak_slope(), rel=1e-5)
+
+
+@given(pos, pos, pos)
+def test_truncation_radius_bounds_value_and_gradient(alpha, beta, weight):
+    o = GaussianObstacle(0, 0, alpha, beta, weight)
+    R = o.radius(1e-12)
+    r = R * np.linspace(1.0, 3.0, 200)
+    assert np.all(o.value(r, 0) <= 1e-12)
+    assert np.all(np.hypot(*o.gradient(r, 0 * r)) <= 1e-12)
+
+
+@st.composite
+def obstacle_fields(draw):
+    n = draw(st.integers(0, 30))
+    return [
+        GaussianObstacle(
+            draw(st.floats(-20, 20)), draw(st.floats(-20, 20)), draw(pos), draw(pos), 1.0
+        )
+        for _ in range(n)
+    ]
+
+
+@settings(max_examples=40)
+@given(obstacle_fields())
+def test_surface_sum_with_truncation_matches_the_exact_sum(obstacles):
+    surface = Surface((Drive(1.0), PathTrough("sine"), *obstacles))
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(-25, 25, 300), rng.uniform(-25, 25, 300)
+    exact = sum(t.value(x, y) for t in surface.terms)
+    exact_gx = sum(t.gradient(x, y)[0] for t in surface.terms)
+    bound = 1e-12 * max(1, len(obstacles)) + 1e-12
+    np.testing.assert_allclose(surface.value(x, y), exact, rtol=0, atol=bound + 1e-12 * 40)
+    np.testing.assert_allclose(surface.gradient(x, y)[0], exact_gx, rtol=0, atol=bound + 1e-12)
+    # one point at a time gives the same as the vectorized call
+    assert surface.value(x[7], y[7]) == pytest.approx(surface.value(x, y)[7], abs=1e-13)
+
+
+def test_surface_hessian_is_the_sum_of_term_hessians():
+    s = Surface((GoalBowl(1, 2), GaussianObstacle(0, 0, 3, 0.5)))
+    h = s.hessian(0.3, -0.2)
+    expected = [a + b for a, b in zip(GoalBowl(1, 2).hessian(0.3, -0.2),
+                                      GaussianObstacle(0, 0, 3, 0.5).hessian(0.3, -0.2), strict=True)]  # fmt: skip
+    np.testing.assert_allclose(h, expected)
+
+
+# -- curves ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("waypoints, closed", [(LOOP, True), (S_CURVE, False)])
+def test_curve_trough_gradient_and_distance(waypoints, closed):
+    trough = CurveTrough(waypoints, closed=closed)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-1, 1, (200, 2)) + np.array(waypoints)[rng.integers(0, len(waypoints), 200)]
+    for x, y in pts:
+        gx, gy = trough.gradient(x, y)
+        fx, fy = central_gradient(trough.value, x, y, h=1e-6)
+        assert abs(gx - fx) < 1e-5 and abs(gy - fy) < 1e-5
+    # the distance is the distance to the smooth curve: no dense sample is closer
+    dense = trough.curve.points(20000)
+    x, y = pts[:, 0], pts[:, 1]
+    d_dense = np.min(np.hypot(x[:, None] - dense[:, 0], y[:, None] - dense[:, 1]), axis=1)
+    d = np.sqrt(2 * trough.value(x, y))
+    assert np.all(d <= d_dense + 1e-9)
+    assert np.all(d >= d_dense - 2e-3)  # sampling spacing of the dense reference
+
+
+def test_curve_passes_through_its_waypoints_and_loops_close():
+    trough = CurveTrough(LOOP, closed=True)
+    for x, y in LOOP:
+        assert trough.value(x, y) < 1e-20
+    # a loop is not a graph y = f(x): points above and below at the same x are both on it
+    c = trough.curve.points(400)
+    assert np.allclose(c[0], c[-1])
+
+
+def test_curve_drive_gradient_matches_differences_near_the_path():
+    drive = CurveDrive(S_CURVE, closed=False, c=1.5)
+    trough = CurveTrough(S_CURVE)
+    c = trough.curve.points(50)[5:-5]
+    rng = np.random.default_rng(2)
+    for x, y in c + rng.uniform(-0.3, 0.3, c.shape):
+        gx, gy = drive.gradient(x, y)
+        fx, fy = central_gradient(drive.value, x, y, h=1e-6)
+        assert abs(gx - fx) < 1e-4 and abs(gy - fy) < 1e-4
+    # on the path the drive pushes along the tangent with slope c
+    cp = drive.curve.closest(c[:, 0], c[:, 1])
+    gx, gy = drive.gradient(c[:, 0], c[:, 1])
+    np.testing.assert_allclose(np.hypot(gx, gy), 1.5, rtol=1e-6)
+    np.testing.assert_allclose(gx * cp.tx + gy * cp.ty, -1.5, rtol=1e-6)
+
+
+def test_curve_rejects_too_few_or_repeated_waypoints():
+    with pytest.raises(ValueError, match="needs at least 3"):
+        CurveTrough(((0, 0), (1, 1)), closed=True)
+    with pytest.raises(ValueError, match="coincide"):
+        CurveTrough(((0, 0), (0, 0), (1, 1)))
+
+
+# -- height fields ---------------------------------------------------------------------------
+
+
+def make_field(n_obstacles=25, seed=0):
+    rng = np.random.default_rng(seed)
+    obstacles = [
+        GaussianObstacle(*rng.uniform(-9, 9, 2), rng.uniform(0.5, 4), rng.uniform(0.3, 2))
+        for _ in range(n_obstacles)
+    ]
+    surface = Surface((PathTrough("sine"), Drive(1.0), *obstacles))
+    return surface, HeightField(surface, Grid(-10, 10, -8, 8, 81, 65))
+
+
+def full(surface, hf):
+    X, Y = np.meshgrid(hf.grid.xs, hf.grid.ys)
+    V, gx, gy = surface.value_and_gradient(X, Y)
+    return V, gx, gy
+
+
+def test_height_field_matches_full_evaluation_after_edits():
+    surface, hf = make_field()
+    rng = np.random.default_rng(5)
+    obstacles = list(surface.obstacles)
+    for step in range(60):
+        action = rng.integers(3)
+        if action == 0 or not obstacles:
+            o = GaussianObstacle(*rng.uniform(-9, 9, 2), rng.uniform(0.5, 4), rng.uniform(0.3, 2))
+            hf.add_obstacle(o)
+            obstacles.append(o)
+        elif action == 1:
+            o = obstacles.pop(rng.integers(len(obstacles)))
+            hf.remove_obstacle(o)
+        else:
+            k = rng.integers(len(obstacles))
+            new = GaussianObstacle(*rng.uniform(-9, 9, 2), 2.0, 1.0)
+            hf.move_obstacle(obstacles[k], new)
+            obstacles[k] = new
+        if step % 10 == 9:
+            ref = Surface((*surface.base_terms, *obstacles))
+            V, gx, gy = full(ref, hf)
+            np.testing.assert_allclose(hf.V, V, atol=1e-11)
+            np.testing.assert_allclose(hf.gradient[0], gx, atol=1e-11)
+            np.testing.assert_allclose(hf.gradient[1], gy, atol=1e-11)
+    assert sorted(map(repr, hf.surface.obstacles)) == sorted(map(repr, obstacles))
+
+
+def test_an_edit_touches_only_the_obstacle_window():
+    surface, hf = make_field(5)
+    before = hf.V.copy()
+    o = GaussianObstacle(2.0, 1.0, 1.0, 0.2)
+    rows, cols = hf.add_obstacle(o)
+    changed = np.argwhere(hf.V != before)
+    assert changed.size
+    assert np.all((changed[:, 0] >= rows.start) & (changed[:, 0] < rows.stop))
+    assert np.all((changed[:, 1] >= cols.start) & (changed[:, 1] < cols.stop))
+    R = o.radius()
+    assert rows.stop - rows.start <= 2 * R / hf.grid.dy + 1
+    assert cols.stop - cols.start <= 2 * R / hf.grid.dx + 1
+    assert (rows.stop - rows.start) * (cols.stop - cols.start) < 0.1 * hf.V.size
+
+
+def test_sync_applies_the_difference_and_base_changes():
+    surface, hf = make_field(10)
+    new = Surface((PathTrough("line"), Drive(2.0), *surface.obstacles[3:], GaussianObstacle(0, 0)))
+    hf.sync(new)
+    V, _, _ = full(new, hf)
+    np.testing.assert_allclose(hf.V, V, atol=1e-11)
+    with pytest.raises(KeyError):
+        hf.remove_obstacle(GaussianObstacle(123, 456))
+
+
+def test_mesh_has_vertex_colours_and_consistent_faces():
+    _, hf = make_field(3)
+    mesh = hf.mesh(z_scale=0.5)
+    g = hf.grid
+    assert mesh.vertices.shape == (g.nx * g.ny, 3)
+    assert mesh.faces.shape == (2 * (g.nx - 1) * (g.ny - 1), 3)
+    assert mesh.visual.vertex_colors.shape[0] == g.nx * g.ny
+    np.testing.assert_allclose(mesh.vertices[:, 2], 0.5 * hf.V.ravel(), rtol=1e-6, atol=1e-5)
+    # faces face up (+z normals) on a flat region
+    flat = HeightField(Surface(()), Grid(0, 1, 0, 1, 3, 3)).mesh()
+    assert np.all(flat.face_normals[:, 2] > 0.99)
+
+
+def test_colormap_ends_and_range():
+    c = colormap(np.array([0.0, 1.0, 2.0, -1.0, np.nan]))
+    assert tuple(c[0]) == (68, 1, 84) and tuple(c[1]) == (253, 231, 37)
+    assert tuple(c[2]) == tuple(c[1]) and tuple(c[3]) == tuple(c[0])
+    with pytest.raises(ValueError, match="must be one of"):
+        colormap(np.zeros(2), "nope")
+
+
+@given(st.floats(-8, 8), st.floats(-6, 6), st.floats(-0.6, 0.6), st.floats(-0.6, 0.6))
+def test_ray_hits_the_surface_under_the_cursor(x, y, tx, ty):
+    _, hf = make_field(8)
+    z_scale = 0.3
+    target_z = z_scale * float(hf.sample(x, y))
+    target = np.array([x, y, target_z])
+    origin = target + 30 * np.array([tx, ty, 1.0])
+    hit = hf.intersect_ray(origin, target - origin, z_scale=z_scale)
+    assert hit is not None
+    # the first hit may be an occluding hill in front of the target, never something behind it
+    along = np.dot(hit - origin, target - origin) / np.linalg.norm(target - origin) ** 2
+    assert along <= 1 + 1e-6
+    if along > 1 - 1e-6:
+        assert np.linalg.norm(hit - target) < 1e-6
+
+
+def test_ray_that_misses_returns_none():
+    _, hf = make_field(2)
+    assert hf.intersect_ray([0, 0, 50], [0, 0, 1]) is None  # pointing up
+    assert hf.intersect_ray([100, 100, 5], [1, 0, -0.01]) is None  # outside the grid

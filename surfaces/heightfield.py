@@ -220,8 +220,8 @@ class HeightField:
         """First point where a ray meets the displayed surface z = z_scale·V + z_offset.
 
         Marches along the ray inside the box that holds the surface in steps of half a cell and
-        refines the first crossing by bisection on the bilinear surface. Returns (x, y, z) or None when
-        the ray misses.
+        refines the first crossing by bisection on the bilinear surface. Returns (x, y, z), or
+        None when the ray misses.
         """
         o = np.asarray(origin, dtype=float)
         d = np.asarray(direction, dtype=float)

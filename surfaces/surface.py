@@ -57,7 +57,7 @@ class ObstacleIndex:
         return hit
 
     def evaluate(self, x: NDArray, y: NDArray, want_value: bool, want_gradient: bool):
-        """Sum of the bumps (value, V_x, V_y) at points (flat arrays); None for what is not wanted."""
+        """Sum of the bumps (value, V_x, V_y) at flat arrays of points; None if not wanted."""
         n = x.shape[0]
         V = np.zeros(n) if want_value else None
         Gx = np.zeros(n) if want_gradient else None

@@ -51,7 +51,7 @@ def test_gradient_matches_central_differences(term, x, y):
 
 @given(terms, coord, coord)
 def test_hessian_matches_differences_of_the_gradient(term, x, y):
-    hxx, hxy, hyy = term.hessian(x, y)
+    hxx, hxy, _hyy = term.hessian(x, y)
     h = 1e-5
     gxp, gyp = term.gradient(x + h, y)
     gxm, gym = term.gradient(x - h, y)
@@ -131,8 +131,9 @@ def test_surface_sum_with_truncation_matches_the_exact_sum(obstacles):
 def test_surface_hessian_is_the_sum_of_term_hessians():
     s = Surface((GoalBowl(1, 2), GaussianObstacle(0, 0, 3, 0.5)))
     h = s.hessian(0.3, -0.2)
-    expected = [a + b for a, b in zip(GoalBowl(1, 2).hessian(0.3, -0.2),
-                                      GaussianObstacle(0, 0, 3, 0.5).hessian(0.3, -0.2), strict=True)]  # fmt: skip
+    h1 = GoalBowl(1, 2).hessian(0.3, -0.2)
+    h2 = GaussianObstacle(0, 0, 3, 0.5).hessian(0.3, -0.2)
+    expected = [a + b for a, b in zip(h1, h2, strict=True)]
     np.testing.assert_allclose(h, expected)
 
 
@@ -236,7 +237,7 @@ def test_height_field_matches_full_evaluation_after_edits():
 
 
 def test_an_edit_touches_only_the_obstacle_window():
-    surface, hf = make_field(5)
+    _surface, hf = make_field(5)
     before = hf.V.copy()
     o = GaussianObstacle(2.0, 1.0, 1.0, 0.2)
     rows, cols = hf.add_obstacle(o)

@@ -85,6 +85,103 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scenario(name_or_path: str):
+    from app.builtins import BUILTINS, resolve
+    from app.scenario import ScenarioError
+
+    try:
+        return resolve(name_or_path)
+    except ScenarioError as exc:
+        if not any(c in name_or_path for c in "/\\.") and name_or_path not in BUILTINS:
+            raise UsageError(
+                f"scenario {name_or_path!r}: not a built-in ({', '.join(BUILTINS)}) "
+                f"and not a readable file"
+            ) from None
+        raise UsageError(f"scenario {name_or_path}: {exc}") from None
+
+
+def cmd_scenario_list(args: argparse.Namespace) -> int:
+    from app.builtins import BUILTINS
+
+    width = max(map(len, BUILTINS))
+    for name, s in BUILTINS.items():
+        print(f"{name:<{width}}  {s.description}")
+    return 0
+
+
+def cmd_scenario_export(args: argparse.Namespace) -> int:
+    from app.builtins import BUILTINS
+    from app.scenario import save
+
+    if args.name not in BUILTINS:
+        raise UsageError(f"scenario {args.name!r}: not a built-in; one of {', '.join(BUILTINS)}")
+    try:
+        save(BUILTINS[args.name], args.file)
+    except OSError as exc:
+        raise UsageError(f"cannot write {args.file}: {exc.strerror}") from None
+    print(f"wrote {args.file}")
+    return 0
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from dynamics.integrate import BlowUpError
+    from dynamics.simulate import simulate
+
+    s = _scenario(args.scenario)
+    t_end = args.t_end if args.t_end is not None else 20.0
+    if args.sample_dt > t_end:
+        raise UsageError(f"--sample-dt {args.sample_dt:g} is longer than --t-end {t_end:g}")
+    try:
+        tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt)
+    except BlowUpError as exc:
+        print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
+        return 1
+    if args.out:
+        header = ",".join(tr.header())
+        try:
+            np.savetxt(args.out, tr.table(), delimiter=",", header=header, comments="", fmt="%.17g")
+        except OSError as exc:
+            raise UsageError(f"cannot write {args.out}: {exc.strerror}") from None
+        print(f"wrote {len(tr.t)} rows to {args.out}")
+    else:
+        names = tr.header()[1 : 1 + 2 * s.vehicle.n]
+        print(f"final state at t = {tr.t[-1]:g} s:")
+        for name, v in zip(names, tr.y[-1], strict=True):
+            print(f"  {name:<10} = {v: .10g}")
+    x, y = tr.q[-1, 0], tr.q[-1, 1]
+    goal = s.goal()
+    where = f", {np.hypot(x - goal[0], y - goal[1]):.3g} from the goal" if goal else ""
+    switch = "".join(f", switched to {n} at t = {t:.4f} s" for t, n in tr.switches)
+    print(
+        f"{s.name}: {len(tr.t)} samples to t = {tr.t[-1]:g} s, ended at ({x:.4g}, {y:.4g}){where}"
+        f"{switch}, max constraint residual {tr.constraint_residual().max():.1e}"
+    )
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from app.reproduce import FIGURES, reproduce
+
+    with tqdm(total=len(FIGURES), desc="figures", unit="fig") as bar:
+        summary = reproduce(Path(args.out), progress=lambda fig: bar.update(1))
+    print(f"wrote {summary} and {len(FIGURES)} figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="virtual-surfaces",
@@ -110,6 +207,39 @@ def build_parser() -> argparse.ArgumentParser:
         help="a physical parameter, e.g. --param rho=0.5 (repeatable)",
     )  # fmt: skip
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("scenario", help="list the built-in scenarios or export one to a file")
+    ssub = p.add_subparsers(dest="scenario_command", metavar="ACTION", required=True)
+    q = ssub.add_parser("list", help="list the built-in scenarios with a line each")
+    q.set_defaults(func=cmd_scenario_list)
+    q = ssub.add_parser("export", help="write a built-in scenario to a TOML file")
+    q.add_argument("name", help="built-in scenario name (see `scenario list`)")
+    q.add_argument("file", help="the TOML file to write")
+    q.set_defaults(func=cmd_scenario_export)
+
+    p = sub.add_parser(
+        "simulate",
+        help="run a scenario with the accurate integrator; print the end or write a CSV",
+        description=(
+            "Simulate SCENARIO (a built-in name or a scenario file) with scipy's adaptive "
+            "integrator (DOP853, rtol 1e-10, atol 1e-12; switches located by event detection)."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument("--t-end", type=_positive_float, default=None, metavar="T",
+                   help="end time in seconds (default 20)")  # fmt: skip
+    p.add_argument("--sample-dt", type=_positive_float, default=0.01, metavar="DT",
+                   help="sample every DT seconds, at t = k DT exactly (default 0.01)")  # fmt: skip
+    p.add_argument("--out", metavar="FILE.csv", help="write every sample to a CSV file")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="re-run the report's figures 6.4-6.10; write PNGs and a markdown summary",
+    )
+    p.add_argument("--out", default="reproduction", metavar="DIR",
+                   help="output folder (default ./reproduction)")  # fmt: skip
+    p.set_defaults(func=cmd_reproduce)
     return parser
 
 

@@ -58,3 +58,83 @@ def test_bad_arguments_exit_2_with_one_line(args, message):
     assert out.returncode == 2
     assert message in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_scenario_list_and_export_round_trip(tmp_path):
+    out = run("scenario", "list")
+    assert out.returncode == 0
+    names = [line.split()[0] for line in out.stdout.splitlines()]
+    assert names == ["bowl", "orient-settle", "line", "sine", "obstacles"]
+    path = tmp_path / "sine.toml"
+    assert run("scenario", "export", "sine", str(path)).returncode == 0
+    from app.builtins import BUILTINS
+    from app.scenario import load
+
+    assert load(path) == BUILTINS["sine"]
+    # and the exported file simulates like the built-in
+    a = run("simulate", str(path), "--t-end", "2")
+    b = run("simulate", "sine", "--t-end", "2")
+    assert a.returncode == 0 and a.stdout.splitlines()[:9] == b.stdout.splitlines()[:9]
+
+
+def test_simulate_writes_the_csv(tmp_path):
+    import numpy as np
+
+    path = tmp_path / "run.csv"
+    out = run("simulate", "orient-settle", "--t-end", "3", "--sample-dt", "0.5", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "switched to settle at t = 0.9489" in out.stdout
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t,x,y,theta,phi,xdot,ydot,thetadot,phidot,tau_theta,tau_phi"
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (7, 11)
+    np.testing.assert_array_equal(data[:, 0], np.arange(7) * 0.5)
+    np.testing.assert_allclose(data[0, 1:5], [-6, 4, np.pi / 3, 0])
+
+
+def test_simulate_prints_the_final_state():
+    out = run("simulate", "line")
+    assert out.returncode == 0
+    assert "final state at t = 20 s:" in out.stdout
+    assert "line: 2001 samples to t = 20 s" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["simulate", "nowhere"], "not a built-in"),
+        (["simulate", "line", "--t-end", "0"], "must be a finite number > 0"),
+        (["simulate", "line", "--sample-dt", "nan"], "must be a finite number > 0"),
+        (["simulate", "line", "--t-end", "1", "--sample-dt", "2"], "longer than --t-end"),
+        (["scenario", "export", "nowhere", "x.toml"], "not a built-in"),
+        (["scenario"], "required"),
+    ],
+)
+def test_simulate_and_scenario_bad_arguments(args, message):
+    out = run(*args)
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_simulate_reports_a_bad_file(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[vehicle]\nkind = 'disk'\nm = -3\n")
+    out = run("simulate", str(path))
+    assert out.returncode == 2
+    assert "vehicle.m = -3: must be a number > 0" in out.stderr
+
+
+def test_reproduce_writes_figures_and_an_honest_summary(tmp_path):
+    out = run("reproduce", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) == 5
+    for p in tmp_path.glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000
+    summary = (tmp_path / "summary.md").read_text()
+    assert "The run does not reach (0, 0, 0)" in summary
+    assert "θ does not converge" in summary
+    assert "PT-1 converges" in summary
+    assert "avoidance is not exercised" in summary
+    assert "Switch to settle at t = 0.9489" in summary

@@ -1,0 +1,449 @@
+"""Scenario files: vehicle, gains, start state, surface terms and strategy, in TOML.
+
+Loading is strict and all-or-nothing: an unknown key, a wrong type, a non-finite number or a
+value out of range raises one :class:`ScenarioError` whose message names the field, the value
+and what is allowed; nothing is half-loaded. Files are data: nothing in them is evaluated.
+Saving writes TOML that loads back to an equal :class:`Scenario` (floats are written with
+``repr``, which round-trips exactly).
+
+Layout::
+
+    name = "line"
+    description = "PT-1: ..."
+    duration = 40.0                # default run length in seconds
+
+    [vehicle]                      # kind = "disk" | "robot", then its parameters
+    kind = "disk"
+    m = 1.0
+
+    [start]                        # the configuration, and rates of the base variables
+    x = -6.0
+    theta = 1.0471975511965976
+
+    [strategy]                     # kind = "descent" | "orient-settle"
+    kind = "descent"
+    K_star = 6.0
+    a = 2.0
+
+    [[surface]]                    # one table per term; kind = goal, line, path, drive, ...
+    kind = "path"
+    shape = "line"
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynamics.control import SATURATIONS, Gains
+from dynamics.engine import project_velocity
+from dynamics.strategies import Descent, OrientSettle, Phase
+from dynamics.vehicles import VEHICLES, RollingDisk, TwoWheeledRobot
+from surfaces import TERM_KINDS, LineTrough, Surface
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded; the message names the field, the value, what is allowed."""
+
+
+_MISSING = object()
+
+
+# -- field readers -------------------------------------------------------------------------------
+
+
+def _where(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _unknown_keys(table: dict, allowed: set[str], path: str) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        raise ScenarioError(
+            f"{_where(path, extra[0])}: unknown key; allowed here: {', '.join(sorted(allowed))}"
+        )
+
+
+def _table(doc: dict, key: str, path: str = "", default: Any = _MISSING) -> dict:
+    value = doc.get(key, _MISSING)
+    if value is _MISSING:
+        if default is _MISSING:
+            raise ScenarioError(f"{_where(path, key)}: missing; a table is required")
+        return default
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{_where(path, key)} = {value!r}: must be a table")
+    return value
+
+
+def _number(
+    table: dict, key: str, path: str, default: Any = _MISSING, *, low=None, high=None,
+    low_open=False, what="",
+) -> float:  # fmt: skip
+    """A finite real number (ints accepted), optionally within [low, high] or (low, high]."""
+    value = table.get(key, _MISSING)
+    where = _where(path, key)
+    if value is _MISSING:
+        if default is _MISSING:
+            raise ScenarioError(f"{where}: missing; a number is required")
+        return default
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{where} = {value!r}: must be a number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where} = {value!r}: must be a finite number")
+    bad = (low is not None and (x <= low if low_open else x < low)) or (
+        high is not None and x > high
+    )
+    if bad:
+        lo = "" if low is None else (f"> {low:g}" if low_open else f">= {low:g}")
+        hi = "" if high is None else f"<= {high:g}"
+        allowed = " and ".join(s for s in (lo, hi) if s)
+        raise ScenarioError(f"{where} = {value!r}: must be {what or 'a number'} {allowed}".strip())
+    return x
+
+
+def _string(table: dict, key: str, path: str, choices, default: Any = _MISSING) -> str:
+    value = table.get(key, _MISSING)
+    where = _where(path, key)
+    if value is _MISSING:
+        if default is _MISSING:
+            raise ScenarioError(f"{where}: missing; one of {', '.join(map(repr, choices))}")
+        return default
+    if not isinstance(value, str) or value not in choices:
+        raise ScenarioError(f"{where} = {value!r}: must be one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def _text(table: dict, key: str, path: str, default: str = "") -> str:
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise ScenarioError(f"{_where(path, key)} = {value!r}: must be a string")
+    if len(value) > 2000:
+        raise ScenarioError(f"{_where(path, key)}: {len(value)} characters; at most 2000 allowed")
+    return value
+
+
+def _bool(table: dict, key: str, path: str, default: bool) -> bool:
+    value = table.get(key, default)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{_where(path, key)} = {value!r}: must be true or false")
+    return value
+
+
+def _waypoints(table: dict, key: str, path: str) -> tuple[tuple[float, float], ...]:
+    value = table.get(key, _MISSING)
+    where = _where(path, key)
+    if value is _MISSING:
+        raise ScenarioError(f"{where}: missing; a list of [x, y] pairs is required")
+    if not isinstance(value, list) or not 2 <= len(value) <= 500:
+        raise ScenarioError(f"{where} = {value!r}: must be a list of 2 to 500 [x, y] pairs")
+    out = []
+    for i, pair in enumerate(value):
+        if not (isinstance(pair, list) and len(pair) == 2):
+            raise ScenarioError(f"{where}[{i}] = {pair!r}: must be an [x, y] pair of numbers")
+        p = {"x": pair[0], "y": pair[1]}
+        out.append((_number(p, "x", f"{where}[{i}]"), _number(p, "y", f"{where}[{i}]")))
+    return tuple(out)
+
+
+# -- terms ---------------------------------------------------------------------------------------
+
+# Per term kind: parameter -> reader. Widths, weights and radii must be positive.
+_POSITIVE = {"beta", "weight"}  # but a line trough's beta is its angle
+
+
+def _read_term(raw: Any, path: str):
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path} = {raw!r}: must be a table")
+    kind = _string(raw, "kind", path, tuple(TERM_KINDS))
+    cls = TERM_KINDS[kind]
+    names = [f.name for f in fields(cls)]
+    _unknown_keys(raw, {"kind", *names}, path)
+    defaults = cls()
+    kwargs: dict[str, Any] = {}
+    for name in names:
+        default = getattr(defaults, name)
+        if name == "waypoints":
+            kwargs[name] = _waypoints(raw, name, path)
+        elif name == "closed":
+            kwargs[name] = _bool(raw, name, path, default)
+        elif name == "shape":
+            kwargs[name] = _string(raw, name, path, cls.SHAPES, default)
+        elif name in _POSITIVE and not (kind == "line" and name == "beta"):
+            kwargs[name] = _number(raw, name, path, default, low=0, low_open=True)
+        else:
+            kwargs[name] = _number(raw, name, path, default)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:  # e.g. a curve's waypoints that coincide
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
+def _write_term(term) -> dict:
+    out: dict[str, Any] = {"kind": term.kind}
+    for f in fields(term):
+        v = getattr(term, f.name)
+        out[f.name] = [list(p) for p in v] if f.name == "waypoints" else v
+    return out
+
+
+# -- the scenario --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OrientSettleSpec:
+    """The report's Orient-Settle (section 6.5.1): goal pose, ε and the two phases' gains."""
+
+    x_f: float = 0.0
+    y_f: float = 0.0
+    theta_f: float = 0.0
+    epsilon: float = 0.05
+    orient: Gains = field(default_factory=lambda: Gains(K_star=6.0, a=2.0))
+    settle: Gains = field(default_factory=lambda: Gains(K_star=0.0, a=2.0))
+
+    kind = "orient-settle"
+
+
+@dataclass(frozen=True)
+class DescentSpec:
+    gains: Gains = field(default_factory=Gains)
+
+    kind = "descent"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    vehicle: RollingDisk | TwoWheeledRobot
+    start: tuple[tuple[str, float], ...]
+    """Configuration coordinates and base-variable rates, e.g. (("x", -6.0), ("phidot", 0.0))."""
+    strategy: DescentSpec | OrientSettleSpec
+    terms: tuple = ()
+    duration: float = 20.0
+
+    @property
+    def vehicle_kind(self) -> str:
+        return next(k for k, cls in VEHICLES.items() if isinstance(self.vehicle, cls))
+
+    def surface(self) -> Surface:
+        return Surface(self.terms)
+
+    def initial_state(self) -> np.ndarray:
+        """y0 = (q, q̇) with q̇ in D: the base rates given, the rest from the constraints."""
+        v = self.vehicle
+        values = dict(self.start)
+        q = np.array([values.get(c, 0.0) for c in v.coordinates])
+        # base rates determine q̇; the constrained part follows from the connection
+        rates = np.zeros(v.n)
+        for i in v.actuated:
+            rates[i] = values.get(f"{v.coordinates[i]}dot", 0.0)
+        base = np.array([rates[i] for i in v.base])
+        qdot = np.zeros(v.n)
+        qdot[list(v.group)] = -v.left_translation(q) @ v.connection(q) @ base
+        qdot[list(v.base)] = base
+        return np.concatenate([q, project_velocity(v, q, qdot)])
+
+    def strategy_object(self):
+        """The dynamics strategy this scenario describes (surfaces built here)."""
+        s = self.strategy
+        if isinstance(s, DescentSpec):
+            return Descent(self.surface(), s.gains)
+        extra = tuple(self.terms)
+        V_O = Surface((LineTrough(s.x_f, s.y_f, s.theta_f), *extra))
+        V_S = Surface((LineTrough(s.x_f, s.y_f, s.theta_f + math.pi / 2), *extra))
+        return OrientSettle(
+            Phase("orient", V_O, s.orient), Phase("settle", V_S, s.settle), s.theta_f, s.epsilon
+        )
+
+    def goal(self) -> tuple[float, float] | None:
+        """The point the surface is designed to reach, when there is one."""
+        if isinstance(self.strategy, OrientSettleSpec):
+            return (self.strategy.x_f, self.strategy.y_f)
+        for t in self.terms:
+            if t.kind == "goal":
+                return (t.x_f, t.y_f)
+        return None
+
+    def with_terms(self, terms) -> Scenario:
+        return replace(self, terms=tuple(terms))
+
+
+def _read_gains(table: dict, path: str, default: Gains) -> Gains:
+    return Gains(
+        K_star=_number(table, "K_star", path, default.K_star),
+        a=_number(table, "a", path, default.a, low=0, what="a number"),
+        saturation=_string(table, "saturation", path, SATURATIONS, default.saturation),
+    )
+
+
+_GAIN_KEYS = {"K_star", "a", "saturation"}
+
+
+def from_dict(doc: Any) -> Scenario:
+    """Build a scenario from parsed TOML; raise :class:`ScenarioError` on anything wrong."""
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"the document must be a table, not {type(doc).__name__}")
+    top = {"name", "description", "duration", "vehicle", "start", "strategy", "surface"}
+    _unknown_keys(doc, top, "")
+    name = _text(doc, "name", "", "unnamed")
+    description = _text(doc, "description", "", "")
+    duration = _number(doc, "duration", "", 20.0, low=0, low_open=True, high=1e5)
+
+    vt = _table(doc, "vehicle")
+    kind = _string(vt, "kind", "vehicle", tuple(VEHICLES))
+    cls = VEHICLES[kind]
+    params = [f.name for f in fields(cls)]
+    _unknown_keys(vt, {"kind", *params}, "vehicle")
+    vehicle = cls(
+        **{
+            p: _number(vt, p, "vehicle", getattr(cls(), p), low=0, low_open=True, high=1e6)
+            for p in params
+        }
+    )
+
+    st = _table(doc, "start", "", {})
+    coords = list(cls.coordinates)
+    rate_names = [f"{cls.coordinates[i]}dot" for i in cls.actuated]
+    _unknown_keys(st, {*coords, *rate_names}, "start")
+    start = tuple(
+        (k, _number(st, k, "start", 0.0, low=-1e6, high=1e6)) for k in coords + rate_names
+    )
+
+    sg = _table(doc, "strategy", "", {"kind": "descent"})
+    skind = _string(sg, "kind", "strategy", ("descent", "orient-settle"), "descent")
+    if skind == "descent":
+        _unknown_keys(sg, {"kind", *_GAIN_KEYS}, "strategy")
+        strategy: DescentSpec | OrientSettleSpec = DescentSpec(_read_gains(sg, "strategy", Gains()))
+    else:
+        keys = {"kind", "x_f", "y_f", "theta_f", "epsilon", "orient", "settle"}
+        _unknown_keys(sg, keys, "strategy")
+        d = OrientSettleSpec()
+        phases = {}
+        for ph in ("orient", "settle"):
+            t = _table(sg, ph, "strategy", {})
+            _unknown_keys(t, _GAIN_KEYS, f"strategy.{ph}")
+            phases[ph] = _read_gains(t, f"strategy.{ph}", getattr(d, ph))
+        strategy = OrientSettleSpec(
+            x_f=_number(sg, "x_f", "strategy", d.x_f),
+            y_f=_number(sg, "y_f", "strategy", d.y_f),
+            theta_f=_number(sg, "theta_f", "strategy", d.theta_f),
+            epsilon=_number(sg, "epsilon", "strategy", d.epsilon, low=0, low_open=True, high=3.14),
+            **phases,
+        )
+
+    raw_terms = doc.get("surface", [])
+    if not isinstance(raw_terms, list):
+        raise ScenarioError(f"surface = {raw_terms!r}: must be an array of tables [[surface]]")
+    if len(raw_terms) > 5000:
+        raise ScenarioError(f"surface: {len(raw_terms)} terms; at most 5000 allowed")
+    terms = tuple(_read_term(t, f"surface[{i}]") for i, t in enumerate(raw_terms))
+    return Scenario(name, description, vehicle, start, strategy, terms, duration)
+
+
+def loads(text: str) -> Scenario:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"not valid TOML: {exc}") from None
+    return from_dict(doc)
+
+
+def load(path: str | Path) -> Scenario:
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read {p}: {exc.strerror}") from None
+    if len(raw) > 10_000_000:
+        raise ScenarioError(f"{p}: {len(raw)} bytes; at most 10 MB allowed")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start})") from None
+    return loads(text)
+
+
+# -- writing -------------------------------------------------------------------------------------
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v))
+    if isinstance(v, str):  # JSON's escapes are TOML's; TOML also wants DEL escaped
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _gains_lines(g: Gains) -> list[str]:
+    return [f"K_star = {_toml_value(g.K_star)}", f"a = {_toml_value(g.a)}",
+            f"saturation = {_toml_value(g.saturation)}"]  # fmt: skip
+
+
+def to_dict(s: Scenario) -> dict:
+    """The scenario as plain data (what :func:`dumps` writes)."""
+    doc: dict[str, Any] = {"name": s.name, "description": s.description, "duration": s.duration}
+    params = {f.name: getattr(s.vehicle, f.name) for f in fields(s.vehicle)}
+    doc["vehicle"] = {"kind": s.vehicle_kind, **params}
+    doc["start"] = dict(s.start)
+    g = s.strategy
+    if isinstance(g, DescentSpec):
+        doc["strategy"] = {"kind": "descent", "K_star": g.gains.K_star, "a": g.gains.a,
+                           "saturation": g.gains.saturation}  # fmt: skip
+    else:
+        doc["strategy"] = {
+            "kind": "orient-settle", "x_f": g.x_f, "y_f": g.y_f, "theta_f": g.theta_f,
+            "epsilon": g.epsilon,
+            **{ph: {"K_star": gg.K_star, "a": gg.a, "saturation": gg.saturation}
+               for ph, gg in (("orient", g.orient), ("settle", g.settle))},
+        }  # fmt: skip
+    doc["surface"] = [_write_term(t) for t in s.terms]
+    return doc
+
+
+def dumps(s: Scenario) -> str:
+    doc = to_dict(s)
+    lines = [f"{k} = {_toml_value(doc[k])}" for k in ("name", "description", "duration")]
+    lines += ["", "[vehicle]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in doc["vehicle"].items()]
+    lines += ["", "[start]"] + [f"{k} = {_toml_value(v)}" for k, v in doc["start"].items()]
+    lines += ["", "[strategy]"]
+    nested = []
+    for k, v in doc["strategy"].items():
+        if isinstance(v, dict):
+            nested += ["", f"[strategy.{k}]"] + [f"{a} = {_toml_value(b)}" for a, b in v.items()]
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    lines += nested
+    for t in doc["surface"]:
+        lines += ["", "[[surface]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    return "\n".join(lines) + "\n"
+
+
+def save(s: Scenario, path: str | Path) -> None:
+    """Write atomically: a temporary file in the same folder, flushed, fsynced, renamed."""
+    import os
+    import tempfile
+
+    p = Path(path)
+    data = dumps(s).encode("utf-8")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

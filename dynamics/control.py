@@ -1,0 +1,168 @@
+"""The virtual-surface controller (report sections 6.2-6.4).
+
+A surface is anything with ``gradient(x, y) -> (V_x, V_y)`` (and ``value(x, y)`` for energies):
+this module knows nothing else about surfaces.
+
+Two routes to the same torques:
+
+* :func:`disk_torques`, the report's closed form for the rolling disk, exactly as stated:
+  τ_θ = −a θ̇ + τ* (6.3.1), τ_φ = −a φ̇ − ρ (V_x cos θ + V_y sin θ) (6.3.2), τ* from (6.4.2).
+* :func:`matched_torques`, for any vehicle: the actuator torques τ whose projected force
+  matches the virtual one, P_D(G♯ B τ) = P_D(G♯(−dV* + F_d + F*)) (eq. 6.2.7). For the disk it
+  reproduces the closed form; for the two-wheeled robot it gives (τ_R, τ_L), with the heading
+  torque τ* dθ mapped through P_D.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics import engine
+from dynamics.vehicles import RollingDisk
+
+
+class SurfaceLike(Protocol):
+    def value(self, x, y): ...
+
+    def gradient(self, x, y): ...
+
+
+SATURATIONS = ("componentwise", "norm")
+
+
+def heading_torque(theta, V_x, V_y, K_star: float, saturation: str = "componentwise"):
+    """τ* of eq. (6.4.2): a virtual torque that turns the heading toward downhill.
+
+    ``componentwise`` is the report's: each gradient component saturated on its own,
+    τ* = −K*(−sin θ · V_x/√(V_x²+1) + cos θ · V_y/√(V_y²+1)).
+    ``norm`` saturates the whole gradient, ∇V/√(|∇V|²+1), which keeps the downhill direction
+    (the componentwise form bends it on slanted slopes).
+    """
+    if saturation == "componentwise":
+        sx = V_x / np.sqrt(V_x * V_x + 1.0)
+        sy = V_y / np.sqrt(V_y * V_y + 1.0)
+    elif saturation == "norm":
+        k = 1.0 / np.sqrt(V_x * V_x + V_y * V_y + 1.0)
+        sx, sy = V_x * k, V_y * k
+    else:
+        raise ValueError(f"saturation = {saturation!r}: must be one of {SATURATIONS}")
+    return -K_star * (-np.sin(theta) * sx + np.cos(theta) * sy)
+
+
+def disk_torques(disk, q, qdot, V_x, V_y, K_star: float, a: float, saturation="componentwise"):
+    """(τ_θ, τ_φ) of eqs. (6.3.1)-(6.3.2) with F_d = a(θ̇ dθ + φ̇ dφ) and τ* of (6.4.2).
+
+    Vectorized: q, q̇ of shape (..., 4), V_x, V_y of shape (...); returns (..., 2).
+    """
+    th = q[..., 2]
+    tau_star = heading_torque(th, V_x, V_y, K_star, saturation)
+    tau_theta = -a * qdot[..., 2] + tau_star
+    tau_phi = -a * qdot[..., 3] - disk.rho * (V_x * np.cos(th) + V_y * np.sin(th))
+    return np.stack([tau_theta, tau_phi], axis=-1)
+
+
+def virtual_force(vehicle, q, qdot, V_x, V_y, K_star: float, a: float, saturation="componentwise"):
+    """The virtual covector −dV* + F_d + F* on Q at one state (n,).
+
+    −dV* = −V_x dx − V_y dy; F_d = −a Σ q̇_i dq_i over the actuated (base) coordinates (Rayleigh
+    dissipation, section 6.2); F* = τ* dθ (section 6.3.1).
+    """
+    F = np.zeros(vehicle.n)
+    F[0], F[1] = -V_x, -V_y
+    for i in vehicle.actuated:
+        F[i] -= a * qdot[i]
+    F[2] += heading_torque(q[2], V_x, V_y, K_star, saturation)
+    return F
+
+
+def matched_torques(vehicle, q, F_virtual):
+    """Solve P_D(G♯ B τ) = P_D(G♯ F_virtual) for τ (eq. 6.2.7), at one state.
+
+    The map τ ↦ P_D G⁻¹ B τ is onto D for both vehicles (the torques act on the base
+    variables), so the solution is exact and unique; it is computed in the least-squares sense
+    of the kinetic-energy metric.
+    """
+    q = np.asarray(q, dtype=float)
+    G = vehicle.metric(q)
+    P_D, _ = engine.projections(vehicle, q)
+    M = P_D @ np.linalg.solve(G, vehicle.input_matrix())
+    target = P_D @ np.linalg.solve(G, np.asarray(F_virtual, dtype=float))
+    return np.linalg.solve(M.T @ G @ M, M.T @ G @ target)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains: K* of (6.4.2) and the Rayleigh dissipation gain a (section 6.2)."""
+
+    K_star: float = 1.0
+    a: float = 1.0
+    saturation: str = "componentwise"
+
+    def __post_init__(self) -> None:
+        for name in ("K_star", "a"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and np.isfinite(v)):
+                raise ValueError(f"Gains.{name} = {v!r}: must be a finite number")
+        if self.a < 0:
+            raise ValueError(f"Gains.a = {self.a!r}: must be >= 0 (it removes energy)")
+        if self.saturation not in SATURATIONS:
+            raise ValueError(f"Gains.saturation = {self.saturation!r}: one of {SATURATIONS}")
+
+
+@dataclass(frozen=True)
+class VirtualSurfaceController:
+    """Torques that make a vehicle roll on ``surface`` like the virtual system (6.2.3)-(6.2.7).
+
+    ``method = "closed"`` uses the disk's closed form (6.3.1)-(6.3.2) (vectorized over batches);
+    ``"matching"`` solves (6.2.7) numerically for any vehicle. The disk defaults to the closed
+    form, every other vehicle to matching.
+    """
+
+    vehicle: object
+    surface: SurfaceLike
+    gains: Gains
+    method: str | None = None
+
+    @property
+    def resolved_method(self) -> str:
+        if self.method is not None:
+            return self.method
+        return "closed" if isinstance(self.vehicle, RollingDisk) else "matching"
+
+    def torques(self, q: NDArray, qdot: NDArray) -> NDArray:
+        V_x, V_y = self.surface.gradient(q[..., 0], q[..., 1])
+        g = self.gains
+        if self.resolved_method == "closed":
+            return disk_torques(self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation)
+        if q.ndim == 1:
+            F = virtual_force(self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation)
+            return matched_torques(self.vehicle, q, F)
+        flat_q, flat_qd = q.reshape(-1, q.shape[-1]), qdot.reshape(-1, q.shape[-1])
+        out = [
+            matched_torques(
+                self.vehicle,
+                qi,
+                virtual_force(self.vehicle, qi, qdi, gx, gy, g.K_star, g.a, g.saturation),
+            )
+            for qi, qdi, gx, gy in zip(flat_q, flat_qd, V_x.ravel(), V_y.ravel(), strict=True)
+        ]
+        return np.array(out).reshape(*q.shape[:-1], -1)
+
+    def __call__(self, t: float, q: NDArray, qdot: NDArray) -> NDArray:
+        return self.torques(q, qdot)
+
+
+def rolling_energy(disk, surface: SurfaceLike, q: NDArray, qdot: NDArray) -> NDArray:
+    """W = V* + ½(mρ² + J_roll) φ̇²: along the disk's closed loop dW/dt = −a φ̇² (ERRATA)."""
+    return surface.value(q[..., 0], q[..., 1]) + 0.5 * disk.rolling_inertia() * qdot[..., 3] ** 2
+
+
+def total_energy(vehicle, surface: SurfaceLike, q: NDArray, qdot: NDArray) -> NDArray:
+    """V* + kinetic energy (not monotone under τ*: it can pump spin energy, ERRATA)."""
+    G = vehicle.metric(q if q.ndim == 1 else q[0])
+    ke = 0.5 * np.einsum("...i,ij,...j->...", qdot, G, qdot)
+    return surface.value(q[..., 0], q[..., 1]) + ke

@@ -1,0 +1,186 @@
+"""Closed-loop runs of a vehicle under a strategy: accurate (adaptive, with events) and live.
+
+:func:`simulate` samples the trajectory at t = k·dt exactly, from scipy's adaptive integrator,
+with each phase switch located by event detection. :class:`Stepper` advances the same closed
+loop by fixed RK4 steps for the live app, checking the switch after every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics import engine
+from dynamics.control import VirtualSurfaceController
+from dynamics.integrate import DEFAULT_ATOL, DEFAULT_RTOL, rk4_step, solve, vehicle_rhs
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A sampled closed-loop run."""
+
+    vehicle: object
+    t: NDArray
+    """Sample times (N,), exactly k·dt."""
+    y: NDArray
+    """States (N, 2n): q then q̇."""
+    tau: NDArray
+    """Torques (N, k) applied at each sample."""
+    phase: NDArray
+    """Index of the strategy phase at each sample (N,)."""
+    switches: tuple[tuple[float, str], ...] = ()
+    """(time, name of the phase that starts) for every switch."""
+
+    @property
+    def q(self) -> NDArray:
+        return self.y[:, : self.vehicle.n]
+
+    @property
+    def qdot(self) -> NDArray:
+        return self.y[:, self.vehicle.n :]
+
+    def header(self) -> list[str]:
+        names = list(self.vehicle.coordinates)
+        return ["t", *names, *(f"{c}dot" for c in names), *self.vehicle.torques]
+
+    def table(self) -> NDArray:
+        return np.column_stack([self.t, self.y, self.tau])
+
+    def constraint_residual(self) -> NDArray:
+        omega = np.array([self.vehicle.constraints(q) for q in self.q])
+        return np.linalg.norm(np.einsum("naj,nj->na", omega, self.qdot), axis=1)
+
+
+def controllers(vehicle, strategy) -> list[VirtualSurfaceController]:
+    return [VirtualSurfaceController(vehicle, p.surface, p.gains) for p in strategy.phases]
+
+
+def simulate(
+    vehicle,
+    strategy,
+    y0: NDArray,
+    t_end: float = 20.0,
+    sample_dt: float = 0.01,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+) -> Trajectory:
+    """Run the closed loop from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋."""
+    n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
+    t_samples = np.arange(n_samples) * sample_dt
+    ctrls = controllers(vehicle, strategy)
+    ts, ys, taus, phases = [], [], [], []
+    switches: list[tuple[float, str]] = []
+    t0, y = 0.0, np.asarray(y0, dtype=float)
+    n = vehicle.n
+    phase = 0
+    last_sample = -np.inf
+    while True:
+        ctrl = ctrls[phase]
+        g = strategy.switch_function(phase)
+        events = None
+        if g is not None:
+            if g(y[:n], y[n:]) > 0:  # already met when the phase starts: switch now
+                phase += 1
+                switches.append((t0, strategy.phases[phase].name))
+                continue
+
+            def event(t, yy, g=g):
+                return g(yy[:n], yy[n:])
+
+            event.terminal = True
+            event.direction = 1.0
+            events = [event]
+        t_eval = t_samples[(t_samples >= t0) & (t_samples > last_sample)]
+        if t_end > t0:
+            sol = solve(
+                vehicle_rhs(vehicle, ctrl), (t0, t_end), y, t_eval=t_eval, events=events,
+                rtol=rtol, atol=atol,
+            )  # fmt: skip
+            ts.append(sol.t)
+            ys.append(sol.y)
+            taus.append(ctrl.torques(sol.y[:, :n], sol.y[:, n:]) if len(sol.t) else sol.y[:, :0])
+            phases.append(np.full(len(sol.t), phase))
+            if len(sol.t):
+                last_sample = sol.t[-1]
+        if events is None or t_end <= t0 or not sol.terminated:
+            break
+        t0 = float(sol.t_events[0][0])
+        y = sol.y_events[0][0]
+        phase += 1
+        switches.append((t0, strategy.phases[phase].name))
+    k = vehicle.input_matrix().shape[1]
+    return Trajectory(
+        vehicle=vehicle,
+        t=np.concatenate(ts) if ts else np.zeros(0),
+        y=np.concatenate(ys) if ys else np.zeros((0, 2 * n)),
+        tau=np.concatenate(taus) if taus else np.zeros((0, k)),
+        phase=np.concatenate(phases).astype(int) if phases else np.zeros(0, dtype=int),
+        switches=tuple(switches),
+    )
+
+
+@dataclass
+class Stepper:
+    """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
+
+    After each step the velocity is put back onto D (P_D q̇), which keeps the constraint
+    residual at rounding level for any step size.
+    """
+
+    vehicle: object
+    strategy: object
+    y: NDArray
+    dt: float = 0.005
+    t: float = 0.0
+    phase: int = 0
+    switches: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.y = np.array(self.y, dtype=float)
+        self._ctrls = controllers(self.vehicle, self.strategy)
+        self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
+        self._check_switch()
+
+    @property
+    def controller(self) -> VirtualSurfaceController:
+        return self._ctrls[self.phase]
+
+    def _check_switch(self) -> None:
+        n = self.vehicle.n
+        g = self.strategy.switch_function(self.phase)
+        while g is not None and g(self.y[:n], self.y[n:]) > 0:
+            self.phase += 1
+            self.switches.append((self.t, self.strategy.phases[self.phase].name))
+            g = self.strategy.switch_function(self.phase)
+
+    def _advance(self, y: NDArray, h: float) -> NDArray:
+        n = self.vehicle.n
+        y = rk4_step(self._rhs[self.phase], self.t, y, h)
+        y[n:] = engine.project_velocity(self.vehicle, y[:n], y[n:])
+        return y
+
+    def step(self, count: int = 1) -> None:
+        """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""
+        n = self.vehicle.n
+        for _ in range(count):
+            t0, y0 = self.t, self.y
+            y = self._advance(y0, self.dt)
+            g = self.strategy.switch_function(self.phase)
+            if g is not None and g(y[:n], y[n:]) > 0:
+                lo, hi = 0.0, self.dt
+                for _ in range(40):
+                    mid = 0.5 * (lo + hi)
+                    ym = self._advance(y0, mid)
+                    lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
+                self.y, self.t = self._advance(y0, hi), t0 + hi
+                self._check_switch()  # enters the next phase at the located time
+                y = self._advance(self.y, self.dt - hi)
+            self.y, self.t = y, t0 + self.dt
+            self._check_switch()
+
+    def torques(self) -> NDArray:
+        n = self.vehicle.n
+        return self.controller.torques(self.y[:n], self.y[n:])

@@ -1,0 +1,182 @@
+"""Scenario files: strict loading against a catalogue of bad files, exact round trips."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from app.builtins import BUILTINS
+from app.scenario import (
+    DescentSpec,
+    OrientSettleSpec,
+    Scenario,
+    ScenarioError,
+    dumps,
+    load,
+    loads,
+    save,
+)
+from dynamics import engine
+from dynamics.control import Gains
+from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+from surfaces import CurveTrough, Drive, GaussianObstacle, GoalBowl, LineTrough, PathTrough
+
+GOOD = """
+name = "t"
+[vehicle]
+kind = "disk"
+[start]
+x = 1.0
+[strategy]
+kind = "descent"
+K_star = 6
+a = 2
+[[surface]]
+kind = "obstacle"
+x_o = 1.0
+y_o = 2.0
+"""
+
+
+def test_minimal_file_loads_with_defaults():
+    s = loads(GOOD)
+    assert s.vehicle == RollingDisk()
+    assert s.strategy == DescentSpec(Gains(6.0, 2.0))
+    assert s.terms == (GaussianObstacle(1.0, 2.0),)
+    assert dict(s.start)["x"] == 1.0 and dict(s.start)["theta"] == 0.0
+
+
+@pytest.mark.parametrize("name", list(BUILTINS))
+def test_builtins_round_trip_exactly(name, tmp_path):
+    s = BUILTINS[name]
+    path = tmp_path / "s.toml"
+    save(s, path)
+    assert load(path) == s
+    assert dumps(load(path)) == dumps(s)
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+positive = st.floats(1e-6, 1e6, allow_nan=False, allow_infinity=False)
+term_strategy = st.one_of(
+    st.builds(GoalBowl, finite, finite, positive),
+    st.builds(LineTrough, finite, finite, finite, positive),
+    st.builds(PathTrough, st.sampled_from(["line", "sine"]), finite, finite, finite, positive),
+    st.builds(Drive, finite, finite, positive),
+    st.builds(GaussianObstacle, finite, finite, finite, positive, positive),
+)
+
+
+@given(
+    st.lists(term_strategy, max_size=6),
+    st.builds(RollingDisk, positive, positive, positive, positive)
+    | st.builds(TwoWheeledRobot, positive, positive, positive, positive, positive),
+    st.text(max_size=40),
+    finite,
+    st.booleans(),
+)
+def test_random_scenarios_round_trip_exactly(terms, vehicle, name, x0, orient):
+    coords = list(vehicle.coordinates)
+    rates = [f"{vehicle.coordinates[i]}dot" for i in vehicle.actuated]
+    start = tuple((c, x0 if c == "x" else 0.0) for c in coords + rates)
+    strategy = OrientSettleSpec(1.5, -2.0, 0.3, 0.1) if orient else DescentSpec(Gains(3.0, 0.5))
+    s = Scenario(name, 'd\n"quoted" \\ back', vehicle, start, strategy, tuple(terms), 12.5)
+    assert loads(dumps(s)) == s
+
+
+def test_curve_terms_round_trip():
+    s = BUILTINS["line"].with_terms((CurveTrough(((0, 0), (1, 2), (3, 1)), closed=False),))
+    assert loads(dumps(s)) == s
+
+
+def with_(text: str, old: str, new: str) -> str:
+    assert old in text
+    return text.replace(old, new)
+
+
+BAD = [
+    (with_(GOOD, 'kind = "disk"', 'kind = "car"'), "vehicle.kind = 'car': must be one of 'disk', 'robot'"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nmass = 2.0'), "vehicle.mass: unknown key"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = -1.0'), "vehicle.m = -1.0: must be a number > 0"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nrho = 0.0'), "vehicle.rho = 0.0: must be a number > 0"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_spin = "1"'), "vehicle.J_spin = '1': must be a number"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_roll = nan'), "vehicle.J_roll = nan: must be a finite number"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = inf'), "vehicle.m = inf: must be a finite number"),
+    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = true'), "vehicle.m = True: must be a number"),
+    (with_(GOOD, "x = 1.0", "x = 1.0\npsi_R = 2.0"), "start.psi_R: unknown key"),
+    (with_(GOOD, "x = 1.0", "x = 1e300"), "start.x = 1e+300: must be a number >= -1e+06 and <= 1e+06"),
+    (with_(GOOD, "a = 2", "a = -2"), "strategy.a = -2: must be a number >= 0"),
+    (with_(GOOD, "K_star = 6", "K_star = [6]"), "strategy.K_star = [6]: must be a number"),
+    (with_(GOOD, 'kind = "descent"', 'kind = "teleport"'), "strategy.kind = 'teleport'"),
+    (with_(GOOD, 'kind = "descent"', 'kind = "descent"\nepsilon = 0.1'), "strategy.epsilon: unknown key"),
+    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = 0.0'), "surface[0].beta = 0.0: must be a number > 0"),
+    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = -1.0'), "surface[0].beta = -1.0: must be a number > 0"),
+    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nweight = 0'), "surface[0].weight = 0: must be a number > 0"),
+    (with_(GOOD, 'kind = "obstacle"', 'kind = "volcano"'), "surface[0].kind = 'volcano': must be one of"),
+    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nradius = 1.0'), "surface[0].radius: unknown key"),
+    (with_(GOOD, 'x_o = 1.0', 'x_o = "left"'), "surface[0].x_o = 'left': must be a number"),
+    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1]]\n', "surface[1].waypoints[1] = [1]: must be an [x, y] pair"),
+    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [0, 0]]\n', "surface[1]: waypoints: two consecutive waypoints coincide"),
+    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1, 1]]\nclosed = true\n', "surface[1]: waypoints: 2 distinct points given"),
+    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = 3\n', "surface[1].waypoints = 3: must be a list"),
+    (GOOD + '[[surface]]\nkind = "path"\nshape = "zigzag"\n', "surface[1].shape = 'zigzag': must be one of 'line', 'sine'"),
+    (GOOD + "surprise = 1\n", "surface[0].surprise: unknown key"),
+    ("name = 3\n[vehicle]\nkind='disk'\n", "name = 3: must be a string"),
+    ("[start]\nx = 1.0\n", "vehicle: missing; a table is required"),
+    ("vehicle = 3\n", "vehicle = 3: must be a table"),
+    ("[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\nepsilon=0\n", "strategy.epsilon = 0: must be a number > 0 and <= 3.14"),
+    ("[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\n[strategy.orient]\nk=1\n", "strategy.orient.k: unknown key"),
+    ("[vehicle]\nkind='disk'\nduration = 0\n", "vehicle.duration: unknown key"),
+    ("duration = -1\n[vehicle]\nkind='disk'\n", "duration = -1: must be a number > 0"),
+    ("[vehicle]\nkind='disk'\n[[surface]]\n", "surface[0].kind: missing"),
+    ("[vehicle]\nkind='disk'\nsurface = 1\n", "vehicle.surface: unknown key"),
+    ("[vehicle]\nkind='disk'\n[surface]\nkind='goal'\n", "surface = {'kind': 'goal'}: must be an array of tables"),
+    ("this is not toml", "not valid TOML"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("text, message", BAD)
+def test_bad_files_give_one_clear_error(text, message):
+    with pytest.raises(ScenarioError) as err:
+        loads(text)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_unreadable_and_binary_files(tmp_path):
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load(tmp_path / "missing.toml")
+    p = tmp_path / "latin1.toml"
+    p.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        load(p)
+
+
+def test_save_is_atomic_and_leaves_no_temporary_files(tmp_path):
+    p = tmp_path / "s.toml"
+    save(BUILTINS["sine"], p)
+    save(BUILTINS["line"], p)
+    assert load(p) == BUILTINS["line"]
+    assert [f.name for f in tmp_path.iterdir()] == ["s.toml"]
+
+
+@pytest.mark.parametrize("vehicle", [RollingDisk(rho=0.5), TwoWheeledRobot(d=0.7)])
+def test_initial_state_from_base_rates_satisfies_the_constraints(vehicle):
+    rates = [f"{vehicle.coordinates[i]}dot" for i in vehicle.actuated]
+    start = (("x", 1.0), ("theta", 0.7), (rates[0], 1.5), (rates[1], -0.5))
+    s = Scenario("v", "", vehicle, start, DescentSpec(), ())
+    y0 = s.initial_state()
+    n = vehicle.n
+    assert engine.constraint_residual(vehicle, y0[:n], y0[n:]) < 1e-14
+    assert y0[0] == 1.0 and y0[2] == 0.7
+    for name, value in start[2:]:
+        assert y0[n + vehicle.coordinates.index(name[:-3])] == pytest.approx(value)
+
+
+def test_orient_settle_surfaces_are_the_normal_forms():
+    s = BUILTINS["orient-settle"].strategy_object()
+    orient, settle = (p.surface for p in s.phases)
+    assert orient.value(3.0, 2.0) == pytest.approx(2.0)  # y²/2
+    assert settle.value(3.0, 2.0) == pytest.approx(4.5)  # x²/2 (the report's tan(π/2) form fails)
+    assert s.epsilon == 0.05 and s.theta_f == 0.0
+    assert [p.gains for p in s.phases] == [Gains(6.0, 2.0), Gains(0.0, 2.0)]

@@ -14,7 +14,16 @@ from numpy.typing import NDArray
 
 from dynamics import engine
 from dynamics.control import VirtualSurfaceController
-from dynamics.integrate import DEFAULT_ATOL, DEFAULT_RTOL, rk4_step, solve, vehicle_rhs
+from dynamics.fastloop import DiskLoop
+from dynamics.integrate import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    MAX_ABS,
+    BlowUpError,
+    rk4_step,
+    solve,
+    vehicle_rhs,
+)
 
 
 @dataclass(frozen=True)
@@ -127,7 +136,9 @@ class Stepper:
     """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
 
     After each step the velocity is put back onto D (P_D q̇), which keeps the constraint
-    residual at rounding level for any step size.
+    residual at rounding level for any step size. The disk under the closed-form controller
+    takes the plain-float path of :mod:`dynamics.fastloop`; a step that would leave the state
+    non-finite or past ``MAX_ABS`` raises :class:`BlowUpError` and leaves the state as it was.
     """
 
     vehicle: object
@@ -142,6 +153,12 @@ class Stepper:
         self.y = np.array(self.y, dtype=float)
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
+        self._fast = [
+            DiskLoop(self.vehicle, c.surface.gradient_at, c.gains)
+            if c.resolved_method == "closed" and hasattr(c.surface, "gradient_at")
+            else None
+            for c in self._ctrls
+        ]
         self._check_switch()
 
     @property
@@ -157,10 +174,18 @@ class Stepper:
             g = self.strategy.switch_function(self.phase)
 
     def _advance(self, y: NDArray, h: float) -> NDArray:
-        n = self.vehicle.n
-        y = rk4_step(self._rhs[self.phase], self.t, y, h)
-        y[n:] = engine.project_velocity(self.vehicle, y[:n], y[n:])
-        return y
+        fast = self._fast[self.phase]
+        if fast is not None:
+            out = np.array(fast.step(y.tolist(), h))
+        else:
+            n = self.vehicle.n
+            out = rk4_step(self._rhs[self.phase], self.t, y, h)
+            out[n:] = engine.project_velocity(self.vehicle, out[:n], out[n:])
+        if not np.all(np.isfinite(out)):
+            raise BlowUpError(self.t + h, y, "non-finite state")
+        if np.max(np.abs(out)) > MAX_ABS:
+            raise BlowUpError(self.t + h, y, f"|state| exceeded {MAX_ABS:g}")
+        return out
 
     def step(self, count: int = 1) -> None:
         """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""

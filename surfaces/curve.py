@@ -7,6 +7,8 @@ method on c'(u)·(c(u) − p) = 0, so the distance is that of the smooth curve, 
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,31 +74,104 @@ class Curve:
         s = np.concatenate([[0.0], np.cumsum(ds)])
         self._s = scipy.interpolate.CubicSpline(self._u_dense, s)
         self.length = float(s[-1])
+        self._last = None
+        self._knots = np.array(self._spline.x)
+        self._coef = np.array(self._spline.c)
+        # plain lists for the one-point path: coef_list[k][axis] = (a, b, c, d) of piece k
+        self._knots_list = self._knots.tolist()
+        self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
+        self._last_scalar = None
 
     def points(self, count: int = 200) -> NDArray:
         """``count`` points along the curve, (count, 2), for drawing."""
         return self._spline(np.linspace(0.0, self.u_end, count))
 
-    def closest(self, x: NDArray, y: NDArray, newton_steps: int = 8) -> ClosestPoint:
+    def _eval(self, u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """c(u), c'(u), c''(u) by Horner on the spline's own pieces (faster than 3 calls)."""
+        k = np.searchsorted(self._knots, u, side="right") - 1
+        k = np.minimum(np.maximum(k, 0), len(self._knots) - 2)
+        h = (u - self._knots[k])[:, None]
+        a, b, c, d = self._coef[0, k], self._coef[1, k], self._coef[2, k], self._coef[3, k]
+        pos = ((a * h + b) * h + c) * h + d
+        d1 = (3 * a * h + 2 * b) * h + c
+        d2 = 6 * a * h + 2 * b
+        return pos, d1, d2
+
+    def _closest_scalar(self, px: float, py: float, newton_steps: int):
+        """The same computation as :meth:`closest` for one point, in plain floats."""
+        if self._last_scalar is not None and self._last_scalar[0] == (px, py, newton_steps):
+            return self._last_scalar[1]
+        knots, coef = self._knots_list, self._coef_list
+        cd = self._c_dense
+        i = int(np.argmin((cd[:, 0] - px) ** 2 + (cd[:, 1] - py) ** 2))
+        u = float(self._u_dense[i])
+        h_max = float(self._u_dense[1] - self._u_dense[0])
+        last = len(knots) - 2
+
+        def ev(u):
+            k = min(max(bisect.bisect_right(knots, u) - 1, 0), last)
+            h = u - knots[k]
+            out = []
+            for a, b, c, d in coef[k]:
+                out.append((((a * h + b) * h + c) * h + d, (3 * a * h + 2 * b) * h + c,
+                            6 * a * h + 2 * b))  # fmt: skip
+            return out
+
+        for _ in range(newton_steps):
+            (cx, dx1, dx2), (cy, dy1, dy2) = ev(u)
+            ex, ey = cx - px, cy - py
+            F = dx1 * ex + dy1 * ey
+            dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
+            step = F / dF if dF > 0 else 0.0
+            step = min(max(step, -h_max), h_max)
+            u -= step
+            u = u % self.u_end if self.closed else min(max(u, 0.0), self.u_end)
+            if abs(step) < 1e-13 * (1.0 + self.u_end):
+                break
+        (cx, dx1, dx2), (cy, dy1, dy2) = ev(u)
+        speed2 = dx1 * dx1 + dy1 * dy1
+        denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
+        scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
+        if not self.closed and (u <= 0.0 or u >= self.u_end):
+            scale = 0.0
+        speed = math.sqrt(speed2)
+        result = (u, cx, cy, dx1 / speed, dy1 / speed, scale)
+        self._last_scalar = ((px, py, newton_steps), result)
+        return result
+
+    def closest_at(self, px: float, py: float) -> tuple[float, float, float, float, float]:
+        """(c_x, c_y, t_x, t_y, arc_gradient_scale) for one point, in plain floats."""
+        return self._closest_scalar(px, py, 6)[1:]
+
+    def closest(self, x: NDArray, y: NDArray, newton_steps: int = 6) -> ClosestPoint:
+        """Closest points on the curve to the points (x, y) (any shape)."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
+        key = (x.tobytes(), y.tobytes(), x.shape)
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]  # the trough and the drive of one path ask for the same points
         shape = x.shape
+        if x.size == 1:
+            u, *vals = self._closest_scalar(float(x.ravel()[0]), float(y.ravel()[0]), newton_steps)
+            vals.insert(2, float(self._s(u)))
+            result = ClosestPoint(*(np.full(shape, v) for v in vals))
+            self._last = (key, result)
+            return result
         p = np.stack([x.ravel(), y.ravel()], axis=1)
         _, idx = self._tree.query(p)
         u = self._u_dense[idx]
         h = self._u_dense[1] - self._u_dense[0]
         for _ in range(newton_steps):
-            c, d1, d2 = self._spline(u), self._d1(u), self._d2(u)
+            c, d1, d2 = self._eval(u)
             diff = c - p
             F = np.einsum("ij,ij->i", d1, diff)
             dF = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", d2, diff)
             step = np.where(dF > 0, F / np.where(dF > 0, dF, 1.0), 0.0)
             u = u - np.clip(step, -h, h)  # stay in the basin the k-d tree found
-            if self.closed:
-                u = np.mod(u, self.u_end)
-            else:
-                u = np.clip(u, 0.0, self.u_end)
-        c, d1, d2 = self._spline(u), self._d1(u), self._d2(u)
+            u = np.mod(u, self.u_end) if self.closed else np.clip(u, 0.0, self.u_end)
+            if np.all(np.abs(step) < 1e-13 * (1.0 + self.u_end)):
+                break
+        c, d1, d2 = self._eval(u)
         speed2 = np.einsum("ij,ij->i", d1, d1)
         denom = speed2 + np.einsum("ij,ij->i", d2, c - p)
         scale = np.where(denom > 0.5 * speed2, speed2 / np.maximum(denom, 1e-300), 2.0)
@@ -104,7 +179,7 @@ class Curve:
             at_end = (u <= 0.0) | (u >= self.u_end)
             scale = np.where(at_end, 0.0, scale)
         t = d1 / np.sqrt(speed2)[:, None]
-        return ClosestPoint(
+        result = ClosestPoint(
             x=c[:, 0].reshape(shape),
             y=c[:, 1].reshape(shape),
             s=self._s(u).reshape(shape),
@@ -112,3 +187,5 @@ class Curve:
             ty=t[:, 1].reshape(shape),
             arc_gradient_scale=scale.reshape(shape),
         )
+        self._last = (key, result)
+        return result

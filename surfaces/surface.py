@@ -9,6 +9,7 @@ the obstacles of its own and the eight neighbouring cells: far obstacles cost no
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ class ObstacleIndex:
             buckets[self._cell_of(self.xo[k], self.yo[k])].append(k)
         self._buckets = {c: np.array(v) for c, v in buckets.items()}
         self._near_cache: dict[tuple[int, int], NDArray] = {}
+        self._lists = tuple(a.tolist() for a in (self.xo, self.yo, self.amp, self.beta, self.R2))
 
     def _cell_of(self, x: float, y: float) -> tuple[int, int]:
         return int(np.floor(x / self.cell)), int(np.floor(y / self.cell))
@@ -55,6 +57,22 @@ class ObstacleIndex:
             hit = np.concatenate(parts) if parts else np.zeros(0, dtype=int)
             self._near_cache[cell] = hit
         return hit
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        """Sum of the bumps' gradients at one point, in plain floats (the live loop's path)."""
+        if self.count == 0:
+            return 0.0, 0.0
+        k = self.near((math.floor(x / self.cell), math.floor(y / self.cell)))
+        gx = gy = 0.0
+        xo, yo, amp, beta, R2 = self._lists
+        for i in k.tolist():
+            dx, dy = x - xo[i], y - yo[i]
+            r2 = dx * dx + dy * dy
+            if r2 < R2[i]:
+                g = -2.0 * amp[i] / beta[i] * math.exp(-r2 / beta[i])
+                gx += g * dx
+                gy += g * dy
+        return gx, gy
 
     def evaluate(self, x: NDArray, y: NDArray, want_value: bool, want_gradient: bool):
         """Sum of the bumps (value, V_x, V_y) at flat arrays of points; None if not wanted."""
@@ -132,6 +150,15 @@ class Surface:
                 gx, gy = term.gradient(x, y)
                 Gx, Gy = Gx + gx, Gy + gy
         return V, Gx, Gy
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        """(∂V*/∂x, ∂V*/∂y) at one point as floats: the same numbers as :meth:`gradient`."""
+        gx, gy = self._index.gradient_at(x, y)
+        for term in self.base_terms:
+            tx, ty = term.gradient_at(x, y)
+            gx += tx
+            gy += ty
+        return gx, gy
 
     def value(self, x: ArrayLike, y: ArrayLike) -> NDArray:
         """V*(x, y), shape of the broadcast inputs."""

@@ -2,7 +2,8 @@
 
 Each term is a small immutable value: a ``weight`` and named parameters. Every term gives a
 vectorized ``value(x, y)`` and analytic ``gradient(x, y) -> (V_x, V_y)`` over scalars and arrays
-alike (inputs broadcast), and most give ``hessian(x, y) -> (V_xx, V_xy, V_yy)``. Terms add into a
+alike (inputs broadcast), the same gradient for one point in plain floats, ``gradient_at(x, y)``
+(the live loop's fast path), and most give ``hessian(x, y) -> (V_xx, V_xy, V_yy)``. Terms add into a
 :class:`surfaces.surface.Surface`.
 
 This module is pure math on the plane: it knows nothing of vehicles.
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 from typing import ClassVar
 
 import numpy as np
@@ -41,6 +42,9 @@ class GoalBowl:
 
     def gradient(self, x, y):
         x, y = _xy(x, y)
+        return self.weight * (x - self.x_f), self.weight * (y - self.y_f)
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         return self.weight * (x - self.x_f), self.weight * (y - self.y_f)
 
     def hessian(self, x, y):
@@ -74,6 +78,11 @@ class LineTrough:
     def gradient(self, x, y):
         n = self.signed_distance(x, y)
         return -self.weight * n * math.sin(self.beta), self.weight * n * math.cos(self.beta)
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        s, c = math.sin(self.beta), math.cos(self.beta)
+        n = (y - self.y_f) * c - (x - self.x_f) * s
+        return -self.weight * n * s, self.weight * n * c
 
     def hessian(self, x, y):
         x, _ = _xy(x, y)
@@ -120,6 +129,13 @@ class PathTrough:
         e = y - f
         return -self.weight * e * fp, self.weight * e
 
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        if self.shape == "line":
+            return 0.0, self.weight * (y - self.y0)
+        k, A = self.wavenumber, self.amplitude
+        e = y - self.y0 - A * math.sin(k * x)
+        return -self.weight * e * A * k * math.cos(k * x), self.weight * e
+
     def hessian(self, x, y):
         x, y = _xy(x, y)
         f, fp, fpp = self._f(x)
@@ -146,10 +162,12 @@ class Drive:
 
     def gradient(self, x, y):
         x, _ = _xy(x, y)
+        gx, gy = self.gradient_at(0.0, 0.0)
+        return np.full_like(x, gx), np.full_like(x, gy)
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         k = self.weight * self.c
-        return np.full_like(x, -k * math.cos(self.gamma)), np.full_like(
-            x, -k * math.sin(self.gamma)
-        )
+        return -k * math.cos(self.gamma), -k * math.sin(self.gamma)
 
     def hessian(self, x, y):
         x, _ = _xy(x, y)
@@ -192,6 +210,11 @@ class GaussianObstacle:
         g = -(self.weight * self.alpha / self.beta) * np.exp(-(dx * dx + dy * dy) / self.beta)
         return g * dx, g * dy
 
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        dx, dy = x - self.x_o, y - self.y_o
+        g = -(self.weight * self.alpha / self.beta) * math.exp(-(dx * dx + dy * dy) / self.beta)
+        return g * dx, g * dy
+
     def hessian(self, x, y):
         x, y = _xy(x, y)
         dx, dy, b = x - self.x_o, y - self.y_o, self.beta
@@ -222,6 +245,12 @@ class GaussianObstacle:
         return max(R, math.sqrt(self.beta / 2)) * (1 + 1e-9)
 
 
+@lru_cache(maxsize=64)
+def _curve(waypoints: tuple[tuple[float, float], ...], closed: bool) -> Curve:
+    """One curve per distinct path, shared by the path's trough and drive terms."""
+    return Curve(np.array(waypoints, dtype=float), closed=closed)
+
+
 @dataclass(frozen=True)
 class _CurveTerm:
     waypoints: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 0.0))
@@ -234,9 +263,9 @@ class _CurveTerm:
         )
         _ = self.curve  # validates the waypoints now, not at first use
 
-    @cached_property
+    @property
     def curve(self) -> Curve:
-        return Curve(np.array(self.waypoints, dtype=float), closed=self.closed)
+        return _curve(self.waypoints, self.closed)
 
 
 @dataclass(frozen=True)
@@ -258,6 +287,10 @@ class CurveTrough(_CurveTerm):
         x, y = _xy(x, y)
         cp = self.curve.closest(x, y)
         return self.weight * (x - cp.x), self.weight * (y - cp.y)
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        cx, cy, _, _, _ = self.curve.closest_at(x, y)
+        return self.weight * (x - cx), self.weight * (y - cy)
 
 
 @dataclass(frozen=True)
@@ -284,6 +317,11 @@ class CurveDrive(_CurveTerm):
         cp = self.curve.closest(x, y)
         k = -self.weight * self.c * cp.arc_gradient_scale
         return k * cp.tx, k * cp.ty
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        _, _, tx, ty, scale = self.curve.closest_at(x, y)
+        k = -self.weight * self.c * scale
+        return k * tx, k * ty
 
 
 TERM_KINDS = {

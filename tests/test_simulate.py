@@ -95,3 +95,47 @@ def test_the_two_wheeled_robot_follows_the_line_by_torque_matching():
     assert abs(tr.q[-1, 1]) < 1e-3 and tr.qdot[-1, 0] > 0.1
     assert tr.header()[-2:] == ["tau_R", "tau_L"]
     assert np.ptp(s.vehicle.heading_invariant(tr.q)) < 1e-8
+
+
+@pytest.mark.parametrize("saturation", ["componentwise", "norm"])
+def test_fast_disk_loop_matches_the_vectorized_step(saturation):
+    from dynamics import engine
+    from dynamics.control import Gains, VirtualSurfaceController
+    from dynamics.fastloop import DiskLoop
+    from dynamics.integrate import rk4_step, vehicle_rhs
+    from dynamics.vehicles import RollingDisk
+    from surfaces import CurveDrive, CurveTrough, GaussianObstacle, PathTrough, Surface
+
+    wp = ((-5.0, 0.0), (0.0, 2.0), (5.0, -1.0))
+    surface = Surface(
+        (PathTrough("sine"), CurveTrough(wp), CurveDrive(wp), GaussianObstacle(1, 1, 4, 0.7))
+    )
+    disk = RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3)
+    gains = Gains(5.0, 1.5, saturation)
+    fast = DiskLoop(disk, surface.gradient_at, gains)
+    f = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        q = rng.uniform(-4, 4, 4)
+        qd = engine.project_velocity(disk, q, rng.normal(size=4))
+        y = np.concatenate([q, qd])
+        slow = rk4_step(f, 0.0, y, 0.01)
+        slow[4:] = engine.project_velocity(disk, slow[:4], slow[4:])
+        np.testing.assert_allclose(fast.step(y.tolist(), 0.01), slow, rtol=1e-12, atol=1e-12)
+
+
+def test_stepper_stops_on_blow_up_and_keeps_the_last_good_state():
+    from dataclasses import replace
+
+    from app.scenario import DescentSpec
+    from dynamics.control import Gains
+    from dynamics.integrate import BlowUpError
+    from dynamics.vehicles import RollingDisk
+
+    s = replace(BUILTINS["line"], vehicle=RollingDisk(J_spin=1e-9),
+                strategy=DescentSpec(Gains(K_star=1e9, a=0.0)))  # fmt: skip
+    st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=0.005)
+    with pytest.raises(BlowUpError) as err:
+        st.step(10_000)
+    assert np.all(np.isfinite(st.y)) and np.max(np.abs(st.y)) <= 1e8
+    assert err.value.t == pytest.approx(st.t + 0.005)

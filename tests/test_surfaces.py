@@ -302,3 +302,20 @@ def test_ray_that_misses_returns_none():
     _, hf = make_field(2)
     assert hf.intersect_ray([0, 0, 50], [0, 0, 1]) is None  # pointing up
     assert hf.intersect_ray([100, 100, 5], [1, 0, -0.01]) is None  # outside the grid
+
+
+@given(terms, coord, coord)
+def test_one_point_gradient_is_the_vectorized_gradient(term, x, y):
+    gx, gy = term.gradient(x, y)
+    fx, fy = term.gradient_at(x, y)
+    assert isinstance(fx, float) and isinstance(fy, float)
+    assert abs(fx - gx) <= 1e-12 * (1 + abs(gx)) and abs(fy - gy) <= 1e-12 * (1 + abs(gy))
+
+
+@settings(max_examples=30)
+@given(obstacle_fields(), st.floats(-25, 25), st.floats(-25, 25))
+def test_surface_one_point_gradient_matches_with_curves_and_obstacles(obstacles, x, y):
+    surface = Surface((CurveTrough(LOOP, closed=True), CurveDrive(S_CURVE), Drive(), *obstacles))
+    gx, gy = surface.gradient(x, y)
+    fx, fy = surface.gradient_at(x, y)
+    assert abs(fx - gx) < 1e-12 * (1 + abs(gx)) and abs(fy - gy) < 1e-12 * (1 + abs(gy))

@@ -1,7 +1,7 @@
-"""The built-in scenarios: each reproduces one figure of the report exactly as stated.
+"""The built-in scenarios: the report's figures exactly as stated, and the app's demo.
 
-Common to all (report chapter 6): m = ρ = J_spin = J_roll = 1 and the start
-(x, y, θ, φ) = (−6, 4, π/3, 0) at rest.
+The report's (chapter 6): m = ρ = J_spin = J_roll = 1 and the start (x, y, θ, φ) = (−6, 4, π/3, 0)
+at rest. The demo (the app's default) adds a path with obstacles in the way and a goal.
 """
 
 from __future__ import annotations
@@ -11,10 +11,16 @@ import math
 from app.scenario import DescentSpec, OrientSettleSpec, Scenario
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
-from surfaces import Drive, GaussianObstacle, GoalBowl, PathTrough
+from surfaces import CurveDrive, CurveTrough, Drive, GaussianObstacle, GoalBowl, PathTrough
 
-REPORT_START = (("x", -6.0), ("y", 4.0), ("theta", math.pi / 3), ("phi", 0.0),
-                ("thetadot", 0.0), ("phidot", 0.0))  # fmt: skip
+REPORT_START = (
+    ("x", -6.0),
+    ("y", 4.0),
+    ("theta", math.pi / 3),
+    ("phi", 0.0),
+    ("thetadot", 0.0),
+    ("phidot", 0.0),
+)
 
 
 def _report(name, description, strategy, terms, duration):
@@ -66,6 +72,33 @@ BUILTINS: dict[str, Scenario] = {
         ),
     )
 }
+
+
+DEMO_PATH = ((-14.0, 0.0), (-4.0, 2.0), (6.0, -2.0), (16.0, 0.0))
+
+DEMO = Scenario(
+    "demo",
+    "Follow a curved path to the goal at its end, around three bumps that sit in the way "
+    "(alpha = 8, beta = 1.5: steepest slope 2.8 > the drive's 1)",
+    RollingDisk(),
+    (("x", -14.0), ("y", 3.0), ("theta", 0.0), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
+    DescentSpec(Gains(K_star=6.0, a=2.0)),
+    (
+        CurveTrough(DEMO_PATH),
+        CurveDrive(DEMO_PATH, c=1.0),
+        GoalBowl(16.0, 0.0, weight=0.2),
+        GaussianObstacle(-8.0, 1.6, alpha=8.0, beta=1.5),
+        GaussianObstacle(1.0, -0.4, alpha=8.0, beta=1.5),
+        GaussianObstacle(10.0, -1.9, alpha=8.0, beta=1.5),
+    ),
+    60.0,
+)
+"""The app's default: the whole idea at once (a path, obstacles in the way, a goal)."""
+
+REPORT_SCENARIOS = tuple(BUILTINS)
+"""The built-ins that reproduce the report's figures (all but the demo)."""
+BUILTINS[DEMO.name] = DEMO
+DEFAULT = DEMO.name
 
 
 def resolve(name_or_path: str) -> Scenario:

@@ -182,6 +182,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} must be in 0..65535")
+    return value
+
+
+def cmd_app(args: argparse.Namespace) -> int:
+    from app.builtins import DEFAULT
+    from app.server import serve
+
+    scenario = _scenario(args.scenario or DEFAULT)
+    return serve(scenario, args.host, args.port)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="virtual-surfaces",
@@ -191,6 +209,24 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    app_opts = parser.add_argument_group("the live app (runs when no subcommand is given)")
+    app_opts.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1; viser has no authentication)",
+    )
+    app_opts.add_argument(
+        "--port",
+        type=_port,
+        default=8080,
+        help="port (default 8080; 0 picks a free one); a taken port is an error",
+    )
+    app_opts.add_argument(
+        "--scenario",
+        default=None,
+        metavar="FILE",
+        help="a scenario file or built-in name to start with (default: demo)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND")
 
     p = sub.add_parser(
@@ -203,9 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("vehicle", nargs="?", default="all", choices=[*VEHICLES, "all"])
     p.add_argument(
-        "--param", action="append", default=[], metavar="NAME=VALUE",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
         help="a physical parameter, e.g. --param rho=0.5 (repeatable)",
-    )  # fmt: skip
+    )
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("scenario", help="list the built-in scenarios or export one to a file")
@@ -226,10 +265,20 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO")
-    p.add_argument("--t-end", type=_positive_float, default=None, metavar="T",
-                   help="end time in seconds (default 20)")  # fmt: skip
-    p.add_argument("--sample-dt", type=_positive_float, default=0.01, metavar="DT",
-                   help="sample every DT seconds, at t = k DT exactly (default 0.01)")  # fmt: skip
+    p.add_argument(
+        "--t-end",
+        type=_positive_float,
+        default=None,
+        metavar="T",
+        help="end time in seconds (default 20)",
+    )
+    p.add_argument(
+        "--sample-dt",
+        type=_positive_float,
+        default=0.01,
+        metavar="DT",
+        help="sample every DT seconds, at t = k DT exactly (default 0.01)",
+    )
     p.add_argument("--out", metavar="FILE.csv", help="write every sample to a CSV file")
     p.set_defaults(func=cmd_simulate)
 
@@ -237,8 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
         "reproduce",
         help="re-run the report's figures 6.4-6.10; write PNGs and a markdown summary",
     )
-    p.add_argument("--out", default="reproduction", metavar="DIR",
-                   help="output folder (default ./reproduction)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        default="reproduction",
+        metavar="DIR",
+        help="output folder (default ./reproduction)",
+    )
     p.set_defaults(func=cmd_reproduce)
     return parser
 
@@ -246,13 +299,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
     try:
+        if args.command is None:
+            return cmd_app(args)
         return args.func(args)
     except UsageError as exc:
-        print(f"virtual-surfaces {args.command}: error: {exc}", file=sys.stderr)
+        print(
+            f"virtual-surfaces{' ' + args.command if args.command else ''}: error: {exc}",
+            file=sys.stderr,
+        )
         return 2
 
 

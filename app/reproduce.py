@@ -153,8 +153,16 @@ def plot(fig: Figure, s: Scenario, tr: Trajectory, path: Path) -> None:
     ax.contourf(X, Y, surf.value(X, Y), levels=30, cmap="viridis", alpha=0.5)
     ax.plot(x, y, "k-", lw=1.5, label="path")
     step = max(1, len(x) // 25)
-    ax.quiver(x[::step], y[::step], np.cos(th[::step]), np.sin(th[::step]), color="tab:red",
-              scale=25, width=0.004, label="heading")  # fmt: skip
+    ax.quiver(
+        x[::step],
+        y[::step],
+        np.cos(th[::step]),
+        np.sin(th[::step]),
+        color="tab:red",
+        scale=25,
+        width=0.004,
+        label="heading",
+    )
     ax.plot(x[0], y[0], "o", color="tab:blue", label="start")
     goal = s.goal()
     if goal is not None:
@@ -207,9 +215,18 @@ def reproduce(out_dir: Path, progress=None) -> Path:
         tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), s.duration, 0.01)
         png = out_dir / f"fig_{fig.number.replace('.', '_')}_{s.name}.png"
         plot(fig, s, tr, png)
-        lines += [f"## Figure {fig.number}: {s.name}", "", f"Scenario: {s.description}.", "",
-                  f"![Fig {fig.number}]({png.name})", "", f"**The report claims:** {fig.claim}", "",
-                  "**The run shows:**", ""]  # fmt: skip
+        lines += [
+            f"## Figure {fig.number}: {s.name}",
+            "",
+            f"Scenario: {s.description}.",
+            "",
+            f"![Fig {fig.number}]({png.name})",
+            "",
+            f"**The report claims:** {fig.claim}",
+            "",
+            "**The run shows:**",
+            "",
+        ]
         lines += [f"- {t}" for t in findings(fig, s, tr)]
         lines.append("")
         if progress is not None:

@@ -82,9 +82,16 @@ def _table(doc: dict, key: str, path: str = "", default: Any = _MISSING) -> dict
 
 
 def _number(
-    table: dict, key: str, path: str, default: Any = _MISSING, *, low=None, high=None,
-    low_open=False, what="",
-) -> float:  # fmt: skip
+    table: dict,
+    key: str,
+    path: str,
+    default: Any = _MISSING,
+    *,
+    low=None,
+    high=None,
+    low_open=False,
+    what="",
+) -> float:
     """A finite real number (ints accepted), optionally within [low, high] or (low, high]."""
     value = table.get(key, _MISSING)
     where = _where(path, key)
@@ -386,8 +393,11 @@ def _toml_value(v: Any) -> str:
 
 
 def _gains_lines(g: Gains) -> list[str]:
-    return [f"K_star = {_toml_value(g.K_star)}", f"a = {_toml_value(g.a)}",
-            f"saturation = {_toml_value(g.saturation)}"]  # fmt: skip
+    return [
+        f"K_star = {_toml_value(g.K_star)}",
+        f"a = {_toml_value(g.a)}",
+        f"saturation = {_toml_value(g.saturation)}",
+    ]
 
 
 def to_dict(s: Scenario) -> dict:
@@ -398,15 +408,24 @@ def to_dict(s: Scenario) -> dict:
     doc["start"] = dict(s.start)
     g = s.strategy
     if isinstance(g, DescentSpec):
-        doc["strategy"] = {"kind": "descent", "K_star": g.gains.K_star, "a": g.gains.a,
-                           "saturation": g.gains.saturation}  # fmt: skip
+        doc["strategy"] = {
+            "kind": "descent",
+            "K_star": g.gains.K_star,
+            "a": g.gains.a,
+            "saturation": g.gains.saturation,
+        }
     else:
         doc["strategy"] = {
-            "kind": "orient-settle", "x_f": g.x_f, "y_f": g.y_f, "theta_f": g.theta_f,
+            "kind": "orient-settle",
+            "x_f": g.x_f,
+            "y_f": g.y_f,
+            "theta_f": g.theta_f,
             "epsilon": g.epsilon,
-            **{ph: {"K_star": gg.K_star, "a": gg.a, "saturation": gg.saturation}
-               for ph, gg in (("orient", g.orient), ("settle", g.settle))},
-        }  # fmt: skip
+            **{
+                ph: {"K_star": gg.K_star, "a": gg.a, "saturation": gg.saturation}
+                for ph, gg in (("orient", g.orient), ("settle", g.settle))
+            },
+        }
     doc["surface"] = [_write_term(t) for t in s.terms]
     return doc
 

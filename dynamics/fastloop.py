@@ -49,9 +49,16 @@ class DiskLoop:
         c, s = math.cos(th), math.sin(th)
         phdd = tau_phi / self.M
         r = self.rho
-        return [y[4], y[5], thd, phd,
-                r * c * phdd - r * thd * phd * s, r * s * phdd + r * thd * phd * c,
-                tau_theta / self.J_spin, phdd]  # fmt: skip
+        return [
+            y[4],
+            y[5],
+            thd,
+            phd,
+            r * c * phdd - r * thd * phd * s,
+            r * s * phdd + r * thd * phd * c,
+            tau_theta / self.J_spin,
+            phdd,
+        ]
 
     def step(self, y: list[float], h: float) -> list[float]:
         """One RK4 step of size h, then q̇ put back onto D (P_D q̇, eq. 5.4.4 corrected)."""

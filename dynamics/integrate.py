@@ -124,9 +124,16 @@ def solve(
         return dy
 
     sol = scipy.integrate.solve_ivp(
-        guarded, t_span, np.asarray(y0, dtype=float), method=method, t_eval=t_eval,
-        events=events, rtol=rtol, atol=atol, dense_output=False,
-    )  # fmt: skip
+        guarded,
+        t_span,
+        np.asarray(y0, dtype=float),
+        method=method,
+        t_eval=t_eval,
+        events=events,
+        rtol=rtol,
+        atol=atol,
+        dense_output=False,
+    )
     if sol.status == -1:
         raise BlowUpError(sol.t[-1], sol.y[:, -1], f"integrator failed: {sol.message}")
     return Solution(

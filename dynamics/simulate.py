@@ -105,9 +105,14 @@ def simulate(
         t_eval = t_samples[(t_samples >= t0) & (t_samples > last_sample)]
         if t_end > t0:
             sol = solve(
-                vehicle_rhs(vehicle, ctrl), (t0, t_end), y, t_eval=t_eval, events=events,
-                rtol=rtol, atol=atol,
-            )  # fmt: skip
+                vehicle_rhs(vehicle, ctrl),
+                (t0, t_end),
+                y,
+                t_eval=t_eval,
+                events=events,
+                rtol=rtol,
+                atol=atol,
+            )
             ts.append(sol.t)
             ys.append(sol.y)
             taus.append(ctrl.torques(sol.y[:, :n], sol.y[:, n:]) if len(sol.t) else sol.y[:, :0])

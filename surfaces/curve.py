@@ -113,8 +113,9 @@ class Curve:
             h = u - knots[k]
             out = []
             for a, b, c, d in coef[k]:
-                out.append((((a * h + b) * h + c) * h + d, (3 * a * h + 2 * b) * h + c,
-                            6 * a * h + 2 * b))  # fmt: skip
+                out.append(
+                    (((a * h + b) * h + c) * h + d, (3 * a * h + 2 * b) * h + c, 6 * a * h + 2 * b)
+                )
             return out
 
         for _ in range(newton_steps):

@@ -138,8 +138,11 @@ def test_rolling_energy_decreases_at_rate_a_phidot_squared():
     ctrl = VirtualSurfaceController(disk, surface, Gains(8.0, a))
     f = vehicle_rhs(disk, ctrl)
     # augment with ∫ φ̇² dt
-    sol = solve(lambda t, y: np.append(f(t, y[:8]), y[7] ** 2), (0, 20),
-                np.array([-3, 2, 2.0, 0, 0, 0, 1.0, 0, 0]))  # fmt: skip
+    sol = solve(
+        lambda t, y: np.append(f(t, y[:8]), y[7] ** 2),
+        (0, 20),
+        np.array([-3, 2, 2.0, 0, 0, 0, 1.0, 0, 0]),
+    )
     W = rolling_energy(disk, surface, sol.y[:, :4], sol.y[:, 4:8])
     np.testing.assert_allclose(W - W[0], -a * sol.y[:, 8], atol=1e-7)
     assert np.all(np.diff(W) <= 1e-9)

@@ -133,9 +133,10 @@ def test_christoffel_terms_on_a_configuration_dependent_metric():
 def test_free_particle_in_polar_coordinates_moves_on_a_straight_line():
     """Unconstrained, G = diag(1, r²): the engine's Christoffel terms give straight lines."""
     polar = GenericSystem(
-        ("r", "vartheta"), lambda q: np.array([[1 + 0 * q[0], 0 * q[0]], [0 * q[0], q[0] ** 2]]),
+        ("r", "vartheta"),
+        lambda q: np.array([[1 + 0 * q[0], 0 * q[0]], [0 * q[0], q[0] ** 2]]),
         lambda q: np.zeros((0, 2)),
-    )  # fmt: skip
+    )
     y0 = np.array([1.0, 0.0, 0.0, 1.0])  # at (1, 0) moving with velocity (0, 1)
     sol = solve(generic_rhs(polar, lambda t, q, qd: np.zeros(2)), (0, 2), y0, t_eval=[2.0])
     r, vt = sol.y[-1, :2]

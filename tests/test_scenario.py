@@ -95,44 +95,107 @@ def with_(text: str, old: str, new: str) -> str:
 
 
 BAD = [
-    (with_(GOOD, 'kind = "disk"', 'kind = "car"'), "vehicle.kind = 'car': must be one of 'disk', 'robot'"),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "car"'),
+        "vehicle.kind = 'car': must be one of 'disk', 'robot'",
+    ),
     (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nmass = 2.0'), "vehicle.mass: unknown key"),
-    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = -1.0'), "vehicle.m = -1.0: must be a number > 0"),
-    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nrho = 0.0'), "vehicle.rho = 0.0: must be a number > 0"),
-    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_spin = "1"'), "vehicle.J_spin = '1': must be a number"),
-    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_roll = nan'), "vehicle.J_roll = nan: must be a finite number"),
-    (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = inf'), "vehicle.m = inf: must be a finite number"),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = -1.0'),
+        "vehicle.m = -1.0: must be a number > 0",
+    ),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "disk"\nrho = 0.0'),
+        "vehicle.rho = 0.0: must be a number > 0",
+    ),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_spin = "1"'),
+        "vehicle.J_spin = '1': must be a number",
+    ),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_roll = nan'),
+        "vehicle.J_roll = nan: must be a finite number",
+    ),
+    (
+        with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = inf'),
+        "vehicle.m = inf: must be a finite number",
+    ),
     (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = true'), "vehicle.m = True: must be a number"),
     (with_(GOOD, "x = 1.0", "x = 1.0\npsi_R = 2.0"), "start.psi_R: unknown key"),
-    (with_(GOOD, "x = 1.0", "x = 1e300"), "start.x = 1e+300: must be a number >= -1e+06 and <= 1e+06"),
+    (
+        with_(GOOD, "x = 1.0", "x = 1e300"),
+        "start.x = 1e+300: must be a number >= -1e+06 and <= 1e+06",
+    ),
     (with_(GOOD, "a = 2", "a = -2"), "strategy.a = -2: must be a number >= 0"),
     (with_(GOOD, "K_star = 6", "K_star = [6]"), "strategy.K_star = [6]: must be a number"),
     (with_(GOOD, 'kind = "descent"', 'kind = "teleport"'), "strategy.kind = 'teleport'"),
-    (with_(GOOD, 'kind = "descent"', 'kind = "descent"\nepsilon = 0.1'), "strategy.epsilon: unknown key"),
-    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = 0.0'), "surface[0].beta = 0.0: must be a number > 0"),
-    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = -1.0'), "surface[0].beta = -1.0: must be a number > 0"),
-    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nweight = 0'), "surface[0].weight = 0: must be a number > 0"),
-    (with_(GOOD, 'kind = "obstacle"', 'kind = "volcano"'), "surface[0].kind = 'volcano': must be one of"),
-    (with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nradius = 1.0'), "surface[0].radius: unknown key"),
-    (with_(GOOD, 'x_o = 1.0', 'x_o = "left"'), "surface[0].x_o = 'left': must be a number"),
-    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1]]\n', "surface[1].waypoints[1] = [1]: must be an [x, y] pair"),
-    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [0, 0]]\n', "surface[1]: waypoints: two consecutive waypoints coincide"),
-    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1, 1]]\nclosed = true\n', "surface[1]: waypoints: 2 distinct points given"),
-    (GOOD + '[[surface]]\nkind = "curve"\nwaypoints = 3\n', "surface[1].waypoints = 3: must be a list"),
-    (GOOD + '[[surface]]\nkind = "path"\nshape = "zigzag"\n', "surface[1].shape = 'zigzag': must be one of 'line', 'sine'"),
+    (
+        with_(GOOD, 'kind = "descent"', 'kind = "descent"\nepsilon = 0.1'),
+        "strategy.epsilon: unknown key",
+    ),
+    (
+        with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = 0.0'),
+        "surface[0].beta = 0.0: must be a number > 0",
+    ),
+    (
+        with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = -1.0'),
+        "surface[0].beta = -1.0: must be a number > 0",
+    ),
+    (
+        with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nweight = 0'),
+        "surface[0].weight = 0: must be a number > 0",
+    ),
+    (
+        with_(GOOD, 'kind = "obstacle"', 'kind = "volcano"'),
+        "surface[0].kind = 'volcano': must be one of",
+    ),
+    (
+        with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nradius = 1.0'),
+        "surface[0].radius: unknown key",
+    ),
+    (with_(GOOD, "x_o = 1.0", 'x_o = "left"'), "surface[0].x_o = 'left': must be a number"),
+    (
+        GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1]]\n',
+        "surface[1].waypoints[1] = [1]: must be an [x, y] pair",
+    ),
+    (
+        GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [0, 0]]\n',
+        "surface[1]: waypoints: two consecutive waypoints coincide",
+    ),
+    (
+        GOOD + '[[surface]]\nkind = "curve"\nwaypoints = [[0, 0], [1, 1]]\nclosed = true\n',
+        "surface[1]: waypoints: 2 distinct points given",
+    ),
+    (
+        GOOD + '[[surface]]\nkind = "curve"\nwaypoints = 3\n',
+        "surface[1].waypoints = 3: must be a list",
+    ),
+    (
+        GOOD + '[[surface]]\nkind = "path"\nshape = "zigzag"\n',
+        "surface[1].shape = 'zigzag': must be one of 'line', 'sine'",
+    ),
     (GOOD + "surprise = 1\n", "surface[0].surprise: unknown key"),
     ("name = 3\n[vehicle]\nkind='disk'\n", "name = 3: must be a string"),
     ("[start]\nx = 1.0\n", "vehicle: missing; a table is required"),
     ("vehicle = 3\n", "vehicle = 3: must be a table"),
-    ("[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\nepsilon=0\n", "strategy.epsilon = 0: must be a number > 0 and <= 3.14"),
-    ("[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\n[strategy.orient]\nk=1\n", "strategy.orient.k: unknown key"),
+    (
+        "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\nepsilon=0\n",
+        "strategy.epsilon = 0: must be a number > 0 and <= 3.14",
+    ),
+    (
+        "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\n[strategy.orient]\nk=1\n",
+        "strategy.orient.k: unknown key",
+    ),
     ("[vehicle]\nkind='disk'\nduration = 0\n", "vehicle.duration: unknown key"),
     ("duration = -1\n[vehicle]\nkind='disk'\n", "duration = -1: must be a number > 0"),
     ("[vehicle]\nkind='disk'\n[[surface]]\n", "surface[0].kind: missing"),
     ("[vehicle]\nkind='disk'\nsurface = 1\n", "vehicle.surface: unknown key"),
-    ("[vehicle]\nkind='disk'\n[surface]\nkind='goal'\n", "surface = {'kind': 'goal'}: must be an array of tables"),
+    (
+        "[vehicle]\nkind='disk'\n[surface]\nkind='goal'\n",
+        "surface = {'kind': 'goal'}: must be an array of tables",
+    ),
     ("this is not toml", "not valid TOML"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("text, message", BAD)

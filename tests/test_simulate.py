@@ -5,15 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS
+from app.builtins import BUILTINS, REPORT_SCENARIOS
 from dynamics.simulate import Stepper, simulate
 from dynamics.strategies import wrap_angle
 
 
 def run(name, t_end=None, **kw):
     s = BUILTINS[name]
-    return s, simulate(s.vehicle, s.strategy_object(), s.initial_state(),
-                       t_end or s.duration, **kw)  # fmt: skip
+    return s, simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end or s.duration, **kw)
 
 
 def test_samples_are_exactly_k_dt():
@@ -22,11 +21,22 @@ def test_samples_are_exactly_k_dt():
     assert np.array_equal(tr.t, np.arange(301) * 0.01)
     _, tr = run("orient-settle", 3.0, sample_dt=0.01)  # a switch in between keeps the grid
     assert np.array_equal(tr.t, np.arange(301) * 0.01)
-    assert tr.header() == ["t", "x", "y", "theta", "phi", "xdot", "ydot", "thetadot", "phidot",
-                           "tau_theta", "tau_phi"]  # fmt: skip
+    assert tr.header() == [
+        "t",
+        "x",
+        "y",
+        "theta",
+        "phi",
+        "xdot",
+        "ydot",
+        "thetadot",
+        "phidot",
+        "tau_theta",
+        "tau_phi",
+    ]
 
 
-@pytest.mark.parametrize("name", list(BUILTINS))
+@pytest.mark.parametrize("name", REPORT_SCENARIOS)
 def test_default_tolerances_agree_with_1000x_tighter_over_100_s(name):
     _s, a = run(name, 100.0)
     _, b = run(name, 100.0, rtol=1e-13, atol=1e-15)
@@ -89,8 +99,11 @@ def test_the_two_wheeled_robot_follows_the_line_by_torque_matching():
 
     from dynamics.vehicles import TwoWheeledRobot
 
-    s = replace(BUILTINS["line"], vehicle=TwoWheeledRobot(),
-                start=(("x", -6.0), ("y", 4.0), ("theta", np.pi / 3)))  # fmt: skip
+    s = replace(
+        BUILTINS["line"],
+        vehicle=TwoWheeledRobot(),
+        start=(("x", -6.0), ("y", 4.0), ("theta", np.pi / 3)),
+    )
     tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 40.0)
     assert abs(tr.q[-1, 1]) < 1e-3 and tr.qdot[-1, 0] > 0.1
     assert tr.header()[-2:] == ["tau_R", "tau_L"]
@@ -132,8 +145,11 @@ def test_stepper_stops_on_blow_up_and_keeps_the_last_good_state():
     from dynamics.integrate import BlowUpError
     from dynamics.vehicles import RollingDisk
 
-    s = replace(BUILTINS["line"], vehicle=RollingDisk(J_spin=1e-9),
-                strategy=DescentSpec(Gains(K_star=1e9, a=0.0)))  # fmt: skip
+    s = replace(
+        BUILTINS["line"],
+        vehicle=RollingDisk(J_spin=1e-9),
+        strategy=DescentSpec(Gains(K_star=1e9, a=0.0)),
+    )
     st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=0.005)
     with pytest.raises(BlowUpError) as err:
         st.step(10_000)

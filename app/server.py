@@ -1,0 +1,122 @@
+"""Start the live app: a viser server on loopback, the render loop, a clean stop on Ctrl-C."""
+
+from __future__ import annotations
+
+import errno
+import socket
+import sys
+import threading
+from dataclasses import dataclass
+
+from app.scenario import Scenario
+from app.state import AppState
+
+LOOPBACK = {"127.0.0.1", "localhost", "::1"}
+
+NO_AUTH_WARNING = (
+    "warning: binding {host}: anyone who can reach this port controls the app (viser has no "
+    "authentication). To keep it private, bind 127.0.0.1 and use an SSH tunnel: "
+    "ssh -L {port}:127.0.0.1:{port} this-host"
+)
+
+
+class PortInUse(RuntimeError):
+    pass
+
+
+def check_port_free(host: str, port: int) -> None:
+    """Raise PortInUse when (host, port) cannot be bound (viser would silently move on)."""
+    if port == 0:
+        return
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        # as servers do: a port in TIME_WAIT from an earlier run is free, a listening one is not
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError as exc:
+            if exc.errno in (errno.EADDRINUSE, errno.EACCES):
+                raise PortInUse(
+                    f"port {port} on {host} is in use; choose another with --port "
+                    f"(or --port 0 for any free port)"
+                ) from None
+            raise
+
+
+@dataclass
+class App:
+    """A running app: the viser server, the state, the viewer and its loop thread."""
+
+    server: object
+    state: AppState
+    viewer: object
+    thread: threading.Thread
+    stop_event: threading.Event
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        self.thread.join(timeout=5)
+        self.server.stop()
+
+
+def start(
+    scenario: Scenario,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    *,
+    fps: float = 40.0,
+    resolution: int = 128,
+    save_dir=None,
+) -> App:
+    """Start the server and the render loop in a thread; return the running :class:`App`."""
+    import viser
+
+    from app.viewer import Viewer
+
+    check_port_free(host, port)
+    server = viser.ViserServer(host=host, port=port, verbose=False)
+    state = AppState(scenario, resolution=resolution)
+    viewer = Viewer(server, state, save_dir=save_dir)
+    stop_event = threading.Event()
+    thread = threading.Thread(
+        target=viewer.run, args=(stop_event, fps), name="sim-loop", daemon=True
+    )
+    thread.start()
+    return App(server, state, viewer, thread, stop_event)
+
+
+def serve(scenario: Scenario, host: str, port: int) -> int:
+    """Run until Ctrl-C. Returns the exit status."""
+    if host not in LOOPBACK:
+        print(NO_AUTH_WARNING.format(host=host, port=port or 8080), file=sys.stderr)
+    try:
+        app = start(scenario, host, port)
+    except PortInUse as exc:
+        print(f"virtual-surfaces: error: {exc}", file=sys.stderr)
+        return 1
+    real = app.port
+    shown = f"[{host}]" if ":" in host else host
+    print(
+        f"virtual-surfaces: serving '{scenario.name}' at http://{shown}:{real}  (Ctrl-C to stop)",
+        flush=True,
+    )
+    if port not in (0, real):
+        print(f"note: port {port} was taken at the last moment; using {real}", flush=True)
+    import signal
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    try:
+        while app.thread.is_alive():
+            app.thread.join(timeout=0.5)
+    except KeyboardInterrupt:
+        print("\nvirtual-surfaces: stopping", flush=True)
+    finally:
+        app.stop()
+    return 0

@@ -1,0 +1,944 @@
+"""The viser front end: the surface, the rolling disk, the controls and the plots.
+
+Callbacks only ask :class:`app.state.AppState` for changes (which validates them under its
+lock); one render loop reads a snapshot of the state and updates the scene and the GUI. A
+refused edit is shown to the browser that made it, and its input goes back to the state's value.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import viser
+import viser.uplot
+
+from app.builtins import BUILTINS
+from app.glb import mesh_glb
+from app.scenario import DescentSpec, OrientSettleSpec, ScenarioError, dumps, load, loads, save
+from app.state import RANGES, AppState, EditError, RingBuffer
+from surfaces import TERM_KINDS
+from surfaces.colormap import colormap
+
+CLICK_MODES = ("place obstacle", "remove obstacle", "select obstacle", "set start", "nothing")
+TERM_LABELS = {
+    "goal": "goal bowl",
+    "line": "line trough",
+    "path": "path trough (PT-1/PT-2)",
+    "drive": "drive -c x",
+    "curve": "curve trough (waypoints)",
+    "curve_drive": "drive along curve",
+    "obstacle": "Gaussian obstacle",
+}
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+def _quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return (
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+
+
+def wheel_quaternion(theta: float, phi: float):
+    """Rz(θ)·Rx(π/2)·Rz(−φ): axle horizontal, perpendicular to the heading, rolled by φ."""
+    qz = (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
+    qx = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)
+    qr = (math.cos(-phi / 2), 0.0, 0.0, math.sin(-phi / 2))
+    return _quat_mul(_quat_mul(qz, qx), qr)
+
+
+def scenarios_folder() -> Path:
+    """Where the GUI saves scenario files: $XDG_DATA_HOME/virtual-surfaces/scenarios."""
+    import os
+
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "virtual-surfaces" / "scenarios"
+
+
+class Viewer:
+    """Binds one :class:`AppState` to one viser server (shared by every browser)."""
+
+    def __init__(self, server: viser.ViserServer, state: AppState, *, save_dir: Path | None = None):
+        self.server = server
+        self.state = state
+        self.save_dir = save_dir or scenarios_folder()
+        self._local = threading.local()
+        self._seen = (-1, -1, -1)
+        self._dynamic: list = []
+        self._obstacle_widgets: list = []
+        self._frame = 0
+        self.frame_intervals = RingBuffer(1, 2000)
+        """Wall time between rendered frames (seconds), for measurements."""
+        self.selected_obstacle: int | None = None
+        server.scene.set_up_direction("+z")
+        self._camera_grid = None
+        self._build_scene()
+        self._build_gui()
+        self._draw_markers()
+        with state.lock:
+            self._seen = (state.structure_version, state.obstacle_version, state.surface_version)
+        server.scene.on_click()(self._on_click)
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def _syncing(self) -> bool:
+        return getattr(self._local, "syncing", False)
+
+    def _set(self, handle, value) -> None:
+        """Set a GUI value from the state without re-entering its callback."""
+        self._local.syncing = True
+        try:
+            if handle.value != value:
+                handle.value = value
+        finally:
+            self._local.syncing = False
+
+    def _notify(self, client, title: str, body: str, error: bool = True) -> None:
+        if client is not None:
+            client.add_notification(
+                title, body, auto_close_seconds=6.0, color="red" if error else "blue"
+            )
+
+    def _edit(self, event, fn: Callable, revert: Callable | None = None) -> bool:
+        """Run one state edit for a GUI event; on refusal tell that browser and revert the input."""
+        if self._syncing():
+            return False
+        try:
+            fn()
+            return True
+        except (EditError, ScenarioError) as exc:
+            self._notify(getattr(event, "client", None), "Not applied", str(exc))
+            if revert is not None:
+                revert()
+            return False
+
+    def _number(
+        self,
+        folder,
+        label: str,
+        value: float,
+        key: str,
+        on_change: Callable,
+        step: float | None = None,
+        revert: Callable | None = None,
+        slider: bool = False,
+    ):
+        """A number input (or a slider) whose range is the state's RANGES[key]."""
+        lo, hi = RANGES[key]
+        with folder:
+            if slider:
+                h = self.server.gui.add_slider(
+                    label, lo, hi, step or 0.1, float(np.clip(value, lo, hi))
+                )
+            else:
+                h = self.server.gui.add_number(
+                    label, float(value), min=lo, max=hi, step=step or _step_for(lo, hi)
+                )
+
+        def cb(event, h=h):
+            self._edit(event, lambda: on_change(h.value), revert or (lambda: None))
+
+        h.on_update(cb)
+        return h
+
+    # -- scene -----------------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        s = self.server.scene
+        self.mesh = s.add_glb("/surface", self._surface_glb())
+        self._aim_cameras(move_clients=False)
+        self.grid_handle = None
+        self._place_grid()
+        rho = self.state.scenario.vehicle.rho
+        self.disk = s.add_frame("/disk", show_axes=False)
+        self._build_disk(rho)
+        n = self.state.trail.size
+        fade = np.linspace(0.15, 1.0, n - 1)[:, None] * np.array([230, 80, 30])
+        self._trail_colors = np.repeat(fade[:, None, :], 2, axis=1).astype(np.uint8)
+        self.trail = s.add_line_segments(
+            "/trail", np.zeros((n - 1, 2, 3), np.float32), self._trail_colors, thickness=0.08
+        )
+        self.overlays = s.add_arrows(
+            "/overlays",
+            np.zeros((4, 2, 3), np.float32),
+            np.zeros((4, 3), np.uint8),
+            shaft_radius=0.06,
+            head_radius=0.16,
+            head_length=0.35,
+        )
+        self.spin_arc = s.add_spline_catmull_rom(
+            "/spin_arc", np.zeros((12, 3)), color=(40, 160, 60), thickness=0.06
+        )
+        self.labels = {
+            k: s.add_label(f"/label_{k}", k, font_screen_scale=0.8) for k in ("X1", "X2")
+        }
+        self.goal = s.add_icosphere("/goal", radius=0.35, color=(250, 200, 20))
+        self.obstacle_points = s.add_point_cloud(
+            "/obstacles",
+            np.zeros((1, 3), np.float32),
+            colors=(220, 30, 30),
+            point_size=0.3,
+            point_shape="circle",
+        )
+        self.start_marker = s.add_icosphere("/start", radius=0.2, color=(40, 110, 220))
+
+    def _build_disk(self, rho: float) -> None:
+        s = self.server.scene
+        for name in ("wheel", "spoke1", "spoke2", "marker"):
+            try:
+                s.remove_by_name(f"/disk/{name}")
+            except Exception:
+                pass
+        s.add_cylinder("/disk/wheel", radius=rho, height=0.3 * rho, color=(60, 60, 70))
+        s.add_box(
+            "/disk/spoke1",
+            dimensions=(2 * rho * 0.95, 0.12 * rho, 0.32 * rho),
+            color=(240, 240, 240),
+        )
+        s.add_box(
+            "/disk/spoke2",
+            dimensions=(0.12 * rho, 2 * rho * 0.95, 0.32 * rho),
+            color=(240, 240, 240),
+        )
+        s.add_icosphere(
+            "/disk/marker",
+            radius=0.16 * rho,
+            color=(250, 60, 40),
+            position=(0.85 * rho, 0.0, 0.17 * rho),
+        )
+        self._disk_rho = rho
+
+    def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """A view of the whole region from the south, above: (position, look_at)."""
+        g = self.state.grid
+        cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
+        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
+        return (cx, cy - 0.85 * size, 0.75 * size), (cx, cy, 0.0)
+
+    def _aim_cameras(self, move_clients: bool) -> None:
+        position, look_at = self.camera_pose()
+        self.server.initial_camera.position = position
+        self.server.initial_camera.look_at = look_at
+        if move_clients:
+            for client in self.server.get_clients().values():
+                client.camera.position = position
+                client.camera.look_at = look_at
+        self._camera_grid = self.state.grid
+
+    def _place_grid(self) -> None:
+        g = self.state.grid
+        if self.grid_handle is not None:
+            self.grid_handle.remove()
+        z0 = float(self.state.display_z(self.state.heightfield.V.min())) - 0.05
+        self.grid_handle = self.server.scene.add_grid(
+            "/ground",
+            width=g.x_max - g.x_min,
+            height=g.y_max - g.y_min,
+            plane="xy",
+            cell_size=1.0,
+            section_size=5.0,
+            position=((g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2, z0),
+        )
+
+    def _surface_glb(self) -> bytes:
+        st = self.state
+        with st.lock:
+            hf = st.heightfield
+            V = hf.V.copy()
+            gx, gy = (a.copy() for a in hf.gradient)
+            zs, v_ref, (lo, hi) = st.z_scale, st.v_ref, st.v_range
+            g = st.grid
+        verts = np.empty((g.ny, g.nx, 3), np.float32)
+        verts[..., 0] = np.linspace(g.x_min, g.x_max, g.nx)[None, :]
+        verts[..., 1] = np.linspace(g.y_min, g.y_max, g.ny)[:, None]
+        verts[..., 2] = zs * (V - v_ref)
+        normals = np.empty_like(verts)
+        normals[..., 0], normals[..., 1], normals[..., 2] = -zs * gx, -zs * gy, 1.0
+        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+        t = (V - lo) / (hi - lo) if hi > lo else np.zeros_like(V)
+        colors = colormap(t.ravel())
+        faces = self._faces(g.nx, g.ny)
+        zmin, zmax = float(verts[..., 2].min()), float(verts[..., 2].max())
+        bounds = ([g.x_min, g.y_min, zmin], [g.x_max, g.y_max, zmax])
+        return mesh_glb(verts.reshape(-1, 3), faces, colors, normals.reshape(-1, 3), bounds=bounds)
+
+    _faces_cache: ClassVar[dict] = {}
+
+    @classmethod
+    def _faces(cls, nx: int, ny: int) -> np.ndarray:
+        key = (nx, ny)
+        if key not in cls._faces_cache:
+            idx = np.arange(nx * ny).reshape(ny, nx)
+            a, b = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
+            c, d = idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+            cls._faces_cache[key] = np.concatenate(
+                [np.stack([a, b, d], 1), np.stack([a, d, c], 1)]
+            ).astype(np.uint32)
+        return cls._faces_cache[key]
+
+    # -- GUI -------------------------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        gui.configure_theme(control_width="large")
+        self.status = gui.add_markdown("starting...")
+        tabs = gui.add_tab_group()
+        self.tab_run = tabs.add_tab("Run", viser.Icon.PLAYER_PLAY)
+        self.tab_vehicle = tabs.add_tab("Vehicle", viser.Icon.CAR)
+        self.tab_surface = tabs.add_tab("Surface", viser.Icon.CHART_AREA)
+        self.tab_obstacles = tabs.add_tab("Obstacles", viser.Icon.BARRIER_BLOCK)
+        self.tab_scenario = tabs.add_tab("Scenario", viser.Icon.FILE)
+        self.tab_plots = tabs.add_tab("Plots", viser.Icon.CHART_LINE)
+        self._build_run_tab()
+        self._build_scenario_tab()
+        self._build_plots()
+        self._rebuild_dynamic()
+
+    def _build_run_tab(self) -> None:
+        gui, st = self.server.gui, self.state
+        with self.tab_run:
+            self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+            self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
+            self.reset_button = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+            self.speed = gui.add_slider("Speed (x real time)", 0.1, 10.0, 0.1, st.speed)
+            self.click_mode = gui.add_dropdown(
+                "Click on surface", CLICK_MODES, initial_value=CLICK_MODES[0]
+            )
+            self.show_force = gui.add_checkbox("Show virtual force", True)
+            self.show_heading = gui.add_checkbox("Show heading", True)
+            self.show_fields = gui.add_checkbox("Show X1, X2 at the disk", False)
+            self.exaggeration = gui.add_slider("Vertical exaggeration", 0.05, 5.0, 0.05, 1.0)
+            self.resolution = gui.add_dropdown(
+                "Mesh resolution", ("64", "128", "192", "256"), initial_value=str(st.resolution)
+            )
+            self.fit_button = gui.add_button("Fit view to scenario")
+
+        @self.play.on_click
+        def _(event) -> None:
+            self._edit(event, lambda: st.set_playing(not st.playing))
+
+        @self.step_button.on_click
+        def _(event) -> None:
+            self._edit(event, st.step_once)
+
+        @self.reset_button.on_click
+        def _(event) -> None:
+            self._edit(event, st.reset)
+
+        @self.speed.on_update
+        def _(event) -> None:
+            self._edit(
+                event,
+                lambda: st.set_speed(self.speed.value),
+                lambda: self._set(self.speed, st.speed),
+            )
+
+        @self.exaggeration.on_update
+        def _(event) -> None:
+            self._edit(
+                event,
+                lambda: st.set_exaggeration(self.exaggeration.value),
+                lambda: self._set(self.exaggeration, st.exaggeration),
+            )
+
+        @self.resolution.on_update
+        def _(event) -> None:
+            self._edit(event, lambda: st.set_resolution(int(self.resolution.value)))
+
+        @self.fit_button.on_click
+        def _(event) -> None:
+            self._edit(event, st.refit)
+
+    def _build_scenario_tab(self) -> None:
+        gui, st = self.server.gui, self.state
+        with self.tab_scenario:
+            self.builtin = gui.add_dropdown(
+                "Built-in",
+                tuple(BUILTINS),
+                initial_value=(st.scenario.name if st.scenario.name in BUILTINS else None),
+            )
+            self.load_builtin = gui.add_button("Load built-in")
+            self.upload = gui.add_upload_button("Load file (.toml)", mime_type=".toml")
+            self.save_name = gui.add_text("Save as", st.scenario.name or "scenario")
+            self.save_button = gui.add_button("Save (download and keep)")
+            gui.add_markdown(f"Saved files go to `{self.save_dir}`.")
+
+        @self.load_builtin.on_click
+        def _(event) -> None:
+            self._edit(event, lambda: st.load(BUILTINS[self.builtin.value]))
+
+        @self.upload.on_upload
+        def _(event) -> None:
+            f = self.upload.value
+
+            def do():
+                if len(f.content) > 10_000_000:
+                    raise ScenarioError(f"{f.name}: larger than 10 MB")
+                try:
+                    text = f.content.decode("utf-8")
+                except UnicodeDecodeError as exc:
+                    raise ScenarioError(f"{f.name}: not UTF-8 text (byte {exc.start})") from None
+                st.load(loads(text))
+
+            if self._edit(event, do):
+                self._notify(event.client, "Loaded", f.name, error=False)
+
+        @self.save_button.on_click
+        def _(event) -> None:
+            name = self.save_name.value.strip()
+            if name.endswith(".toml"):
+                name = name[:-5]
+
+            def do():
+                if not _SAFE_NAME.match(name) or ".." in name:
+                    raise ScenarioError(
+                        f"file name {name!r}: use letters, digits, '_', '-', '.' only (no folders)"
+                    )
+                with st.lock:
+                    scenario = st.scenario
+                self.save_dir.mkdir(parents=True, exist_ok=True)
+                path = self.save_dir / f"{name}.toml"
+                save(scenario, path)
+                if event.client is not None:
+                    event.client.send_file_download(f"{name}.toml", dumps(scenario).encode())
+                self._notify(event.client, "Saved", str(path), error=False)
+
+            self._edit(event, do)
+
+    def _build_plots(self) -> None:
+        gui = self.server.gui
+        empty = np.zeros(2)
+        with self.tab_plots:
+            self.plot_state = gui.add_uplot(
+                data=(empty, empty, empty, empty, empty),
+                series=(
+                    viser.uplot.Series(label="t"),
+                    viser.uplot.Series(label="x", stroke="#1f77b4", width=2),
+                    viser.uplot.Series(label="y", stroke="#ff7f0e", width=2),
+                    viser.uplot.Series(label="theta", stroke="#2ca02c", width=2),
+                    viser.uplot.Series(label="phi", stroke="#d62728", width=2),
+                ),
+                title="configuration",
+                aspect=1.6,
+            )
+            self.plot_tau = gui.add_uplot(
+                data=(empty, empty, empty),
+                series=(
+                    viser.uplot.Series(label="t"),
+                    viser.uplot.Series(label="tau_theta", stroke="#9467bd", width=2),
+                    viser.uplot.Series(label="tau_phi", stroke="#8c564b", width=2),
+                ),
+                title="torques",
+                aspect=1.6,
+            )
+            self.plot_energy = gui.add_uplot(
+                data=(empty, empty, empty),
+                series=(
+                    viser.uplot.Series(label="t"),
+                    viser.uplot.Series(label="V* + kinetic", stroke="#17becf", width=2),
+                    viser.uplot.Series(
+                        label="W = V* + (m rho^2 + J_roll) phidot^2 / 2", stroke="#e377c2", width=2
+                    ),
+                ),
+                title="energy (W never increases)",
+                aspect=1.6,
+            )
+
+    def _clear_dynamic(self) -> None:
+        for h in self._dynamic:
+            try:
+                h.remove()
+            except Exception:
+                pass
+        self._dynamic = []
+
+    def _folder(self, tab, label: str):
+        with tab:
+            f = self.server.gui.add_folder(label)
+        self._dynamic.append(f)
+        return f
+
+    def _rebuild_dynamic(self) -> None:
+        """(Re)build the controls whose shape depends on the scenario: vehicle, gains, terms."""
+        self._clear_dynamic()
+        self.gain_sliders: dict = {}
+        self.term_widgets: dict = {}
+        st = self.state
+        with st.lock:
+            s = st.scenario
+            terms = [(i, t) for i, t in st.terms() if t.kind != "obstacle"]
+        gui = self.server.gui
+        # vehicle
+        fv = self._folder(self.tab_vehicle, f"Vehicle: {s.vehicle.name}")
+        for f in (fld.name for fld in fields(s.vehicle)):
+            self._number(
+                fv,
+                f,
+                getattr(s.vehicle, f),
+                f,
+                lambda v, f=f: st.set_vehicle_param(f, v),
+                revert=self._request_sync,
+            )
+        # strategy and gains
+        fs = self._folder(self.tab_vehicle, "Strategy and gains")
+        with fs:
+            strat = gui.add_dropdown(
+                "Strategy", ("descent", "orient-settle"), initial_value=s.strategy.kind
+            )
+
+        @strat.on_update
+        def _(event) -> None:
+            self._edit(event, lambda: st.set_strategy_kind(strat.value), self._request_sync)
+
+        if isinstance(s.strategy, DescentSpec):
+            self._gain_controls(fs, s.strategy.gains, None)
+        else:
+            o: OrientSettleSpec = s.strategy
+            for name, label in (
+                ("x_f", "goal x_f"),
+                ("y_f", "goal y_f"),
+                ("theta_f", "goal theta_f"),
+                ("epsilon", "switch epsilon"),
+            ):
+                self._number(
+                    fs,
+                    label,
+                    getattr(o, name),
+                    name,
+                    lambda v, n=name: st.set_strategy_param(n, v),
+                    revert=self._request_sync,
+                )
+            self._gain_controls(fs, o.orient, "orient")
+            self._gain_controls(fs, o.settle, "settle")
+        # start pose
+        fp = self._folder(self.tab_vehicle, "Start pose (also: click mode 'set start')")
+        start = dict(s.start)
+        for c in s.vehicle.coordinates:
+            key = c if c in RANGES else "phi"
+            self._number(
+                fp,
+                f"start {c}",
+                start.get(c, 0.0),
+                key,
+                lambda v, c=c: st.set_start(**{c: v}),
+                revert=self._request_sync,
+            )
+        # surface terms
+        with self.tab_surface:
+            add_kind = gui.add_dropdown(
+                "New term", tuple(TERM_LABELS[k] for k in TERM_KINDS if k != "obstacle")
+            )
+            add = gui.add_button("Add term", icon=viser.Icon.PLUS)
+        self._dynamic += [add_kind, add]
+
+        @add.on_click
+        def _(event) -> None:
+            kind = next(k for k, v in TERM_LABELS.items() if v == add_kind.value)
+            self._edit(event, lambda: st.add_term(kind))
+
+        for term_id, term in terms:
+            self._term_controls(term_id, term)
+        self._rebuild_obstacles()
+
+    def _gain_controls(self, folder, gains, phase: str | None) -> None:
+        st, gui = self.state, self.server.gui
+        tag = f" ({phase})" if phase else ""
+        self.gain_sliders[(phase, "K_star")] = self._number(
+            folder,
+            f"K*{tag}",
+            gains.K_star,
+            "K_star",
+            lambda v: st.set_gain("K_star", v, phase),
+            revert=self._request_sync,
+            slider=True,
+        )
+        self.gain_sliders[(phase, "a")] = self._number(
+            folder,
+            f"a{tag}",
+            gains.a,
+            "a",
+            lambda v: st.set_gain("a", v, phase),
+            revert=self._request_sync,
+            slider=True,
+        )
+        with folder:
+            sat = gui.add_dropdown(
+                f"saturation{tag}", ("componentwise", "norm"), initial_value=gains.saturation
+            )
+
+        @sat.on_update
+        def _(event) -> None:
+            self._edit(
+                event, lambda: st.set_gain("saturation", sat.value, phase), self._request_sync
+            )
+
+    def _term_controls(self, term_id: int, term) -> None:
+        st, gui = self.state, self.server.gui
+        f = self._folder(self.tab_surface, f"#{term_id} {TERM_LABELS[term.kind]}")
+        for name in (f.name for f in fields(term)):
+            value = getattr(term, name)
+            if name == "shape":
+                with f:
+                    h = gui.add_dropdown("shape", term.SHAPES, initial_value=value)
+                h.on_update(
+                    lambda e, h=h: self._edit(
+                        e, lambda: st.update_term(term_id, shape=h.value), self._request_sync
+                    )
+                )
+            elif name == "closed":
+                with f:
+                    h = gui.add_checkbox("closed loop", value)
+                h.on_update(
+                    lambda e, h=h: self._edit(
+                        e, lambda: st.update_term(term_id, closed=h.value), self._request_sync
+                    )
+                )
+            elif name == "waypoints":
+                with f:
+                    h = gui.add_text(
+                        "waypoints x,y; x,y; ...", "; ".join(f"{a:g},{b:g}" for a, b in value)
+                    )
+
+                def on_wp(e, h=h):
+                    def do():
+                        try:
+                            pts = [
+                                tuple(float(v) for v in p.split(","))
+                                for p in h.value.split(";")
+                                if p.strip()
+                            ]
+                        except ValueError:
+                            raise EditError(
+                                f"waypoints {h.value!r}: write x,y pairs separated by ';'"
+                            ) from None
+                        if any(len(p) != 2 for p in pts):
+                            raise EditError(f"waypoints {h.value!r}: each point needs exactly x,y")
+                        st.update_term(term_id, waypoints=pts)
+
+                    self._edit(e, do, self._request_sync)
+
+                h.on_update(on_wp)
+            else:
+                key = "line_beta" if (term.kind == "line" and name == "beta") else name
+                self._number(
+                    f,
+                    name,
+                    value,
+                    key,
+                    lambda v, n=name: st.update_term(term_id, **{n: v}),
+                    revert=self._request_sync,
+                )
+        with f:
+            rm = gui.add_button("Remove term", icon=viser.Icon.TRASH, color="red")
+        rm.on_click(lambda e: self._edit(e, lambda: st.remove_term(term_id)))
+
+    def _rebuild_obstacles(self) -> None:
+        for h in self._obstacle_widgets:
+            try:
+                h.remove()
+            except Exception:
+                pass
+        self._obstacle_widgets = []
+        st, gui = self.state, self.server.gui
+        obstacles = st.obstacles()
+        ids = [i for i, _ in obstacles]
+        if self.selected_obstacle not in ids:
+            self.selected_obstacle = ids[-1] if ids else None
+        with self.tab_obstacles:
+            w = []
+            w.append(
+                gui.add_markdown(
+                    f"**{len(obstacles)} obstacles.** Click the surface to place one "
+                    "(mode 'place obstacle' on the Run tab)."
+                )
+            )
+            a = gui.add_number(
+                "new obstacle alpha",
+                st.default_alpha,
+                min=RANGES["alpha"][0],
+                max=RANGES["alpha"][1],
+                step=0.1,
+            )
+            b = gui.add_number(
+                "new obstacle beta",
+                st.default_beta,
+                min=RANGES["beta"][0],
+                max=RANGES["beta"][1],
+                step=0.05,
+            )
+            clear = gui.add_button("Clear all obstacles", icon=viser.Icon.TRASH, color="red")
+            w += [a, b, clear]
+        a.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(alpha=a.value)))
+        b.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(beta=b.value)))
+        clear.on_click(lambda e: self._edit(e, st.clear_obstacles))
+        sel = dict(obstacles).get(self.selected_obstacle)
+        if sel is not None:
+            with self.tab_obstacles:
+                f = gui.add_folder(f"Selected: obstacle #{self.selected_obstacle}")
+            w.append(f)
+            oid = self.selected_obstacle
+            for name in ("x_o", "y_o", "alpha", "beta"):
+                self._number(
+                    f,
+                    name,
+                    getattr(sel, name),
+                    name,
+                    lambda v, n=name: st.update_term(oid, **{n: v}),
+                    revert=self._request_sync,
+                )
+        with self.tab_obstacles:
+            lst = gui.add_folder("All obstacles (click to delete)")
+        w.append(lst)
+        for oid, o in obstacles[:40]:
+            with lst:
+                btn = gui.add_button(
+                    f"✕ #{oid} at ({o.x_o:.2f}, {o.y_o:.2f}) a={o.alpha:g} b={o.beta:g}"
+                )
+            btn.on_click(lambda e, oid=oid: self._edit(e, lambda: st.remove_obstacle(oid)))
+        if len(obstacles) > 40:
+            with lst:
+                w.append(
+                    gui.add_markdown(
+                        f"... and {len(obstacles) - 40} more (remove by clicking them)"
+                    )
+                )
+        self._obstacle_widgets = w
+
+    def _request_sync(self) -> None:
+        """After a refused edit: rebuild the inputs from the state (on the render thread)."""
+        self._seen = (-1, self._seen[1], self._seen[2])
+
+    # -- clicks ----------------------------------------------------------------------------------
+    def hit_point(self, origin, direction):
+        st = self.state
+        with st.lock:
+            zs = st.z_scale
+            return st.heightfield.intersect_ray(origin, direction, zs, -zs * st.v_ref)
+
+    def _on_click(self, event) -> None:
+        mode = self.click_mode.value
+        if mode == "nothing":
+            return
+        hit = self.hit_point(np.asarray(event.ray_origin), np.asarray(event.ray_direction))
+        if hit is None:
+            self._notify(
+                event.client,
+                "Missed the surface",
+                "That click did not hit the surface (sky or beyond its edge); nothing changed.",
+            )
+            return
+        x, y = float(hit[0]), float(hit[1])
+        st = self.state
+        if mode == "place obstacle":
+            self._edit(event, lambda: st.add_obstacle(x, y))
+        elif mode in ("remove obstacle", "select obstacle"):
+            oid = st.nearest_obstacle(x, y)
+            if oid is None:
+                self._notify(
+                    event.client,
+                    "No obstacle there",
+                    f"No obstacle near ({x:.2f}, {y:.2f}).",
+                    error=False,
+                )
+            elif mode == "remove obstacle":
+                self._edit(event, lambda: st.remove_obstacle(oid))
+            else:
+                self.selected_obstacle = oid
+                self._seen = (self._seen[0], -1, self._seen[2])
+        elif mode == "set start":
+            self._edit(event, lambda: st.set_start(x=x, y=y))
+
+    # -- rendering -------------------------------------------------------------------------------
+    def render(self) -> None:
+        snap = self.state.snapshot()
+        st = self.state
+        structure, obstacles, surface = snap.versions
+        if structure != self._seen[0]:
+            self._rebuild_dynamic()
+            self._sync_run_controls()
+            if st.scenario.vehicle.rho != self._disk_rho:
+                self._build_disk(st.scenario.vehicle.rho)
+        elif obstacles != self._seen[1]:
+            self._rebuild_obstacles()
+        if surface != self._seen[2]:
+            self.mesh.glb_data = self._surface_glb()
+            self._place_grid()
+        if st.grid is not self._camera_grid:
+            self._aim_cameras(move_clients=self._camera_grid is not None)
+        if obstacles != self._seen[1] or surface != self._seen[2]:
+            self._draw_markers()
+        self._seen = snap.versions
+        if st.scenario.vehicle.rho != self._disk_rho:
+            self._build_disk(st.scenario.vehicle.rho)
+        with self.server.atomic():
+            self._draw_vehicle(snap)
+        self._draw_status(snap)
+        if self._frame % 4 == 0:
+            self._draw_plots()
+        self._frame += 1
+
+    def _sync_run_controls(self) -> None:
+        st = self.state
+        self._set(self.speed, st.speed)
+        self._set(self.exaggeration, st.exaggeration)
+        if st.scenario.name in BUILTINS:
+            self._set(self.builtin, st.scenario.name)
+
+    def _draw_markers(self) -> None:
+        st = self.state
+        with st.lock:
+            obs = st.obstacles()
+            goal = st.scenario.goal()
+            start = dict(st.scenario.start)
+            surface = st.scenario.surface()
+        if obs:
+            xy = np.array([(o.x_o, o.y_o) for _, o in obs])
+            z = st.display_z(surface.value(xy[:, 0], xy[:, 1])) + 0.3
+            pts = np.column_stack([xy, z]).astype(np.float32)
+            colors = np.tile(np.array([[220, 30, 30]], np.uint8), (len(obs), 1))
+            for k, (i, _) in enumerate(obs):
+                if i == self.selected_obstacle:
+                    colors[k] = (255, 160, 0)
+            self.obstacle_points.points = pts
+            self.obstacle_points.colors = colors
+            self.obstacle_points.visible = True
+        else:
+            self.obstacle_points.visible = False
+        if goal is not None:
+            self.goal.position = (
+                goal[0],
+                goal[1],
+                float(st.display_z(surface.value(*goal))) + 0.35,
+            )
+            self.goal.visible = True
+        else:
+            self.goal.visible = False
+        sx, sy = start.get("x", 0.0), start.get("y", 0.0)
+        self.start_marker.position = (sx, sy, float(st.display_z(surface.value(sx, sy))) + 0.2)
+
+    def _draw_vehicle(self, snap) -> None:
+        st = self.state
+        n = st.scenario.vehicle.n
+        q = snap.y[:n]
+        x, y, th = float(q[0]), float(q[1]), float(q[2])
+        rho = self._disk_rho
+        with st.lock:
+            surface = st.stepper.controller.surface
+            zs, v_ref = st.z_scale, st.v_ref
+            trail_z = (
+                st.heightfield.sample(snap.trail[:, 0], snap.trail[:, 1])
+                if len(snap.trail)
+                else np.zeros(0)
+            )
+        zc = zs * (float(surface.value(x, y)) - v_ref)
+        self.disk.position = (x, y, zc + rho)
+        self.disk.wxyz = wheel_quaternion(th, float(q[3]))
+        # trail: oldest to newest, padded with the oldest point
+        m = self.state.trail.size
+        if len(snap.trail) >= 2:
+            P = np.column_stack([snap.trail, zs * (trail_z - v_ref) + 0.05]).astype(np.float32)
+            if len(P) < m:
+                P = np.concatenate([np.repeat(P[:1], m - len(P), axis=0), P])
+            self.trail.points = np.stack([P[:-1], P[1:]], axis=1)
+        # overlays: force, heading, X1 (planar part), [X1, X2] direction
+        base = np.array([x, y, zc + 0.15])
+        gx, gy = snap.V_grad
+        arrows, colors = [], []
+        if self.show_force.value:
+            f = np.array([-gx, -gy, 0.0])
+            norm = np.linalg.norm(f)
+            f = f / norm * min(3.0, 1.0 + norm) if norm > 1e-9 else f
+            arrows.append((base, base + f))
+            colors.append((200, 30, 200))
+        if self.show_heading.value:
+            h = np.array([math.cos(th), math.sin(th), 0.0]) * 2.0 * rho
+            up = np.array([0.0, 0.0, 2.2 * rho])
+            arrows.append((base + up, base + up + h))
+            colors.append((30, 120, 250))
+        fields_on = self.show_fields.value
+        if fields_on:
+            X1 = np.array([rho * math.cos(th), rho * math.sin(th), 0.0]) * 1.5
+            lift = np.array([0.0, 0.0, 0.1])
+            arrows.append((base + lift, base + lift + X1))
+            colors.append((250, 140, 0))
+        while len(arrows) < 4:
+            arrows.append((base, base))
+            colors.append((0, 0, 0))
+        self.overlays.points = np.array(arrows, dtype=np.float32)
+        self.overlays.colors = np.array(colors, dtype=np.uint8)
+        # X2 = ∂θ: an arc about the vertical axis over the disk
+        self.spin_arc.visible = fields_on
+        self.labels["X1"].visible = fields_on
+        self.labels["X2"].visible = fields_on
+        if fields_on:
+            ang = th + np.linspace(0.3, 1.7 * math.pi, 12)
+            c = np.array([x, y, zc + 2.6 * rho])
+            self.spin_arc.points = np.column_stack(
+                [c[0] + 1.3 * rho * np.cos(ang), c[1] + 1.3 * rho * np.sin(ang), np.full(12, c[2])]
+            )
+            tip = base + [0, 0, 0.1] + np.array([math.cos(th), math.sin(th), 0]) * 1.6 * rho
+            self.labels["X1"].position = tuple(tip)
+            self.labels["X2"].position = (c[0], c[1], c[2] + 0.3)
+
+    def _draw_status(self, snap) -> None:
+        n = self.state.scenario.vehicle.n
+        q = snap.y[:n]
+        self.play.label = "Pause" if snap.playing else "Play"
+        self.play.icon = viser.Icon.PLAYER_PAUSE if snap.playing else viser.Icon.PLAYER_PLAY
+        speed = (
+            f"speed {snap.speed_actual:.2f}x (requested {snap.speed_requested:.2f}x)"
+            if snap.playing
+            else "paused"
+        )
+        text = (
+            f"**t = {snap.t:.2f} s** · phase *{snap.phase}* · {speed}  \n"
+            f"x = {q[0]:.3f}, y = {q[1]:.3f}, theta = {q[2]:.3f}  \n{snap.status}"
+        )
+        if self.status.content != text:
+            self.status.content = text
+
+    def _draw_plots(self) -> None:
+        rows = self.state.history.rows()
+        if len(rows) < 2:
+            return
+        t = rows[:, 0]
+        self.plot_state.data = (t, rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4])
+        self.plot_tau.data = (t, rows[:, 5], rows[:, 6])
+        self.plot_energy.data = (t, rows[:, 7], rows[:, 8])
+
+    # -- the loop --------------------------------------------------------------------------------
+    def run(self, stop: threading.Event, fps: float = 40.0) -> None:
+        """Advance the simulation and draw, paced so that viser's send thread is never starved."""
+        period = 1.0 / fps
+        last = time.perf_counter()
+        prev_frame = None
+        while not stop.is_set():
+            now = time.perf_counter()
+            self.state.advance(min(now - last, 0.25))
+            last = now
+            try:
+                self.render()
+            except Exception as exc:
+                self.state.status = f"display error: {exc}"
+            end = time.perf_counter()
+            if prev_frame is not None:
+                self.frame_intervals.append([end - prev_frame])
+            prev_frame = end
+            stop.wait(max(0.004, period - (end - now)))
+
+
+def _step_for(lo: float, hi: float) -> float:
+    span = hi - lo
+    return 10 ** math.floor(math.log10(span / 1000)) if span > 0 else 0.01
+
+
+__all__ = ["CLICK_MODES", "Viewer", "load", "scenarios_folder"]

@@ -1,0 +1,183 @@
+"""The app against a real viser server (port 0, stopped in teardown), and the CLI that starts it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+import viser
+
+from app.builtins import BUILTINS, DEFAULT
+from app.server import start
+
+
+@pytest.fixture
+def app(tmp_path):
+    a = start(BUILTINS[DEFAULT], port=0, resolution=64, save_dir=tmp_path)
+    yield a
+    a.stop()
+
+
+def wait_for(cond, timeout=5.0):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_server_binds_loopback_on_a_real_port(app):
+    assert app.port > 0
+    with urllib.request.urlopen(f"http://127.0.0.1:{app.port}/", timeout=5) as r:
+        assert r.status == 200
+
+
+def test_the_loop_runs_the_simulation_and_renders(app):
+    t0 = app.state.stepper.t
+    assert wait_for(lambda: app.state.stepper.t > t0 + 0.3)
+    assert wait_for(lambda: len(app.viewer.frame_intervals.rows()) > 10)
+    assert "t = " in app.viewer.status.content
+
+
+def test_gui_inputs_drive_the_state(app):
+    v = app.viewer
+    v.speed.value = 3.0  # what a browser's slider change does, through viser's own handle
+    assert app.state.speed == 3.0
+    v.gain_sliders[(None, "K_star")].value = 2.5
+    assert app.state.scenario.strategy.gains.K_star == 2.5
+    assert app.state.stepper.controller.gains.K_star == 2.5
+
+
+def test_out_of_range_gui_value_is_refused_and_reverted(app):
+    v = app.viewer
+    v.speed.value = 55.0
+    assert app.state.speed == 1.0
+    assert wait_for(lambda: v.speed.value == 1.0)
+
+
+def click_event(app, origin, direction):
+    return viser.SceneClickEvent(
+        client=None,
+        client_id=None,
+        ray_origin=tuple(origin),
+        ray_direction=tuple(direction),
+        screen_pos=(0.5, 0.5),
+        modifier=None,
+    )
+
+
+def test_a_click_places_an_obstacle_under_the_cursor_on_the_surface(app):
+    st = app.state
+    x, y = 3.0, 1.0
+    z = float(st.display_z(st.scenario.surface().value(x, y)))
+    target = np.array([x, y, z])
+    origin = target + np.array([-10.0, -25.0, 30.0])  # oblique: a flat-plane hit would miss by far
+    n0 = len(st.obstacles())
+    glb0 = app.viewer.mesh.glb_data
+    app.viewer._on_click(click_event(app, origin, target - origin))
+    obs = st.obstacles()
+    assert len(obs) == n0 + 1
+    o = obs[-1][1]
+    assert np.hypot(o.x_o - x, o.y_o - y) < 0.05
+    assert wait_for(lambda: app.viewer.mesh.glb_data != glb0)
+
+
+def test_click_modes_remove_and_set_start(app):
+    st = app.state
+    v = app.viewer
+    oid, o = st.obstacles()[0]
+    z = float(st.display_z(st.scenario.surface().value(o.x_o, o.y_o)))
+    down = (0.0, 0.0, -1.0)
+    v.click_mode.value = "remove obstacle"
+    v._on_click(click_event(app, (o.x_o + 0.1, o.y_o, z + 50), down))
+    assert oid not in dict(st.obstacles())
+    v.click_mode.value = "set start"
+    v._on_click(click_event(app, (2.0, 1.0, 80.0), down))
+    assert dict(st.scenario.start)["x"] == pytest.approx(2.0, abs=1e-6)
+    assert st.stepper.t == 0.0
+    n = len(st.obstacles())
+    v.click_mode.value = "place obstacle"
+    v._on_click(click_event(app, (0.0, 0.0, 80.0), (0.0, 0.0, 1.0)))  # at the sky: a miss
+    assert len(st.obstacles()) == n
+
+
+def test_scenario_switch_rebuilds_the_controls(app):
+    v = app.viewer
+    v.builtin.value = "orient-settle"
+    v.load_builtin._impl.value = True
+    for cb in v.load_builtin._impl.update_cb:
+        cb(viser.GuiEvent(client=None, client_id=None, target=v.load_builtin))
+    assert app.state.scenario.name == "orient-settle"
+    assert wait_for(
+        lambda: (None, "K_star") not in v.gain_sliders and ("orient", "K_star") in v.gain_sliders
+    )
+
+
+def run_cli(*args, timeout=20):
+    exe = [sys.executable, "-m", "app", *args]
+    return subprocess.Popen(
+        exe,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+def test_cli_starts_prints_the_url_and_stops_cleanly_on_ctrl_c():
+    p = run_cli("--port", "0")
+    line = ""
+    t0 = time.time()
+    while "serving" not in line and time.time() - t0 < 30:
+        line = p.stdout.readline()
+    assert "serving 'demo' at http://127.0.0.1:" in line
+    port = int(line.split("127.0.0.1:")[1].split()[0])
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
+        assert r.status == 200
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 0
+    assert "stopping" in out
+    assert "Traceback" not in err
+
+
+def test_cli_refuses_a_taken_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        p = run_cli("--port", str(port))
+        _out, err = p.communicate(timeout=30)
+    assert p.returncode == 1
+    assert f"port {port} on 127.0.0.1 is in use" in err
+
+
+def test_cli_warns_when_binding_beyond_loopback():
+    p = run_cli("--host", "0.0.0.0", "--port", "0")
+    t0 = time.time()
+    line = ""
+    while "serving" not in line and time.time() - t0 < 30:
+        line = p.stdout.readline()
+    p.send_signal(signal.SIGINT)
+    _out, err = p.communicate(timeout=20)
+    assert "anyone who can reach this port controls the app" in err
+    assert "ssh -L" in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [(["--port", "70000"], "must be in 0..65535"), (["--scenario", "nowhere"], "not a built-in")],
+)
+def test_cli_bad_app_arguments(args, message):
+    p = run_cli(*args)
+    _out, err = p.communicate(timeout=30)
+    assert p.returncode == 2
+    assert message in err

@@ -1,0 +1,217 @@
+"""The app's state model without a browser: edits, refused edits, scenario switches, faults."""
+
+from __future__ import annotations
+
+import random
+import threading
+
+import numpy as np
+import pytest
+
+from app.builtins import BUILTINS, DEFAULT
+from app.state import AppState, EditError, fit_region
+from surfaces import Surface
+
+
+@pytest.fixture
+def state():
+    return AppState(BUILTINS["line"], resolution=64)
+
+
+def test_default_scenario_has_a_path_obstacles_in_the_way_and_a_goal():
+    s = BUILTINS[DEFAULT]
+    kinds = {t.kind for t in s.terms}
+    assert {"curve", "curve_drive", "goal", "obstacle"} <= kinds
+    drive = next(t for t in s.terms if t.kind == "curve_drive")
+    for o in s.surface().obstacles:
+        assert o.peak_slope() > 2 * drive.c  # strong enough to be avoided
+        cp = drive.curve.closest(np.array(o.x_o), np.array(o.y_o))
+        assert np.hypot(o.x_o - cp.x, o.y_o - cp.y) < 1.0  # and in the way of the path
+
+
+def test_adding_an_obstacle_changes_mesh_and_dynamics_at_once(state):
+    before_V = state.heightfield.V.copy()
+    before_v = state.surface_version
+    oid = state.add_obstacle(2.0, 0.5, alpha=3.0, beta=0.5)
+    assert state.surface_version > before_v
+    assert not np.array_equal(state.heightfield.V, before_V)
+    running = state.stepper.controller.surface
+    assert any(t.kind == "obstacle" and t.x_o == 2.0 for t in running.terms)
+    assert dict(state.obstacles())[oid].alpha == 3.0
+
+
+def test_a_refused_edit_changes_nothing(state):
+    before = (state.scenario, state.term_ids, state.structure_version, state.surface_version)
+    for bad in (
+        lambda: state.set_vehicle_param("m", -1.0),
+        lambda: state.set_vehicle_param("J_spin", float("nan")),
+        lambda: state.set_gain("K_star", 1e9),
+        lambda: state.set_gain("a", "2"),
+        lambda: state.add_obstacle(1.0, 1.0, beta=0.0),
+        lambda: state.update_term(state.term_ids[0], amplitude=1e6),
+        lambda: state.remove_obstacle(12345),
+        lambda: state.set_start(x=float("inf")),
+        lambda: state.set_speed(100.0),
+    ):
+        with pytest.raises(EditError) as err:
+            bad()
+        assert "\n" not in str(err.value)
+    assert (
+        state.scenario,
+        state.term_ids,
+        state.structure_version,
+        state.surface_version,
+    ) == before
+
+
+def test_error_messages_name_field_value_and_range(state):
+    with pytest.raises(EditError, match=r"^J_spin = 0: must be a number in \[0.001, 100\]$"):
+        state.set_vehicle_param("J_spin", 0)
+    with pytest.raises(EditError, match=r"obstacle.beta = -1.0: must be a number in \[0.01, 100\]"):
+        state.add_obstacle(0, 0, beta=-1.0)
+
+
+def test_obstacles_by_id_survive_other_removals(state):
+    a = state.add_obstacle(1.0, 0.0)
+    b = state.add_obstacle(5.0, 0.0)
+    c = state.add_obstacle(9.0, 0.0)
+    state.remove_obstacle(a)
+    state.update_term(c, x_o=10.0)
+    assert [o.x_o for _, o in state.obstacles()] == [5.0, 10.0]
+    assert state.nearest_obstacle(5.2, 0.1) == b
+    assert state.nearest_obstacle(50.0, 50.0) is None
+    assert state.clear_obstacles() == 2
+    assert state.obstacles() == []
+
+
+def test_gain_and_vehicle_edits_reach_the_running_controller(state):
+    state.set_gain("K_star", 2.5)
+    state.set_vehicle_param("J_spin", 0.25)
+    assert state.stepper.controller.gains.K_star == 2.5
+    assert state.stepper.vehicle.J_spin == 0.25
+    t = state.stepper.t
+    state.advance(0.1)
+    assert state.stepper.t > t  # and it keeps running
+
+
+def test_scenario_switch_and_strategy_switch(state):
+    state.load(BUILTINS["orient-settle"])
+    assert state.stepper.t == 0.0 and state.scenario.name == "orient-settle"
+    state.set_strategy_param("epsilon", 0.2)
+    assert state.stepper.strategy.epsilon == 0.2
+    state.set_strategy_kind("descent")
+    assert state.scenario.strategy.kind == "descent"
+    with pytest.raises(EditError, match="only Orient-Settle"):
+        state.set_strategy_param("epsilon", 0.1)
+
+
+def test_start_pose_restarts_the_run(state):
+    state.advance(0.2)
+    state.set_start(x=3.0, y=-1.0)
+    assert state.stepper.t == 0.0
+    assert state.stepper.y[0] == 3.0 and state.stepper.y[1] == -1.0
+
+
+def test_blow_up_pauses_with_a_message_and_reset_recovers(state):
+    """a/J_spin · dt = 250 makes the fixed step unstable: the run must pause, not return NaN."""
+    state.set_vehicle_param("J_spin", 0.001)
+    state.set_gain("a", 50.0)
+    state.set_start(theta=1.0)
+    for _ in range(200):
+        state.advance(0.05)
+        if not state.playing:
+            break
+    assert not state.playing
+    assert state.status.startswith("paused: the simulation blew up at t =")
+    assert "likely cause: a = 50 is large for the spin inertia 0.001" in state.status
+    assert np.all(np.isfinite(state.stepper.y))  # the last good state is kept
+    state.set_vehicle_param("J_spin", 1.0)
+    state.reset()
+    state.set_playing(True)
+    state.advance(0.5)
+    assert state.playing and state.stepper.t > 0
+
+
+def test_speed_readout_tracks_the_requested_speed(state):
+    state.set_speed(2.0)
+    for _ in range(20):
+        state.advance(1 / 40)
+    assert state.actual_speed() == pytest.approx(2.0, rel=0.05)
+
+
+def test_memory_is_bounded_by_ring_buffers(state):
+    state.set_speed(10.0)
+    for _ in range(3000):
+        state.advance(1 / 40)
+    assert len(state.trail.rows()) == state.trail.size
+    assert len(state.history.rows()) == state.history.size
+
+
+def test_concurrent_edits_are_never_lost_or_torn(state):
+    """8 threads edit while the loop runs: the count is adds minus removes; states stay valid."""
+    stop = threading.Event()
+    errors = []
+
+    def loop():
+        while not stop.is_set():
+            state.advance(0.01)
+            with state.lock:  # the simulation's surface is always the scenario's surface
+                if state.stepper.strategy.phases[0].surface.terms != state.scenario.surface().terms:
+                    errors.append("torn")
+
+    adds = [0] * 8
+    removes = [0] * 8
+
+    def editor(k):
+        rng = random.Random(k)
+        for _ in range(60):
+            if rng.random() < 0.6:
+                state.add_obstacle(rng.uniform(-5, 5), rng.uniform(-3, 3))
+                adds[k] += 1
+            else:
+                obs = state.obstacles()
+                if obs:
+                    try:
+                        state.remove_obstacle(rng.choice(obs)[0])
+                        removes[k] += 1
+                    except EditError:
+                        pass  # another thread removed it first
+            state.set_gain("K_star", rng.uniform(0, 10))
+
+    t = threading.Thread(target=loop)
+    t.start()
+    threads = [threading.Thread(target=editor, args=(k,)) for k in range(8)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    stop.set()
+    t.join()
+    assert not errors
+    assert len(state.obstacles()) == sum(adds) - sum(removes)
+    assert Counter_of(state.heightfield.surface) == Counter_of(state.scenario.surface())
+
+
+def Counter_of(surface: Surface):
+    from collections import Counter
+
+    return Counter(surface.obstacles)
+
+
+def test_fit_region_contains_start_goal_and_obstacles():
+    s = BUILTINS[DEFAULT]
+    x0, x1, y0, y1 = fit_region(s)
+    for o in s.surface().obstacles:
+        assert x0 < o.x_o < x1 and y0 < o.y_o < y1
+    assert x0 < -14 < x1 and x0 < 16 < x1
+
+
+def test_display_height_and_ray_hit_agree(state):
+    zs = state.z_scale
+    x, y = 1.5, 0.7
+    z = float(state.display_z(state.scenario.surface().value(x, y)))
+    hit = state.heightfield.intersect_ray(
+        np.array([x, y, z + 20]), np.array([0, 0, -1.0]), zs, -zs * state.v_ref
+    )
+    assert np.hypot(hit[0] - x, hit[1] - y) < 1e-9
+    assert abs(hit[2] - z) < 0.05 * max(1.0, abs(z))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from app.scenario import DescentSpec, OrientSettleSpec, Scenario
+from app.scenario import DescentSpec, OrientSettleSpec, ParkSpec, Scenario
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
 from surfaces import CurveDrive, CurveTrough, Drive, GaussianObstacle, GoalBowl, PathTrough
@@ -96,7 +96,19 @@ DEMO = Scenario(
 """The app's default: the whole idea at once (a path, obstacles in the way, a goal)."""
 
 REPORT_SCENARIOS = tuple(BUILTINS)
-"""The built-ins that reproduce the report's figures (all but the demo)."""
+"""The built-ins that reproduce the report's figures (the ones defined above)."""
+
+PARK = Scenario(
+    "park",
+    "What Orient-Settle set out to do: from the report's start, stop at (0, 0) facing theta = 0 "
+    "(reach the line, turn on it, roll along it)",
+    RollingDisk(),
+    REPORT_START,
+    ParkSpec(0.0, 0.0, 0.0),
+    (),
+    40.0,
+)
+BUILTINS[PARK.name] = PARK
 BUILTINS[DEMO.name] = DEMO
 DEFAULT = DEMO.name
 

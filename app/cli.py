@@ -123,6 +123,16 @@ def cmd_scenario_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= value <= 100_000:
+        raise argparse.ArgumentTypeError(f"{value} must be in 1..100000")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -179,6 +189,33 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     with tqdm(total=len(FIGURES), desc="figures", unit="fig") as bar:
         summary = reproduce(Path(args.out), progress=lambda fig: bar.update(1))
     print(f"wrote {summary} and {len(FIGURES)} figures")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    from app.sweep import STRATEGIES, VARIANTS, sweep, table, to_json
+
+    strategies = args.strategy or ["park", "park-speed-limited", "orient-settle"]
+    for name in strategies:
+        if name not in STRATEGIES:
+            raise UsageError(f"--strategy {name!r}: one of {', '.join(STRATEGIES)}")
+    variants = list(VARIANTS) if not args.nominal_only else ["nominal"]
+    total = len(strategies) * len(variants) * args.starts
+    with tqdm(total=total, desc="runs", unit="run") as bar:
+        out = sweep(strategies, variants, args.starts, args.seed, args.t_end, args.tol_pos,
+                    args.tol_angle, jobs=args.jobs, progress=lambda: bar.update(1))  # fmt: skip
+    print(table(out))
+    if args.json:
+        try:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                json.dump(to_json(out), fh, indent=2, allow_nan=False)
+        except OSError as exc:
+            raise UsageError(f"cannot write {args.json}: {exc.strerror}") from None
+        print(f"wrote {args.json}")
     return 0
 
 
@@ -281,6 +318,32 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", metavar="FILE.csv", help="write every sample to a CSV file")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser(
+        "sweep",
+        help="success rates of parking strategies over random starts and goals",
+        description=(
+            "random-parking: from N random starts to random goal poses, the fraction of runs "
+            "that end within --tol-pos and --tol-angle of the goal by --t-end, for each strategy "
+            "and for J_spin, m and J_roll scaled by 0.5 and 2 (the strategy not retuned)."
+        ),
+    )
+    p.add_argument("task", choices=["random-parking"])
+    p.add_argument("--starts", type=_count, default=200, help="number of random runs (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--t-end", type=_positive_float, default=60.0)
+    p.add_argument("--tol-pos", type=_positive_float, default=0.01)
+    p.add_argument("--tol-angle", type=_positive_float, default=0.01)
+    p.add_argument(
+        "--strategy",
+        action="append",
+        metavar="NAME",
+        help="park, park-speed-limited or orient-settle (repeatable; default all)",
+    )
+    p.add_argument("--nominal-only", action="store_true", help="skip the scaled-parameter variants")
+    p.add_argument("--jobs", type=_count, default=2, help="worker processes (default 2)")
+    p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser(
         "reproduce",

@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from dynamics.control import SATURATIONS, Gains
+from dynamics.control import SATURATIONS, Gains, HeadingPotential
 from dynamics.engine import project_velocity
-from dynamics.strategies import Descent, OrientSettle, Phase
+from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from dynamics.vehicles import VEHICLES, RollingDisk, TwoWheeledRobot
 from surfaces import TERM_KINDS, LineTrough, Surface
 
@@ -184,6 +184,8 @@ def _read_term(raw: Any, path: str):
             kwargs[name] = _string(raw, name, path, cls.SHAPES, default)
         elif name in _POSITIVE and not (kind == "line" and name == "beta"):
             kwargs[name] = _number(raw, name, path, default, low=0, low_open=True)
+        elif name == "max_slope":
+            kwargs[name] = _number(raw, name, path, default, low=0)
         else:
             kwargs[name] = _number(raw, name, path, default)
     try:
@@ -218,6 +220,27 @@ class OrientSettleSpec:
 
 
 @dataclass(frozen=True)
+class ParkSpec:
+    """Stop at the full pose (x_f, y_f, θ_f): reach the line, turn on it, roll along it.
+
+    ``max_speed`` > 0 limits the troughs' slopes so that the rolling speed stays below about
+    that value (the terminal speed on a slope S is ρ²S/a); 0 means no limit.
+    """
+
+    x_f: float = 0.0
+    y_f: float = 0.0
+    theta_f: float = 0.0
+    max_speed: float = 0.0
+    k_line: float = 4.0
+    a: float = 5.0
+    K_star: float = 6.0
+    K_theta: float = 16.0
+    a_turn: float = 8.0
+
+    kind = "park"
+
+
+@dataclass(frozen=True)
 class DescentSpec:
     gains: Gains = field(default_factory=Gains)
 
@@ -231,7 +254,7 @@ class Scenario:
     vehicle: RollingDisk | TwoWheeledRobot
     start: tuple[tuple[str, float], ...]
     """Configuration coordinates and base-variable rates, e.g. (("x", -6.0), ("phidot", 0.0))."""
-    strategy: DescentSpec | OrientSettleSpec
+    strategy: DescentSpec | OrientSettleSpec | ParkSpec
     terms: tuple = ()
     duration: float = 20.0
 
@@ -263,6 +286,17 @@ class Scenario:
         if isinstance(s, DescentSpec):
             return Descent(self.surface(), s.gains)
         extra = tuple(self.terms)
+        if isinstance(s, ParkSpec):
+            slope = s.max_speed * s.a / self.vehicle.rho**2
+            line = LineTrough(s.x_f, s.y_f, s.theta_f, s.k_line, slope)
+            across = LineTrough(s.x_f, s.y_f, s.theta_f + math.pi / 2, s.k_line, slope)
+            hold = HeadingPotential(s.theta_f, s.K_theta)
+            return Park(
+                Phase("approach", Surface((line, *extra)), Gains(s.K_star, s.a)),
+                Phase("turn", Surface((line, *extra)), Gains(0.0, s.a_turn), hold),
+                Phase("roll", Surface((line, across, *extra)), Gains(0.0, s.a), hold),
+                s.x_f, s.y_f, s.theta_f,
+            )  # fmt: skip
         V_O = Surface((LineTrough(s.x_f, s.y_f, s.theta_f), *extra))
         V_S = Surface((LineTrough(s.x_f, s.y_f, s.theta_f + math.pi / 2), *extra))
         return OrientSettle(
@@ -271,7 +305,7 @@ class Scenario:
 
     def goal(self) -> tuple[float, float] | None:
         """The point the surface is designed to reach, when there is one."""
-        if isinstance(self.strategy, OrientSettleSpec):
+        if isinstance(self.strategy, OrientSettleSpec | ParkSpec):
             return (self.strategy.x_f, self.strategy.y_f)
         for t in self.terms:
             if t.kind == "goal":
@@ -324,8 +358,22 @@ def from_dict(doc: Any) -> Scenario:
     )
 
     sg = _table(doc, "strategy", "", {"kind": "descent"})
-    skind = _string(sg, "kind", "strategy", ("descent", "orient-settle"), "descent")
-    if skind == "descent":
+    skind = _string(sg, "kind", "strategy", ("descent", "orient-settle", "park"), "descent")
+    if skind == "park":
+        names = [f.name for f in fields(ParkSpec)]
+        _unknown_keys(sg, {"kind", *names}, "strategy")
+        d = ParkSpec()
+        nonneg = {"max_speed", "a", "a_turn"}
+        positive = {"k_line", "K_theta"}
+        strategy = ParkSpec(
+            **{
+                n: _number(sg, n, "strategy", getattr(d, n), low=0, low_open=n in positive)
+                if n in nonneg | positive
+                else _number(sg, n, "strategy", getattr(d, n))
+                for n in names
+            }
+        )
+    elif skind == "descent":
         _unknown_keys(sg, {"kind", *_GAIN_KEYS}, "strategy")
         strategy: DescentSpec | OrientSettleSpec = DescentSpec(_read_gains(sg, "strategy", Gains()))
     else:
@@ -407,7 +455,9 @@ def to_dict(s: Scenario) -> dict:
     doc["vehicle"] = {"kind": s.vehicle_kind, **params}
     doc["start"] = dict(s.start)
     g = s.strategy
-    if isinstance(g, DescentSpec):
+    if isinstance(g, ParkSpec):
+        doc["strategy"] = {"kind": "park", **{f.name: getattr(g, f.name) for f in fields(g)}}
+    elif isinstance(g, DescentSpec):
         doc["strategy"] = {
             "kind": "descent",
             "K_star": g.gains.K_star,

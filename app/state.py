@@ -18,12 +18,12 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from app.scenario import DescentSpec, OrientSettleSpec, Scenario
+from app.scenario import DescentSpec, OrientSettleSpec, ParkSpec, Scenario
 from dynamics.control import SATURATIONS, Gains, rolling_energy, total_energy
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import Stepper
 from dynamics.vehicles import VEHICLES, RollingDisk
-from surfaces import TERM_KINDS, GaussianObstacle, Grid, HeightField
+from surfaces import TERM_KINDS, GaussianObstacle, Grid, HeightField, Surface
 
 # Allowed ranges of every number a user can set in the app (GUI and any client).
 RANGES: dict[str, tuple[float, float]] = {
@@ -205,8 +205,19 @@ class AppState:
         x0, x1, y0, y1 = fit_region(self.scenario)
         n = self.resolution
         self.grid = Grid(x0, x1, y0, y1, n, n)
-        self.heightfield = HeightField(self.scenario.surface(), self.grid)
+        self.heightfield = HeightField(self.display_surface(), self.grid)
         self._fit_scale()
+
+    def display_surface(self) -> Surface:
+        """The surface the vehicle is on now: the current phase's (strategies switch surfaces)."""
+        st = self.stepper
+        return st.strategy.phases[st.phase].surface
+
+    def _sync_display(self) -> None:
+        before = self.heightfield.version
+        self.heightfield.sync(self.display_surface())
+        if self.heightfield.version != before:
+            self.surface_version += 1
 
     def _fit_scale(self) -> None:
         """Display scale: the surface's spread (2nd-98th percentile) as 30 % of the region."""
@@ -256,6 +267,7 @@ class AppState:
         with self.lock:
             s = self.scenario
             self.stepper = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=DT)
+            self._sync_display()
             self._reset_buffers()
             self.status = "reset to the start"
 
@@ -289,20 +301,17 @@ class AppState:
                     t=st.t,
                     phase=min(st.phase, len(strategy.phases) - 1),
                     switches=list(st.switches),
+                    switch_points=list(st.switch_points),
                 )
         except ValueError as exc:
             raise EditError(str(exc)) from None
-        old_base = self.scenario.surface().base_terms
         self.scenario = scenario
         if ids is not None:
             self.term_ids = ids
         self.stepper = stepper
-        self.heightfield.sync(scenario.surface())
-        if scenario.surface().base_terms != old_base:
-            self.surface_version += 1
+        self._sync_display()
         if obstacles:
             self.obstacle_version += 1
-            self.surface_version += 1
         if structure:
             self.structure_version += 1
         if restart:
@@ -354,33 +363,57 @@ class AppState:
                 spec = replace(st, **{phase: replace(getattr(st, phase), **{name: new_value})})
             self._apply(replace(self.scenario, strategy=spec))
 
+    STRATEGY_KINDS = ("descent", "orient-settle", "park")
+
     def set_strategy_kind(self, kind: str) -> None:
         with self.lock:
             st = self.scenario.strategy
             if kind == st.kind:
                 return
+            goal = self.scenario.goal() or (0.0, 0.0)
+            theta_f = getattr(st, "theta_f", 0.0)
             if kind == "descent":
                 spec = DescentSpec(st.orient if isinstance(st, OrientSettleSpec) else Gains())
             elif kind == "orient-settle":
-                goal = self.scenario.goal() or (0.0, 0.0)
-                spec = OrientSettleSpec(goal[0], goal[1], 0.0, 0.05)
+                spec = OrientSettleSpec(goal[0], goal[1], theta_f, 0.05)
+            elif kind == "park":
+                spec = ParkSpec(goal[0], goal[1], theta_f)
             else:
-                raise EditError(f"strategy = {kind!r}: must be 'descent' or 'orient-settle'")
+                raise EditError(
+                    f"strategy = {kind!r}: must be one of {', '.join(self.STRATEGY_KINDS)}"
+                )
             self._apply(replace(self.scenario, strategy=spec), structure=True, restart=True)
 
     def set_strategy_param(self, name: str, value) -> None:
-        """x_f, y_f, theta_f or epsilon of Orient-Settle."""
+        """A number of the strategy: Orient-Settle's goal pose and ε, or Park's parameters."""
         with self.lock:
             st = self.scenario.strategy
-            if not isinstance(st, OrientSettleSpec):
-                raise EditError(f"{name}: only Orient-Settle has a goal pose and epsilon")
-            if name not in ("x_f", "y_f", "theta_f", "epsilon"):
+            allowed = {f.name for f in fields(st)} - {"orient", "settle", "gains"}
+            if not allowed:
                 raise EditError(
-                    f"strategy parameter {name!r}: must be x_f, y_f, theta_f or epsilon"
+                    f"{name}: plain descent has no goal pose; choose orient-settle or park"
                 )
-            self._apply(
-                replace(self.scenario, strategy=replace(st, **{name: check_range(name, value)}))
+            if name not in allowed:
+                raise EditError(
+                    f"{name}: not a parameter of {st.kind}; one of {', '.join(sorted(allowed))}"
+                )
+            spec = replace(st, **{name: check_range(name, value)})
+            self._apply(replace(self.scenario, strategy=spec))
+
+    def set_goal_pose(self, x: float, y: float, theta: float) -> None:
+        """Move the goal pose of Orient-Settle or Park (one edit: the gizmo drags all three)."""
+        with self.lock:
+            st = self.scenario.strategy
+            if not isinstance(st, OrientSettleSpec | ParkSpec):
+                raise EditError("goal pose: only orient-settle and park have one")
+            theta = math.atan2(math.sin(theta), math.cos(theta))
+            spec = replace(
+                st,
+                x_f=check_range("x_f", x),
+                y_f=check_range("y_f", y),
+                theta_f=check_range("theta_f", theta),
             )
+            self._apply(replace(self.scenario, strategy=spec))
 
     def set_start(self, **values) -> None:
         """Set start coordinates (x, y, theta, phi); the run restarts from the new start."""
@@ -571,10 +604,16 @@ class AppState:
 
     def _run_steps(self, n: int) -> int:
         done = 0
+        phase = self.stepper.phase
         try:
             for _ in range(n):
                 self.stepper.step()
                 done += 1
+                if self.stepper.phase != phase:
+                    t, name = self.stepper.switches[-1]
+                    self.status = f"switched to {name} at t = {t:.3f} s"
+                    self._sync_display()
+                    phase = self.stepper.phase
         except BlowUpError as exc:
             self.playing = False
             self.status = (

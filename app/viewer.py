@@ -22,12 +22,28 @@ import viser.uplot
 
 from app.builtins import BUILTINS
 from app.glb import mesh_glb
-from app.scenario import DescentSpec, OrientSettleSpec, ScenarioError, dumps, load, loads, save
+from app.scenario import (
+    DescentSpec,
+    OrientSettleSpec,
+    ParkSpec,
+    ScenarioError,
+    dumps,
+    load,
+    loads,
+    save,
+)
 from app.state import RANGES, AppState, EditError, RingBuffer
 from surfaces import TERM_KINDS
 from surfaces.colormap import colormap
 
-CLICK_MODES = ("place obstacle", "remove obstacle", "select obstacle", "set start", "nothing")
+CLICK_MODES = (
+    "place obstacle",
+    "remove obstacle",
+    "select obstacle",
+    "set start",
+    "set goal",
+    "nothing",
+)
 TERM_LABELS = {
     "goal": "goal bowl",
     "line": "line trough",
@@ -191,6 +207,26 @@ class Viewer:
             point_shape="circle",
         )
         self.start_marker = s.add_icosphere("/start", radius=0.2, color=(40, 110, 220))
+        self.switch_markers = s.add_point_cloud(
+            "/switches",
+            np.zeros((1, 3), np.float32),
+            colors=(255, 140, 0),
+            point_size=0.45,
+            point_shape="diamond",
+            visible=False,
+        )
+        self.goal_pose = s.add_transform_controls(
+            "/goal_pose", scale=2.5, disable_sliders=True, visible=False
+        )
+        s.add_arrows(
+            "/goal_pose/heading",
+            np.array([[[0, 0, 0.1], [2.0, 0, 0.1]]], np.float32),
+            (250, 200, 20),
+            shaft_radius=0.07,
+            head_radius=0.2,
+            head_length=0.4,
+        )
+        self.goal_pose.on_update(self._on_goal_drag)
 
     def _build_disk(self, rho: float) -> None:
         s = self.server.scene
@@ -492,7 +528,7 @@ class Viewer:
         fs = self._folder(self.tab_vehicle, "Strategy and gains")
         with fs:
             strat = gui.add_dropdown(
-                "Strategy", ("descent", "orient-settle"), initial_value=s.strategy.kind
+                "Strategy", AppState.STRATEGY_KINDS, initial_value=s.strategy.kind
             )
 
         @strat.on_update
@@ -501,6 +537,35 @@ class Viewer:
 
         if isinstance(s.strategy, DescentSpec):
             self._gain_controls(fs, s.strategy.gains, None)
+        elif isinstance(s.strategy, ParkSpec):
+            with fs:
+                self._dynamic.append(
+                    gui.add_markdown(
+                        "Park: reach the line through the goal, turn to theta_f on it, roll "
+                        "along it. Drag the gizmo at the goal to move it; rotate it about z to "
+                        "set theta_f."
+                    )
+                )
+            labels = {
+                "x_f": "goal x_f",
+                "y_f": "goal y_f",
+                "theta_f": "goal theta_f",
+                "max_speed": "speed limit (0 = none)",
+                "k_line": "trough weight",
+                "a": "dissipation a",
+                "K_star": "K* (approach)",
+                "K_theta": "heading stiffness K_theta",
+                "a_turn": "a (turn)",
+            }
+            for name, label in labels.items():
+                self._number(
+                    fs,
+                    label,
+                    getattr(s.strategy, name),
+                    name,
+                    lambda v, n=name: st.set_strategy_param(n, v),
+                    revert=self._request_sync,
+                )
         else:
             o: OrientSettleSpec = s.strategy
             for name, label in (
@@ -717,6 +782,18 @@ class Viewer:
         """After a refused edit: rebuild the inputs from the state (on the render thread)."""
         self._seen = (-1, self._seen[1], self._seen[2])
 
+    def _on_goal_drag(self, event) -> None:
+        if self._syncing():
+            return
+        h = self.goal_pose
+        w, x, y, z = h.wxyz
+        # heading: where the gizmo's x axis points, projected on the plane
+        hx, hy = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z)
+        theta = math.atan2(hy, hx)
+        px, py = float(h.position[0]), float(h.position[1])
+        self._edit(event, lambda: self.state.set_goal_pose(px, py, theta), self._request_sync)
+        self._seen = (self._seen[0], -1, self._seen[2])  # redraw markers and the gizmo
+
     # -- clicks ----------------------------------------------------------------------------------
     def hit_point(self, origin, direction):
         st = self.state
@@ -756,6 +833,10 @@ class Viewer:
                 self._seen = (self._seen[0], -1, self._seen[2])
         elif mode == "set start":
             self._edit(event, lambda: st.set_start(x=x, y=y))
+        elif mode == "set goal":
+            strategy = st.scenario.strategy
+            self._edit(event, lambda: st.set_goal_pose(x, y, getattr(strategy, "theta_f", 0.0)))
+            self._seen = (self._seen[0], -1, self._seen[2])
 
     # -- rendering -------------------------------------------------------------------------------
     def render(self) -> None:
@@ -799,7 +880,9 @@ class Viewer:
             obs = st.obstacles()
             goal = st.scenario.goal()
             start = dict(st.scenario.start)
-            surface = st.scenario.surface()
+            surface = st.display_surface()
+            strategy = st.scenario.strategy
+            switch_points = list(st.stepper.switch_points)
         if obs:
             xy = np.array([(o.x_o, o.y_o) for _, o in obs])
             z = st.display_z(surface.value(xy[:, 0], xy[:, 1])) + 0.3
@@ -824,6 +907,26 @@ class Viewer:
             self.goal.visible = False
         sx, sy = start.get("x", 0.0), start.get("y", 0.0)
         self.start_marker.position = (sx, sy, float(st.display_z(surface.value(sx, sy))) + 0.2)
+        # the goal pose gizmo (drag to move, rotate about z to set theta_f)
+        has_pose = hasattr(strategy, "theta_f")
+        self.goal_pose.visible = has_pose
+        if has_pose:
+            z = float(st.display_z(surface.value(strategy.x_f, strategy.y_f))) + 0.05
+            th = strategy.theta_f
+            self._local.syncing = True
+            try:
+                self.goal_pose.position = (strategy.x_f, strategy.y_f, z)
+                self.goal_pose.wxyz = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+            finally:
+                self._local.syncing = False
+        # switching events: markers on the trail
+        if switch_points:
+            P = np.array(switch_points, dtype=float)
+            z = st.display_z(surface.value(P[:, 0], P[:, 1])) + 0.4
+            self.switch_markers.points = np.column_stack([P, z]).astype(np.float32)
+            self.switch_markers.visible = True
+        else:
+            self.switch_markers.visible = False
 
     def _draw_vehicle(self, snap) -> None:
         st = self.state

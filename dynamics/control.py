@@ -53,19 +53,43 @@ def heading_torque(theta, V_x, V_y, K_star: float, saturation: str = "componentw
     return -K_star * (-np.sin(theta) * sx + np.cos(theta) * sy)
 
 
-def disk_torques(disk, q, qdot, V_x, V_y, K_star: float, a: float, saturation="componentwise"):
+def disk_torques(
+    disk,
+    q,
+    qdot,
+    V_x,
+    V_y,
+    K_star: float,
+    a: float,
+    saturation="componentwise",
+    heading: HeadingPotential | None = None,
+):
     """(τ_θ, τ_φ) of eqs. (6.3.1)-(6.3.2) with F_d = a(θ̇ dθ + φ̇ dφ) and τ* of (6.4.2).
 
-    Vectorized: q, q̇ of shape (..., 4), V_x, V_y of shape (...); returns (..., 2).
+    With a ``heading`` potential, τ* = −∂U/∂θ instead. Vectorized: q, q̇ of shape (..., 4),
+    V_x, V_y of shape (...); returns (..., 2).
     """
     th = q[..., 2]
-    tau_star = heading_torque(th, V_x, V_y, K_star, saturation)
+    if heading is None:
+        tau_star = heading_torque(th, V_x, V_y, K_star, saturation)
+    else:
+        tau_star = heading.torque(th)
     tau_theta = -a * qdot[..., 2] + tau_star
     tau_phi = -a * qdot[..., 3] - disk.rho * (V_x * np.cos(th) + V_y * np.sin(th))
     return np.stack([tau_theta, tau_phi], axis=-1)
 
 
-def virtual_force(vehicle, q, qdot, V_x, V_y, K_star: float, a: float, saturation="componentwise"):
+def virtual_force(
+    vehicle,
+    q,
+    qdot,
+    V_x,
+    V_y,
+    K_star: float,
+    a: float,
+    saturation="componentwise",
+    heading: HeadingPotential | None = None,
+):
     """The virtual covector −dV* + F_d + F* on Q at one state (n,).
 
     −dV* = −V_x dx − V_y dy; F_d = −a Σ q̇_i dq_i over the actuated (base) coordinates (Rayleigh
@@ -75,7 +99,11 @@ def virtual_force(vehicle, q, qdot, V_x, V_y, K_star: float, a: float, saturatio
     F[0], F[1] = -V_x, -V_y
     for i in vehicle.actuated:
         F[i] -= a * qdot[i]
-    F[2] += heading_torque(q[2], V_x, V_y, K_star, saturation)
+    F[2] += (
+        heading_torque(q[2], V_x, V_y, K_star, saturation)
+        if heading is None
+        else heading.torque(q[2])
+    )
     return F
 
 
@@ -92,6 +120,21 @@ def matched_torques(vehicle, q, F_virtual):
     M = P_D @ np.linalg.solve(G, vehicle.input_matrix())
     target = P_D @ np.linalg.solve(G, np.asarray(F_virtual, dtype=float))
     return np.linalg.solve(M.T @ G @ M, M.T @ G @ target)
+
+
+@dataclass(frozen=True)
+class HeadingPotential:
+    """U(θ) = K_θ (1 − cos(θ − θ_f)): a virtual potential on the heading (report conclusion 4).
+
+    Its force F* = −dU = −K_θ sin(θ − θ_f) dθ takes the place of τ* of (6.4.2): the heading is
+    pulled to θ_f (mod 2π), whatever the surface's slope.
+    """
+
+    theta_f: float
+    K_theta: float = 4.0
+
+    def torque(self, theta):
+        return -self.K_theta * np.sin(theta - self.theta_f)
 
 
 @dataclass(frozen=True)
@@ -126,6 +169,7 @@ class VirtualSurfaceController:
     surface: SurfaceLike
     gains: Gains
     method: str | None = None
+    heading: HeadingPotential | None = None
 
     @property
     def resolved_method(self) -> str:
@@ -137,16 +181,22 @@ class VirtualSurfaceController:
         V_x, V_y = self.surface.gradient(q[..., 0], q[..., 1])
         g = self.gains
         if self.resolved_method == "closed":
-            return disk_torques(self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation)
+            return disk_torques(
+                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading
+            )
         if q.ndim == 1:
-            F = virtual_force(self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation)
+            F = virtual_force(
+                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading
+            )
             return matched_torques(self.vehicle, q, F)
         flat_q, flat_qd = q.reshape(-1, q.shape[-1]), qdot.reshape(-1, q.shape[-1])
         out = [
             matched_torques(
                 self.vehicle,
                 qi,
-                virtual_force(self.vehicle, qi, qdi, gx, gy, g.K_star, g.a, g.saturation),
+                virtual_force(
+                    self.vehicle, qi, qdi, gx, gy, g.K_star, g.a, g.saturation, self.heading
+                ),
             )
             for qi, qdi, gx, gy in zip(flat_q, flat_qd, V_x.ravel(), V_y.ravel(), strict=True)
         ]

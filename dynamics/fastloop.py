@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from dynamics.control import Gains
+from dynamics.control import Gains, HeadingPotential
 from dynamics.vehicles import RollingDisk
 
 GradientAt = Callable[[float, float], tuple[float, float]]
@@ -20,7 +20,13 @@ GradientAt = Callable[[float, float], tuple[float, float]]
 class DiskLoop:
     """RK4 steps of the disk under the virtual-surface controller, for one state."""
 
-    def __init__(self, disk: RollingDisk, gradient_at: GradientAt, gains: Gains):
+    def __init__(
+        self,
+        disk: RollingDisk,
+        gradient_at: GradientAt,
+        gains: Gains,
+        heading: HeadingPotential | None = None,
+    ):
         self.rho = disk.rho
         self.J_spin = disk.J_spin
         self.M = disk.rolling_inertia()
@@ -30,11 +36,15 @@ class DiskLoop:
         self.K = gains.K_star
         self.a = gains.a
         self.norm_saturation = gains.saturation == "norm"
+        self.heading = heading
 
     def torques(self, y) -> tuple[float, float]:
         x, yy, th = y[0], y[1], y[2]
         Vx, Vy = self.gradient_at(x, yy)
         c, s = math.cos(th), math.sin(th)
+        if self.heading is not None:
+            tau_star = -self.heading.K_theta * math.sin(th - self.heading.theta_f)
+            return -self.a * y[6] + tau_star, -self.a * y[7] - self.rho * (Vx * c + Vy * s)
         if self.norm_saturation:
             k = 1.0 / math.sqrt(Vx * Vx + Vy * Vy + 1.0)
             sx, sy = Vx * k, Vy * k

@@ -63,7 +63,10 @@ class Trajectory:
 
 
 def controllers(vehicle, strategy) -> list[VirtualSurfaceController]:
-    return [VirtualSurfaceController(vehicle, p.surface, p.gains) for p in strategy.phases]
+    return [
+        VirtualSurfaceController(vehicle, p.surface, p.gains, heading=p.heading)
+        for p in strategy.phases
+    ]
 
 
 def simulate(
@@ -153,13 +156,16 @@ class Stepper:
     t: float = 0.0
     phase: int = 0
     switches: list = field(default_factory=list)
+    """(time, name of the phase that starts) for every switch."""
+    switch_points: list = field(default_factory=list)
+    """(x, y) where each switch happened, for markers."""
 
     def __post_init__(self) -> None:
         self.y = np.array(self.y, dtype=float)
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
         self._fast = [
-            DiskLoop(self.vehicle, c.surface.gradient_at, c.gains)
+            DiskLoop(self.vehicle, c.surface.gradient_at, c.gains, c.heading)
             if c.resolved_method == "closed" and hasattr(c.surface, "gradient_at")
             else None
             for c in self._ctrls
@@ -176,6 +182,7 @@ class Stepper:
         while g is not None and g(self.y[:n], self.y[n:]) > 0:
             self.phase += 1
             self.switches.append((self.t, self.strategy.phases[self.phase].name))
+            self.switch_points.append((float(self.y[0]), float(self.y[1])))
             g = self.strategy.switch_function(self.phase)
 
     def _advance(self, y: NDArray, h: float) -> NDArray:

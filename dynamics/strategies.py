@@ -14,14 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.control import Gains, SurfaceLike
+from dynamics.control import Gains, HeadingPotential, SurfaceLike
 
 
 @dataclass(frozen=True)
 class Phase:
+    """One phase: a surface with its gains, and optionally a potential on the heading."""
+
     name: str
     surface: SurfaceLike
     gains: Gains
+    heading: HeadingPotential | None = None
 
 
 SwitchFunction = Callable[[NDArray, NDArray], float]
@@ -83,3 +86,62 @@ class OrientSettle:
             return np.cos(q[..., 2] - theta_f) - cos_eps
 
         return g
+
+
+@dataclass(frozen=True)
+class Park:
+    """Stop at a full pose (x_f, y_f, θ_f): reach the line, turn on it, roll along it.
+
+    1. *approach*: descend the trough along the line through the goal at angle θ_f, with τ* of
+       (6.4.2) turning the heading downhill, until the disk is on the line (|n| < tol_n) and
+       stopped (speed < tol_v);
+    2. *turn*: a heading potential U(θ) = K_θ(1 − cos(θ − θ_f)) turns the heading to θ_f while
+       the trough holds the position, until |wrap(θ − θ_f)| < tol_θ and |θ̇| < tol_ω;
+    3. *roll*: the same heading potential holds θ_f while a trough across the line, through the
+       goal, rolls the disk along the line to the goal (it moves only along its heading, which
+       is the line, so the offset from the line stays below tol_n).
+
+    The switches wait for position and velocity (or angle and rate) together: a momentary
+    crossing, such as the heading swinging through θ_f, never fires them.
+    """
+
+    approach: Phase
+    turn: Phase
+    roll: Phase
+    x_f: float
+    y_f: float
+    theta_f: float
+    tol_n: float = 0.002
+    tol_v: float = 0.005
+    tol_theta: float = 0.002
+    tol_omega: float = 0.005
+
+    name = "park"
+
+    @property
+    def phases(self) -> tuple[Phase, ...]:
+        return (self.approach, self.turn, self.roll)
+
+    def line_offset(self, q):
+        """Signed distance n of the position from the line through the goal at θ_f."""
+        c, s = np.cos(self.theta_f), np.sin(self.theta_f)
+        return (q[..., 1] - self.y_f) * c - (q[..., 0] - self.x_f) * s
+
+    def switch_function(self, phase: int) -> SwitchFunction | None:
+        if phase == 0:
+
+            def on_line_and_stopped(q, qdot):
+                n = np.abs(self.line_offset(q)) / self.tol_n
+                v = np.hypot(qdot[..., 0], qdot[..., 1]) / self.tol_v
+                return 1.0 - np.maximum(n, v)
+
+            return on_line_and_stopped
+        if phase == 1:
+
+            def aligned_and_still(q, qdot):
+                e = np.abs(wrap_angle(q[..., 2] - self.theta_f)) / self.tol_theta
+                w = np.abs(qdot[..., 2]) / self.tol_omega
+                return 1.0 - np.maximum(e, w)
+
+            return aligned_and_still
+        return None

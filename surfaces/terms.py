@@ -59,36 +59,58 @@ class LineTrough:
 
     n = (y − y_f) cos β − (x − x_f) sin β: the singularity-free form of the report's V_O and V_S
     (section 6.5.1; the printed tan form equals sec²β times this and fails at β = ±π/2, ERRATA 7).
+
+    ``max_slope`` > 0 makes it slope-limited: weight · δ²(√(1 + n²/δ²) − 1) with δ = max_slope /
+    weight, equal to ½ weight n² near the line and never steeper than ``max_slope`` (a speed
+    limit for the vehicle rolling down it). ``max_slope`` = 0 is the plain quadratic.
     """
 
     x_f: float = 0.0
     y_f: float = 0.0
     beta: float = 0.0
     weight: float = 1.0
+    max_slope: float = 0.0
 
     kind: ClassVar[str] = "line"
+
+    def __post_init__(self) -> None:
+        if not self.max_slope >= 0:
+            raise ValueError(f"LineTrough.max_slope = {self.max_slope!r}: must be >= 0")
 
     def signed_distance(self, x, y):
         x, y = _xy(x, y)
         return (y - self.y_f) * math.cos(self.beta) - (x - self.x_f) * math.sin(self.beta)
 
+    def _profile(self, n):
+        """(V(n), V'(n), V''(n)) of the trough's cross-section; works on floats and arrays."""
+        w = self.weight
+        if self.max_slope == 0:
+            return 0.5 * w * n * n, w * n, w + 0.0 * n
+        d = self.max_slope / w
+        r = np.sqrt(1.0 + (n / d) ** 2)
+        return w * d * d * (r - 1.0), w * n / r, w / (r * r * r)
+
     def value(self, x, y):
-        return 0.5 * self.weight * self.signed_distance(x, y) ** 2
+        return self._profile(self.signed_distance(x, y))[0]
 
     def gradient(self, x, y):
-        n = self.signed_distance(x, y)
-        return -self.weight * n * math.sin(self.beta), self.weight * n * math.cos(self.beta)
+        dV = self._profile(self.signed_distance(x, y))[1]
+        return -dV * math.sin(self.beta), dV * math.cos(self.beta)
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         s, c = math.sin(self.beta), math.cos(self.beta)
         n = (y - self.y_f) * c - (x - self.x_f) * s
-        return -self.weight * n * s, self.weight * n * c
+        if self.max_slope == 0:
+            dV = self.weight * n
+        else:
+            d = self.max_slope / self.weight
+            dV = self.weight * n / math.sqrt(1.0 + (n / d) ** 2)
+        return -dV * s, dV * c
 
     def hessian(self, x, y):
-        x, _ = _xy(x, y)
-        s, c, w = math.sin(self.beta), math.cos(self.beta), self.weight
-        one = np.ones_like(x)
-        return w * s * s * one, -w * s * c * one, w * c * c * one
+        d2 = self._profile(self.signed_distance(x, y))[2]
+        s, c = math.sin(self.beta), math.cos(self.beta)
+        return d2 * s * s, -d2 * s * c, d2 * c * c
 
 
 @dataclass(frozen=True)

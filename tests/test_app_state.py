@@ -101,7 +101,13 @@ def test_scenario_switch_and_strategy_switch(state):
     assert state.stepper.strategy.epsilon == 0.2
     state.set_strategy_kind("descent")
     assert state.scenario.strategy.kind == "descent"
-    with pytest.raises(EditError, match="only Orient-Settle"):
+    with pytest.raises(EditError, match="plain descent has no goal pose"):
+        state.set_strategy_param("epsilon", 0.1)
+    state.set_strategy_kind("park")
+    state.set_goal_pose(1.0, 2.0, 7.0)  # angles are wrapped
+    assert state.stepper.strategy.theta_f == pytest.approx(7.0 - 2 * np.pi)
+    assert state.stepper.strategy.x_f == 1.0
+    with pytest.raises(EditError, match="epsilon: not a parameter of park"):
         state.set_strategy_param("epsilon", 0.1)
 
 
@@ -215,3 +221,16 @@ def test_display_height_and_ray_hit_agree(state):
     )
     assert np.hypot(hit[0] - x, hit[1] - y) < 1e-9
     assert abs(hit[2] - z) < 0.05 * max(1.0, abs(z))
+
+
+def test_the_mesh_follows_the_phase_in_force():
+    st = AppState(BUILTINS["park"], resolution=64)
+    v0 = st.surface_version
+    for _ in range(1000):
+        st.advance(0.05)
+        if st.stepper.phase == 2:
+            break
+    assert st.stepper.phase == 2  # approach and turn share a surface; roll adds a trough
+    assert st.status.startswith("switched to roll at t =")
+    assert st.surface_version > v0
+    assert st.heightfield.surface.base_terms == st.display_surface().base_terms

@@ -64,7 +64,7 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     out = run("scenario", "list")
     assert out.returncode == 0
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    assert names == ["bowl", "orient-settle", "line", "sine", "obstacles", "demo"]
+    assert names == ["bowl", "orient-settle", "line", "sine", "obstacles", "park", "demo"]
     path = tmp_path / "sine.toml"
     assert run("scenario", "export", "sine", str(path)).returncode == 0
     from app.builtins import BUILTINS
@@ -138,3 +138,36 @@ def test_reproduce_writes_figures_and_an_honest_summary(tmp_path):
     assert "PT-1 converges" in summary
     assert "avoidance is not exercised" in summary
     assert "Switch to settle at t = 0.9489" in summary
+
+
+def test_sweep_random_parking_prints_rates_and_writes_json(tmp_path):
+    import json
+
+    path = tmp_path / "sweep.json"
+    out = run(
+        "sweep",
+        "random-parking",
+        "--starts",
+        "3",
+        "--nominal-only",
+        "--jobs",
+        "1",
+        "--strategy",
+        "park",
+        "--strategy",
+        "orient-settle",
+        "--json",
+        str(path),
+    )
+    assert out.returncode == 0, out.stderr
+    assert "park                 nominal" in out.stdout
+    data = json.loads(path.read_text())
+    park = data["results"]["park"]["nominal"]
+    assert park["runs"] == 3 and park["successes"] == 3
+    assert data["results"]["orient-settle"]["nominal"]["successes"] == 0
+    assert park["settle_p95"] is not None and park["peak_speed"] > 0
+
+
+def test_sweep_rejects_unknown_strategies():
+    out = run("sweep", "random-parking", "--strategy", "teleport", "--starts", "1")
+    assert out.returncode == 2 and "--strategy 'teleport'" in out.stderr

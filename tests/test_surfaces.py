@@ -31,6 +31,7 @@ S_CURVE = ((-6.0, 0.0), (-3.0, 3.0), (0.0, 0.0), (3.0, -3.0), (6.0, 0.0))
 terms = st.one_of(
     st.builds(GoalBowl, coord, coord, pos),
     st.builds(LineTrough, coord, coord, ang, pos),
+    st.builds(LineTrough, coord, coord, ang, pos, pos),
     st.builds(PathTrough, st.sampled_from(["line", "sine"]), pos, pos, coord, pos),
     st.builds(Drive, pos, ang, pos),
     st.builds(GaussianObstacle, coord, coord, pos, pos, pos),
@@ -319,3 +320,13 @@ def test_surface_one_point_gradient_matches_with_curves_and_obstacles(obstacles,
     gx, gy = surface.gradient(x, y)
     fx, fy = surface.gradient_at(x, y)
     assert abs(fx - gx) < 1e-12 * (1 + abs(gx)) and abs(fy - gy) < 1e-12 * (1 + abs(gy))
+
+
+def test_slope_limited_line_trough_is_quadratic_near_and_never_steeper_than_its_limit():
+    t = LineTrough(0.0, 0.0, 0.3, weight=4.0, max_slope=2.0)
+    q = LineTrough(0.0, 0.0, 0.3, weight=4.0)
+    assert t.value(0.001, 0.002) == pytest.approx(q.value(0.001, 0.002), rel=1e-5)
+    n = np.linspace(-100, 100, 2001)
+    x, y = -n * np.sin(0.3), n * np.cos(0.3)
+    slope = np.hypot(*t.gradient(x, y))
+    assert slope.max() < 2.0 and slope.max() > 1.99

@@ -1,0 +1,106 @@
+"""The parking strategy: stops at full poses; its switches wait for the state to settle."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from app.builtins import BUILTINS
+from app.scenario import ParkSpec, Scenario, dumps, loads
+from dynamics.control import HeadingPotential
+from dynamics.simulate import Stepper, simulate
+from dynamics.strategies import wrap_angle
+from dynamics.vehicles import RollingDisk
+
+
+def park_scenario(start, goal, vehicle=None, **kw):
+    x, y, th = start
+    s = (("x", x), ("y", y), ("theta", th), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0))
+    return Scenario("p", "", vehicle or RollingDisk(), s, ParkSpec(*goal, **kw), ())
+
+
+CASES = [
+    ((-6.0, 4.0, math.pi / 3), (0.0, 0.0, 0.0)),  # the report's own Orient-Settle task
+    ((8.0, -9.0, -2.0), (-3.0, 4.0, 2.5)),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, math.pi)),  # turn on the spot
+    ((4.0, 0.0, math.pi / 2), (-4.0, 0.0, 0.0)),  # start on the line, heading across it
+]
+
+
+@pytest.mark.parametrize("start, goal", CASES)
+def test_park_stops_at_the_full_pose(start, goal):
+    s = park_scenario(start, goal)
+    tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 45.0, 0.05)
+    q = tr.q[-1]
+    assert math.hypot(q[0] - goal[0], q[1] - goal[1]) < 0.01
+    assert abs(wrap_angle(q[2] - goal[2])) < 0.01
+    assert np.hypot(*tr.qdot[-1, :2]) < 1e-3
+    assert [name for _, name in tr.switches] == ["turn", "roll"]
+
+
+def test_the_report_strategy_misses_what_park_reaches():
+    os_ = BUILTINS["orient-settle"]
+    tr = simulate(os_.vehicle, os_.strategy_object(), os_.initial_state(), 45.0, 0.05)
+    assert math.hypot(*tr.q[-1, :2]) > 1.0
+    pk = BUILTINS["park"]
+    tr = simulate(pk.vehicle, pk.strategy_object(), pk.initial_state(), 45.0, 0.05)
+    assert math.hypot(*tr.q[-1, :2]) < 0.01
+
+
+@pytest.mark.parametrize("scale", [{"J_spin": 0.5}, {"J_spin": 2.0}, {"m": 2.0}, {"J_roll": 0.5}])
+def test_park_is_robust_to_parameter_changes_without_retuning(scale):
+    start, goal = CASES[1]
+    s = park_scenario(start, goal, replace(RollingDisk(), **scale))
+    tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 60.0, 0.05)
+    q = tr.q[-1]
+    assert math.hypot(q[0] - goal[0], q[1] - goal[1]) < 0.01
+    assert abs(wrap_angle(q[2] - goal[2])) < 0.01
+
+
+def test_switches_ignore_a_heading_that_only_swings_through_theta_f():
+    """Far from the line with θ = θ_f momentarily: Orient-Settle would switch, Park does not."""
+    s = park_scenario((0.0, 5.0, 0.0), (0.0, 0.0, 0.0))
+    strategy = s.strategy_object()
+    y0 = s.initial_state()
+    assert strategy.switch_function(0)(y0[:4], y0[4:]) < 0  # θ = θ_f, but 5 from the line
+    moving_on_line = np.array([1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5])
+    assert strategy.switch_function(0)(moving_on_line[:4], moving_on_line[4:]) < 0  # not stopped
+    still_on_line = np.array([1.0, 0.001, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert strategy.switch_function(0)(still_on_line[:4], still_on_line[4:]) > 0
+    swinging = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0])
+    assert strategy.switch_function(1)(swinging[:4], swinging[4:]) < 0  # θ = θ_f, but turning
+
+
+def test_speed_limited_park_keeps_the_speed_down():
+    start, goal = CASES[1]
+    fast = park_scenario(start, goal)
+    slow = park_scenario(start, goal, max_speed=1.0)
+    v = []
+    for s in (fast, slow):
+        tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 60.0, 0.02)
+        v.append(np.hypot(tr.qdot[:, 0], tr.qdot[:, 1]).max())
+        assert math.hypot(tr.q[-1, 0] - goal[0], tr.q[-1, 1] - goal[1]) < 0.01
+    assert v[1] <= 1.0 + 1e-3 < v[0]
+
+
+def test_heading_potential_pulls_to_theta_f_mod_2pi():
+    h = HeadingPotential(0.5, 3.0)
+    assert h.torque(0.5) == 0 and h.torque(0.5 + 2 * math.pi) == pytest.approx(0, abs=1e-12)
+    assert h.torque(0.6) < 0 < h.torque(0.4)
+
+
+def test_live_stepper_parks_too():
+    s = BUILTINS["park"]
+    st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=0.005)
+    st.step(int(40 / 0.005))
+    assert math.hypot(st.y[0], st.y[1]) < 0.01 and abs(wrap_angle(st.y[2])) < 0.01
+    assert [n for _, n in st.switches] == ["turn", "roll"]
+    assert len(st.switch_points) == 2
+
+
+def test_park_scenario_round_trips():
+    s = park_scenario((1.0, 2.0, 0.3), (4.0, -1.0, 2.0), max_speed=1.5, K_theta=9.0)
+    assert loads(dumps(s)) == s

@@ -230,11 +230,25 @@ def _port(text: str) -> int:
 
 
 def cmd_app(args: argparse.Namespace) -> int:
+    from app.autosave import autosave_path
     from app.builtins import DEFAULT
+    from app.scenario import ScenarioError, load
     from app.server import serve
 
-    scenario = _scenario(args.scenario or DEFAULT)
-    return serve(scenario, args.host, args.port)
+    path = autosave_path()
+    if args.resume:
+        if args.scenario:
+            raise UsageError("--resume and --scenario: choose one")
+        if not path.exists():
+            raise UsageError(f"--resume: nothing to resume, {path} does not exist")
+        try:
+            scenario = load(path)
+        except ScenarioError as exc:
+            raise UsageError(f"--resume: {exc}") from None
+        print(f"virtual-surfaces: resuming from {path}", flush=True)
+    else:
+        scenario = _scenario(args.scenario or DEFAULT)
+    return serve(scenario, args.host, args.port, autosave=path)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -264,6 +278,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="a scenario file or built-in name to start with (default: demo)",
     )
+    app_opts.add_argument(
+        "--resume", action="store_true",
+        help="start from the automatically saved scenario of the last session",
+    )  # fmt: skip
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND")
 
     p = sub.add_parser(

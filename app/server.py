@@ -7,7 +7,9 @@ import socket
 import sys
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
+from app.autosave import Autosaver
 from app.scenario import Scenario
 from app.state import AppState
 
@@ -52,6 +54,7 @@ class App:
     viewer: object
     thread: threading.Thread
     stop_event: threading.Event
+    autosave_thread: threading.Thread | None = None
 
     @property
     def port(self) -> int:
@@ -60,6 +63,8 @@ class App:
     def stop(self) -> None:
         self.stop_event.set()
         self.thread.join(timeout=5)
+        if self.autosave_thread is not None:
+            self.autosave_thread.join(timeout=5)
         self.server.stop()
 
 
@@ -71,6 +76,7 @@ def start(
     fps: float = 40.0,
     resolution: int = 128,
     save_dir=None,
+    autosave: Path | None = None,
 ) -> App:
     """Start the server and the render loop in a thread; return the running :class:`App`."""
     import viser
@@ -86,15 +92,21 @@ def start(
         target=viewer.run, args=(stop_event, fps), name="sim-loop", daemon=True
     )
     thread.start()
-    return App(server, state, viewer, thread, stop_event)
+    saver_thread = None
+    if autosave is not None:
+        saver = Autosaver(state, autosave)
+        saver_thread = threading.Thread(target=saver.run, args=(stop_event,), name="autosave",
+                                        daemon=True)  # fmt: skip
+        saver_thread.start()
+    return App(server, state, viewer, thread, stop_event, saver_thread)
 
 
-def serve(scenario: Scenario, host: str, port: int) -> int:
-    """Run until Ctrl-C. Returns the exit status."""
+def serve(scenario: Scenario, host: str, port: int, autosave: Path | None = None) -> int:
+    """Run until Ctrl-C (or SIGTERM). Returns the exit status."""
     if host not in LOOPBACK:
         print(NO_AUTH_WARNING.format(host=host, port=port or 8080), file=sys.stderr)
     try:
-        app = start(scenario, host, port)
+        app = start(scenario, host, port, autosave=autosave)
     except PortInUse as exc:
         print(f"virtual-surfaces: error: {exc}", file=sys.stderr)
         return 1

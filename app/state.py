@@ -41,6 +41,10 @@ RANGES: dict[str, tuple[float, float]] = {
     "x_f": (-500.0, 500.0),
     "y_f": (-500.0, 500.0),
     "theta_f": (-7.0, 7.0),
+    "max_speed": (0.0, 20.0),
+    "k_line": (0.01, 100.0),
+    "K_theta": (0.01, 200.0),
+    "a_turn": (0.0, 50.0),
     # surface terms
     "x_o": (-500.0, 500.0),
     "y_o": (-500.0, 500.0),
@@ -53,6 +57,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "c": (-20.0, 20.0),
     "gamma": (-7.0, 7.0),
     "line_beta": (-7.0, 7.0),
+    "max_slope": (0.0, 100.0),
     # start pose
     "x": (-500.0, 500.0),
     "y": (-500.0, 500.0),
@@ -181,6 +186,7 @@ class AppState:
         self.structure_version = 0  # terms added/removed, scenario or strategy replaced
         self.obstacle_version = 0  # obstacle set or parameters changed
         self.surface_version = 0  # V* changed: mesh must be redrawn
+        self.edit_version = 0  # the scenario changed: autosave it
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
         self.load(scenario)
@@ -200,6 +206,7 @@ class AppState:
             self.status = f"loaded {scenario.name}"
             self.structure_version += 1
             self.obstacle_version += 1
+            self.edit_version += 1
 
     def _fit(self) -> None:
         x0, x1, y0, y1 = fit_region(self.scenario)
@@ -309,6 +316,7 @@ class AppState:
         if ids is not None:
             self.term_ids = ids
         self.stepper = stepper
+        self.edit_version += 1
         self._sync_display()
         if obstacles:
             self.obstacle_version += 1

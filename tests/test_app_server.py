@@ -122,13 +122,16 @@ def test_scenario_switch_rebuilds_the_controls(app):
 
 
 def run_cli(*args, timeout=20):
+    import tempfile
+
     exe = [sys.executable, "-m", "app", *args]
+    tmp = tempfile.mkdtemp(prefix="vs-test-")
     return subprocess.Popen(
         exe,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "XDG_STATE_HOME": tmp, "XDG_DATA_HOME": tmp},
     )
 
 

@@ -234,3 +234,26 @@ def test_the_mesh_follows_the_phase_in_force():
     assert st.status.startswith("switched to roll at t =")
     assert st.surface_version > v0
     assert st.heightfield.surface.base_terms == st.display_surface().base_terms
+
+
+def test_every_editable_number_has_a_range():
+    """Each term's, vehicle's and strategy's numeric fields can be shown and checked in the app."""
+    from dataclasses import fields
+
+    from app.scenario import OrientSettleSpec, ParkSpec
+    from app.state import RANGES, _range_key
+    from dynamics.vehicles import VEHICLES
+    from surfaces import TERM_KINDS
+
+    for cls in TERM_KINDS.values():
+        term = cls()
+        for f in fields(term):
+            if isinstance(getattr(term, f.name), float):
+                assert _range_key(term, f.name) in RANGES, (cls.kind, f.name)
+    for cls in VEHICLES.values():
+        for f in fields(cls):
+            assert f.name in RANGES
+    for spec in (OrientSettleSpec(), ParkSpec()):
+        for f in fields(spec):
+            if isinstance(getattr(spec, f.name), float):
+                assert f.name in RANGES, (spec.kind, f.name)

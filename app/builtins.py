@@ -11,7 +11,14 @@ import math
 from app.scenario import DescentSpec, OrientSettleSpec, ParkSpec, Scenario
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
-from surfaces import CurveDrive, CurveTrough, Drive, GaussianObstacle, GoalBowl, PathTrough
+from surfaces import (
+    CurveDrive,
+    CurveTrough,
+    Drive,
+    GaussianObstacle,
+    GoalBowl,
+    PathTrough,
+)
 
 REPORT_START = (
     ("x", -6.0),
@@ -109,6 +116,7 @@ PARK = Scenario(
     40.0,
 )
 BUILTINS[PARK.name] = PARK
+
 BUILTINS[DEMO.name] = DEMO
 DEFAULT = DEMO.name
 

@@ -162,7 +162,7 @@ def _waypoints(table: dict, key: str, path: str) -> tuple[tuple[float, float], .
 # -- terms ---------------------------------------------------------------------------------------
 
 # Per term kind: parameter -> reader. Widths, weights and radii must be positive.
-_POSITIVE = {"beta", "weight"}  # but a line trough's beta is its angle
+_POSITIVE = {"beta", "weight", "radius", "width", "strength"}  # a line trough's beta is its angle
 
 
 def _read_term(raw: Any, path: str):

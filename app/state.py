@@ -58,6 +58,9 @@ RANGES: dict[str, tuple[float, float]] = {
     "gamma": (-7.0, 7.0),
     "line_beta": (-7.0, 7.0),
     "max_slope": (0.0, 100.0),
+    "radius": (0.05, 50.0),
+    "width": (0.05, 50.0),
+    "strength": (0.001, 1000.0),
     # start pose
     "x": (-500.0, 500.0),
     "y": (-500.0, 500.0),

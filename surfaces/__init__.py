@@ -7,6 +7,7 @@ from surfaces.heightfield import Grid, HeightField
 from surfaces.surface import Surface
 from surfaces.terms import (
     TERM_KINDS,
+    BarrierObstacle,
     CurveDrive,
     CurveTrough,
     Drive,
@@ -18,6 +19,7 @@ from surfaces.terms import (
 
 __all__ = [
     "TERM_KINDS",
+    "BarrierObstacle",
     "CurveDrive",
     "CurveTrough",
     "Drive",

@@ -28,29 +28,56 @@ def _xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
 
 @dataclass(frozen=True)
 class GoalBowl:
-    """½ weight |p − p_f|², the bowl of Example 6.4.1 (minimum at the goal)."""
+    """½ weight |p − p_f|², the bowl of Example 6.4.1 (minimum at the goal).
+
+    ``max_slope`` > 0 makes it a cone far from the goal: weight · δ²(√(1 + r²/δ²) − 1) with
+    δ = max_slope / weight, quadratic near the goal and never steeper than ``max_slope`` (a drive
+    of constant strength toward the goal). ``max_slope`` = 0 is the plain bowl.
+    """
 
     x_f: float = 0.0
     y_f: float = 0.0
     weight: float = 1.0
+    max_slope: float = 0.0
 
     kind: ClassVar[str] = "goal"
 
+    def __post_init__(self) -> None:
+        if not self.max_slope >= 0:
+            raise ValueError(f"GoalBowl.max_slope = {self.max_slope!r}: must be >= 0")
+
+    def _scale(self, r2):
+        """(V, dV/d(r²)·2 = V'/r, and d/dr of that over r) for the radial profile."""
+        w = self.weight
+        if self.max_slope == 0:
+            return 0.5 * w * r2, w + 0.0 * r2, 0.0 * r2
+        d = self.max_slope / w
+        root = np.sqrt(1.0 + r2 / (d * d))
+        return w * d * d * (root - 1.0), w / root, -w / (d * d * root**3)
+
     def value(self, x, y):
         x, y = _xy(x, y)
-        return 0.5 * self.weight * ((x - self.x_f) ** 2 + (y - self.y_f) ** 2)
+        return self._scale((x - self.x_f) ** 2 + (y - self.y_f) ** 2)[0]
 
     def gradient(self, x, y):
         x, y = _xy(x, y)
-        return self.weight * (x - self.x_f), self.weight * (y - self.y_f)
+        dx, dy = x - self.x_f, y - self.y_f
+        k = self._scale(dx * dx + dy * dy)[1]
+        return k * dx, k * dy
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
-        return self.weight * (x - self.x_f), self.weight * (y - self.y_f)
+        dx, dy = x - self.x_f, y - self.y_f
+        if self.max_slope == 0:
+            return self.weight * dx, self.weight * dy
+        d = self.max_slope / self.weight
+        k = self.weight / math.sqrt(1.0 + (dx * dx + dy * dy) / (d * d))
+        return k * dx, k * dy
 
     def hessian(self, x, y):
-        x, _ = _xy(x, y)
-        w = np.full_like(x, self.weight)
-        return w, np.zeros_like(x), w
+        x, y = _xy(x, y)
+        dx, dy = x - self.x_f, y - self.y_f
+        _, k, dk = self._scale(dx * dx + dy * dy)
+        return k + dk * dx * dx, dk * dx * dy, k + dk * dy * dy
 
 
 @dataclass(frozen=True)
@@ -267,6 +294,77 @@ class GaussianObstacle:
         return max(R, math.sqrt(self.beta / 2)) * (1 + 1e-9)
 
 
+@dataclass(frozen=True)
+class BarrierObstacle:
+    """A keep-out disk of radius R around (x_o, y_o) that no rolling motion can enter.
+
+    V(r) = strength · (1/(r − R) − 1/width)² for R < r < R + width, 0 beyond (C¹ there): it grows
+    without bound at the keep-out radius. Along the disk's closed loop W = V* + ½(mρ² + J_roll)φ̇²
+    never increases (dW/dt = −aφ̇², ERRATA), so the contact point cannot reach any r where
+    V* > W(0): it never enters the keep-out disk, whatever the drive and the start speed. For
+    finite arithmetic, inside r < R + ε (ε = 1e-3 · width) V continues as its tangent line (a
+    steep outward slope); the guarantee holds while W(0) − (the least of the other terms) stays
+    below V(R + ε) ≈ strength · 1e6 / width².
+    """
+
+    x_o: float = 0.0
+    y_o: float = 0.0
+    radius: float = 1.0
+    width: float = 1.0
+    strength: float = 1.0
+
+    kind: ClassVar[str] = "barrier"
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "width", "strength"):
+            v = getattr(self, name)
+            if not v > 0:
+                raise ValueError(f"BarrierObstacle.{name} = {v!r}: must be > 0")
+
+    @property
+    def eps(self) -> float:
+        return 1e-3 * self.width
+
+    def profile(self, r):
+        """(V, dV/dr) as functions of the distance r from the centre (arrays)."""
+        R, w, k, e = self.radius, self.width, self.strength, self.eps
+        u = np.maximum(r - R, e)
+        inv = 1.0 / u - 1.0 / w
+        V = k * inv * inv
+        dV = -2.0 * k * inv / (u * u)
+        inside = r - R < e
+        V = np.where(inside, V + dV * (r - R - e), V)
+        out = r >= R + w
+        return np.where(out, 0.0, V), np.where(out, 0.0, dV)
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        return self.profile(np.hypot(x - self.x_o, y - self.y_o))[0]
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        dx, dy = x - self.x_o, y - self.y_o
+        r = np.hypot(dx, dy)
+        dV = self.profile(r)[1]
+        k = np.where(r > 0, dV / np.where(r > 0, r, 1.0), 0.0)
+        return k * dx, k * dy
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        dx, dy = x - self.x_o, y - self.y_o
+        r = math.hypot(dx, dy)
+        R, w = self.radius, self.width
+        if r >= R + w or r == 0.0:
+            return 0.0, 0.0
+        u = max(r - R, self.eps)
+        inv = 1.0 / u - 1.0 / w
+        dV = -2.0 * self.strength * inv / (u * u)
+        return dV * dx / r, dV * dy / r
+
+    def peak_value(self) -> float:
+        """V at r = R + ε: the energy a motion would need to reach the keep-out disk."""
+        return float(self.profile(np.array(self.radius + self.eps))[0])
+
+
 @lru_cache(maxsize=64)
 def _curve(waypoints: tuple[tuple[float, float], ...], closed: bool) -> Curve:
     """One curve per distinct path, shared by the path's trough and drive terms."""
@@ -348,6 +446,15 @@ class CurveDrive(_CurveTerm):
 
 TERM_KINDS = {
     cls.kind: cls
-    for cls in (GoalBowl, LineTrough, PathTrough, Drive, GaussianObstacle, CurveTrough, CurveDrive)
+    for cls in (
+        GoalBowl,
+        LineTrough,
+        PathTrough,
+        Drive,
+        GaussianObstacle,
+        BarrierObstacle,
+        CurveTrough,
+        CurveDrive,
+    )
 }
 """Every term class by its ``kind`` (the name used in scenario files)."""

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from surfaces import (
+    BarrierObstacle,
     CurveDrive,
     CurveTrough,
     Drive,
@@ -30,6 +31,7 @@ S_CURVE = ((-6.0, 0.0), (-3.0, 3.0), (0.0, 0.0), (3.0, -3.0), (6.0, 0.0))
 
 terms = st.one_of(
     st.builds(GoalBowl, coord, coord, pos),
+    st.builds(GoalBowl, coord, coord, pos, pos),
     st.builds(LineTrough, coord, coord, ang, pos),
     st.builds(LineTrough, coord, coord, ang, pos, pos),
     st.builds(PathTrough, st.sampled_from(["line", "sine"]), pos, pos, coord, pos),
@@ -330,3 +332,42 @@ def test_slope_limited_line_trough_is_quadratic_near_and_never_steeper_than_its_
     x, y = -n * np.sin(0.3), n * np.cos(0.3)
     slope = np.hypot(*t.gradient(x, y))
     assert slope.max() < 2.0 and slope.max() > 1.99
+
+
+barriers = st.builds(
+    BarrierObstacle, coord, coord, st.floats(0.3, 3), st.floats(0.3, 3), st.floats(0.1, 10)
+)
+
+
+@given(barriers, st.floats(0.0, 2 * np.pi), st.floats(0.01, 0.999))
+def test_barrier_gradient_matches_differences_and_is_radial(b, ang, frac):
+    r = b.radius + frac * b.width  # inside the barrier's ring, away from its inner clamp
+    x, y = b.x_o + r * np.cos(ang), b.y_o + r * np.sin(ang)
+    gx, gy = b.gradient(x, y)
+    h = 1e-7 * (r - b.radius)
+    fx, fy = central_gradient(b.value, x, y, h=h)
+    scale = 1 + abs(gx) + abs(gy)
+    assert abs(gx - fx) < 1e-4 * scale and abs(gy - fy) < 1e-4 * scale
+    fx1, fy1 = b.gradient_at(x, y)
+    assert abs(fx1 - gx) < 1e-9 * scale and abs(fy1 - gy) < 1e-9 * scale
+    assert gx * np.cos(ang) + gy * np.sin(ang) <= 0  # pushes outward
+
+
+def test_barrier_grows_without_bound_and_vanishes_smoothly():
+    b = BarrierObstacle(0, 0, radius=1.0, width=1.0, strength=1.0)
+    r = np.array([1.5, 1.1, 1.01, 1.002])
+    V = b.value(r, 0 * r)
+    assert np.all(np.diff(V) > 0) and V[-1] > 1e5
+    assert b.value(2.0, 0) == 0 and b.value(3.0, 0) == 0
+    assert abs(b.gradient(2.0 - 1e-9, 0.0)[0]) < 1e-6  # C¹ at the outer edge
+    assert b.peak_value() > 9e5
+    with pytest.raises(ValueError, match="radius = 0"):
+        BarrierObstacle(radius=0)
+
+
+def test_goal_bowl_slope_limit():
+    cone = GoalBowl(1.0, 2.0, weight=1.0, max_slope=1.5)
+    far = np.hypot(*cone.gradient(101.0, 2.0))
+    assert 1.49 < far < 1.5
+    near = cone.gradient(1.001, 2.0)
+    assert near[0] == pytest.approx(0.001, rel=1e-3)

@@ -1,0 +1,64 @@
+"""Obstacles in the way: barriers whose keep-out disks no motion enters (energy argument)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.scenario import DescentSpec, Scenario
+from dynamics.control import Gains, rolling_energy
+from dynamics.simulate import simulate
+from dynamics.vehicles import RollingDisk
+from surfaces import BarrierObstacle, Drive, GaussianObstacle, GoalBowl
+
+BARRIERS = (BarrierObstacle(-5.0, 0.6, 1.0), BarrierObstacle(1.0, -0.7, 1.2),
+            BarrierObstacle(6.5, 0.4, 0.8))  # fmt: skip
+
+
+def scenario(drive, terms, y=0.0):
+    start = (
+        ("x", -12.0),
+        ("y", y),
+        ("theta", 0.0),
+        ("phi", 0.0),
+        ("thetadot", 0.0),
+        ("phidot", 0.0),
+    )
+    return Scenario("k", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
+                    (GoalBowl(12.0, 0.0, 1.0, max_slope=drive), *terms))  # fmt: skip
+
+
+def clearance(tr, barriers):
+    return min(
+        np.min(np.hypot(tr.q[:, 0] - b.x_o, tr.q[:, 1] - b.y_o) - b.radius) for b in barriers
+    )
+
+
+@pytest.mark.parametrize("drive, speed", [(1.0, 0.0), (2.0, 0.0), (1.0, 3.0), (20.0, 3.0)])
+def test_no_keep_out_disk_is_entered_whatever_the_drive_and_start_speed(drive, speed):
+    s = scenario(drive, BARRIERS)
+    y0 = s.initial_state()
+    y0[4], y0[7] = speed, speed  # rolling forward at θ = 0, straight at the first barrier
+    tr = simulate(s.vehicle, s.strategy_object(), y0, 40.0, 0.01)
+    assert clearance(tr, BARRIERS) > 0.0
+    W = rolling_energy(s.vehicle, s.surface(), tr.q, tr.qdot)
+    assert np.all(np.diff(W) < 1e-9)  # the energy argument behind the guarantee, checked
+    assert np.all(s.surface().value(tr.q[:, 0], tr.q[:, 1]) <= W[0] + 1e-9)
+
+
+def test_a_bump_is_rolled_over_where_a_barrier_holds():
+    """The report's α = β = 1 bump is climbed at drive 2 head-on; a barrier in its place is not."""
+    for obstacle, enters in ((GaussianObstacle(0.0, 0.0, 1.0, 1.0), True),
+                             (BarrierObstacle(0.0, 0.0, radius=0.5), False)):  # fmt: skip
+        start = (
+            ("x", -6.0),
+            ("y", 0.0),
+            ("theta", 0.0),
+            ("phi", 0.0),
+            ("thetadot", 0.0),
+            ("phidot", 0.0),
+        )
+        s = Scenario("h", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
+                     (Drive(2.0), obstacle))  # fmt: skip
+        tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 20.0, 0.01)
+        assert (np.min(np.hypot(tr.q[:, 0], tr.q[:, 1])) < 0.5) == enters

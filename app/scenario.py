@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -58,12 +59,15 @@ _MISSING = object()
 # -- field readers -------------------------------------------------------------------------------
 
 
-def _where(path: str, key: str) -> str:
+def _where(path: str, key) -> str:
+    """A field's name as a reader would write it: a.b, or a['odd key'] for keys that are odd."""
+    if not (isinstance(key, str) and re.fullmatch(r"[A-Za-z_][\w-]*", key)):
+        return f"{path}[{key!r}]"
     return f"{path}.{key}" if path else key
 
 
 def _unknown_keys(table: dict, allowed: set[str], path: str) -> None:
-    extra = sorted(set(table) - allowed)
+    extra = sorted(set(table) - allowed, key=repr)
     if extra:
         raise ScenarioError(
             f"{_where(path, extra[0])}: unknown key; allowed here: {', '.join(sorted(allowed))}"

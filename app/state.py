@@ -192,6 +192,8 @@ class AppState:
         self.edit_version = 0  # the scenario changed: autosave it
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
+        self._still_since: float | None = None
+        self.stuck = False
         self.load(scenario)
 
     # -- whole-scenario changes ----------------------------------------------------------------
@@ -687,6 +689,33 @@ class AppState:
             self._carry = 0.0 if done < n else self._carry - done * DT  # behind: drop, not pile up
             self._speed_window.append((wall_dt, done * DT))
             self._record()
+            self._check_stuck()
+
+    STUCK_SPEED = 1e-3
+    STUCK_TIME = 2.0
+
+    def _check_stuck(self) -> None:
+        """Say so when the vehicle has stopped away from its goal (a minimum or saddle of V*)."""
+        st = self.stepper
+        n = self.scenario.vehicle.n
+        q, qd = st.y[:n], st.y[n:]
+        moving = math.hypot(qd[0], qd[1]) > self.STUCK_SPEED or abs(qd[2]) > self.STUCK_SPEED
+        goal = self.scenario.goal()
+        far = goal is not None and math.hypot(q[0] - goal[0], q[1] - goal[1]) > 0.05
+        last_phase = st.phase == len(st.strategy.phases) - 1
+        if moving or not far or not last_phase:
+            self._still_since = None
+            self.stuck = False
+            return
+        if self._still_since is None:
+            self._still_since = st.t
+        if not self.stuck and st.t - self._still_since >= self.STUCK_TIME:
+            self.stuck = True
+            d = math.hypot(q[0] - goal[0], q[1] - goal[1])
+            self.status = (
+                f"stuck: stopped at ({q[0]:.2f}, {q[1]:.2f}), {d:.2f} from the goal, at a local "
+                "minimum or saddle of V*; move or remove an obstacle, or set another start"
+            )
 
     def actual_speed(self) -> float:
         w = sum(a for a, _ in self._speed_window)

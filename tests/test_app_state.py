@@ -257,3 +257,33 @@ def test_every_editable_number_has_a_range():
         for f in fields(spec):
             if isinstance(getattr(spec, f.name), float):
                 assert f.name in RANGES, (spec.kind, f.name)
+
+
+def test_stuck_in_front_of_a_barrier_is_detected_and_said():
+    from app.scenario import DescentSpec, Scenario
+    from dynamics.control import Gains
+    from dynamics.vehicles import RollingDisk
+    from surfaces import BarrierObstacle, GoalBowl
+
+    start = (
+        ("x", -8.0),
+        ("y", 0.0),
+        ("theta", 0.0),
+        ("phi", 0.0),
+        ("thetadot", 0.0),
+        ("phidot", 0.0),
+    )
+    # a barrier exactly on the axis: the disk comes to rest at the saddle in front of it
+    s = Scenario("stuck", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
+                 (GoalBowl(8.0, 0.0, 1.0, max_slope=1.0), BarrierObstacle(0.0, 0.0, 1.0)))  # fmt: skip
+    st = AppState(s, resolution=32)
+    st.set_speed(10.0)
+    for _ in range(2000):
+        st.advance(1 / 40)
+        if st.stuck:
+            break
+    assert st.stuck
+    assert st.status.startswith("stuck: stopped at (")
+    st.reset()  # moving again clears it
+    st.advance(0.1)
+    assert not st.stuck

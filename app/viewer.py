@@ -51,6 +51,7 @@ TERM_LABELS = {
     "drive": "drive -c x",
     "curve": "curve trough (waypoints)",
     "curve_drive": "drive along curve",
+    "barrier": "keep-out barrier",
     "obstacle": "Gaussian obstacle",
 }
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")

@@ -287,3 +287,10 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
     st.reset()  # moving again clears it
     st.advance(0.1)
     assert not st.stuck
+
+
+def test_every_term_kind_has_a_label_in_the_app():
+    from app.viewer import TERM_LABELS
+    from surfaces import TERM_KINDS
+
+    assert set(TERM_LABELS) == set(TERM_KINDS)

@@ -1,0 +1,137 @@
+"""Reliability: numerical corners pause with a message, saves stay in their folder, many threads."""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from collections import Counter
+
+import numpy as np
+import pytest
+import viser
+
+from app.builtins import BUILTINS, DEFAULT
+from app.server import start
+from app.state import AppState, EditError
+
+CORNERS = [
+    {"gain": ("K_star", 50.0), "vehicle": ("J_spin", 0.001)},
+    {"gain": ("a", 0.0)},
+    {"gain": ("a", 50.0), "vehicle": ("J_spin", 0.001)},
+    {"vehicle": ("J_roll", 0.001)},
+    {"obstacle": dict(alpha=100.0, beta=0.01)},  # a huge, narrow bump on the disk
+    {"obstacle": dict(alpha=-100.0, beta=0.01)},  # a deep, narrow well on the disk
+    {"obstacle": dict(alpha=100.0, beta=100.0)},
+]
+
+
+@pytest.mark.parametrize("corner", CORNERS)
+def test_corners_of_the_ranges_run_or_pause_with_a_message(corner):
+    st = AppState(BUILTINS["line"], resolution=32)
+    if "gain" in corner:
+        st.set_gain(*corner["gain"])
+    if "vehicle" in corner:
+        st.set_vehicle_param(*corner["vehicle"])
+    if "obstacle" in corner:
+        x, y = st.stepper.y[:2]
+        st.add_obstacle(float(x), float(y), **corner["obstacle"])
+    st.set_speed(10.0)
+    for _ in range(200):
+        st.advance(1 / 40)
+        if not st.playing:
+            break
+    assert np.all(np.isfinite(st.stepper.y))
+    if not st.playing:
+        assert (
+            st.status.startswith("paused: the simulation blew up") and "likely cause" in st.status
+        )
+    st.reset()
+    assert st.stepper.t == 0.0 and np.all(np.isfinite(st.stepper.y))
+
+
+def press(button):
+    """What a browser's click does: viser runs the button's callbacks with an event."""
+    for cb in button._impl.update_cb:  # noqa: SLF001
+        cb(viser.GuiEvent(client=None, client_id=None, target=button))
+
+
+def test_gui_save_writes_only_inside_its_folder(tmp_path):
+    folder = tmp_path / "saved"
+    app = start(BUILTINS[DEFAULT], port=0, resolution=64, save_dir=folder)
+    try:
+        v = app.viewer
+        for bad in ("../escape", "/etc/passwd", "a/b", "..", "", "x" * 200):
+            v.save_name.value = bad
+            press(v.save_button)
+        assert not (tmp_path / "escape.toml").exists()
+        assert not folder.exists() or list(folder.iterdir()) == []
+        v.save_name.value = "my-run_1"
+        press(v.save_button)
+        assert [p.name for p in folder.iterdir()] == ["my-run_1.toml"]
+    finally:
+        app.stop()
+
+
+def test_32_threads_editing_for_30_seconds():
+    """Add, move, remove obstacles, change gains and switch scenarios while the loop runs."""
+    st = AppState(BUILTINS["line"], resolution=32)
+    stop = threading.Event()
+    errors: list[str] = []
+    counts = Counter()
+    lock = threading.Lock()
+
+    def loop():
+        while not stop.is_set():
+            st.advance(0.01)
+            with st.lock:  # descent: the running surface is exactly the scenario's
+                if st.stepper.strategy.phases[0].surface.terms != st.scenario.surface().terms:
+                    errors.append("the simulation saw a surface the scenario does not have")
+
+    def worker(k: int):
+        rng = random.Random(k)
+        while not stop.is_set():
+            r = rng.random()
+            try:
+                if r < 0.4:
+                    st.add_obstacle(rng.uniform(-5, 5), rng.uniform(-3, 3))
+                    with lock:
+                        counts["add"] += 1
+                elif r < 0.7:
+                    obs = st.obstacles()
+                    if obs:
+                        st.remove_obstacle(rng.choice(obs)[0])
+                        with lock:
+                            counts["remove"] += 1
+                elif r < 0.85:
+                    obs = st.obstacles()
+                    if obs:
+                        st.update_term(rng.choice(obs)[0], x_o=rng.uniform(-5, 5))
+                elif r < 0.98:
+                    st.set_gain("K_star", rng.uniform(0, 10))
+                else:
+                    with st.lock:  # a scenario switch keeps the obstacles it removes counted
+                        n = len(st.obstacles())
+                        st.load(BUILTINS[rng.choice(["line", "sine"])])  # no obstacles of their own
+                        m = len(st.obstacles())
+                        with lock:
+                            counts["remove"] += n - m
+            except EditError:
+                pass  # another thread removed that obstacle first: refused, nothing changed
+            except Exception as exc:  # noqa: BLE001 - anything else is a failure
+                errors.append(repr(exc))
+
+    loop_thread = threading.Thread(target=loop)
+    workers = [threading.Thread(target=worker, args=(k,)) for k in range(32)]
+    loop_thread.start()
+    for w in workers:
+        w.start()
+    time.sleep(30)
+    stop.set()
+    for w in workers:
+        w.join()
+    loop_thread.join()
+    assert not errors, errors[:3]
+    assert len(st.obstacles()) == counts["add"] - counts["remove"]
+    assert Counter(st.heightfield.surface.obstacles) == Counter(st.scenario.surface().obstacles)
+    assert counts["add"] > 100 and counts["remove"] > 50

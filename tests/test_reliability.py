@@ -52,7 +52,7 @@ def test_corners_of_the_ranges_run_or_pause_with_a_message(corner):
 
 def press(button):
     """What a browser's click does: viser runs the button's callbacks with an event."""
-    for cb in button._impl.update_cb:  # noqa: SLF001
+    for cb in button._impl.update_cb:
         cb(viser.GuiEvent(client=None, client_id=None, target=button))
 
 
@@ -118,7 +118,7 @@ def test_32_threads_editing_for_30_seconds():
                             counts["remove"] += n - m
             except EditError:
                 pass  # another thread removed that obstacle first: refused, nothing changed
-            except Exception as exc:  # noqa: BLE001 - anything else is a failure
+            except Exception as exc:
                 errors.append(repr(exc))
 
     loop_thread = threading.Thread(target=loop)

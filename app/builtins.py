@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from app.scenario import DescentSpec, OrientSettleSpec, ParkSpec, Scenario
+from app.scenario import DescentSpec, FollowSpec, OrientSettleSpec, ParkSpec, Scenario
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
 from surfaces import (
@@ -118,6 +118,36 @@ PARK = Scenario(
 BUILTINS[PARK.name] = PARK
 
 BUILTINS[DEMO.name] = DEMO
+
+
+def lemniscate(half_width: float = 6.0, n: int = 40) -> tuple[tuple[float, float], ...]:
+    """Waypoints of a lemniscate of Bernoulli (a figure eight) of the given half-width."""
+    pts = []
+    for k in range(n):
+        t = 2 * math.pi * k / n
+        d = 1 + math.sin(t) ** 2
+        pts.append((half_width * math.cos(t) / d, half_width * math.sin(t) * math.cos(t) / d))
+    return tuple(pts)
+
+
+EIGHT = lemniscate()
+FIGURE_EIGHT = Scenario(
+    "figure-eight",
+    "Follow a figure eight at speed 1 (drive c = a v / rho^2) with the path-following heading law",
+    RollingDisk(),
+    (
+        ("x", EIGHT[1][0]),
+        ("y", EIGHT[1][1]),
+        ("theta", -math.pi / 4),
+        ("phi", 0.0),
+        ("thetadot", 0.0),
+        ("phidot", 0.0),
+    ),
+    FollowSpec(),
+    (CurveTrough(EIGHT, closed=True), CurveDrive(EIGHT, closed=True, c=2.0)),
+    60.0,
+)
+BUILTINS[FIGURE_EIGHT.name] = FIGURE_EIGHT
 DEFAULT = DEMO.name
 
 

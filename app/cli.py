@@ -145,7 +145,7 @@ def _positive_float(text: str) -> float:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dynamics.integrate import BlowUpError
-    from dynamics.simulate import simulate
+    from dynamics.simulate import simulate, simulate_fixed
 
     s = _scenario(args.scenario)
     t_end = args.t_end if args.t_end is not None else 20.0
@@ -154,8 +154,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt)
     except BlowUpError as exc:
-        print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
-        return 1
+        if "integrator failed" not in exc.reason:
+            print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
+            return 1
+        note = (
+            f"virtual-surfaces simulate: note: the adaptive integrator could not step past "
+            f"t = {exc.t:.4g} s (a discontinuous right-hand side, e.g. where a path crosses "
+            f"itself); this run uses fixed RK4 steps of at most 5 ms instead"
+        )
+        print(note, file=sys.stderr)
+        try:
+            tr = simulate_fixed(s.vehicle, s.strategy_object(), s.initial_state(), t_end,
+                                args.sample_dt)  # fmt: skip
+        except BlowUpError as exc2:
+            print(f"virtual-surfaces simulate: {exc2}", file=sys.stderr)
+            return 1
     if args.out:
         header = ",".join(tr.header())
         try:
@@ -193,12 +206,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    import json
-
     from tqdm import tqdm
 
     from app.sweep import STRATEGIES, VARIANTS, sweep, table, to_json
 
+    if args.task == "path-tracking":
+        from app.sweep import path_tracking, tracking_table
+
+        with tqdm(total=18, desc="runs", unit="run") as bar:
+            out = path_tracking(jobs=args.jobs, progress=lambda: bar.update(1))
+        print(tracking_table(out))
+        _write_json(args.json, out)
+        return 0
     strategies = args.strategy or ["park", "park-speed-limited", "orient-settle"]
     for name in strategies:
         if name not in STRATEGIES:
@@ -209,14 +228,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out = sweep(strategies, variants, args.starts, args.seed, args.t_end, args.tol_pos,
                     args.tol_angle, jobs=args.jobs, progress=lambda: bar.update(1))  # fmt: skip
     print(table(out))
-    if args.json:
-        try:
-            with open(args.json, "w", encoding="utf-8") as fh:
-                json.dump(to_json(out), fh, indent=2, allow_nan=False)
-        except OSError as exc:
-            raise UsageError(f"cannot write {args.json}: {exc.strerror}") from None
-        print(f"wrote {args.json}")
+    _write_json(args.json, to_json(out))
     return 0
+
+
+def _write_json(path: str | None, data) -> None:
+    import json
+
+    if not path:
+        return
+    try:
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2, allow_nan=False)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+    print(f"wrote {path}")
 
 
 def _port(text: str) -> int:
@@ -339,14 +365,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "sweep",
-        help="success rates of parking strategies over random starts and goals",
+        help="measured strategies: random-parking success rates; path-tracking errors",
         description=(
             "random-parking: from N random starts to random goal poses, the fraction of runs "
             "that end within --tol-pos and --tol-angle of the goal by --t-end, for each strategy "
             "and for J_spin, m and J_roll scaled by 0.5 and 2 (the strategy not retuned)."
         ),
     )
-    p.add_argument("task", choices=["random-parking"])
+    p.add_argument("task", choices=["random-parking", "path-tracking"])
     p.add_argument("--starts", type=_count, default=200, help="number of random runs (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--t-end", type=_positive_float, default=60.0)

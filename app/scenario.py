@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from dynamics.control import SATURATIONS, Gains, HeadingPotential
+from dynamics.control import SATURATIONS, Gains, HeadingPotential, PathHeading
 from dynamics.engine import project_velocity
 from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from dynamics.vehicles import VEHICLES, RollingDisk, TwoWheeledRobot
@@ -245,6 +245,19 @@ class ParkSpec:
 
 
 @dataclass(frozen=True)
+class FollowSpec:
+    """Follow the scenario's curve path: its trough and drive roll the vehicle along, and a
+    heading law (tangent, a lean back toward the path, curvature feed-forward) replaces τ*."""
+
+    a: float = 2.0
+    K_theta: float = 100.0
+    b: float = 14.0
+    k_n: float = 2.0
+
+    kind = "follow"
+
+
+@dataclass(frozen=True)
 class DescentSpec:
     gains: Gains = field(default_factory=Gains)
 
@@ -258,7 +271,7 @@ class Scenario:
     vehicle: RollingDisk | TwoWheeledRobot
     start: tuple[tuple[str, float], ...]
     """Configuration coordinates and base-variable rates, e.g. (("x", -6.0), ("phidot", 0.0))."""
-    strategy: DescentSpec | OrientSettleSpec | ParkSpec
+    strategy: DescentSpec | OrientSettleSpec | ParkSpec | FollowSpec
     terms: tuple = ()
     duration: float = 20.0
 
@@ -290,6 +303,12 @@ class Scenario:
         if isinstance(s, DescentSpec):
             return Descent(self.surface(), s.gains)
         extra = tuple(self.terms)
+        if isinstance(s, FollowSpec):
+            path = next((t for t in self.terms if t.kind in ("curve", "curve_drive")), None)
+            if path is None:
+                raise ScenarioError("strategy follow: the surface needs a curve path term")
+            law = PathHeading(path.curve.frame_at, s.K_theta, s.b, s.k_n, s.a)
+            return Descent(self.surface(), Gains(0.0, s.a), law)
         if isinstance(s, ParkSpec):
             slope = s.max_speed * s.a / self.vehicle.rho**2
             line = LineTrough(s.x_f, s.y_f, s.theta_f, s.k_line, slope)
@@ -362,8 +381,19 @@ def from_dict(doc: Any) -> Scenario:
     )
 
     sg = _table(doc, "strategy", "", {"kind": "descent"})
-    skind = _string(sg, "kind", "strategy", ("descent", "orient-settle", "park"), "descent")
-    if skind == "park":
+    skind = _string(
+        sg, "kind", "strategy", ("descent", "orient-settle", "park", "follow"), "descent"
+    )
+    if skind == "follow":
+        names = [f.name for f in fields(FollowSpec)]
+        _unknown_keys(sg, {"kind", *names}, "strategy")
+        d = FollowSpec()
+        strategy = FollowSpec(**{n: _number(sg, n, "strategy", getattr(d, n), low=0,
+                                             low_open=n == "K_theta") for n in names})  # fmt: skip
+        if not any(t.get("kind") in ("curve", "curve_drive") for t in doc.get("surface", [])
+                   if isinstance(t, dict)):  # fmt: skip
+            raise ScenarioError("strategy.kind = 'follow': the surface needs a curve path term")
+    elif skind == "park":
         names = [f.name for f in fields(ParkSpec)]
         _unknown_keys(sg, {"kind", *names}, "strategy")
         d = ParkSpec()
@@ -459,8 +489,8 @@ def to_dict(s: Scenario) -> dict:
     doc["vehicle"] = {"kind": s.vehicle_kind, **params}
     doc["start"] = dict(s.start)
     g = s.strategy
-    if isinstance(g, ParkSpec):
-        doc["strategy"] = {"kind": "park", **{f.name: getattr(g, f.name) for f in fields(g)}}
+    if isinstance(g, ParkSpec | FollowSpec):
+        doc["strategy"] = {"kind": g.kind, **{f.name: getattr(g, f.name) for f in fields(g)}}
     elif isinstance(g, DescentSpec):
         doc["strategy"] = {
             "kind": "descent",

@@ -15,6 +15,7 @@ Two routes to the same torques:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -73,7 +74,7 @@ def disk_torques(
     if heading is None:
         tau_star = heading_torque(th, V_x, V_y, K_star, saturation)
     else:
-        tau_star = heading.torque(th)
+        tau_star = heading.torque(q, qdot)
     tau_theta = -a * qdot[..., 2] + tau_star
     tau_phi = -a * qdot[..., 3] - disk.rho * (V_x * np.cos(th) + V_y * np.sin(th))
     return np.stack([tau_theta, tau_phi], axis=-1)
@@ -102,7 +103,7 @@ def virtual_force(
     F[2] += (
         heading_torque(q[2], V_x, V_y, K_star, saturation)
         if heading is None
-        else heading.torque(q[2])
+        else heading.torque(q, qdot)
     )
     return F
 
@@ -133,8 +134,48 @@ class HeadingPotential:
     theta_f: float
     K_theta: float = 4.0
 
-    def torque(self, theta):
-        return -self.K_theta * np.sin(theta - self.theta_f)
+    def torque(self, q, qdot):
+        return -self.K_theta * np.sin(q[..., 2] - self.theta_f)
+
+    def torque_at(self, x: float, y: float, theta: float, speed: float, theta_dot: float) -> float:
+        return -self.K_theta * math.sin(theta - self.theta_f)
+
+
+@dataclass(frozen=True)
+class PathHeading:
+    """A heading law that follows a path: F* = τ* dθ with
+
+    τ* = −K_θ sin(θ − θ_d) − b (θ̇ − v κ) + a v κ,   θ_d = θ_t − atan(k_n n),
+
+    θ_t the path's tangent angle at the closest point, n the signed offset (left positive), κ the
+    curvature and v the speed along the heading. The first term is a heading potential centred on
+    a direction that leans back toward the path, the second damps the turn rate about the path's
+    own (v κ), and the third feeds forward the torque that the Rayleigh term −a θ̇ takes away at
+    that rate: curves are followed without the lag of PT-2. ``frame(x, y)`` gives (t_x, t_y, κ, n).
+    """
+
+    frame: object
+    K_theta: float = 100.0
+    b: float = 14.0
+    k_n: float = 2.0
+    a: float = 2.0
+
+    def torque_at(self, x: float, y: float, theta: float, speed: float, theta_dot: float) -> float:
+        tx, ty, kappa, n = self.frame(x, y)
+        theta_d = math.atan2(ty, tx) - math.atan(self.k_n * n)
+        rate = speed * kappa
+        return (-self.K_theta * math.sin(theta - theta_d) - self.b * (theta_dot - rate)
+                + self.a * rate)  # fmt: skip
+
+    def torque(self, q, qdot):
+        q = np.asarray(q)
+        qdot = np.asarray(qdot)
+        if q.ndim == 1:
+            v = qdot[0] * math.cos(q[2]) + qdot[1] * math.sin(q[2])
+            return self.torque_at(float(q[0]), float(q[1]), float(q[2]), float(v), float(qdot[2]))
+        flat_q, flat_qd = q.reshape(-1, q.shape[-1]), qdot.reshape(-1, q.shape[-1])
+        out = [self.torque(a, b) for a, b in zip(flat_q, flat_qd, strict=True)]
+        return np.array(out).reshape(q.shape[:-1])
 
 
 @dataclass(frozen=True)
@@ -169,7 +210,7 @@ class VirtualSurfaceController:
     surface: SurfaceLike
     gains: Gains
     method: str | None = None
-    heading: HeadingPotential | None = None
+    heading: HeadingPotential | PathHeading | None = None
 
     @property
     def resolved_method(self) -> str:

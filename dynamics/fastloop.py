@@ -43,7 +43,7 @@ class DiskLoop:
         Vx, Vy = self.gradient_at(x, yy)
         c, s = math.cos(th), math.sin(th)
         if self.heading is not None:
-            tau_star = -self.heading.K_theta * math.sin(th - self.heading.theta_f)
+            tau_star = self.heading.torque_at(x, yy, th, self.rho * y[7], y[6])
             return -self.a * y[6] + tau_star, -self.a * y[7] - self.rho * (Vx * c + Vy * s)
         if self.norm_saturation:
             k = 1.0 / math.sqrt(Vx * Vx + Vy * Vy + 1.0)

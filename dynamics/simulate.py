@@ -7,6 +7,7 @@ loop by fixed RK4 steps for the live app, checking the switch after every step.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,6 +138,26 @@ def simulate(
         phase=np.concatenate(phases).astype(int) if phases else np.zeros(0, dtype=int),
         switches=tuple(switches),
     )
+
+
+def simulate_fixed(vehicle, strategy, y0: NDArray, t_end: float = 20.0,
+                   sample_dt: float = 0.01, max_dt: float = 0.005) -> Trajectory:  # fmt: skip
+    """The same run by fixed RK4 steps (the live integrator), sampled at t = k·sample_dt.
+
+    For right-hand sides the adaptive integrator cannot step across, such as the closest-point
+    jump where a path crosses itself.
+    """
+    per = max(1, math.ceil(sample_dt / max_dt - 1e-9))
+    st = Stepper(vehicle, strategy, y0, dt=sample_dt / per)
+    n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
+    ys, taus, phases = [st.y.copy()], [st.torques()], [st.phase]
+    for _ in range(n_samples - 1):
+        st.step(per)
+        ys.append(st.y.copy())
+        taus.append(st.torques())
+        phases.append(st.phase)
+    return Trajectory(vehicle, np.arange(n_samples) * sample_dt, np.array(ys), np.array(taus),
+                      np.array(phases), tuple(st.switches))  # fmt: skip
 
 
 @dataclass

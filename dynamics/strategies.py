@@ -36,12 +36,14 @@ class Descent:
 
     surface: SurfaceLike
     gains: Gains
+    heading: object = None
+    """A heading law that replaces τ* of (6.4.2) (e.g. a PathHeading); None for the report's."""
 
     name = "descent"
 
     @property
     def phases(self) -> tuple[Phase, ...]:
-        return (Phase("descent", self.surface, self.gains),)
+        return (Phase("descent", self.surface, self.gains, self.heading),)
 
     def switch_function(self, phase: int) -> SwitchFunction | None:
         return None

@@ -136,13 +136,24 @@ class Curve:
         if not self.closed and (u <= 0.0 or u >= self.u_end):
             scale = 0.0
         speed = math.sqrt(speed2)
-        result = (u, cx, cy, dx1 / speed, dy1 / speed, scale)
+        tx, ty = dx1 / speed, dy1 / speed
+        curvature = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
+        offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
+        result = (u, cx, cy, tx, ty, scale, curvature, offset)
         self._last_scalar = ((px, py, newton_steps), result)
         return result
 
     def closest_at(self, px: float, py: float) -> tuple[float, float, float, float, float]:
         """(c_x, c_y, t_x, t_y, arc_gradient_scale) for one point, in plain floats."""
-        return self._closest_scalar(px, py, 6)[1:]
+        return self._closest_scalar(px, py, 6)[1:6]
+
+    def frame_at(self, px: float, py: float) -> tuple[float, float, float, float]:
+        """(t_x, t_y, curvature, signed offset) at the closest point to (px, py).
+
+        The offset is positive to the left of the direction of travel (the normal (−t_y, t_x)).
+        """
+        r = self._closest_scalar(px, py, 6)
+        return r[3], r[4], r[6], r[7]
 
     def closest(self, x: NDArray, y: NDArray, newton_steps: int = 6) -> ClosestPoint:
         """Closest points on the curve to the points (x, y) (any shape)."""
@@ -154,6 +165,7 @@ class Curve:
         shape = x.shape
         if x.size == 1:
             u, *vals = self._closest_scalar(float(x.ravel()[0]), float(y.ravel()[0]), newton_steps)
+            vals = vals[:5]
             vals.insert(2, float(self._s(u)))
             result = ClosestPoint(*(np.full(shape, v) for v in vals))
             self._last = (key, result)

@@ -73,8 +73,7 @@ def main() -> int:
                 ctx = browser.new_context(viewport={"width": 800, "height": 600})
                 pg = ctx.new_page()
                 pg.goto(url)
-                pg.get_by_text("Connected").first.wait_for(timeout=60_000)
-                pg.get_by_role("tab", name="Obstacles").click()
+                pg.get_by_text("Connected").first.wait_for(timeout=120_000)
                 pages.append(pg)
                 clients.append(max(app.server.get_clients()))
             n_clients = len(app.server.get_clients())
@@ -124,7 +123,8 @@ def main() -> int:
             server_count = len(app.state.obstacles())
             shown = []
             for pg in pages:
-                text = pg.get_by_text(re.compile(r"\d+ obstacles\.")).inner_text()
+                pg.get_by_role("tab", name="Obstacles").click(timeout=120_000)
+                text = pg.get_by_text(re.compile(r"\d+ obstacles\.")).inner_text(timeout=120_000)
                 shown.append(int(text.split()[0].strip("*")))
             p50, p95 = np.percentile(intervals, [50, 95])
             print(f"{len(pages)} browsers ({n_clients} clients on the server) for {args.seconds:g} s, "

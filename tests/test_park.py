@@ -88,8 +88,13 @@ def test_speed_limited_park_keeps_the_speed_down():
 
 def test_heading_potential_pulls_to_theta_f_mod_2pi():
     h = HeadingPotential(0.5, 3.0)
-    assert h.torque(0.5) == 0 and h.torque(0.5 + 2 * math.pi) == pytest.approx(0, abs=1e-12)
-    assert h.torque(0.6) < 0 < h.torque(0.4)
+
+    def at(theta):
+        return h.torque(np.array([0.0, 0.0, theta, 0.0]), np.zeros(4))
+
+    assert at(0.5) == 0 and at(0.5 + 2 * math.pi) == pytest.approx(0, abs=1e-12)
+    assert at(0.6) < 0 < at(0.4)
+    assert h.torque_at(0.0, 0.0, 0.6, 1.0, 0.0) == at(0.6)
 
 
 def test_live_stepper_parks_too():

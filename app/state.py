@@ -18,12 +18,20 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from app.scenario import DescentSpec, OrientSettleSpec, ParkSpec, Scenario
+from app.scenario import DescentSpec, FollowSpec, OrientSettleSpec, ParkSpec, Scenario
 from dynamics.control import SATURATIONS, Gains, rolling_energy, total_energy
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import Stepper
 from dynamics.vehicles import VEHICLES, RollingDisk
-from surfaces import TERM_KINDS, GaussianObstacle, Grid, HeightField, Surface
+from surfaces import (
+    TERM_KINDS,
+    CurveDrive,
+    CurveTrough,
+    GaussianObstacle,
+    Grid,
+    HeightField,
+    Surface,
+)
 
 # Allowed ranges of every number a user can set in the app (GUI and any client).
 RANGES: dict[str, tuple[float, float]] = {
@@ -42,6 +50,8 @@ RANGES: dict[str, tuple[float, float]] = {
     "y_f": (-500.0, 500.0),
     "theta_f": (-7.0, 7.0),
     "max_speed": (0.0, 20.0),
+    "b": (0.0, 100.0),
+    "k_n": (0.0, 20.0),
     "k_line": (0.01, 100.0),
     "K_theta": (0.01, 200.0),
     "a_turn": (0.0, 50.0),
@@ -376,7 +386,7 @@ class AppState:
                 spec = replace(st, **{phase: replace(getattr(st, phase), **{name: new_value})})
             self._apply(replace(self.scenario, strategy=spec))
 
-    STRATEGY_KINDS = ("descent", "orient-settle", "park")
+    STRATEGY_KINDS = ("descent", "orient-settle", "park", "follow")
 
     def set_strategy_kind(self, kind: str) -> None:
         with self.lock:
@@ -391,6 +401,13 @@ class AppState:
                 spec = OrientSettleSpec(goal[0], goal[1], theta_f, 0.05)
             elif kind == "park":
                 spec = ParkSpec(goal[0], goal[1], theta_f)
+            elif kind == "follow":
+                if not any(t.kind in ("curve", "curve_drive") for t in self.scenario.terms):
+                    raise EditError(
+                        "strategy follow: draw a path first (Run tab, click mode 'draw path') "
+                        "or add a curve trough on the Surface tab"
+                    )
+                spec = FollowSpec()
             else:
                 raise EditError(
                     f"strategy = {kind!r}: must be one of {', '.join(self.STRATEGY_KINDS)}"
@@ -427,6 +444,30 @@ class AppState:
                 theta_f=check_range("theta_f", theta),
             )
             self._apply(replace(self.scenario, strategy=spec))
+
+    def set_path(self, waypoints, closed: bool, speed: float = 1.0) -> None:
+        """Replace the scenario's path by a smooth curve through ``waypoints``: its trough and a
+        drive along it whose slope gives about ``speed`` (the terminal speed is ρ²c/a)."""
+        with self.lock:
+            pts = self._waypoints("path", waypoints)
+            need = 3 if closed else 2
+            if len(pts) < need:
+                raise EditError(f"path: {len(pts)} waypoints; a {'closed' if closed else 'open'} "
+                                f"path needs at least {need}")  # fmt: skip
+            st = self.scenario.strategy
+            a = getattr(st, "a", None) or getattr(getattr(st, "gains", None), "a", 2.0) or 2.0
+            c = check_range("path speed", speed, "speed") * a / self.scenario.vehicle.rho**2
+            try:
+                new = (CurveTrough(pts, closed=closed), CurveDrive(pts, closed=closed, c=c))
+            except ValueError as exc:
+                raise EditError(f"path: {exc}") from None
+            keep = [(i, t) for i, t in zip(self.term_ids, self.scenario.terms, strict=True)
+                    if t.kind not in ("curve", "curve_drive", "path", "drive")]  # fmt: skip
+            ids = (*(i for i, _ in keep), next(self._ids), next(self._ids))
+            self._apply(
+                self.scenario.with_terms((*(t for _, t in keep), *new)), ids, structure=True
+            )
+            self.status = f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})"
 
     def set_start(self, **values) -> None:
         """Set start coordinates (x, y, theta, phi); the run restarts from the new start."""

@@ -24,6 +24,7 @@ from app.builtins import BUILTINS
 from app.glb import mesh_glb
 from app.scenario import (
     DescentSpec,
+    FollowSpec,
     OrientSettleSpec,
     ParkSpec,
     ScenarioError,
@@ -38,6 +39,7 @@ from surfaces.colormap import colormap
 
 CLICK_MODES = (
     "place obstacle",
+    "draw path",
     "remove obstacle",
     "select obstacle",
     "set start",
@@ -216,6 +218,14 @@ class Viewer:
             point_shape="diamond",
             visible=False,
         )
+        self.drawn_points = s.add_point_cloud(
+            "/drawn",
+            np.zeros((1, 3), np.float32),
+            colors=(20, 200, 255),
+            point_size=0.35,
+            point_shape="circle",
+            visible=False,
+        )
         self.goal_pose = s.add_transform_controls(
             "/goal_pose", scale=2.5, disable_sliders=True, visible=False
         )
@@ -358,6 +368,26 @@ class Viewer:
                 "Mesh resolution", ("64", "128", "192", "256"), initial_value=str(st.resolution)
             )
             self.fit_button = gui.add_button("Fit view to scenario")
+            with gui.add_folder("Draw a path (click mode 'draw path')"):
+                self.path_speed = gui.add_slider("path speed", 0.1, 3.0, 0.1, 1.0)
+                self.path_closed = gui.add_checkbox("closed loop", False)
+                self.path_finish = gui.add_button("Finish path")
+                self.path_cancel = gui.add_button("Clear drawn points")
+                self.path_info = gui.add_markdown("0 points drawn")
+        self.drawing: list[tuple[float, float]] = []
+
+        @self.path_finish.on_click
+        def _(event) -> None:
+            pts = list(self.drawing)
+            if self._edit(event, lambda: st.set_path(pts, self.path_closed.value,
+                                                     self.path_speed.value)):  # fmt: skip
+                self.drawing.clear()
+                self._draw_drawing()
+
+        @self.path_cancel.on_click
+        def _(event) -> None:
+            self.drawing.clear()
+            self._draw_drawing()
 
         @self.play.on_click
         def _(event) -> None:
@@ -538,6 +568,11 @@ class Viewer:
 
         if isinstance(s.strategy, DescentSpec):
             self._gain_controls(fs, s.strategy.gains, None)
+        elif isinstance(s.strategy, FollowSpec):
+            for name in ("a", "K_theta", "b", "k_n"):
+                self._number(fs, name, getattr(s.strategy, name), name,
+                             lambda v, n=name: st.set_strategy_param(n, v),
+                             revert=self._request_sync)  # fmt: skip
         elif isinstance(s.strategy, ParkSpec):
             with fs:
                 self._dynamic.append(
@@ -783,6 +818,18 @@ class Viewer:
         """After a refused edit: rebuild the inputs from the state (on the render thread)."""
         self._seen = (-1, self._seen[1], self._seen[2])
 
+    def _draw_drawing(self) -> None:
+        n = len(self.drawing)
+        self.path_info.content = f"{n} points drawn" + (
+            "; finish to make them a smooth path" if n >= 2 else ""
+        )
+        if n:
+            st = self.state
+            P = np.array(self.drawing)
+            z = st.display_z(st.display_surface().value(P[:, 0], P[:, 1])) + 0.3
+            self.drawn_points.points = np.column_stack([P, z]).astype(np.float32)
+        self.drawn_points.visible = n > 0
+
     def _on_goal_drag(self, event) -> None:
         if self._syncing():
             return
@@ -818,6 +865,12 @@ class Viewer:
         st = self.state
         if mode == "place obstacle":
             self._edit(event, lambda: st.add_obstacle(x, y))
+        elif mode == "draw path":
+            if len(self.drawing) >= 500:
+                self._notify(event.client, "Path too long", "at most 500 waypoints")
+                return
+            self.drawing.append((x, y))
+            self._draw_drawing()
         elif mode in ("remove obstacle", "select obstacle"):
             oid = st.nearest_obstacle(x, y)
             if oid is None:

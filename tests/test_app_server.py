@@ -184,3 +184,18 @@ def test_cli_bad_app_arguments(args, message):
     _out, err = p.communicate(timeout=30)
     assert p.returncode == 2
     assert message in err
+
+
+def test_drawing_a_path_by_clicks(app):
+    v, st = app.viewer, app.state
+    v.click_mode.value = "draw path"
+    for x, y in ((-10.0, -2.0), (-3.0, 2.0), (4.0, -2.0), (11.0, 1.0)):
+        z = float(st.display_z(st.display_surface().value(x, y)))
+        v._on_click(click_event(app, (x, y, z + 40.0), (0.0, 0.0, -1.0)))
+    assert len(v.drawing) == 4
+    from tests.test_reliability import press
+
+    press(v.path_finish)
+    curve = next(t for t in st.scenario.terms if t.kind == "curve")
+    assert len(curve.waypoints) == 4 and abs(curve.waypoints[0][0] + 10.0) < 1e-6
+    assert v.drawing == []

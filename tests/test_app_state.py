@@ -294,3 +294,18 @@ def test_every_term_kind_has_a_label_in_the_app():
     from surfaces import TERM_KINDS
 
     assert set(TERM_LABELS) == set(TERM_KINDS)
+
+
+def test_drawn_path_replaces_the_path_terms_and_can_be_followed():
+    st = AppState(BUILTINS["line"], resolution=32)
+    with pytest.raises(EditError, match="draw a path first"):
+        st.set_strategy_kind("follow")
+    with pytest.raises(EditError, match="a closed path needs at least 3"):
+        st.set_path([(0, 0), (1, 1)], closed=True)
+    st.set_path([(-6, 4), (0, 0), (6, 2), (10, -3)], closed=False, speed=0.5)
+    kinds = [t.kind for t in st.scenario.terms]
+    assert kinds == ["curve", "curve_drive"]  # the line trough and -x drive are replaced
+    st.set_strategy_kind("follow")
+    assert st.scenario.strategy.kind == "follow"
+    st.advance(0.5)
+    assert st.stepper.t > 0

@@ -64,7 +64,16 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     out = run("scenario", "list")
     assert out.returncode == 0
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    assert names == ["bowl", "orient-settle", "line", "sine", "obstacles", "park", "demo", "figure-eight"]
+    assert names == [
+        "bowl",
+        "orient-settle",
+        "line",
+        "sine",
+        "obstacles",
+        "park",
+        "demo",
+        "figure-eight",
+    ]
     path = tmp_path / "sine.toml"
     assert run("scenario", "export", "sine", str(path)).returncode == 0
     from app.builtins import BUILTINS

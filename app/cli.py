@@ -210,6 +210,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     from app.sweep import STRATEGIES, VARIANTS, sweep, table, to_json
 
+    if args.task == "random-obstacles":
+        from app.sweep import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
+
+        names = args.strategy or ["navigate", "descent"]
+        for name in names:
+            if name not in ("navigate", "descent"):
+                raise UsageError(f"--strategy {name!r}: one of navigate, descent")
+        fields = args.fields
+        with tqdm(total=fields * len(names) * len(OBSTACLE_VARIANTS), desc="runs") as bar:
+            out = random_obstacles(fields, names, jobs=args.jobs, progress=lambda: bar.update(1))
+        print(obstacles_table(out))
+        _write_json(args.json, to_json(out))
+        return 0
     if args.task == "path-tracking":
         from app.sweep import path_tracking, tracking_table
 
@@ -372,7 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
             "and for J_spin, m and J_roll scaled by 0.5 and 2 (the strategy not retuned)."
         ),
     )
-    p.add_argument("task", choices=["random-parking", "path-tracking"])
+    p.add_argument("task", choices=["random-parking", "path-tracking", "random-obstacles"])
+    p.add_argument("--fields", type=_count, default=500, help="random-obstacles: fields (500)")
     p.add_argument("--starts", type=_count, default=200, help="number of random runs (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--t-end", type=_positive_float, default=60.0)

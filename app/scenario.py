@@ -46,7 +46,7 @@ from dynamics.control import SATURATIONS, Gains, HeadingPotential, PathHeading
 from dynamics.engine import project_velocity
 from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from dynamics.vehicles import VEHICLES, RollingDisk, TwoWheeledRobot
-from surfaces import TERM_KINDS, LineTrough, Surface
+from surfaces import TERM_KINDS, CurveDrive, CurveTrough, LineTrough, Surface
 
 
 class ScenarioError(ValueError):
@@ -258,6 +258,23 @@ class FollowSpec:
 
 
 @dataclass(frozen=True)
+class NavigateSpec:
+    """Reach (x_f, y_f) around the scenario's keep-out barriers: plan a route with clearance
+    (grid A*), lay a path trough and a drive along it, follow it with the path heading law. The
+    barriers stay in V*, so the keep-out guarantee holds whatever the route."""
+
+    x_f: float = 0.0
+    y_f: float = 0.0
+    c: float = 1.0
+    a: float = 2.0
+    K_theta: float = 100.0
+    b: float = 14.0
+    k_n: float = 2.0
+
+    kind = "navigate"
+
+
+@dataclass(frozen=True)
 class DescentSpec:
     gains: Gains = field(default_factory=Gains)
 
@@ -271,7 +288,7 @@ class Scenario:
     vehicle: RollingDisk | TwoWheeledRobot
     start: tuple[tuple[str, float], ...]
     """Configuration coordinates and base-variable rates, e.g. (("x", -6.0), ("phidot", 0.0))."""
-    strategy: DescentSpec | OrientSettleSpec | ParkSpec | FollowSpec
+    strategy: DescentSpec | OrientSettleSpec | ParkSpec | FollowSpec | NavigateSpec
     terms: tuple = ()
     duration: float = 20.0
 
@@ -303,6 +320,19 @@ class Scenario:
         if isinstance(s, DescentSpec):
             return Descent(self.surface(), s.gains)
         extra = tuple(self.terms)
+        if isinstance(s, NavigateSpec):
+            from surfaces.planner import densify, plan_route
+
+            disks = [(t.x_o, t.y_o, t.radius) for t in self.terms if t.kind == "barrier"]
+            start = dict(self.start)
+            p0 = (start.get("x", 0.0), start.get("y", 0.0))
+            route = plan_route(p0, (s.x_f, s.y_f), disks)
+            if route is None:
+                route = np.array([p0, (s.x_f, s.y_f)])
+            wp = tuple(map(tuple, densify(route, 1.0)))
+            path = (CurveTrough(wp), CurveDrive(wp, c=s.c))
+            law = PathHeading(path[0].curve.frame_at, s.K_theta, s.b, s.k_n, s.a)
+            return Descent(Surface((*path, *extra)), Gains(0.0, s.a), law)
         if isinstance(s, FollowSpec):
             path = next((t for t in self.terms if t.kind in ("curve", "curve_drive")), None)
             if path is None:
@@ -328,7 +358,7 @@ class Scenario:
 
     def goal(self) -> tuple[float, float] | None:
         """The point the surface is designed to reach, when there is one."""
-        if isinstance(self.strategy, OrientSettleSpec | ParkSpec):
+        if isinstance(self.strategy, OrientSettleSpec | ParkSpec | NavigateSpec):
             return (self.strategy.x_f, self.strategy.y_f)
         for t in self.terms:
             if t.kind == "goal":
@@ -382,9 +412,19 @@ def from_dict(doc: Any) -> Scenario:
 
     sg = _table(doc, "strategy", "", {"kind": "descent"})
     skind = _string(
-        sg, "kind", "strategy", ("descent", "orient-settle", "park", "follow"), "descent"
-    )
-    if skind == "follow":
+        sg, "kind", "strategy", ("descent", "orient-settle", "park", "follow", "navigate"),
+        "descent",
+    )  # fmt: skip
+    if skind == "navigate":
+        names = [f.name for f in fields(NavigateSpec)]
+        _unknown_keys(sg, {"kind", *names}, "strategy")
+        d = NavigateSpec()
+        strategy = NavigateSpec(
+            **{n: _number(sg, n, "strategy", getattr(d, n)) if n in ("x_f", "y_f")
+               else _number(sg, n, "strategy", getattr(d, n), low=0, low_open=n in ("c", "K_theta"))
+               for n in names}
+        )  # fmt: skip
+    elif skind == "follow":
         names = [f.name for f in fields(FollowSpec)]
         _unknown_keys(sg, {"kind", *names}, "strategy")
         d = FollowSpec()
@@ -489,7 +529,7 @@ def to_dict(s: Scenario) -> dict:
     doc["vehicle"] = {"kind": s.vehicle_kind, **params}
     doc["start"] = dict(s.start)
     g = s.strategy
-    if isinstance(g, ParkSpec | FollowSpec):
+    if isinstance(g, ParkSpec | FollowSpec | NavigateSpec):
         doc["strategy"] = {"kind": g.kind, **{f.name: getattr(g, f.name) for f in fields(g)}}
     elif isinstance(g, DescentSpec):
         doc["strategy"] = {

@@ -97,6 +97,18 @@ class Curve:
         d2 = 6 * a * h + 2 * b
         return pos, d1, d2
 
+    def _arc(self, u: NDArray, p: NDArray) -> NDArray:
+        """Arc length of the closest point; behind an open curve's start it runs on, negative,
+        along the start's tangent (so the drive pushes onto the path from behind)."""
+        s = np.asarray(self._s(u), dtype=float).reshape(-1)
+        if not self.closed:
+            behind = np.asarray(u).reshape(-1) <= 0.0
+            if np.any(behind):
+                c0, t0 = self.waypoints[0], self._d1(0.0)
+                t0 = t0 / np.linalg.norm(t0)
+                s = np.where(behind, (p - c0) @ t0, s)
+        return s
+
     def _closest_scalar(self, px: float, py: float, newton_steps: int):
         """The same computation as :meth:`closest` for one point, in plain floats."""
         if self._last_scalar is not None and self._last_scalar[0] == (px, py, newton_steps):
@@ -133,8 +145,11 @@ class Curve:
         speed2 = dx1 * dx1 + dy1 * dy1
         denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
         scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
-        if not self.closed and (u <= 0.0 or u >= self.u_end):
-            scale = 0.0
+        if not self.closed:
+            if u >= self.u_end:
+                scale = 0.0  # past the far end the drive stops: the path ends there
+            elif u <= 0.0:
+                scale = 1.0  # behind the start, s runs on along the start's tangent
         speed = math.sqrt(speed2)
         tx, ty = dx1 / speed, dy1 / speed
         curvature = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
@@ -166,7 +181,7 @@ class Curve:
         if x.size == 1:
             u, *vals = self._closest_scalar(float(x.ravel()[0]), float(y.ravel()[0]), newton_steps)
             vals = vals[:5]
-            vals.insert(2, float(self._s(u)))
+            vals.insert(2, self._arc(u, np.array([[float(x.ravel()[0]), float(y.ravel()[0])]]))[0])
             result = ClosestPoint(*(np.full(shape, v) for v in vals))
             self._last = (key, result)
             return result
@@ -189,13 +204,12 @@ class Curve:
         denom = speed2 + np.einsum("ij,ij->i", d2, c - p)
         scale = np.where(denom > 0.5 * speed2, speed2 / np.maximum(denom, 1e-300), 2.0)
         if not self.closed:
-            at_end = (u <= 0.0) | (u >= self.u_end)
-            scale = np.where(at_end, 0.0, scale)
+            scale = np.where(u >= self.u_end, 0.0, np.where(u <= 0.0, 1.0, scale))
         t = d1 / np.sqrt(speed2)[:, None]
         result = ClosestPoint(
             x=c[:, 0].reshape(shape),
             y=c[:, 1].reshape(shape),
-            s=self._s(u).reshape(shape),
+            s=self._arc(u, p).reshape(shape),
             tx=t[:, 0].reshape(shape),
             ty=t[:, 1].reshape(shape),
             arc_gradient_scale=scale.reshape(shape),

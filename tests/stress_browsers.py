@@ -75,6 +75,9 @@ def main() -> int:
                 pg.goto(url)
                 pg.get_by_text("Connected").first.wait_for(timeout=120_000)
                 pages.append(pg)
+                t_wait = time.time()
+                while len(app.server.get_clients()) < len(pages) and time.time() - t_wait < 60:
+                    time.sleep(0.05)
                 clients.append(max(app.server.get_clients()))
             n_clients = len(app.server.get_clients())
             app.viewer.frame_intervals.clear()

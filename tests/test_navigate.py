@@ -1,0 +1,59 @@
+"""Reaching a goal through keep-out disks: a planned route, followed; the barriers keep guard."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.scenario import NavigateSpec, Scenario, dumps, loads
+from app.sweep import obstacle_run
+from dynamics.vehicles import RollingDisk
+from surfaces import BarrierObstacle
+from surfaces.planner import _segment_clear, densify, plan_route
+
+
+def test_planned_route_keeps_its_margin():
+    disks = [(0.0, 0.0, 1.0), (4.0, 0.5, 1.2), (-4.0, -0.3, 0.8)]
+    route = plan_route((-10.0, 0.0), (10.0, 0.0), disks)
+    assert route is not None and np.allclose(route[0], (-10, 0)) and np.allclose(route[-1], (10, 0))
+    margin = min(
+        min(np.hypot(*(p + t * (q - p) - np.array(d[:2]))) - d[2] for t in np.linspace(0, 1, 50))
+        for p, q in zip(route[:-1], route[1:], strict=True) for d in disks
+    )  # fmt: skip
+    assert margin > 0.3
+    assert all(_segment_clear(p, q, disks, 0.3) for p, q in zip(route[:-1], route[1:], strict=True))
+    assert len(densify(route, 1.0)) >= len(route)
+
+
+def test_no_route_into_a_closed_ring():
+    ring = [(5 + 3 * math.cos(a), 3 * math.sin(a), 0.6) for a in np.linspace(0, 2 * math.pi, 24)]
+    assert plan_route((-5.0, 0.0), (5.0, 0.0), ring, margins=(0.35,)) is None
+
+
+@pytest.mark.parametrize("seed", [1, 2])  # fields where plain descent stalls at a saddle
+@pytest.mark.parametrize("variant", ["nominal", "drive x2", "start speed 3"])
+def test_navigate_reaches_the_goal_without_entering_where_descent_stalls(seed, variant):
+    nav = obstacle_run((seed, "navigate", variant))
+    assert nav["reached"] and not nav["entered"] and nav["clearance"] > 0.3
+    if variant == "nominal":
+        assert not obstacle_run((seed, "descent", variant))["reached"]
+
+
+def test_navigate_scenarios_round_trip():
+    start = (
+        ("x", -5.0),
+        ("y", 0.0),
+        ("theta", 0.0),
+        ("phi", 0.0),
+        ("thetadot", 0.0),
+        ("phidot", 0.0),
+    )
+    s = Scenario("n", "", RollingDisk(), start, NavigateSpec(5.0, 1.0, c=1.5),
+                 (BarrierObstacle(0.0, 0.0, 1.0),))  # fmt: skip
+    assert loads(dumps(s)) == s
+    assert s.goal() == (5.0, 1.0)
+    strategy = s.strategy_object()
+    path = next(t for t in strategy.surface.terms if t.kind == "curve")
+    assert math.dist(path.waypoints[0], (-5.0, 0.0)) < 1e-9

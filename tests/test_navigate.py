@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -20,10 +21,10 @@ def test_planned_route_keeps_its_margin():
     assert route is not None and np.allclose(route[0], (-10, 0)) and np.allclose(route[-1], (10, 0))
     margin = min(
         min(np.hypot(*(p + t * (q - p) - np.array(d[:2]))) - d[2] for t in np.linspace(0, 1, 50))
-        for p, q in zip(route[:-1], route[1:], strict=True) for d in disks
+        for p, q in itertools.pairwise(route) for d in disks
     )  # fmt: skip
     assert margin > 0.3
-    assert all(_segment_clear(p, q, disks, 0.3) for p, q in zip(route[:-1], route[1:], strict=True))
+    assert all(_segment_clear(p, q, disks, 0.3) for p, q in itertools.pairwise(route))
     assert len(densify(route, 1.0)) >= len(route)
 
 

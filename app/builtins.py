@@ -8,10 +8,18 @@ from __future__ import annotations
 
 import math
 
-from app.scenario import DescentSpec, FollowSpec, OrientSettleSpec, ParkSpec, Scenario
+from app.scenario import (
+    DescentSpec,
+    FollowSpec,
+    NavigateSpec,
+    OrientSettleSpec,
+    ParkSpec,
+    Scenario,
+)
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
 from surfaces import (
+    BarrierObstacle,
     CurveDrive,
     CurveTrough,
     Drive,
@@ -158,3 +166,22 @@ def resolve(name_or_path: str) -> Scenario:
     if name_or_path in BUILTINS:
         return BUILTINS[name_or_path]
     return load(name_or_path)
+
+
+KEEP_OUT = Scenario(
+    "keep-out",
+    "Reach the goal through keep-out disks in the way: a planned route, followed; barriers that "
+    "grow without bound at each radius keep the disk out whatever the speed",
+    RollingDisk(),
+    (("x", -12.0), ("y", 0.0), ("theta", 0.0), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
+    NavigateSpec(12.0, 0.0, c=1.0),
+    (
+        BarrierObstacle(-5.0, 0.3, radius=1.2),
+        BarrierObstacle(0.5, -0.4, radius=1.0),
+        BarrierObstacle(1.5, 2.4, radius=0.8),
+        BarrierObstacle(6.0, 0.2, radius=1.4),
+        BarrierObstacle(5.5, -3.0, radius=0.9),
+    ),
+    80.0,
+)
+BUILTINS[KEEP_OUT.name] = KEEP_OUT

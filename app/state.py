@@ -18,7 +18,14 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from app.scenario import DescentSpec, FollowSpec, OrientSettleSpec, ParkSpec, Scenario
+from app.scenario import (
+    DescentSpec,
+    FollowSpec,
+    NavigateSpec,
+    OrientSettleSpec,
+    ParkSpec,
+    Scenario,
+)
 from dynamics.control import SATURATIONS, Gains, rolling_energy, total_energy
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import Stepper
@@ -386,7 +393,7 @@ class AppState:
                 spec = replace(st, **{phase: replace(getattr(st, phase), **{name: new_value})})
             self._apply(replace(self.scenario, strategy=spec))
 
-    STRATEGY_KINDS = ("descent", "orient-settle", "park", "follow")
+    STRATEGY_KINDS = ("descent", "orient-settle", "park", "follow", "navigate")
 
     def set_strategy_kind(self, kind: str) -> None:
         with self.lock:
@@ -401,6 +408,8 @@ class AppState:
                 spec = OrientSettleSpec(goal[0], goal[1], theta_f, 0.05)
             elif kind == "park":
                 spec = ParkSpec(goal[0], goal[1], theta_f)
+            elif kind == "navigate":
+                spec = NavigateSpec(goal[0], goal[1])
             elif kind == "follow":
                 if not any(t.kind in ("curve", "curve_drive") for t in self.scenario.terms):
                     raise EditError(
@@ -434,16 +443,13 @@ class AppState:
         """Move the goal pose of Orient-Settle or Park (one edit: the gizmo drags all three)."""
         with self.lock:
             st = self.scenario.strategy
-            if not isinstance(st, OrientSettleSpec | ParkSpec):
-                raise EditError("goal pose: only orient-settle and park have one")
+            if not isinstance(st, OrientSettleSpec | ParkSpec | NavigateSpec):
+                raise EditError("goal pose: only orient-settle, park and navigate have one")
             theta = math.atan2(math.sin(theta), math.cos(theta))
-            spec = replace(
-                st,
-                x_f=check_range("x_f", x),
-                y_f=check_range("y_f", y),
-                theta_f=check_range("theta_f", theta),
-            )
-            self._apply(replace(self.scenario, strategy=spec))
+            goal = {"x_f": check_range("x_f", x), "y_f": check_range("y_f", y)}
+            if hasattr(st, "theta_f"):
+                goal["theta_f"] = check_range("theta_f", theta)
+            self._apply(replace(self.scenario, strategy=replace(st, **goal)))
 
     def set_path(self, waypoints, closed: bool, speed: float = 1.0) -> None:
         """Replace the scenario's path by a smooth curve through ``waypoints``: its trough and a

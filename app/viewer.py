@@ -25,6 +25,7 @@ from app.glb import mesh_glb
 from app.scenario import (
     DescentSpec,
     FollowSpec,
+    NavigateSpec,
     OrientSettleSpec,
     ParkSpec,
     ScenarioError,
@@ -568,8 +569,11 @@ class Viewer:
 
         if isinstance(s.strategy, DescentSpec):
             self._gain_controls(fs, s.strategy.gains, None)
-        elif isinstance(s.strategy, FollowSpec):
-            for name in ("a", "K_theta", "b", "k_n"):
+        elif isinstance(s.strategy, FollowSpec | NavigateSpec):
+            names = ("a", "K_theta", "b", "k_n")
+            if isinstance(s.strategy, NavigateSpec):
+                names = ("x_f", "y_f", "c", *names)
+            for name in names:
                 self._number(fs, name, getattr(s.strategy, name), name,
                              lambda v, n=name: st.set_strategy_param(n, v),
                              revert=self._request_sync)  # fmt: skip
@@ -962,11 +966,11 @@ class Viewer:
         sx, sy = start.get("x", 0.0), start.get("y", 0.0)
         self.start_marker.position = (sx, sy, float(st.display_z(surface.value(sx, sy))) + 0.2)
         # the goal pose gizmo (drag to move, rotate about z to set theta_f)
-        has_pose = hasattr(strategy, "theta_f")
+        has_pose = hasattr(strategy, "x_f")
         self.goal_pose.visible = has_pose
         if has_pose:
             z = float(st.display_z(surface.value(strategy.x_f, strategy.y_f))) + 0.05
-            th = strategy.theta_f
+            th = getattr(strategy, "theta_f", 0.0)
             self._local.syncing = True
             try:
                 self.goal_pose.position = (strategy.x_f, strategy.y_f, z)

@@ -58,3 +58,20 @@ def test_navigate_scenarios_round_trip():
     strategy = s.strategy_object()
     path = next(t for t in strategy.surface.terms if t.kind == "curve")
     assert math.dist(path.waypoints[0], (-5.0, 0.0)) < 1e-9
+
+
+def test_keep_out_builtin_reaches_its_goal_and_the_app_can_select_navigate():
+    from app.builtins import BUILTINS
+    from app.state import AppState
+    from dynamics.simulate import simulate
+
+    s = BUILTINS["keep-out"]
+    tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 80.0, 0.05)
+    assert math.hypot(tr.q[-1, 0] - 12.0, tr.q[-1, 1]) < 0.05
+    for b in s.terms:
+        assert np.min(np.hypot(tr.q[:, 0] - b.x_o, tr.q[:, 1] - b.y_o)) > b.radius
+    st = AppState(BUILTINS["demo"], resolution=32)
+    st.set_strategy_kind("navigate")
+    assert st.scenario.strategy.kind == "navigate"
+    st.set_goal_pose(10.0, 1.0, 0.0)
+    assert (st.scenario.strategy.x_f, st.scenario.strategy.y_f) == (10.0, 1.0)

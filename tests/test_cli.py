@@ -64,16 +64,10 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     out = run("scenario", "list")
     assert out.returncode == 0
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    assert names == [
-        "bowl",
-        "orient-settle",
-        "line",
-        "sine",
-        "obstacles",
-        "park",
-        "demo",
-        "figure-eight",
-    ]
+    from app.builtins import BUILTINS as ALL
+
+    assert names == list(ALL)
+    assert names[:5] == ["bowl", "orient-settle", "line", "sine", "obstacles"]
     path = tmp_path / "sine.toml"
     assert run("scenario", "export", "sine", str(path)).returncode == 0
     from app.builtins import BUILTINS

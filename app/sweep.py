@@ -200,7 +200,7 @@ def track_one(args) -> dict:
     s = Scenario("track", "", disk, (), spec, (trough, CurveDrive(waypoints, closed=closed, c=c)))
     curve = trough.curve
     x0, y0 = waypoints[1]
-    tx, ty, _, _ = curve.frame_at(x0, y0)
+    tx, ty, _, _, _ = curve.frame_at(x0, y0)
     y = np.array([x0, y0, math.atan2(ty, tx), 0, 0, 0, 0, 0.0])
     st = Stepper(disk, s.strategy_object(), y, dt=0.005)
     lap = curve.length / speed if closed else 2 * math.pi * math.hypot(1, 1) / speed

@@ -151,7 +151,8 @@ class PathHeading:
     curvature and v the speed along the heading. The first term is a heading potential centred on
     a direction that leans back toward the path, the second damps the turn rate about the path's
     own (v κ), and the third feeds forward the torque that the Rayleigh term −a θ̇ takes away at
-    that rate: curves are followed without the lag of PT-2. ``frame(x, y)`` gives (t_x, t_y, κ, n).
+    that rate: curves are followed without the lag of PT-2. ``frame(x, y)`` gives (t_x, t_y, κ, n,
+    directed); undirected (a path's end point) means the heading may face either way.
     """
 
     frame: object
@@ -161,11 +162,13 @@ class PathHeading:
     a: float = 2.0
 
     def torque_at(self, x: float, y: float, theta: float, speed: float, theta_dot: float) -> float:
-        tx, ty, kappa, n = self.frame(x, y)
+        tx, ty, kappa, n, directed = self.frame(x, y)
         theta_d = math.atan2(ty, tx) - math.atan(self.k_n * n)
         rate = speed * kappa
-        return (-self.K_theta * math.sin(theta - theta_d) - self.b * (theta_dot - rate)
-                + self.a * rate)  # fmt: skip
+        error = theta - theta_d
+        if not directed:  # aiming at a point (a path's end): forward or backward will do
+            error = (error + math.pi / 2) % math.pi - math.pi / 2
+        return -self.K_theta * math.sin(error) - self.b * (theta_dot - rate) + self.a * rate
 
     def torque(self, q, qdot):
         q = np.asarray(q)

@@ -162,13 +162,21 @@ class Curve:
         """(c_x, c_y, t_x, t_y, arc_gradient_scale) for one point, in plain floats."""
         return self._closest_scalar(px, py, 6)[1:6]
 
-    def frame_at(self, px: float, py: float) -> tuple[float, float, float, float]:
-        """(t_x, t_y, curvature, signed offset) at the closest point to (px, py).
+    def frame_at(self, px: float, py: float) -> tuple[float, float, float, float, bool]:
+        """(t_x, t_y, curvature, signed offset, directed) at the closest point to (px, py).
 
         The offset is positive to the left of the direction of travel (the normal (−t_y, t_x)).
+        Past the far end of an open curve the tangent points at the end point instead, and
+        ``directed`` is False: the end point may be reached going either way.
         """
         r = self._closest_scalar(px, py, 6)
-        return r[3], r[4], r[6], r[7]
+        if not self.closed and r[0] >= self.u_end:
+            # past the far end the path is the end point: aim at it (curvature and offset 0)
+            ex, ey = r[1] - px, r[2] - py
+            d = math.hypot(ex, ey)
+            if d > 1e-9:
+                return ex / d, ey / d, 0.0, 0.0, False
+        return r[3], r[4], r[6], r[7], True
 
     def closest(self, x: NDArray, y: NDArray, newton_steps: int = 6) -> ClosestPoint:
         """Closest points on the curve to the points (x, y) (any shape)."""

@@ -35,7 +35,8 @@ def test_norm_saturation_removes_the_slanted_line_bias():
 def test_frame_gives_tangent_curvature_and_signed_offset():
     wp = _paths()["circle r=5"][0]
     curve = CurveTrough(wp, closed=True).curve
-    tx, ty, kappa, n = curve.frame_at(0.0, 4.0)  # inside the counter-clockwise circle: left
+    tx, ty, kappa, n, directed = curve.frame_at(0.0, 4.0)  # inside the ccw circle: left
+    assert directed
     assert n == pytest.approx(1.0, abs=0.02) and kappa == pytest.approx(0.2, abs=0.01)
     assert tx == pytest.approx(-1.0, abs=0.01) and abs(ty) < 0.01
 

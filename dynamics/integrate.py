@@ -109,14 +109,22 @@ def solve(
     atol: float = DEFAULT_ATOL,
     method: str = "DOP853",
     max_abs: float = MAX_ABS,
+    max_evaluations: int = 200_000,
 ) -> Solution:
     """Integrate with scipy's adaptive ``solve_ivp``; events locate switching times.
 
     The right-hand side is guarded: a non-finite derivative or a state past ``max_abs`` raises
-    :class:`BlowUpError` at the time it happens.
+    :class:`BlowUpError` at the time it happens, and so does an integration that crawls (more
+    than ``max_evaluations`` right-hand sides, as at a discontinuity it keeps straddling).
     """
 
+    count = [0]
+
     def guarded(t, y):
+        count[0] += 1
+        if count[0] > max_evaluations:
+            raise BlowUpError(t, y, f"integrator failed: more than {max_evaluations} evaluations "
+                              "(a discontinuous right-hand side?)")  # fmt: skip
         _check(t, y, max_abs)
         dy = f(t, y)
         if not np.all(np.isfinite(dy)):

@@ -63,10 +63,10 @@ def test_navigate_scenarios_round_trip():
 def test_keep_out_builtin_reaches_its_goal_and_the_app_can_select_navigate():
     from app.builtins import BUILTINS
     from app.state import AppState
-    from dynamics.simulate import simulate
+    from dynamics.simulate import simulate_fixed
 
     s = BUILTINS["keep-out"]
-    tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 80.0, 0.05)
+    tr = simulate_fixed(s.vehicle, s.strategy_object(), s.initial_state(), 80.0, 0.05)
     assert math.hypot(tr.q[-1, 0] - 12.0, tr.q[-1, 1]) < 0.05
     for b in s.terms:
         assert np.min(np.hypot(tr.q[:, 0] - b.x_o, tr.q[:, 1] - b.y_o)) > b.radius

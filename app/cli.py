@@ -123,14 +123,23 @@ def cmd_scenario_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 1 <= value <= 100_000:
-        raise argparse.ArgumentTypeError(f"{value} must be in 1..100000")
-    return value
+def _whole(low: int, high: int):
+    """An argparse type: a whole number in low..high, else a one-line error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} must be in {low}..{high}")
+        return value
+
+    return parse
+
+
+_count = _whole(1, 100_000)
+_port = _whole(0, 65535)
 
 
 def _positive_float(text: str) -> float:
@@ -256,16 +265,6 @@ def _write_json(path: str | None, data) -> None:
     except OSError as exc:
         raise UsageError(f"cannot write {path}: {exc.strerror}") from None
     print(f"wrote {path}")
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value} must be in 0..65535")
-    return value
 
 
 def cmd_app(args: argparse.Namespace) -> int:

@@ -201,6 +201,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+BENCH_SECTIONS = ("live", "obstacles", "heightfield", "click", "frame", "batch", "memory",
+                  "browser")  # fmt: skip
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from app import bench
+
+    for name in args.only or ():
+        if name not in bench.SECTIONS:
+            raise UsageError(f"--only {name!r}: one of {', '.join(bench.SECTIONS)}")
+    result = bench.run(args.only, quick=args.quick)
+    _write_json(args.json, result)
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -219,6 +234,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     from app.sweep import STRATEGIES, VARIANTS, sweep, table, to_json
 
+    if args.task not in SWEEP_TASKS:
+        return _basins(args)
     if args.task == "random-obstacles":
         from app.sweep import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
 
@@ -251,6 +268,35 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                     args.tol_angle, jobs=args.jobs, progress=lambda: bar.update(1))  # fmt: skip
     print(table(out))
     _write_json(args.json, to_json(out))
+    return 0
+
+
+SWEEP_TASKS = ("random-parking", "path-tracking", "random-obstacles")
+
+
+def _basins(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from app.basins import BasinError, basin_map
+
+    scenario = _scenario(args.task)
+    prefix = Path(args.out or f"basins-{scenario.name}")
+    with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
+        try:
+            out = basin_map(scenario, args.grid, args.headings, args.t_end, tol=args.tol_pos,
+                            progress=lambda f: bar.update(round(1000 * f) - bar.n))  # fmt: skip
+        except BasinError as exc:
+            raise UsageError(str(exc)) from None
+    print(out.summary())
+    try:
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        out.write_png(prefix.with_suffix(".png"))
+        out.write_csv(prefix.with_suffix(".csv"))
+    except OSError as exc:
+        raise UsageError(f"cannot write {prefix}: {exc.strerror}") from None
+    print(f"wrote {prefix.with_suffix('.png')} and {prefix.with_suffix('.csv')}")
     return 0
 
 
@@ -384,7 +430,25 @@ def build_parser() -> argparse.ArgumentParser:
             "and for J_spin, m and J_roll scaled by 0.5 and 2 (the strategy not retuned)."
         ),
     )
-    p.add_argument("task", choices=["random-parking", "path-tracking", "random-obstacles"])
+    p.add_argument(
+        "task",
+        metavar="TASK",
+        help="random-parking, path-tracking, random-obstacles, or a SCENARIO (built-in name or "
+        "TOML file): its basins of attraction over a grid of starts (PNG + CSV)",
+    )
+    p.add_argument("--grid", type=_whole(2, 1000), default=100,
+                   help="SCENARIO: starts per side of the grid (default 100)")  # fmt: skip
+    p.add_argument(
+        "--headings",
+        type=_whole(1, 64),
+        default=1,
+        help="SCENARIO: start headings, evenly spaced from the scenario's (default 1)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="PREFIX",
+        help="SCENARIO: write PREFIX.png and PREFIX.csv (default basins-NAME)",
+    )
     p.add_argument("--fields", type=_count, default=500, help="random-obstacles: fields (500)")
     p.add_argument("--starts", type=_count, default=200, help="number of random runs (default 200)")
     p.add_argument("--seed", type=int, default=0)
@@ -401,6 +465,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=_count, default=2, help="worker processes (default 2)")
     p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "bench",
+        help="measure speed and memory beside naive baselines (prints a table)",
+        description="Measure the figures of the Performance section of the README: each a "
+        "median (or p95) of repeats, beside a naive baseline run in the same process.",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        metavar="SECTION",
+        help="run only these sections (repeatable): " + ", ".join(BENCH_SECTIONS),
+    )
+    p.add_argument("--quick", action="store_true", help="fewer repeats, shorter runs")
+    p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser(
         "reproduce",

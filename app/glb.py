@@ -44,14 +44,22 @@ def mesh_glb(
     *,
     bounds: tuple[list[float], list[float]] | None = None,
     roughness: float = 0.85,
+    linear: bool = False,
 ) -> bytes:
     """GLB bytes of one triangle mesh with per-vertex sRGB colours (uint8, (N, 3) or (N, 4)).
 
+    ``faces`` is an (M, 3) index array, or its uint32 bytes when the caller caches them.
+
     ``bounds`` = (min xyz, max xyz) of the vertices, when the caller knows them (saves a pass).
+    ``linear``: the colours are already linear (see :func:`srgb_to_linear`), not sRGB.
     """
     V = np.ascontiguousarray(vertices, dtype=np.float32)
-    F = np.ascontiguousarray(faces, dtype=np.uint32)
-    rgb = srgb_to_linear(np.asarray(colors)[:, :3])
+    if isinstance(faces, bytes | bytearray):  # already uint32 bytes (a cached index buffer)
+        F_bytes, F_size = bytes(faces), len(faces) // 4
+    else:
+        F = np.ascontiguousarray(faces, dtype=np.uint32)
+        F_bytes, F_size = F.tobytes(), F.size
+    rgb = np.asarray(colors)[:, :3] if linear else srgb_to_linear(np.asarray(colors)[:, :3])
     C = np.empty((len(V), 4), dtype=np.uint8)
     C[:, :3] = rgb
     C[:, 3] = 255
@@ -88,12 +96,12 @@ def mesh_glb(
             "type": "VEC4",
         }
     )
-    parts.append(F.tobytes())
+    parts.append(F_bytes)
     accessors.append(
         {
             "bufferView": len(accessors),
             "componentType": _UNSIGNED_INT,
-            "count": F.size,
+            "count": F_size,
             "type": "SCALAR",
         }
     )
@@ -134,14 +142,15 @@ def mesh_glb(
         "accessors": accessors,
     }
     js = _pad(json.dumps(doc, separators=(",", ":")).encode(), b" ")
-    binary = b"".join(parts)
-    total = 12 + 8 + len(js) + 8 + len(binary)
-    return b"".join(
-        [
-            struct.pack("<4sII", b"glTF", 2, total),
-            struct.pack("<II", len(js), 0x4E4F534A),
-            js,
-            struct.pack("<II", len(binary), 0x004E4942),
-            binary,
-        ]
-    )
+    total = 12 + 8 + len(js) + 8 + offset
+    out = bytearray(total)  # one buffer, each part copied into it once
+    struct.pack_into("<4sII", out, 0, b"glTF", 2, total)
+    struct.pack_into("<II", out, 12, len(js), 0x4E4F534A)
+    out[20 : 20 + len(js)] = js
+    at = 20 + len(js)
+    struct.pack_into("<II", out, at, offset, 0x004E4942)
+    at += 8
+    for p in parts:
+        out[at : at + len(p)] = p
+        at += len(p)
+    return bytes(out)

@@ -68,6 +68,25 @@ class App:
         self.server.stop()
 
 
+def build(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, *,
+          resolution: int = 128, save_dir=None):  # fmt: skip
+    """The viser server, the state and the viewer, with no loop running yet."""
+    import gc
+
+    import viser
+
+    from app.viewer import Viewer
+
+    check_port_free(host, port)
+    server = viser.ViserServer(host=host, port=port, verbose=False)
+    state = AppState(scenario, resolution=resolution)
+    viewer = Viewer(server, state, save_dir=save_dir)
+    # what is built so far lives as long as the app: keep the cyclic collector off it, so that
+    # its full passes (which would walk all of it) do not pause the animation
+    gc.freeze()
+    return server, state, viewer
+
+
 def start(
     scenario: Scenario,
     host: str = "127.0.0.1",
@@ -79,14 +98,7 @@ def start(
     autosave: Path | None = None,
 ) -> App:
     """Start the server and the render loop in a thread; return the running :class:`App`."""
-    import viser
-
-    from app.viewer import Viewer
-
-    check_port_free(host, port)
-    server = viser.ViserServer(host=host, port=port, verbose=False)
-    state = AppState(scenario, resolution=resolution)
-    viewer = Viewer(server, state, save_dir=save_dir)
+    server, state, viewer = build(scenario, host, port, resolution=resolution, save_dir=save_dir)
     stop_event = threading.Event()
     thread = threading.Thread(
         target=viewer.run, args=(stop_event, fps), name="sim-loop", daemon=True

@@ -9,6 +9,7 @@ edit. Viewers read a consistent :class:`Snapshot`.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import threading
@@ -27,8 +28,9 @@ from app.scenario import (
     Scenario,
 )
 from dynamics.control import SATURATIONS, Gains, rolling_energy, total_energy
+from dynamics.geometry import controllability
 from dynamics.integrate import BlowUpError
-from dynamics.simulate import Stepper
+from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.vehicles import VEHICLES, RollingDisk
 from surfaces import (
     TERM_KINDS,
@@ -86,9 +88,25 @@ RANGES: dict[str, tuple[float, float]] = {
     # run and view
     "speed": (0.1, 10.0),
     "exaggeration": (0.05, 5.0),
+    "basin_grid": (10, 200),
+    "basin_t_end": (1.0, 300.0),
 }
-DT = 0.005
+DT = LIVE_DT
 """The live integrator's step in seconds (RK4; within 1e-6 of a tight adaptive run)."""
+
+
+@functools.lru_cache(maxsize=32)
+def controllability_text(vehicle) -> str:
+    """What the Lie algebra rank check finds for ``vehicle`` (exact brackets), as markdown."""
+    r = controllability(vehicle.vector_fields(), vehicle.coordinates)
+    claim = vehicle.report_rank_claim
+    said = "as the report says" if claim == r.rank else f"the report says {claim}: see ERRATA"
+    text = f"**Controllability (LARC):** rank {r.rank} of dim Q = {r.dimension} ({said}).  \n"
+    if r.controllable:
+        return text + "Every configuration can be reached: small-time locally controllable."
+    kept = ", ".join(c.__str__() for c in r.conserved) or "a non-linear quantity"
+    return text + (f"Conserved by every motion: **{kept}**; the vehicle moves on its "
+                   f"{r.rank}-dimensional level sets.")  # fmt: skip
 
 
 class EditError(ValueError):
@@ -211,6 +229,10 @@ class AppState:
         self._carry = 0.0
         self._still_since: float | None = None
         self.stuck = False
+        self.basin = None  # the last basin map (app.basins.BasinMap) and the edit it is for
+        self.basin_edit = -1
+        self.basin_status = "no basin map yet"
+        self._basin_job = None
         self.load(scenario)
 
     # -- whole-scenario changes ----------------------------------------------------------------
@@ -590,6 +612,48 @@ class AppState:
                 for i, t in zip(self.term_ids, self.scenario.terms, strict=True)
                 if t.kind == "obstacle"
             ]
+
+    # -- basins of attraction ----------------------------------------------------------------
+    def start_basins(self, n: int, t_end: float) -> None:
+        """Compute the basin map of the scenario as it is now, in a background process."""
+        from app.basins import BasinError, BasinJob
+
+        n = int(check_range("basin grid", n, "basin_grid"))
+        t_end = check_range("basin duration", t_end, "basin_t_end")
+        with self.lock:
+            if self._basin_job is not None and self._basin_job.running:
+                raise EditError("a basin map is already being computed: wait or cancel it")
+            g, edit = self.grid, self.edit_version
+            span = (g.x_min, g.x_max, g.y_min, g.y_max)
+
+            def progress(f: float) -> None:
+                self.basin_status = f"basin map: {100 * f:.0f} % of {t_end:g} s simulated"
+
+            def done(result, error) -> None:
+                with self.lock:
+                    if error is not None:
+                        self.basin_status = f"basin map failed: {error}"
+                        return
+                    self.basin, self.basin_edit = result, edit
+                    self.basin_status = result.summary()
+                    self.surface_version += 1
+
+            try:
+                self._basin_job = BasinJob(self.scenario, n, t_end, span, progress, done)
+            except BasinError as exc:
+                raise EditError(str(exc)) from None
+            self.basin_status = f"basin map: {n} x {n} starts, starting"
+
+    def cancel_basins(self) -> None:
+        job = self._basin_job
+        if job is not None and job.running:
+            job.cancel()
+            self.basin_status = "basin map cancelled"
+
+    @property
+    def basin_current(self) -> bool:
+        """Whether the basin map is for the scenario as it is now."""
+        return self.basin is not None and self.basin_edit == self.edit_version
 
     def add_obstacle(self, x: float, y: float, alpha=None, beta=None) -> int:
         with self.lock:

@@ -7,6 +7,7 @@ refused edit is shown to the browser that made it, and its input goes back to th
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import threading
@@ -21,7 +22,7 @@ import viser
 import viser.uplot
 
 from app.builtins import BUILTINS
-from app.glb import mesh_glb
+from app.glb import mesh_glb, srgb_to_linear
 from app.scenario import (
     DescentSpec,
     FollowSpec,
@@ -34,9 +35,13 @@ from app.scenario import (
     loads,
     save,
 )
-from app.state import RANGES, AppState, EditError, RingBuffer
+from app.state import RANGES, AppState, EditError, RingBuffer, controllability_text
+from dynamics.vehicles import VEHICLES, TwoWheeledRobot
 from surfaces import TERM_KINDS
-from surfaces.colormap import colormap
+from surfaces.colormap import colormap, lut, lut_index
+
+COLOUR_MODES = ("V*", "basin: final distance", "basin: time to reach")
+"""What the surface's colours show (the basin modes after a basin map is computed)."""
 
 CLICK_MODES = (
     "place obstacle",
@@ -58,6 +63,12 @@ TERM_LABELS = {
     "obstacle": "Gaussian obstacle",
 }
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+@functools.cache
+def _linear_lut(name: str) -> np.ndarray:
+    """A colour map's lookup table converted once to glTF's linear colours."""
+    return srgb_to_linear(lut(name))
 
 
 def _quat_mul(a, b):
@@ -97,11 +108,12 @@ class Viewer:
         self._local = threading.local()
         self._seen = (-1, -1, -1)
         self._dynamic: list = []
-        self._obstacle_widgets: list = []
         self._frame = 0
         self.frame_intervals = RingBuffer(1, 2000)
         """Wall time between rendered frames (seconds), for measurements."""
         self.selected_obstacle: int | None = None
+        self.mesh_handed = 0.0
+        """perf_counter() when the last surface mesh was handed to viser."""
         server.scene.set_up_direction("+z")
         self._camera_grid = None
         self._build_scene()
@@ -178,6 +190,7 @@ class Viewer:
         self.mesh = s.add_glb("/surface", self._surface_glb())
         self._aim_cameras(move_clients=False)
         self.grid_handle = None
+        self._grid_key = None
         self._place_grid()
         rho = self.state.scenario.vehicle.rho
         self.disk = s.add_frame("/disk", show_axes=False)
@@ -240,31 +253,49 @@ class Viewer:
         )
         self.goal_pose.on_update(self._on_goal_drag)
 
-    def _build_disk(self, rho: float) -> None:
+    def _add_wheel(self, path: str, rho: float, width: float, **kw) -> None:
+        """A wheel along its local z (tyre, two spokes, a red mark on the rim) under ``path``."""
         s = self.server.scene
-        for name in ("wheel", "spoke1", "spoke2", "marker"):
+        frame = s.add_frame(path, show_axes=False, **kw)
+        s.add_cylinder(f"{path}/tyre", radius=rho, height=width, color=(60, 60, 70))
+        for k, dims in enumerate(((2 * rho * 0.95, 0.12 * rho, width * 1.07),
+                                  (0.12 * rho, 2 * rho * 0.95, width * 1.07))):  # fmt: skip
+            s.add_box(f"{path}/spoke{k + 1}", dimensions=dims, color=(240, 240, 240))
+        s.add_icosphere(f"{path}/mark", radius=0.16 * rho, color=(250, 60, 40),
+                        position=(0.85 * rho, 0.0, 0.55 * width))  # fmt: skip
+        return frame
+
+    def _build_disk(self, rho: float) -> None:
+        """The vehicle's model: the disk, or the robot's body and two wheels that turn."""
+        s = self.server.scene
+        for name in ("/disk/wheel", "/robot"):
             try:
-                s.remove_by_name(f"/disk/{name}")
+                s.remove_by_name(name)
             except Exception:
                 pass
-        s.add_cylinder("/disk/wheel", radius=rho, height=0.3 * rho, color=(60, 60, 70))
-        s.add_box(
-            "/disk/spoke1",
-            dimensions=(2 * rho * 0.95, 0.12 * rho, 0.32 * rho),
-            color=(240, 240, 240),
-        )
-        s.add_box(
-            "/disk/spoke2",
-            dimensions=(0.12 * rho, 2 * rho * 0.95, 0.32 * rho),
-            color=(240, 240, 240),
-        )
-        s.add_icosphere(
-            "/disk/marker",
-            radius=0.16 * rho,
-            color=(250, 60, 40),
-            position=(0.85 * rho, 0.0, 0.17 * rho),
-        )
+        v = self.state.scenario.vehicle
+        self._model = v
+        if isinstance(v, TwoWheeledRobot):
+            self.disk.visible = False
+            self.robot = s.add_frame("/robot", show_axes=False)
+            s.add_box("/robot/body", dimensions=(0.9 * v.d, 0.7 * v.d, 0.6 * rho),
+                      color=(90, 130, 200), position=(0.0, 0.0, 0.1 * rho))  # fmt: skip
+            s.add_icosphere("/robot/nose", radius=0.12 * v.d, color=(250, 200, 40),
+                            position=(0.45 * v.d, 0.0, 0.45 * rho))  # fmt: skip
+            width = 0.18 * v.d
+            self._wheels = {
+                side: self._add_wheel(f"/robot/wheel_{side}", rho, width, position=(0.0, y, 0.0))
+                for side, y in (("R", -0.5 * v.d), ("L", 0.5 * v.d))
+            }
+        else:
+            self.disk.visible = True
+            self._add_wheel("/disk/wheel", rho, 0.3 * rho)
         self._disk_rho = rho
+
+    def _ensure_model(self) -> None:
+        v = self.state.scenario.vehicle
+        if v != self._model:
+            self._build_disk(v.rho)
 
     def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """A view of the whole region from the south, above: (position, look_at)."""
@@ -285,9 +316,13 @@ class Viewer:
 
     def _place_grid(self) -> None:
         g = self.state.grid
+        z0 = float(self.state.display_z(self.state.heightfield.V.min())) - 0.05
+        key = (g, round(z0, 6))
+        if self.grid_handle is not None and key == self._grid_key:
+            return  # the same ground: nothing to send
+        self._grid_key = key
         if self.grid_handle is not None:
             self.grid_handle.remove()
-        z0 = float(self.state.display_z(self.state.heightfield.V.min())) - 0.05
         self.grid_handle = self.server.scene.add_grid(
             "/ground",
             width=g.x_max - g.x_min,
@@ -302,36 +337,50 @@ class Viewer:
         st = self.state
         with st.lock:
             hf = st.heightfield
-            V = hf.V.copy()
-            gx, gy = (a.copy() for a in hf.gradient)
+            V = hf.V  # new arrays: the grid may change after the lock is released
+            gx, gy = hf.gradient
             zs, v_ref, (lo, hi) = st.z_scale, st.v_ref, st.v_range
             g = st.grid
-        verts = np.empty((g.ny, g.nx, 3), np.float32)
-        verts[..., 0] = np.linspace(g.x_min, g.x_max, g.nx)[None, :]
-        verts[..., 1] = np.linspace(g.y_min, g.y_max, g.ny)[:, None]
-        verts[..., 2] = zs * (V - v_ref)
+        verts = self._vertex_template(g).copy()  # x, y fixed for the grid; z below
+        z = zs * (V - v_ref)
+        verts[..., 2] = z
+        # unit normals of z = zs V: (−zs V_x, −zs V_y, 1) / |…|
         normals = np.empty_like(verts)
-        normals[..., 0], normals[..., 1], normals[..., 2] = -zs * gx, -zs * gy, 1.0
-        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-        t = (V - lo) / (hi - lo) if hi > lo else np.zeros_like(V)
-        colors = colormap(t.ravel())
+        k = 1.0 / np.sqrt(1.0 + (zs * zs) * (gx * gx + gy * gy))
+        normals[..., 2] = k
+        normals[..., 0] = (-zs) * gx * k
+        normals[..., 1] = (-zs) * gy * k
+        colors = self._surface_colors(V, lo, hi)
         faces = self._faces(g.nx, g.ny)
-        zmin, zmax = float(verts[..., 2].min()), float(verts[..., 2].max())
-        bounds = ([g.x_min, g.y_min, zmin], [g.x_max, g.y_max, zmax])
-        return mesh_glb(verts.reshape(-1, 3), faces, colors, normals.reshape(-1, 3), bounds=bounds)
+        bounds = ([g.x_min, g.y_min, float(z.min())], [g.x_max, g.y_max, float(z.max())])
+        return mesh_glb(verts.reshape(-1, 3), faces, colors, normals.reshape(-1, 3), bounds=bounds,
+                        linear=True)  # fmt: skip
+
+    _template: ClassVar[tuple] = (None, None)
+
+    @classmethod
+    def _vertex_template(cls, g) -> np.ndarray:
+        if cls._template[0] != g:
+            verts = np.zeros((g.ny, g.nx, 3), np.float32)
+            verts[..., 0] = np.linspace(g.x_min, g.x_max, g.nx)[None, :]
+            verts[..., 1] = np.linspace(g.y_min, g.y_max, g.ny)[:, None]
+            cls._template = (g, verts)
+        return cls._template[1]
 
     _faces_cache: ClassVar[dict] = {}
 
     @classmethod
-    def _faces(cls, nx: int, ny: int) -> np.ndarray:
+    def _faces(cls, nx: int, ny: int) -> bytes:
         key = (nx, ny)
         if key not in cls._faces_cache:
             idx = np.arange(nx * ny).reshape(ny, nx)
             a, b = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
             c, d = idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
-            cls._faces_cache[key] = np.concatenate(
-                [np.stack([a, b, d], 1), np.stack([a, d, c], 1)]
-            ).astype(np.uint32)
+            cls._faces_cache[key] = (
+                np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+                .astype(np.uint32)
+                .tobytes()
+            )  # the GLB index buffer, the same at every edit
         return cls._faces_cache[key]
 
     # -- GUI -------------------------------------------------------------------------------------
@@ -346,7 +395,10 @@ class Viewer:
         self.tab_obstacles = tabs.add_tab("Obstacles", viser.Icon.BARRIER_BLOCK)
         self.tab_scenario = tabs.add_tab("Scenario", viser.Icon.FILE)
         self.tab_plots = tabs.add_tab("Plots", viser.Icon.CHART_LINE)
+        self.tab_basins = tabs.add_tab("Basins", viser.Icon.MAP)
         self._build_run_tab()
+        self._build_obstacles_tab()
+        self._build_basins_tab()
         self._build_scenario_tab()
         self._build_plots()
         self._rebuild_dynamic()
@@ -425,6 +477,70 @@ class Viewer:
         @self.fit_button.on_click
         def _(event) -> None:
             self._edit(event, st.refit)
+
+    def _build_basins_tab(self) -> None:
+        gui, st = self.server.gui, self.state
+        with self.tab_basins:
+            gui.add_markdown(
+                "Simulate a grid of starts over the region shown, in a background process, and "
+                "colour the surface by where each start ends."
+            )
+            self.basin_n = gui.add_dropdown(
+                "starts per side", ("25", "50", "100"), initial_value="50"
+            )
+            self.basin_t = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 60.0)
+            self.basin_go = gui.add_button("Compute basin map", icon=viser.Icon.MAP)
+            self.basin_cancel = gui.add_button("Cancel")
+            self.colour_by = gui.add_dropdown("Colour the surface by", COLOUR_MODES,
+                                              initial_value=COLOUR_MODES[0])  # fmt: skip
+            self.basin_info = gui.add_markdown(st.basin_status)
+
+        @self.basin_go.on_click
+        def _(event) -> None:
+            self._edit(event, lambda: st.start_basins(int(self.basin_n.value), self.basin_t.value))
+
+        @self.basin_cancel.on_click
+        def _(event) -> None:
+            st.cancel_basins()
+
+        @self.colour_by.on_update
+        def _(event) -> None:
+            if self.colour_by.value not in COLOUR_MODES:
+                return
+            self._seen = (self._seen[0], self._seen[1], -1)  # recolour on the next frame
+
+    def _surface_colors(self, V, lo: float, hi: float) -> np.ndarray:
+        """Per-vertex linear colours (glTF's): V* through the colour map, or a basin map."""
+        st = self.state
+        mode = self.colour_by.value if hasattr(self, "colour_by") else COLOUR_MODES[0]
+        with st.lock:
+            basin = st.basin
+            g = st.grid
+        if mode == COLOUR_MODES[0] or basin is None:
+            t = (V - lo) * (1.0 / (hi - lo)) if hi > lo else np.zeros_like(V)
+            return _linear_lut("viridis")[lut_index(t.ravel())]
+        from scipy.interpolate import RegularGridInterpolator
+
+        X, Y = np.meshgrid(np.linspace(g.x_min, g.x_max, g.nx), np.linspace(g.y_min, g.y_max, g.ny))
+        pts = np.column_stack([Y.ravel(), X.ravel()])
+
+        def on_mesh(values, method):
+            f = RegularGridInterpolator((basin.ys, basin.xs), values, method=method,
+                                        bounds_error=False, fill_value=None)  # fmt: skip
+            return f(pts)
+
+        if mode == COLOUR_MODES[1]:
+            d = np.log10(np.maximum(basin.distance[0], 1e-6))
+            lo_d = math.log10(basin.tol) - 1.0
+            hi_d = max(float(d.max()), lo_d + 1.0)
+            colors = colormap(np.clip((on_mesh(d, "linear") - lo_d) / (hi_d - lo_d), 0, 1))
+        else:
+            reached = on_mesh(basin.reached[0].astype(float), "nearest") > 0.5
+            t = np.where(basin.reached[0], basin.time[0], 0.0) / basin.t_end
+            colors = colormap(np.clip(on_mesh(t, "linear"), 0, 1), "coolwarm")
+            colors[~reached] = (150, 150, 150)
+        colors[on_mesh(basin.stuck[0].astype(float), "nearest") > 0.5] = (220, 30, 30)
+        return srgb_to_linear(colors)
 
     def _build_scenario_tab(self) -> None:
         gui, st = self.server.gui, self.state
@@ -547,6 +663,11 @@ class Viewer:
         gui = self.server.gui
         # vehicle
         fv = self._folder(self.tab_vehicle, f"Vehicle: {s.vehicle.name}")
+        with fv:  # removed with their folder
+            kind = gui.add_dropdown("vehicle", tuple(VEHICLES), initial_value=s.vehicle_kind)
+            gui.add_markdown(controllability_text(s.vehicle))
+        kind.on_update(lambda e, h=kind: self._edit(e, lambda: st.set_vehicle_kind(h.value),
+                                                    revert=self._request_sync))  # fmt: skip
         for f in (fld.name for fld in fields(s.vehicle)):
             self._number(
                 fv,
@@ -746,77 +867,83 @@ class Viewer:
             rm = gui.add_button("Remove term", icon=viser.Icon.TRASH, color="red")
         rm.on_click(lambda e: self._edit(e, lambda: st.remove_term(term_id)))
 
+    LISTED = 40
+    """Obstacles listed with a delete button (the rest are counted)."""
+
+    def _build_obstacles_tab(self) -> None:
+        st, gui = self.state, self.server.gui
+        with self.tab_obstacles:
+            self._obs_header = gui.add_markdown("")
+            a = gui.add_number("new obstacle alpha", st.default_alpha, min=RANGES["alpha"][0],
+                               max=RANGES["alpha"][1], step=0.1)  # fmt: skip
+            b = gui.add_number("new obstacle beta", st.default_beta, min=RANGES["beta"][0],
+                               max=RANGES["beta"][1], step=0.05)  # fmt: skip
+            clear = gui.add_button("Clear all obstacles", icon=viser.Icon.TRASH, color="red")
+            self._obs_selected_slot = gui.add_folder("Selected obstacle")
+            lst = gui.add_folder("All obstacles (click to delete)")
+            self._obs_more = gui.add_markdown("")
+        self._obs_defaults = (a, b)
+        self._obs_list = lst
+        self._obs_buttons: dict[int, tuple] = {}  # id -> (button, label)
+        self._obs_selected_key = None
+        self._obs_selected_widgets: list = []
+        a.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(alpha=a.value),
+                                         self._request_sync))  # fmt: skip
+        b.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(beta=b.value),
+                                         self._request_sync))  # fmt: skip
+        clear.on_click(lambda e: self._edit(e, st.clear_obstacles))
+
     def _rebuild_obstacles(self) -> None:
-        for h in self._obstacle_widgets:
-            try:
-                h.remove()
-            except Exception:
-                pass
-        self._obstacle_widgets = []
+        """Bring the Obstacles tab up to date, touching only what changed (a click adds one)."""
         st, gui = self.state, self.server.gui
         obstacles = st.obstacles()
         ids = [i for i, _ in obstacles]
         if self.selected_obstacle not in ids:
             self.selected_obstacle = ids[-1] if ids else None
-        with self.tab_obstacles:
-            w = []
-            w.append(
-                gui.add_markdown(
-                    f"**{len(obstacles)} obstacles.** Click the surface to place one "
-                    "(mode 'place obstacle' on the Run tab)."
-                )
-            )
-            a = gui.add_number(
-                "new obstacle alpha",
-                st.default_alpha,
-                min=RANGES["alpha"][0],
-                max=RANGES["alpha"][1],
-                step=0.1,
-            )
-            b = gui.add_number(
-                "new obstacle beta",
-                st.default_beta,
-                min=RANGES["beta"][0],
-                max=RANGES["beta"][1],
-                step=0.05,
-            )
-            clear = gui.add_button("Clear all obstacles", icon=viser.Icon.TRASH, color="red")
-            w += [a, b, clear]
-        a.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(alpha=a.value)))
-        b.on_update(lambda e: self._edit(e, lambda: st.set_obstacle_defaults(beta=b.value)))
-        clear.on_click(lambda e: self._edit(e, st.clear_obstacles))
+        header = (f"**{len(obstacles)} obstacles.** Click the surface to place one "
+                  "(mode 'place obstacle' on the Run tab).")  # fmt: skip
+        if self._obs_header.content != header:
+            self._obs_header.content = header
+        for h, v in zip(self._obs_defaults, (st.default_alpha, st.default_beta), strict=True):
+            if h.value != v:
+                self._set(h, v)
+        # the selected obstacle's inputs: rebuilt when the selection or its values change
         sel = dict(obstacles).get(self.selected_obstacle)
-        if sel is not None:
-            with self.tab_obstacles:
-                f = gui.add_folder(f"Selected: obstacle #{self.selected_obstacle}")
-            w.append(f)
-            oid = self.selected_obstacle
-            for name in ("x_o", "y_o", "alpha", "beta"):
-                self._number(
-                    f,
-                    name,
-                    getattr(sel, name),
-                    name,
-                    lambda v, n=name: st.update_term(oid, **{n: v}),
-                    revert=self._request_sync,
-                )
-        with self.tab_obstacles:
-            lst = gui.add_folder("All obstacles (click to delete)")
-        w.append(lst)
-        for oid, o in obstacles[:40]:
-            with lst:
-                btn = gui.add_button(
-                    f"✕ #{oid} at ({o.x_o:.2f}, {o.y_o:.2f}) a={o.alpha:g} b={o.beta:g}"
-                )
-            btn.on_click(lambda e, oid=oid: self._edit(e, lambda: st.remove_obstacle(oid)))
-        if len(obstacles) > 40:
-            with lst:
-                w.append(
-                    gui.add_markdown(
-                        f"... and {len(obstacles) - 40} more (remove by clicking them)"
-                    )
-                )
-        self._obstacle_widgets = w
+        key = (self.selected_obstacle, sel)
+        if key != self._obs_selected_key:
+            for h in self._obs_selected_widgets:
+                h.remove()
+            self._obs_selected_widgets = []
+            self._obs_selected_key = key
+            if sel is not None:
+                with self._obs_selected_slot:
+                    f = gui.add_folder(f"obstacle #{self.selected_obstacle}")
+                self._obs_selected_widgets.append(f)
+                oid = self.selected_obstacle
+                for name in ("x_o", "y_o", "alpha", "beta"):
+                    self._number(f, name, getattr(sel, name), name,
+                                 lambda v, n=name: st.update_term(oid, **{n: v}),
+                                 revert=self._request_sync)  # fmt: skip
+        # the list: buttons added and removed by id, relabelled when an obstacle changes
+        shown = obstacles[: self.LISTED]
+        want = {oid: f"✕ #{oid} at ({o.x_o:.2f}, {o.y_o:.2f}) a={o.alpha:g} b={o.beta:g}"
+                for oid, o in shown}  # fmt: skip
+        for oid in [i for i in self._obs_buttons if i not in want]:
+            self._obs_buttons.pop(oid)[0].remove()
+        for oid, label in want.items():
+            have = self._obs_buttons.get(oid)
+            if have is None:
+                with self._obs_list:
+                    btn = gui.add_button(label)
+                btn.on_click(lambda e, oid=oid: self._edit(e, lambda: st.remove_obstacle(oid)))
+                self._obs_buttons[oid] = (btn, label)
+            elif have[1] != label:
+                have[0].label = label
+                self._obs_buttons[oid] = (have[0], label)
+        more = (f"... and {len(obstacles) - self.LISTED} more (remove by clicking them)"
+                if len(obstacles) > self.LISTED else "")  # fmt: skip
+        if self._obs_more.content != more:
+            self._obs_more.content = more
 
     def _request_sync(self) -> None:
         """After a refused edit: rebuild the inputs from the state (on the render thread)."""
@@ -901,23 +1028,22 @@ class Viewer:
         snap = self.state.snapshot()
         st = self.state
         structure, obstacles, surface = snap.versions
+        if surface != self._seen[2]:  # the mesh first: what a click is waiting to see
+            self.mesh.glb_data = self._surface_glb()
+            self.mesh_handed = time.perf_counter()
+            self._place_grid()
         if structure != self._seen[0]:
             self._rebuild_dynamic()
             self._sync_run_controls()
-            if st.scenario.vehicle.rho != self._disk_rho:
-                self._build_disk(st.scenario.vehicle.rho)
+            self._ensure_model()
         elif obstacles != self._seen[1]:
             self._rebuild_obstacles()
-        if surface != self._seen[2]:
-            self.mesh.glb_data = self._surface_glb()
-            self._place_grid()
         if st.grid is not self._camera_grid:
             self._aim_cameras(move_clients=self._camera_grid is not None)
         if obstacles != self._seen[1] or surface != self._seen[2]:
             self._draw_markers()
         self._seen = snap.versions
-        if st.scenario.vehicle.rho != self._disk_rho:
-            self._build_disk(st.scenario.vehicle.rho)
+        self._ensure_model()
         with self.server.atomic():
             self._draw_vehicle(snap)
         self._draw_status(snap)
@@ -938,12 +1064,17 @@ class Viewer:
             obs = st.obstacles()
             goal = st.scenario.goal()
             start = dict(st.scenario.start)
-            surface = st.display_surface()
+            V = st.heightfield.V
+            hf = st.heightfield
             strategy = st.scenario.strategy
             switch_points = list(st.stepper.switch_points)
+
+        def on_mesh(x, y):  # the mesh's own heights: what a marker sits on
+            return st.display_z(hf.sample(x, y, V))
+
         if obs:
             xy = np.array([(o.x_o, o.y_o) for _, o in obs])
-            z = st.display_z(surface.value(xy[:, 0], xy[:, 1])) + 0.3
+            z = on_mesh(xy[:, 0], xy[:, 1]) + 0.3
             pts = np.column_stack([xy, z]).astype(np.float32)
             colors = np.tile(np.array([[220, 30, 30]], np.uint8), (len(obs), 1))
             for k, (i, _) in enumerate(obs):
@@ -958,18 +1089,18 @@ class Viewer:
             self.goal.position = (
                 goal[0],
                 goal[1],
-                float(st.display_z(surface.value(*goal))) + 0.35,
+                float(on_mesh(*goal)) + 0.35,
             )
             self.goal.visible = True
         else:
             self.goal.visible = False
         sx, sy = start.get("x", 0.0), start.get("y", 0.0)
-        self.start_marker.position = (sx, sy, float(st.display_z(surface.value(sx, sy))) + 0.2)
+        self.start_marker.position = (sx, sy, float(on_mesh(sx, sy)) + 0.2)
         # the goal pose gizmo (drag to move, rotate about z to set theta_f)
         has_pose = hasattr(strategy, "x_f")
         self.goal_pose.visible = has_pose
         if has_pose:
-            z = float(st.display_z(surface.value(strategy.x_f, strategy.y_f))) + 0.05
+            z = float(on_mesh(strategy.x_f, strategy.y_f)) + 0.05
             th = getattr(strategy, "theta_f", 0.0)
             self._local.syncing = True
             try:
@@ -980,7 +1111,7 @@ class Viewer:
         # switching events: markers on the trail
         if switch_points:
             P = np.array(switch_points, dtype=float)
-            z = st.display_z(surface.value(P[:, 0], P[:, 1])) + 0.4
+            z = on_mesh(P[:, 0], P[:, 1]) + 0.4
             self.switch_markers.points = np.column_stack([P, z]).astype(np.float32)
             self.switch_markers.visible = True
         else:
@@ -1001,8 +1132,14 @@ class Viewer:
                 else np.zeros(0)
             )
         zc = zs * (float(surface.value(x, y)) - v_ref)
-        self.disk.position = (x, y, zc + rho)
-        self.disk.wxyz = wheel_quaternion(th, float(q[3]))
+        if n == 5:  # the robot: body frame yawed by θ, each wheel rolled by its ψ
+            self.robot.position = (x, y, zc + rho)
+            self.robot.wxyz = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+            self._wheels["R"].wxyz = wheel_quaternion(0.0, float(q[3]))
+            self._wheels["L"].wxyz = wheel_quaternion(0.0, float(q[4]))
+        else:
+            self.disk.position = (x, y, zc + rho)
+            self.disk.wxyz = wheel_quaternion(th, float(q[3]))
         # trail: oldest to newest, padded with the oldest point
         m = self.state.trail.size
         if len(snap.trail) >= 2:
@@ -1066,6 +1203,13 @@ class Viewer:
         )
         if self.status.content != text:
             self.status.content = text
+        basin = self.state.basin_status + (
+            ""
+            if self.state.basin_current or self.state.basin is None
+            else "  \n*(the scenario changed since this map)*"
+        )
+        if self.basin_info.content != basin:
+            self.basin_info.content = basin
 
     def _draw_plots(self) -> None:
         rows = self.state.history.rows()

@@ -160,6 +160,11 @@ def simulate_fixed(vehicle, strategy, y0: NDArray, t_end: float = 20.0,
                       np.array(phases), tuple(st.switches))  # fmt: skip
 
 
+LIVE_DT = 0.01
+"""The live loop's RK4 step (s): within 1e-6 of a tight adaptive solve over 20 s on the report's
+scenarios and the demo (10x smaller than that on ``line``), and a 1000x-real-time budget."""
+
+
 @dataclass
 class Stepper:
     """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
@@ -209,11 +214,16 @@ class Stepper:
     def _advance(self, y: NDArray, h: float) -> NDArray:
         fast = self._fast[self.phase]
         if fast is not None:
-            out = np.array(fast.step(y.tolist(), h))
-        else:
-            n = self.vehicle.n
-            out = rk4_step(self._rhs[self.phase], self.t, y, h)
-            out[n:] = engine.project_velocity(self.vehicle, out[:n], out[n:])
+            out = fast.step(y, h)  # plain floats in and out: no numpy call per step
+            if not sum(map(abs, out)) <= MAX_ABS:  # NaN fails this too; then look closer
+                if not all(map(math.isfinite, out)):
+                    raise BlowUpError(self.t + h, np.array(y), "non-finite state")
+                if max(map(abs, out)) > MAX_ABS:
+                    raise BlowUpError(self.t + h, np.array(y), f"|state| exceeded {MAX_ABS:g}")
+            return out
+        n = self.vehicle.n
+        out = rk4_step(self._rhs[self.phase], self.t, y, h)
+        out[n:] = engine.project_velocity(self.vehicle, out[:n], out[n:])
         if not np.all(np.isfinite(out)):
             raise BlowUpError(self.t + h, y, "non-finite state")
         if np.max(np.abs(out)) > MAX_ABS:
@@ -223,19 +233,31 @@ class Stepper:
     def step(self, count: int = 1) -> None:
         """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""
         n = self.vehicle.n
+        if self._fast[self.phase] is not None and self.strategy.switch_function(self.phase) is None:
+            # the common case (one phase, closed form): a tight loop in plain floats
+            y, t, f, h = self.y.tolist(), self.t, self._advance, self.dt
+            try:
+                for _ in range(count):
+                    self.t = t
+                    y = f(y, h)
+                    t += h
+            finally:
+                self.y = np.array(y)
+                self.t = t
+            return
         for _ in range(count):
             t0, y0 = self.t, self.y
-            y = self._advance(y0, self.dt)
+            y = np.asarray(self._advance(y0, self.dt))
             g = self.strategy.switch_function(self.phase)
             if g is not None and g(y[:n], y[n:]) > 0:
                 lo, hi = 0.0, self.dt
                 for _ in range(40):
                     mid = 0.5 * (lo + hi)
-                    ym = self._advance(y0, mid)
+                    ym = np.asarray(self._advance(y0, mid))
                     lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
-                self.y, self.t = self._advance(y0, hi), t0 + hi
+                self.y, self.t = np.asarray(self._advance(y0, hi)), t0 + hi
                 self._check_switch()  # enters the next phase at the located time
-                y = self._advance(self.y, self.dt - hi)
+                y = np.asarray(self._advance(self.y, self.dt - hi))
             self.y, self.t = y, t0 + self.dt
             self._check_switch()
 

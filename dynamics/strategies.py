@@ -147,3 +147,17 @@ class Park:
 
             return aligned_and_still
         return None
+
+
+def with_terms(strategy, *terms):
+    """The same strategy with ``terms`` added to the surface of every phase."""
+    from dataclasses import fields, replace
+
+    if isinstance(strategy, Descent):
+        return replace(strategy, surface=strategy.surface.with_terms(*terms))
+    changes = {
+        f.name: replace(p, surface=p.surface.with_terms(*terms))
+        for f in fields(strategy)
+        if isinstance(p := getattr(strategy, f.name), Phase)
+    }
+    return replace(strategy, **changes)

@@ -6,6 +6,8 @@ the same as the figures; no plotting library is needed to colour a mesh.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -47,12 +49,36 @@ _MAPS = {
 COLORMAPS = tuple(_MAPS)
 
 
-def colormap(t: NDArray, name: str = "viridis") -> NDArray:
-    """RGB uint8 colours (..., 3) for values ``t`` in [0, 1] (clipped)."""
+LEVELS = 1024
+"""Entries of each map's lookup table: steps of 1/1023, well below one uint8 level per step."""
+
+
+@functools.cache
+def _lut(name: str) -> NDArray:
+    """The map's control colours linearly interpolated at LEVELS points, uint8 (LEVELS, 3)."""
+    table = np.asarray(_MAPS[name], dtype=float)
+    x = np.linspace(0.0, 1.0, LEVELS) * (len(table) - 1)
+    i = np.minimum(x.astype(int), len(table) - 2)
+    f = (x - i)[:, None]
+    return np.round(table[i] * (1 - f) + table[i + 1] * f).astype(np.uint8)
+
+
+def lut(name: str = "viridis") -> NDArray:
+    """The map as a lookup table, uint8 (LEVELS, 3): row k is the colour at k / (LEVELS − 1)."""
     if name not in _MAPS:
         raise ValueError(f"colour map {name!r}: must be one of {', '.join(COLORMAPS)}")
-    table = np.asarray(_MAPS[name], dtype=float)
-    x = np.clip(np.nan_to_num(np.asarray(t, dtype=float), nan=0.0), 0.0, 1.0) * (len(table) - 1)
-    i = np.minimum(x.astype(int), len(table) - 2)
-    f = (x - i)[..., None]
-    return np.round(table[i] * (1 - f) + table[i + 1] * f).astype(np.uint8)
+    return _lut(name)
+
+
+def lut_index(t: NDArray) -> NDArray:
+    """Lookup-table rows for values ``t`` in [0, 1] (clipped; NaN as 0)."""
+    x = np.asarray(t, dtype=float) * (LEVELS - 1)
+    x = np.nan_to_num(x, nan=0.0, posinf=LEVELS - 1, neginf=0.0)
+    np.clip(x, 0.0, LEVELS - 1, out=x)
+    x += 0.5
+    return x.astype(np.intp)
+
+
+def colormap(t: NDArray, name: str = "viridis") -> NDArray:
+    """RGB uint8 colours (..., 3) for values ``t`` in [0, 1] (clipped; NaN as 0)."""
+    return lut(name)[lut_index(t)]

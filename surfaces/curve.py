@@ -74,6 +74,7 @@ class Curve:
         s = np.concatenate([[0.0], np.cumsum(ds)])
         self._s = scipy.interpolate.CubicSpline(self._u_dense, s)
         self.length = float(s[-1])
+        self._s_dense = s
         self._last = None
         self._knots = np.array(self._spline.x)
         self._coef = np.array(self._spline.c)
@@ -81,6 +82,20 @@ class Curve:
         self._knots_list = self._knots.tolist()
         self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
         self._last_scalar = None
+
+    def point_at_arc(self, s: float) -> tuple[float, float]:
+        """The point at arc length s from the start (clamped to [0, length])."""
+        s = min(max(float(s), 0.0), self.length)
+        k = int(np.searchsorted(self._s_dense, s))
+        k = min(max(k, 1), len(self._u_dense) - 1)
+        s0, s1 = self._s_dense[k - 1], self._s_dense[k]
+        u = self._u_dense[k - 1] + (self._u_dense[k] - self._u_dense[k - 1]) * (
+            (s - s0) / (s1 - s0) if s1 > s0 else 0.0
+        )
+        for _ in range(3):  # Newton on s(u) = s from the linear guess
+            u -= (float(self._s(u)) - s) / max(float(np.linalg.norm(self._d1(u))), 1e-12)
+        x, y = self._spline(min(max(u, 0.0), self.u_end))
+        return float(x), float(y)
 
     def points(self, count: int = 200) -> NDArray:
         """``count`` points along the curve, (count, 2), for drawing."""

@@ -4,6 +4,13 @@ The grid keeps the obstacle-free part of the surface and the sum of the obstacle
 Adding, moving or removing one obstacle touches only the grid cells within that obstacle's
 truncation radius (its contribution is added or subtracted there), so an edit costs in
 proportion to the cells the obstacle touches, not to the grid times the number of obstacles.
+
+A Gaussian bump is separable, exp(−(dx² + dy²)/β) = exp(−dx²/β) · exp(−dy²/β), so on a grid it
+is the outer product of a column and a row: an edit costs one exp per row and column of its
+window, and a full rebuild of K bumps is three (ny × K) @ (K × nx) matrix products. Each factor
+is cut off at |dx| ≥ R (R the bump's truncation radius): the square window holds the circle of
+:class:`surfaces.surface.ObstacleIndex`, and beyond the circle a bump is below the tolerance, so
+both rules leave out at most ``TRUNCATION_TOL`` per obstacle.
 """
 
 from __future__ import annotations
@@ -18,6 +25,9 @@ from numpy.typing import NDArray
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
 from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
+
+REBUILD_AFTER = 16
+"""More obstacle changes than this in one :meth:`HeightField.sync` rebuild the bumps instead."""
 
 
 @dataclass(frozen=True)
@@ -62,13 +72,29 @@ class Grid:
         return slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
 
 
-def _bump(o: GaussianObstacle, X: NDArray, Y: NDArray, R2: float):
-    """One truncated bump's (value, V_x, V_y) on grid arrays: the same rule as ObstacleIndex."""
-    dx, dy = X - o.x_o, Y - o.y_o
-    r2 = dx * dx + dy * dy
-    e = np.where(r2 < R2, 0.5 * o.weight * o.alpha * np.exp(-r2 / o.beta), 0.0)
-    g = (-2.0 / o.beta) * e
-    return e, g * dx, g * dy
+def _factors(centres: NDArray, beta: NDArray, R: NDArray, axis: NDArray):
+    """Cut-off 1-D Gaussian factors and their derivative factors, (K, n) each.
+
+    e = exp(−d²/β) where |d| < R, else 0, with d = axis − centre; de = (−2 d/β) e.
+    """
+    d = axis[None, :] - centres[:, None]
+    e = np.exp(-(d * d) / beta[:, None])
+    e[np.abs(d) >= R[:, None]] = 0.0
+    return e, (-2.0 / beta)[:, None] * d * e
+
+
+def _bumps(obstacles, xs: NDArray, ys: NDArray, tol: float, counts=None) -> NDArray:
+    """Σ of truncated bumps (value, V_x, V_y) on the grid xs × ys, shape (3, ny, nx)."""
+    obs = list(obstacles)
+    amp = np.array([0.5 * o.weight * o.alpha for o in obs], dtype=float)
+    if counts is not None:
+        amp = amp * np.asarray(counts, dtype=float)
+    beta = np.array([o.beta for o in obs], dtype=float)
+    R = np.array([o.radius(tol) for o in obs], dtype=float)
+    ex, dex = _factors(np.array([o.x_o for o in obs], dtype=float), beta, R, xs)
+    ey, dey = _factors(np.array([o.y_o for o in obs], dtype=float), beta, R, ys)
+    ay = (amp[:, None] * ey).T  # (ny, K)
+    return np.stack([ay @ ex, ay @ dex, (amp[:, None] * dey).T @ ex])
 
 
 class HeightField:
@@ -80,8 +106,10 @@ class HeightField:
     def __init__(self, surface: Surface, grid: Grid, tol: float = TRUNCATION_TOL):
         self.grid = grid
         self.tol = tol
-        self._X, self._Y = np.meshgrid(grid.xs, grid.ys)
+        self._xs, self._ys = grid.xs, grid.ys
+        self._X, self._Y = np.meshgrid(self._xs, self._ys)
         self._obstacles: Counter[GaussianObstacle] = Counter()
+        self._synced: tuple | None = None  # the obstacles of the last sync (held alive)
         self._base_terms: tuple = ()
         self._obs = np.zeros((3, grid.ny, grid.nx))
         self._base = np.zeros((3, grid.ny, grid.nx))
@@ -94,14 +122,13 @@ class HeightField:
         R = o.radius(self.tol)
         rows, cols = self.grid.window(o.x_o, o.y_o, R)
         if rows.stop > rows.start and cols.stop > cols.start:
-            v, gx, gy = _bump(o, self._X[rows, cols], self._Y[rows, cols], R * R)
-            self._obs[0, rows, cols] += sign * v
-            self._obs[1, rows, cols] += sign * gx
-            self._obs[2, rows, cols] += sign * gy
+            bump = _bumps((o,), self._xs[cols], self._ys[rows], self.tol)
+            self._obs[:, rows, cols] += sign * bump
         return rows, cols
 
     def add_obstacle(self, o: GaussianObstacle) -> tuple[slice, slice]:
         """Add one bump; return the (rows, cols) window that changed."""
+        self._synced = None
         self._obstacles[o] += 1
         self.version += 1
         return self._apply(o, +1.0)
@@ -110,6 +137,7 @@ class HeightField:
         """Remove one bump equal to ``o``; KeyError if there is none."""
         if self._obstacles[o] <= 0:
             raise KeyError(f"no such obstacle: {o}")
+        self._synced = None
         self._obstacles[o] -= 1
         if self._obstacles[o] == 0:
             del self._obstacles[o]
@@ -130,23 +158,52 @@ class HeightField:
 
     def rebuild_obstacles(self) -> None:
         """Re-sum every bump from scratch (clears the rounding left by many edits)."""
-        self._obs[:] = 0.0
-        for o, count in self._obstacles.items():
-            for _ in range(count):
-                self._apply(o, +1.0)
+        if self._obstacles:
+            obs, counts = zip(*self._obstacles.items(), strict=True)
+            self._obs = _bumps(obs, self._xs, self._ys, self.tol, counts)
+        else:
+            self._obs = np.zeros((3, self.grid.ny, self.grid.nx))
         self.version += 1
 
     def sync(self, surface: Surface) -> None:
         """Make the grid show ``surface`` with the fewest edits (obstacles diffed as multisets)."""
         if surface.base_terms != self._base_terms:
             self.set_base(surface.base_terms)
-        wanted = Counter(surface.obstacles)
-        for o, count in (self._obstacles - wanted).items():
+        gone, new = self._diff(surface.obstacles)
+        if gone.total() + new.total() > REBUILD_AFTER:  # many at once (a load): rebuild
+            self._obstacles = Counter(surface.obstacles)
+            self.rebuild_obstacles()
+            self._synced = surface.obstacles
+            return
+        for o, count in gone.items():
             for _ in range(count):
                 self.remove_obstacle(o)
-        for o, count in (wanted - self._obstacles).items():
+        for o, count in new.items():
             for _ in range(count):
                 self.add_obstacle(o)
+        self._synced = surface.obstacles
+
+    def _diff(self, obstacles: tuple) -> tuple[Counter, Counter]:
+        """(to remove, to add) to go from the bumps held to ``obstacles``, as multisets.
+
+        After a sync the obstacles are compared by identity first (an edit keeps every other
+        obstacle object as it was), which costs no dataclass hashing; else by value.
+        """
+        last = self._synced
+        if last is None:
+            wanted = Counter(obstacles)
+            return self._obstacles - wanted, wanted - self._obstacles
+        old, new = Counter(map(id, last)), Counter(map(id, obstacles))
+        by_id = {id(o): o for o in last} | {id(o): o for o in obstacles}
+        gone = Counter({by_id[i]: 0 for i in old - new})
+        for i, c in (old - new).items():
+            gone[by_id[i]] += c
+        added = Counter({by_id[i]: 0 for i in new - old})
+        for i, c in (new - old).items():
+            added[by_id[i]] += c
+        # an equal obstacle both gone and added (a new object, same values) is no change
+        same = gone & added
+        return gone - same, added - same
 
     # -- reading ----------------------------------------------------------------------------
     @property
@@ -161,14 +218,15 @@ class HeightField:
     def gradient(self) -> tuple[NDArray, NDArray]:
         return self._base[1] + self._obs[1], self._base[2] + self._obs[2]
 
-    def sample(self, x: NDArray, y: NDArray) -> NDArray:
-        """Bilinear interpolation of V on the grid (points outside are clamped to the edge)."""
+    def sample(self, x: NDArray, y: NDArray, V: NDArray | None = None) -> NDArray:
+        """Bilinear interpolation of V (or of the given grid array) at points; points outside
+        are clamped to the edge."""
         g = self.grid
         fx = np.clip((np.asarray(x, dtype=float) - g.x_min) / g.dx, 0, g.nx - 1 - 1e-9)
         fy = np.clip((np.asarray(y, dtype=float) - g.y_min) / g.dy, 0, g.ny - 1 - 1e-9)
         j, i = np.floor(fx).astype(int), np.floor(fy).astype(int)
         tx, ty = fx - j, fy - i
-        V = self.V
+        V = self.V if V is None else V
         return (
             V[i, j] * (1 - tx) * (1 - ty)
             + V[i, j + 1] * tx * (1 - ty)
@@ -229,8 +287,10 @@ class HeightField:
         g = self.grid
         # Clip the ray to the box that holds the surface (slab method).
         t0, t1 = 0.0, np.inf
-        z = z_scale * self.V + z_offset
-        z_lo, z_hi = float(z.min()) - 1e-9, float(z.max()) + 1e-9
+        V = self.V
+        v_lo, v_hi = float(V.min()), float(V.max())
+        z_lo, z_hi = sorted((z_scale * v_lo + z_offset, z_scale * v_hi + z_offset))
+        z_lo, z_hi = z_lo - 1e-9, z_hi + 1e-9
         for k, (lo, hi) in enumerate(((g.x_min, g.x_max), (g.y_min, g.y_max), (z_lo, z_hi))):
             if abs(d[k]) < 1e-15:
                 if not lo <= o[k] <= hi:
@@ -244,7 +304,7 @@ class HeightField:
         n = int(np.ceil((t1 - t0) / step)) + 1
         ts = np.linspace(t0, t1, max(n, 2))
         P = o + ts[:, None] * d
-        f = P[:, 2] - (z_scale * self.sample(P[:, 0], P[:, 1]) + z_offset)
+        f = P[:, 2] - (z_scale * self.sample(P[:, 0], P[:, 1], V) + z_offset)
         if f[0] == 0:
             return P[0]
         # first crossing, from above (the usual case) or from below (seen through the underside)
@@ -254,10 +314,10 @@ class HeightField:
             return None
         k = int(crossed[0])
         lo, hi = ts[k - 1], ts[k]
-        for _ in range(50):
+        for _ in range(40):  # 2^-40 of a half-cell step: far below anything drawn
             mid = 0.5 * (lo + hi)
             p = o + mid * d
-            if (p[2] - (z_scale * self.sample(p[0], p[1]) + z_offset) > 0) == above:
+            if (p[2] - (z_scale * self.sample(p[0], p[1], V) + z_offset) > 0) == above:
                 lo = mid
             else:
                 hi = mid

@@ -27,15 +27,20 @@ class ObstacleIndex:
     def __init__(self, obstacles: Iterable[GaussianObstacle], tol: float = TRUNCATION_TOL):
         obs = list(obstacles)
         self.count = len(obs)
-        self.xo = np.array([o.x_o for o in obs], dtype=float)
-        self.yo = np.array([o.y_o for o in obs], dtype=float)
-        self.amp = np.array([0.5 * o.weight * o.alpha for o in obs], dtype=float)
-        self.beta = np.array([o.beta for o in obs], dtype=float)
-        self.R2 = np.array([o.radius(tol) ** 2 for o in obs], dtype=float)
+        cols = np.array([(o.x_o, o.y_o, o.weight * o.alpha, o.beta) for o in obs],
+                        dtype=float).reshape(-1, 4)  # fmt: skip
+        self.xo, self.yo, self.beta = cols[:, 0].copy(), cols[:, 1].copy(), cols[:, 3].copy()
+        self.amp = 0.5 * cols[:, 2]
+        # truncation radii: one computation per distinct (height, β), most obstacles share them
+        pairs, inverse = np.unique(np.abs(cols[:, 2:4]), axis=0, return_inverse=True)
+        R = np.array([GaussianObstacle(alpha=2 * h, beta=b).radius(tol) for h, b in pairs])
+        self.R2 = (R**2)[inverse.reshape(-1)] if obs else np.zeros(0)
         self.cell = float(np.sqrt(self.R2.max())) if obs and self.R2.max() > 0 else 1.0
         buckets: dict[tuple[int, int], list[int]] = defaultdict(list)
-        for k in range(self.count):
-            buckets[self._cell_of(self.xo[k], self.yo[k])].append(k)
+        ci = np.floor(self.xo / self.cell).astype(np.int64).tolist()
+        cj = np.floor(self.yo / self.cell).astype(np.int64).tolist()
+        for k, key in enumerate(zip(ci, cj, strict=True)):
+            buckets[key].append(k)
         self._buckets = {c: np.array(v) for c, v in buckets.items()}
         self._near_cache: dict[tuple[int, int], NDArray] = {}
         self._lists = tuple(a.tolist() for a in (self.xo, self.yo, self.amp, self.beta, self.R2))

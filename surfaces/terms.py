@@ -11,6 +11,7 @@ This module is pure math on the plane: it knows nothing of vehicles.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -228,6 +229,17 @@ TRUNCATION_TOL = 1e-12
 """Absolute error allowed when far obstacles are left out: see :meth:`GaussianObstacle.radius`."""
 
 
+@functools.lru_cache(maxsize=4096)
+def _truncation_radius(h: float, beta: float, tol: float) -> float:
+    """R of :meth:`GaussianObstacle.radius` (cached: most obstacles share α and β)."""
+    if h <= tol:
+        return 0.0
+    R = math.sqrt(beta * math.log(h / tol))
+    for _ in range(30):
+        R = math.sqrt(beta * math.log(h * max(1.0, 2 * R / beta) / tol))
+    return max(R, math.sqrt(beta / 2)) * (1 + 1e-9)
+
+
 @dataclass(frozen=True)
 class GaussianObstacle:
     """weight · α/2 · exp(−|p − p_o|²/β), the obstacle bump of section 6.5.3.
@@ -285,13 +297,22 @@ class GaussianObstacle:
         magnitude (2r/β) h e^(−r²/β), which decreases for r > √(β/2), R solves
         h e^(−R²/β) · max(1, 2R/β) = tol (found by a few fixed-point steps, rounded up).
         """
-        h = abs(self.height)
-        if h <= tol:
-            return 0.0
-        R = math.sqrt(self.beta * math.log(h / tol))
-        for _ in range(30):
-            R = math.sqrt(self.beta * math.log(h * max(1.0, 2 * R / self.beta) / tol))
-        return max(R, math.sqrt(self.beta / 2)) * (1 + 1e-9)
+        return _truncation_radius(abs(self.height), self.beta, tol)
+
+
+def barrier_profile(r, R: float, w: float, k: float):
+    """(V, dV/dr) of the keep-out profile k (1/(r − R) − 1/w)² on R < r < R + w, 0 beyond.
+
+    Inside r < R + ε (ε = 1e-3 w) it continues as its tangent line (see BarrierObstacle).
+    """
+    e = 1e-3 * w
+    u = np.maximum(r - R, e)
+    inv = 1.0 / u - 1.0 / w
+    V = k * inv * inv
+    dV = -2.0 * k * inv / (u * u)
+    V = np.where(r - R < e, V + dV * (r - R - e), V)
+    out = r >= R + w
+    return np.where(out, 0.0, V), np.where(out, 0.0, dV)
 
 
 @dataclass(frozen=True)
@@ -327,15 +348,7 @@ class BarrierObstacle:
 
     def profile(self, r):
         """(V, dV/dr) as functions of the distance r from the centre (arrays)."""
-        R, w, k, e = self.radius, self.width, self.strength, self.eps
-        u = np.maximum(r - R, e)
-        inv = 1.0 / u - 1.0 / w
-        V = k * inv * inv
-        dV = -2.0 * k * inv / (u * u)
-        inside = r - R < e
-        V = np.where(inside, V + dV * (r - R - e), V)
-        out = r >= R + w
-        return np.where(out, 0.0, V), np.where(out, 0.0, dV)
+        return barrier_profile(r, self.radius, self.width, self.strength)
 
     def value(self, x, y):
         x, y = _xy(x, y)

@@ -69,11 +69,15 @@ def main() -> int:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=BROWSER_ARGS)
             pages, clients = [], []
-            for _ in range(args.browsers):
-                ctx = browser.new_context(viewport={"width": 800, "height": 600})
+            for i in range(args.browsers):
+                # placers need a view to click into; the watchers render small (software GL)
+                size = (800, 600) if i < args.placers else (320, 240)
+                ctx = browser.new_context(viewport={"width": size[0], "height": size[1]})
                 pg = ctx.new_page()
+                t_open = time.time()
                 pg.goto(url)
-                pg.get_by_text("Connected").first.wait_for(timeout=120_000)
+                pg.get_by_text("Connected").first.wait_for(timeout=300_000)
+                print(f"browser {i + 1} connected in {time.time() - t_open:.1f} s", flush=True)
                 pages.append(pg)
                 t_wait = time.time()
                 while len(app.server.get_clients()) < len(pages) and time.time() - t_wait < 60:

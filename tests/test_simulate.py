@@ -111,7 +111,8 @@ def test_the_two_wheeled_robot_follows_the_line_by_torque_matching():
 
 
 @pytest.mark.parametrize("saturation", ["componentwise", "norm"])
-def test_fast_disk_loop_matches_the_vectorized_step(saturation):
+def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation):
+    """Its rates are the vectorized closed loop's (and so the engine's); its step is RK4 of them."""
     from dynamics import engine
     from dynamics.control import Gains, VirtualSurfaceController
     from dynamics.fastloop import DiskLoop
@@ -127,14 +128,42 @@ def test_fast_disk_loop_matches_the_vectorized_step(saturation):
     gains = Gains(5.0, 1.5, saturation)
     fast = DiskLoop(disk, surface.gradient_at, gains)
     f = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))
+
+    def on_D(z):  # (x, y, θ, φ, θ̇, φ̇) -> the 8-state on D
+        return np.array([z[0], z[1], z[2], z[3], disk.rho * np.cos(z[2]) * z[5],
+                         disk.rho * np.sin(z[2]) * z[5], z[4], z[5]])  # fmt: skip
+
+    def reduced(t, z):
+        d = f(t, on_D(z))
+        return np.array([d[0], d[1], z[4], z[5], d[6], d[7]])
+
     rng = np.random.default_rng(4)
     for _ in range(30):
         q = rng.uniform(-4, 4, 4)
         qd = engine.project_velocity(disk, q, rng.normal(size=4))
         y = np.concatenate([q, qd])
-        slow = rk4_step(f, 0.0, y, 0.01)
-        slow[4:] = engine.project_velocity(disk, slow[:4], slow[4:])
-        np.testing.assert_allclose(fast.step(y.tolist(), 0.01), slow, rtol=1e-12, atol=1e-12)
+        d = f(0.0, y)
+        np.testing.assert_allclose(fast.rates(y[0], y[1], y[2], y[6], y[7]),
+                                   [d[0], d[1], d[6], d[7]], rtol=1e-12, atol=1e-12)  # fmt: skip
+        z = y[[0, 1, 2, 3, 6, 7]]
+        want = on_D(rk4_step(reduced, 0.0, z, 0.01))
+        np.testing.assert_allclose(fast.step(y.tolist(), 0.01), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["line", "sine", "bowl", "demo"])
+def test_live_step_stays_within_1e6_of_a_tight_solve_over_20_s(name):
+    from dynamics.simulate import LIVE_DT
+
+    s = BUILTINS[name]
+    ref = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 20.0, rtol=1e-12,
+                   atol=1e-13, sample_dt=0.1)  # fmt: skip
+    st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=LIVE_DT)
+    per = round(0.1 / LIVE_DT)
+    worst = 0.0
+    for k in range(1, 201):
+        st.step(per)
+        worst = max(worst, float(np.max(np.abs(st.y - ref.y[k]))))
+    assert worst < 1e-6
 
 
 def test_stepper_stops_on_blow_up_and_keeps_the_last_good_state():

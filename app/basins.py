@@ -1,0 +1,302 @@
+"""Basins of attraction: a grid of starts for a scenario, simulated in one vectorized batch.
+
+Each start (x, y, and optionally several headings) runs the scenario's strategy for ``t_end``
+seconds with the live loop's RK4 step (:class:`dynamics.batch.DiskBatch`). The outcome of each:
+
+* ``distance``: the final distance to the goal, or to the path when the scenario has no goal;
+* ``time``: the time after which it stayed within ``tol`` of it (NaN if it does not end there);
+* ``stuck``: stopped (speed and turn rate below ``still``) but not within ``tol``.
+
+A start that has reached the goal and stopped there is taken out of the batch (it sits at the
+bottom of the surface: nothing moves it again), so finished starts cost nothing.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.scenario import Scenario
+from dynamics.batch import PHD, THD, DiskBatch
+from dynamics.simulate import LIVE_DT
+from dynamics.vehicles import RollingDisk
+
+CHECK_EVERY = 10
+"""Steps between outcome checks (the reach time is known to CHECK_EVERY · dt)."""
+
+
+class BasinError(ValueError):
+    """The scenario cannot be mapped (no goal or path to measure against, not a disk)."""
+
+
+def target_distance(scenario: Scenario) -> tuple[str, Callable[[NDArray, NDArray], NDArray]]:
+    """What the map measures against and the distance to it: the goal, else the path."""
+    goal = scenario.goal()
+    if goal is not None:
+        gx, gy = goal
+        return f"goal ({gx:g}, {gy:g})", lambda x, y: np.hypot(x - gx, y - gy)
+    for t in scenario.terms:
+        if t.kind == "path":
+            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t._f(x)[0])
+        if t.kind == "line":
+            return "line", lambda x, y, t=t: np.abs(t.signed_distance(x, y))
+        if t.kind == "curve":
+
+            def d(x, y, t=t):
+                cp = t.curve.closest(x, y)
+                return np.hypot(x - cp.x, y - cp.y)
+
+            return "curve", d
+    raise BasinError(f"scenario {scenario.name!r} has no goal or path to measure a basin against")
+
+
+@dataclass
+class BasinMap:
+    """Outcomes on a grid: arrays of shape (len(headings), ny, nx)."""
+
+    scenario: str
+    target: str
+    xs: NDArray
+    ys: NDArray
+    headings: NDArray
+    t_end: float
+    tol: float
+    distance: NDArray
+    time: NDArray
+    stuck: NDArray
+    disk_steps: int
+    seconds: float
+
+    @property
+    def reached(self) -> NDArray:
+        return np.isfinite(self.time)
+
+    def summary(self) -> str:
+        n = self.distance.size
+        r, s = int(self.reached.sum()), int(self.stuck.sum())
+        t = self.time[self.reached]
+        tt = f", time to reach median {np.median(t):.1f} s, p95 {np.percentile(t, 95):.1f} s" \
+            if t.size else ""  # fmt: skip
+        return (f"{self.scenario}: {n} starts, reached the {self.target} (within {self.tol:g}) "
+                f"{r} ({100 * r / n:.1f} %), stuck {s}, still moving {n - r - s}{tt}; "
+                f"{self.disk_steps / 1e6:.1f} M disk-steps in {self.seconds:.1f} s")  # fmt: skip
+
+    def write_csv(self, path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["x", "y", "theta", "final_distance", "time_to_reach", "stuck"])
+            for h, th in enumerate(self.headings):
+                for i, y in enumerate(self.ys):
+                    for j, x in enumerate(self.xs):
+                        t = self.time[h, i, j]
+                        w.writerow([f"{x:.6g}", f"{y:.6g}", f"{th:.6g}",
+                                    f"{self.distance[h, i, j]:.6g}",
+                                    "" if math.isnan(t) else f"{t:.3f}",
+                                    int(self.stuck[h, i, j])])  # fmt: skip
+
+    def write_png(self, path: Path) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        k = len(self.headings)
+        fig, axes = plt.subplots(k, 2, figsize=(10, 4.2 * k), squeeze=False)
+        ext = (self.xs[0], self.xs[-1], self.ys[0], self.ys[-1])
+        for h in range(k):
+            ax = axes[h, 0]
+            im = ax.imshow(np.log10(np.maximum(self.distance[h], 1e-6)), origin="lower",
+                           extent=ext, cmap="viridis", aspect="equal")  # fmt: skip
+            fig.colorbar(im, ax=ax, label="log10 final distance")
+            sy, sx = np.nonzero(self.stuck[h])
+            if sx.size:
+                ax.scatter(self.xs[sx], self.ys[sy], s=4, c="red", label="stuck")
+                ax.legend(loc="upper right", fontsize=8)
+            ax.set_title(f"final distance to the {self.target}, θ0 = {self.headings[h]:.2f}")
+            ax = axes[h, 1]
+            t = np.where(self.reached[h], self.time[h], np.nan)
+            im = ax.imshow(t, origin="lower", extent=ext, cmap="magma_r", aspect="equal",
+                           vmin=0, vmax=self.t_end)  # fmt: skip
+            fig.colorbar(im, ax=ax, label="time to reach (s); blank: not reached")
+            ax.set_title(f"time to reach (within {self.tol:g})")
+            for ax in axes[h]:
+                ax.set_xlabel("x0")
+                ax.set_ylabel("y0")
+        fig.suptitle(f"basins of attraction: {self.scenario}, {self.t_end:g} s")
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+
+def grid_axes(scenario: Scenario, n: int, span: tuple[float, float, float, float] | None):
+    """The x and y of the starts: ``span`` or the app's fitted region of the scenario."""
+    if span is None:
+        from app.state import fit_region
+
+        span = fit_region(scenario)
+    x0, x1, y0, y1 = span
+    return np.linspace(x0, x1, n), np.linspace(y0, y1, n)
+
+
+def basin_map(
+    scenario: Scenario,
+    n: int = 100,
+    headings: int = 1,
+    t_end: float = 60.0,
+    *,
+    tol: float = 0.05,
+    still: float = 1e-3,
+    span: tuple[float, float, float, float] | None = None,
+    dt: float = LIVE_DT,
+    progress: Callable[[float], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> BasinMap:
+    """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch."""
+    import time as _time
+
+    if not isinstance(scenario.vehicle, RollingDisk):
+        raise BasinError("basin maps run the rolling disk's batch loop; this vehicle is "
+                         f"{type(scenario.vehicle).__name__}")  # fmt: skip
+    target, distance_to = target_distance(scenario)
+    xs, ys = grid_axes(scenario, n, span)
+    y0 = scenario.initial_state()
+    ths = (np.array([y0[2]]) if headings == 1
+           else y0[2] + np.linspace(0, 2 * np.pi, headings, endpoint=False))  # fmt: skip
+    H, Yg, Xg = np.meshgrid(ths, ys, xs, indexing="ij")
+    starts = np.tile(y0, (H.size, 1))
+    starts[:, 0], starts[:, 1], starts[:, 2] = Xg.ravel(), Yg.ravel(), H.ravel()
+    starts[:, 4:] = 0.0
+    starts[:, 6] = y0[6]
+    starts[:, 7] = y0[7]
+    rho = scenario.vehicle.rho
+    starts[:, 4] = rho * np.cos(starts[:, 2]) * starts[:, 7]
+    starts[:, 5] = rho * np.sin(starts[:, 2]) * starts[:, 7]
+    batch = DiskBatch(scenario.vehicle, scenario.strategy_object(), starts, dt=dt)
+    last_phase = len(batch.strategy.phases) - 1
+    count = starts.shape[0]
+    last_out = np.zeros(count)  # the last checked time each start was farther than tol
+    active = np.arange(count)
+    steps = round(t_end / dt)
+    disk_steps = 0
+    t0 = _time.perf_counter()
+    done = 0
+    while done < steps:
+        k = min(CHECK_EVERY, steps - done)
+        batch.step(k, active=active)
+        disk_steps += k * active.size
+        done += k
+        b = batch.b[:, active]
+        d = distance_to(b[0], b[1])
+        far = d > tol
+        last_out[active[far]] = batch.t
+        finished = (~far) & (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+        finished &= batch.phase[active] == last_phase
+        active = active[~finished]
+        if progress is not None:
+            progress(done / steps)
+        if cancel is not None and cancel():
+            raise InterruptedError("basin map cancelled")
+        if active.size == 0:
+            break
+    b = batch.b
+    dist = distance_to(b[0], b[1])
+    reached = dist <= tol
+    still_now = (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+    time_to = np.where(reached, last_out + (CHECK_EVERY * dt) * (last_out > 0), np.nan)
+    shape = H.shape
+    return BasinMap(
+        scenario=scenario.name,
+        target=target,
+        xs=xs,
+        ys=ys,
+        headings=ths,
+        t_end=t_end,
+        tol=tol,
+        distance=dist.reshape(shape),
+        time=time_to.reshape(shape),
+        stuck=(~reached & still_now).reshape(shape),
+        disk_steps=disk_steps,
+        seconds=_time.perf_counter() - t0,
+    )
+
+
+# -- in the background (the app's button) ------------------------------------------------------
+def _child(text: str, n: int, t_end: float, span, queue) -> None:
+    """The job in a process of its own: the app's animation thread keeps its core and the GIL."""
+    from app.scenario import loads
+
+    sent = [0.0]
+
+    def progress(f: float) -> None:
+        if f - sent[0] >= 0.01 or f >= 1.0:
+            sent[0] = f
+            queue.put(("progress", f))
+
+    try:
+        queue.put(("done", basin_map(loads(text), n, 1, t_end, span=span, progress=progress)))
+    except Exception as exc:  # reported to the app as a message, never raised there
+        queue.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+class BasinJob:
+    """A basin map computed in a spawned process; callbacks run on a watcher thread."""
+
+    def __init__(self, scenario: Scenario, n: int, t_end: float, span, on_progress, on_done):
+        import multiprocessing
+        import threading
+
+        from app.scenario import dumps
+
+        target_distance(scenario)  # refuse at once what cannot be mapped
+        if not isinstance(scenario.vehicle, RollingDisk):
+            raise BasinError("basin maps run the rolling disk's batch loop; this vehicle is "
+                             f"{type(scenario.vehicle).__name__}")  # fmt: skip
+        ctx = multiprocessing.get_context("spawn")
+        self._queue = ctx.Queue()
+        self._proc = ctx.Process(target=_child, args=(dumps(scenario), n, t_end, span,
+                                                      self._queue), daemon=True)  # fmt: skip
+        self._on_progress, self._on_done = on_progress, on_done
+        self._cancelled = False
+        self._proc.start()
+        self._watcher = threading.Thread(target=self._watch, name="basins", daemon=True)
+        self._watcher.start()
+
+    def _watch(self) -> None:
+        import queue as _queue
+
+        while True:
+            try:
+                kind, payload = self._queue.get(timeout=0.5)
+            except _queue.Empty:
+                if not self._proc.is_alive():
+                    if not self._cancelled:
+                        self._on_done(None, f"the worker stopped (exit code {self._proc.exitcode})")
+                    return
+                continue
+            if kind == "progress":
+                self._on_progress(payload)
+                continue
+            self._proc.join(timeout=5)
+            if not self._cancelled:
+                self._on_done(payload if kind == "done" else None,
+                              payload if kind == "error" else None)  # fmt: skip
+            return
+
+    @property
+    def running(self) -> bool:
+        return self._watcher.is_alive()
+
+    def cancel(self) -> None:
+        self._cancelled = True
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join(timeout=5)
+
+    def join(self, timeout: float | None = None) -> None:
+        self._watcher.join(timeout)

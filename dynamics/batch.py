@@ -1,0 +1,201 @@
+"""Many disks at once: the closed loop vectorized over a batch (basin maps, sweeps, benchmarks).
+
+The same equations as the live loop — (5.4.6) with the torques (6.3.1)-(6.3.2), τ* of (6.4.2)
+or a heading potential, Rayleigh dissipation — advanced by the same RK4 step, for N disks in
+one set of numpy operations. Two changes of variables make it fast, neither changes the
+dynamics:
+
+* On D the velocities ẋ = ρ cos θ φ̇ and ẏ = ρ sin θ φ̇ follow from φ̇ (the constraint
+  (5.4.3) solved), so the state is (x, y, θ, φ, θ̇, φ̇): nothing to project back onto D.
+* cos θ and sin θ are carried as two more states, d/dt (cos θ, sin θ) = θ̇ (−sin θ, cos θ),
+  renormalised after every step, so that no RK4 stage calls ``np.sin``/``np.cos`` (on these
+  machines the eight float64 trig calls alone cap a naive vectorized RK4 near 7.7 million
+  disk-steps per second).
+
+The state is an (8, N) array with rows ``X, Y, TH, PHI, THD, PHD, C, S``. Each disk has its own
+phase of the strategy; a phase ends for a disk at the first step after which its switching
+function is positive (the live loop locates that time by bisection, the batch to one step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.control import HeadingPotential
+from dynamics.vehicles import RollingDisk
+
+X, Y, TH, PHI, THD, PHD, C, S = range(8)
+ROWS = 8
+
+
+def pack(y: NDArray) -> NDArray:
+    """Batch state (8, N) from live-loop states (N, 8) = (x, y, θ, φ, ẋ, ẏ, θ̇, φ̇)."""
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    out = np.empty((ROWS, y.shape[0]))
+    out[X], out[Y], out[TH], out[PHI] = y[:, 0], y[:, 1], y[:, 2], y[:, 3]
+    out[THD], out[PHD] = y[:, 6], y[:, 7]
+    out[C], out[S] = np.cos(y[:, 2]), np.sin(y[:, 2])
+    return out
+
+
+def unpack(b: NDArray, rho: float) -> NDArray:
+    """Live-loop states (N, 8) from a batch state; ẋ, ẏ from φ̇ (they lie on D)."""
+    out = np.empty((b.shape[1], 8))
+    out[:, 0], out[:, 1], out[:, 2], out[:, 3] = b[X], b[Y], b[TH], b[PHI]
+    out[:, 4], out[:, 5] = rho * b[C] * b[PHD], rho * b[S] * b[PHD]
+    out[:, 6], out[:, 7] = b[THD], b[PHD]
+    return out
+
+
+@dataclass
+class _PhaseLaw:
+    """One phase's torques on a batch: its surface's gradient and its τ* law."""
+
+    surface: object
+    K_star: float
+    a: float
+    norm: bool
+    heading: object
+
+    def tau_star(self, b: NDArray, Vx: NDArray, Vy: NDArray, rho: float) -> NDArray:
+        h = self.heading
+        c, s = b[C], b[S]
+        if h is None:  # (6.4.2)
+            if self.norm:
+                k = 1.0 / np.sqrt(Vx * Vx + Vy * Vy + 1.0)
+                sx, sy = Vx * k, Vy * k
+            else:
+                sx, sy = Vx / np.sqrt(Vx * Vx + 1.0), Vy / np.sqrt(Vy * Vy + 1.0)
+            return self.K_star * (s * sx - c * sy)
+        if isinstance(h, HeadingPotential):  # −K_θ sin(θ − θ_f), by the angle difference
+            cf, sf = math.cos(h.theta_f), math.sin(h.theta_f)
+            return -h.K_theta * (s * cf - c * sf)
+        # any other heading law (a path's): one call per disk
+        speed = rho * b[PHD]
+        return np.array(
+            [
+                h.torque_at(xi, yi, ti, vi, wi)
+                for xi, yi, ti, vi, wi in zip(
+                    b[X].tolist(),
+                    b[Y].tolist(),
+                    b[TH].tolist(),
+                    speed.tolist(),
+                    b[THD].tolist(),
+                    strict=True,
+                )
+            ]
+        )
+
+
+class DiskBatch:
+    """N rolling disks under one strategy, each with its own state and phase."""
+
+    def __init__(self, disk: RollingDisk, strategy, y0: NDArray, dt: float = 0.005):
+        self.disk = disk
+        self.strategy = strategy
+        self.dt = float(dt)
+        self.b = pack(y0)
+        self.n = self.b.shape[1]
+        self.t = 0.0
+        self.phase = np.zeros(self.n, dtype=np.int64)
+        self.rho = disk.rho
+        self._inv_J = 1.0 / disk.J_spin
+        self._inv_M = 1.0 / disk.rolling_inertia()
+        self._laws = [
+            _PhaseLaw(p.surface, p.gains.K_star, p.gains.a, p.gains.saturation == "norm", p.heading)
+            for p in strategy.phases
+        ]
+        self._switch = [strategy.switch_function(k) for k in range(len(self._laws))]
+        self._check_switches(np.arange(self.n))
+
+    # -- the right-hand side ------------------------------------------------------------------
+    def derivative(self, b: NDArray, law: _PhaseLaw, out: NDArray) -> NDArray:
+        """d/dt of the batch state under one phase's law, written into ``out``."""
+        rho = self.rho
+        c, s, thd, phd = b[C], b[S], b[THD], b[PHD]
+        Vx, Vy = law.surface.gradient(b[X], b[Y])
+        tau_theta = law.tau_star(b, Vx, Vy, rho) - law.a * thd
+        tau_phi = -law.a * phd - rho * (Vx * c + Vy * s)
+        rphd = rho * phd
+        np.multiply(c, rphd, out=out[X])
+        np.multiply(s, rphd, out=out[Y])
+        out[TH] = thd
+        out[PHI] = phd
+        np.multiply(tau_theta, self._inv_J, out=out[THD])
+        np.multiply(tau_phi, self._inv_M, out=out[PHD])
+        np.multiply(s, -thd, out=out[C])
+        np.multiply(c, thd, out=out[S])
+        return out
+
+    def _rk4(self, b: NDArray, law: _PhaseLaw, h: float) -> NDArray:
+        k1 = self.derivative(b, law, np.empty_like(b))
+        k2 = self.derivative(b + (0.5 * h) * k1, law, np.empty_like(b))
+        k3 = self.derivative(b + (0.5 * h) * k2, law, np.empty_like(b))
+        acc = k2
+        acc += k3
+        acc *= 2.0
+        acc += k1
+        k4 = self.derivative(np.add(b, h * k3, out=k1), law, k3)
+        acc += k4
+        acc *= h / 6.0
+        acc += b
+        r = 1.0 / np.sqrt(acc[C] * acc[C] + acc[S] * acc[S])
+        acc[C] *= r
+        acc[S] *= r
+        return acc
+
+    # -- stepping -----------------------------------------------------------------------------
+    def step(self, count: int = 1, active: NDArray | None = None) -> None:
+        """Advance ``count`` RK4 steps of size ``dt``; only the disks ``active`` (indices) move."""
+        for _ in range(count):
+            idx = np.arange(self.n) if active is None else active
+            if idx.size == 0:
+                self.t += self.dt
+                continue
+            phases = self.phase[idx]
+            first = int(phases[0])
+            if np.all(phases == first):
+                groups = [(first, idx)]
+            else:
+                groups = [(int(p), idx[phases == p]) for p in np.unique(phases)]
+            for p, sub in groups:
+                whole = sub.size == self.n
+                b = self.b if whole else np.ascontiguousarray(self.b[:, sub])
+                new = self._rk4(b, self._laws[p], self.dt)
+                if whole:
+                    self.b = new
+                else:
+                    self.b[:, sub] = new
+            self.t += self.dt
+            self._check_switches(idx)
+
+    def _check_switches(self, idx: NDArray) -> None:
+        for p, g in enumerate(self._switch):
+            if g is None:
+                continue
+            sub = idx[self.phase[idx] == p]
+            if sub.size == 0:
+                continue
+            q, qdot = self.q_qdot(sub)
+            fire = g(q, qdot) > 0
+            if np.any(fire):
+                self.phase[sub[fire]] = p + 1
+                self._check_switches(sub[fire])  # a new phase may end at once too
+
+    # -- reading ------------------------------------------------------------------------------
+    def q_qdot(self, idx: NDArray | None = None) -> tuple[NDArray, NDArray]:
+        """(q, q̇) of shape (k, 4) for the disks ``idx`` (all by default)."""
+        b = self.b if idx is None else self.b[:, idx]
+        q = np.stack([b[X], b[Y], b[TH], b[PHI]], axis=1)
+        rphd = self.rho * b[PHD]
+        qdot = np.stack([b[C] * rphd, b[S] * rphd, b[THD], b[PHD]], axis=1)
+        return q, qdot
+
+    @property
+    def y(self) -> NDArray:
+        """States (N, 8) in the live loop's coordinates."""
+        return unpack(self.b, self.rho)

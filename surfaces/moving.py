@@ -1,0 +1,139 @@
+"""Obstacles that move: keep-out barriers whose centres change with time.
+
+A :class:`Mover` is a scenario term: a keep-out barrier (the profile of
+:class:`surfaces.terms.BarrierObstacle`) whose centre moves at a constant velocity or along a
+path. :class:`MovingBarriers` is the term a simulation adds to a surface for everything that
+moves (movers, and other vehicles seen as obstacles): a set of barrier centres it updates
+between steps, evaluated like any other term. The surface is frozen during a step (zero-order
+hold), so within a step it is an ordinary static surface.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from surfaces.terms import _curve, _xy, barrier_profile
+
+
+@dataclass(frozen=True)
+class Mover:
+    """A keep-out barrier of radius R moving with velocity (v_x, v_y), or along waypoints.
+
+    With waypoints the centre runs along the smooth path through them at ``speed``, back and
+    forth along an open path, round and round a closed one; (x_o, y_o) and (v_x, v_y) are then
+    unused.
+    """
+
+    x_o: float = 0.0
+    y_o: float = 0.0
+    v_x: float = 0.0
+    v_y: float = 0.0
+    waypoints: tuple[tuple[float, float], ...] = ()
+    closed: bool = False
+    speed: float = 1.0
+    radius: float = 1.0
+    width: float = 1.0
+    strength: float = 1.0
+
+    kind: ClassVar[str] = "mover"
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "width", "strength"):
+            v = getattr(self, name)
+            if not v > 0:
+                raise ValueError(f"Mover.{name} = {v!r}: must be > 0")
+        if self.waypoints and len(self.waypoints) < 2:
+            raise ValueError(f"Mover.waypoints: {len(self.waypoints)} given, need at least 2")
+        object.__setattr__(self, "waypoints", tuple(tuple(map(float, p)) for p in self.waypoints))
+
+    def centre(self, t: float) -> tuple[float, float]:
+        """Where the centre is at time t."""
+        if not self.waypoints:
+            return self.x_o + self.v_x * t, self.y_o + self.v_y * t
+        curve = _curve(self.waypoints, self.closed)
+        length = curve.length
+        s = self.speed * t
+        if self.closed:
+            s = s % length
+        else:  # back and forth
+            s = s % (2 * length)
+            s = s if s <= length else 2 * length - s
+        return curve.point_at_arc(s)
+
+    # a mover is not a static term: a surface at time t holds its barrier at centre(t)
+    def value(self, x, y):
+        raise TypeError("a Mover moves: evaluate it through MovingBarriers at a time")
+
+    gradient = value
+
+
+class MovingBarriers:
+    """Keep-out barriers at centres set between steps (movers and other vehicles).
+
+    Not a frozen term: a simulation owns one per vehicle and calls :meth:`set` before each step.
+    Equality is identity, so two of them are never confused in a surface.
+    """
+
+    kind: ClassVar[str] = "moving"
+
+    def __init__(self, radius, width, strength):
+        self.radius = np.atleast_1d(np.asarray(radius, dtype=float))
+        self.width = np.atleast_1d(np.asarray(width, dtype=float))
+        self.strength = np.atleast_1d(np.asarray(strength, dtype=float))
+        self.centres = np.zeros((len(self.radius), 2))
+        self._lists = self._as_lists()
+
+    def _as_lists(self):
+        return (self.centres[:, 0].tolist(), self.centres[:, 1].tolist(), self.radius.tolist(),
+                self.width.tolist(), self.strength.tolist())  # fmt: skip
+
+    def set(self, centres: NDArray) -> None:
+        self.centres = np.asarray(centres, dtype=float).reshape(len(self.radius), 2)
+        self._lists = self._as_lists()
+
+    def value(self, x, y):
+        x, y = _xy(x, y)
+        out = np.zeros(np.broadcast(x, y).shape)
+        for (cx, cy), R, w, k in zip(self.centres, self.radius, self.width, self.strength,
+                                     strict=True):  # fmt: skip
+            out = out + barrier_profile(np.hypot(x - cx, y - cy), R, w, k)[0]
+        return out
+
+    def gradient(self, x, y):
+        x, y = _xy(x, y)
+        gx = np.zeros(np.broadcast(x, y).shape)
+        gy = np.zeros_like(gx)
+        for (cx, cy), R, w, k in zip(self.centres, self.radius, self.width, self.strength,
+                                     strict=True):  # fmt: skip
+            dx, dy = x - cx, y - cy
+            r = np.hypot(dx, dy)
+            dV = barrier_profile(r, R, w, k)[1]
+            f = np.where(r > 0, dV / np.where(r > 0, r, 1.0), 0.0)
+            gx, gy = gx + f * dx, gy + f * dy
+        return gx, gy
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        gx = gy = 0.0
+        for cx, cy, R, w, k in zip(*self._lists, strict=True):
+            dx, dy = x - cx, y - cy
+            r = math.hypot(dx, dy)
+            if r >= R + w or r == 0.0:
+                continue
+            u = max(r - R, 1e-3 * w)
+            inv = 1.0 / u - 1.0 / w
+            f = -2.0 * k * inv / (u * u) / r
+            gx += f * dx
+            gy += f * dy
+        return gx, gy
+
+    def min_clearance(self, x: float, y: float) -> float:
+        """Least r − R over the barriers: how far (x, y) is from entering one."""
+        if len(self.radius) == 0:
+            return math.inf
+        r = np.hypot(self.centres[:, 0] - x, self.centres[:, 1] - y)
+        return float(np.min(r - self.radius))

@@ -1,0 +1,91 @@
+"""The batch closed loop: the live loop's dynamics for many disks at once."""
+
+import numpy as np
+import pytest
+
+from app.builtins import BUILTINS
+from dynamics.batch import DiskBatch, pack, unpack
+from dynamics.control import Gains
+from dynamics.simulate import LIVE_DT, Stepper, simulate
+from dynamics.strategies import Descent
+from dynamics.vehicles import RollingDisk
+from surfaces import GaussianObstacle, GoalBowl, Surface
+
+
+def test_pack_and_unpack_are_inverse_on_D():
+    rng = np.random.default_rng(0)
+    disk = RollingDisk(rho=0.7)
+    y = rng.normal(size=(5, 8))
+    y[:, 4], y[:, 5] = disk.rho * np.cos(y[:, 2]) * y[:, 7], disk.rho * np.sin(y[:, 2]) * y[:, 7]
+    np.testing.assert_allclose(unpack(pack(y), disk.rho), y, atol=1e-15)
+
+
+@pytest.mark.parametrize("saturation", ["componentwise", "norm"])
+def test_batch_derivative_is_the_closed_loop(saturation):
+    """Each column's rates are those of the vectorized closed loop (held to the engine elsewhere)."""
+    from dynamics.control import VirtualSurfaceController
+    from dynamics.integrate import vehicle_rhs
+
+    disk = RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3)
+    surface = Surface((GoalBowl(1.0, -2.0), GaussianObstacle(0.5, 0.5, 3.0, 0.8)))
+    gains = Gains(4.0, 1.5, saturation)
+    rng = np.random.default_rng(1)
+    y = rng.uniform(-3, 3, size=(50, 8))
+    y[:, 4], y[:, 5] = disk.rho * np.cos(y[:, 2]) * y[:, 7], disk.rho * np.sin(y[:, 2]) * y[:, 7]
+    batch = DiskBatch(disk, Descent(surface, gains), y)
+    d = batch.derivative(batch.b, batch._laws[0], np.empty_like(batch.b))
+    want = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))(0.0, y)
+    np.testing.assert_allclose(d[[0, 1, 2, 3, 4, 5]].T, want[:, [0, 1, 2, 3, 6, 7]], atol=1e-12)
+    np.testing.assert_allclose(d[6], -np.sin(y[:, 2]) * y[:, 6], atol=1e-12)  # d cos θ / dt
+    np.testing.assert_allclose(d[7], np.cos(y[:, 2]) * y[:, 6], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["line", "bowl", "sine"])
+def test_batch_columns_follow_the_live_loop_and_a_tight_solve(name):
+    s = BUILTINS[name]
+    y0 = s.initial_state()
+    shifts = np.array([[0, 0, 0], [0.5, -0.3, 0.4], [-1, 1, -1]])
+    starts = np.tile(y0, (3, 1))
+    starts[:, :3] += shifts
+    batch = DiskBatch(s.vehicle, s.strategy_object(), starts, dt=LIVE_DT)
+    per = round(0.1 / LIVE_DT)
+    refs = [simulate(s.vehicle, s.strategy_object(), y, 20.0, sample_dt=0.1, rtol=1e-12,
+                     atol=1e-13) for y in starts]  # fmt: skip
+    live = Stepper(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+    worst_ref = worst_live = 0.0
+    for k in range(1, 201):
+        batch.step(per)
+        live.step(per)
+        y = batch.y
+        worst_ref = max(worst_ref, max(np.max(np.abs(y[i] - r.y[k])) for i, r in enumerate(refs)))
+        worst_live = max(worst_live, np.max(np.abs(y[0] - live.y)))
+    assert worst_ref < 1e-6
+    assert worst_live < 1e-7  # the same RK4 but cos θ, sin θ carried as states
+
+
+def test_each_disk_switches_phase_on_its_own():
+    s = BUILTINS["park"]
+    y0 = s.initial_state()
+    starts = np.array([y0, y0 + np.array([3, -2, 1, 0, 0, 0, 0, 0])])
+    batch = DiskBatch(s.vehicle, s.strategy_object(), starts, dt=LIVE_DT)
+    seen = [set(), set()]
+    for _ in range(int(40 / LIVE_DT)):
+        batch.step()
+        for i in range(2):
+            seen[i].add(int(batch.phase[i]))
+    assert seen == [{0, 1, 2}, {0, 1, 2}]
+    for i, y in enumerate(starts):
+        live = Stepper(s.vehicle, s.strategy_object(), y, dt=LIVE_DT)
+        live.step(int(40 / LIVE_DT))
+        # switch times agree to a step, so the end states are close, not equal
+        np.testing.assert_allclose(batch.y[i, :3], live.y[:3], atol=1e-3)
+
+
+def test_only_active_disks_move():
+    s = BUILTINS["line"]
+    y0 = s.initial_state()
+    batch = DiskBatch(s.vehicle, s.strategy_object(), np.array([y0, y0, y0]))
+    batch.step(10, active=np.array([0, 2]))
+    np.testing.assert_array_equal(batch.y[1], unpack(pack(y0[None]), s.vehicle.rho)[0])
+    np.testing.assert_array_equal(batch.y[0], batch.y[2])
+    assert not np.array_equal(batch.y[0], batch.y[1])

@@ -1,0 +1,102 @@
+"""Several vehicles and moving obstacles."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dynamics.control import Gains
+from dynamics.fleet import Fleet, Separation
+from dynamics.strategies import Descent, with_terms
+from dynamics.vehicles import RollingDisk
+from surfaces import BarrierObstacle, Drive, GoalBowl, Surface
+from surfaces.moving import Mover, MovingBarriers
+
+
+def test_moving_barriers_are_barrier_obstacles_at_their_centres():
+    mb = MovingBarriers([1.0, 0.5], [2.0, 1.0], [1.0, 3.0])
+    mb.set([[0.0, 0.0], [3.0, 1.0]])
+    static = Surface((BarrierObstacle(0, 0, 1.0, 2.0, 1.0), BarrierObstacle(3, 1, 0.5, 1.0, 3.0)))
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(-3, 5, 200), rng.uniform(-3, 4, 200)
+    np.testing.assert_allclose(mb.value(x, y), static.value(x, y), atol=1e-12)
+    for a, b in zip(mb.gradient(x, y), static.gradient(x, y), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    for xi, yi in zip(x[:50], y[:50], strict=True):
+        np.testing.assert_allclose(mb.gradient_at(xi, yi), static.gradient_at(xi, yi),
+                                   rtol=1e-12, atol=1e-12)  # fmt: skip
+    assert mb.min_clearance(0.0, 2.0) == pytest.approx(1.0)
+
+
+def test_gradient_of_moving_barriers_matches_finite_differences():
+    mb = MovingBarriers([1.0], [2.0], [1.5])
+    mb.set([[0.5, -0.5]])
+    rng = np.random.default_rng(1)
+    h = 1e-6
+    for _ in range(50):
+        r, a = rng.uniform(1.1, 2.9), rng.uniform(0, 2 * np.pi)
+        x, y = 0.5 + r * math.cos(a), -0.5 + r * math.sin(a)
+        gx, gy = mb.gradient_at(x, y)
+        fx = (mb.value(x + h, y) - mb.value(x - h, y)) / (2 * h)
+        fy = (mb.value(x, y + h) - mb.value(x, y - h)) / (2 * h)
+        assert gx == pytest.approx(float(fx), rel=1e-5, abs=1e-7)
+        assert gy == pytest.approx(float(fy), rel=1e-5, abs=1e-7)
+
+
+def test_mover_moves_at_constant_velocity_or_along_its_path():
+    m = Mover(1.0, 2.0, 0.5, -1.0)
+    assert m.centre(2.0) == pytest.approx((2.0, 0.0))
+    line = Mover(waypoints=((0.0, 0.0), (4.0, 0.0)), speed=2.0)
+    assert line.centre(1.0) == pytest.approx((2.0, 0.0), abs=1e-9)
+    assert line.centre(2.0) == pytest.approx((4.0, 0.0), abs=1e-9)
+    assert line.centre(3.0) == pytest.approx((2.0, 0.0), abs=1e-9)  # back again
+    loop = Mover(waypoints=((1, 0), (0, 1), (-1, 0), (0, -1)), closed=True, speed=1.0)
+    for t in (0.3, 1.7, 4.0):
+        x, y = loop.centre(t)
+        assert 0.9 < math.hypot(x, y) < 1.1
+    with pytest.raises(ValueError, match="radius"):
+        Mover(radius=0.0)
+
+
+def test_with_terms_adds_to_every_phase():
+    from app.builtins import BUILTINS
+
+    strategy = BUILTINS["park"].strategy_object()
+    extra = Drive(0.5)
+    out = with_terms(strategy, extra)
+    assert all(p.surface.terms[-1] is extra for p in out.phases)
+    assert [p.name for p in out.phases] == [p.name for p in strategy.phases]
+
+
+def test_a_vehicle_goes_round_another_and_never_inside_its_keep_out_radius():
+    """A parked vehicle a little off the straight route: the other rolls round it to its goal.
+
+    (Exactly head-on is a saddle of the summed surface: it stops at the barrier and stays.)
+    """
+    disk = RollingDisk()
+    g = Gains(6.0, 2.0, "norm")
+    going = Descent(Surface((GoalBowl(10.0, 0.0, 1.0, 1.0),)), g)
+    parked = Descent(Surface((GoalBowl(0.0, 0.3),)), g)
+    y_go = np.zeros(8)
+    y_go[0] = -10.0
+    y_go[7] = 3.0  # rolling fast, straight at it
+    y_go[4] = 3.0
+    sep = Separation(radius=2.5, width=3.0, strength=1.0)
+    y_parked = np.zeros(8)
+    y_parked[1] = 0.3
+    fleet = Fleet([(disk, going, y_go), (disk, parked, y_parked)], MovingBarriers, separation=sep)
+    fleet.step(round(60 / fleet.dt))
+    assert fleet.closest > sep.radius
+    assert math.hypot(fleet.steppers[0].y[0] - 10.0, fleet.steppers[0].y[1]) < 0.05
+
+
+def test_a_vehicle_keeps_out_of_a_mover():
+    disk = RollingDisk()
+    y0 = np.zeros(8)
+    y0[0] = -8.0
+    strategy = Descent(Surface((GoalBowl(8.0, 0.0, 1.0, 1.0),)), Gains(6.0, 2.0, "norm"))
+    mover = Mover(0.0, -6.0, 0.0, 0.6, radius=1.5, width=2.0)  # crosses its route
+    fleet = Fleet([(disk, strategy, y0)], MovingBarriers, movers=[mover])
+    fleet.step(round(40 / fleet.dt))
+    assert fleet.closest_mover > 0.0
+    assert math.hypot(fleet.steppers[0].y[0] - 8.0, fleet.steppers[0].y[1]) < 0.5

@@ -392,6 +392,47 @@ def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
     )]  # fmt: skip
 
 
+def basins(quick: bool) -> list[Figure]:
+    """100 x 100 starts over 60 s in one batch; and the app's frames while one is computed."""
+    from app.basins import basin_map
+
+    n = 50 if quick else 100
+    figures = []
+    for name in ("line", "park"):
+        m = basin_map(BUILTINS[name], n, t_end=60.0)
+        figures.append(Figure(
+            f"basin map, {name}, {n} x {n} starts, 60 s", m.seconds, "s", "<= 30",
+            m.seconds <= 30, None, "",
+            f"{m.disk_steps / 1e6:.0f} M disk-steps ({m.disk_steps / m.seconds / 1e6:.1f} M/s); "
+            f"reached {int(m.reached.sum())}/{m.distance.size}",
+        ))  # fmt: skip
+    # the app's animation while the app computes one in its background process
+    from app.server import start
+
+    app = start(BUILTINS["line"], port=0, resolution=128)
+    try:
+        time.sleep(2.0)
+        app.viewer.frame_intervals.clear()
+        time.sleep(5.0)
+        quiet = app.viewer.frame_intervals.rows()[:, 0] * 1e3
+        app.viewer.frame_intervals.clear()
+        app.state.start_basins(n, 60.0)
+        t0 = time.perf_counter()
+        while app.state.basin is None and time.perf_counter() - t0 < 300:
+            time.sleep(0.2)
+        busy = app.viewer.frame_intervals.rows()[:, 0] * 1e3
+        took = time.perf_counter() - t0
+    finally:
+        app.stop()
+    p95, p95_quiet = float(np.percentile(busy, 95)), float(np.percentile(quiet, 95))
+    figures.append(Figure(
+        "frame interval while the app computes a basin map (p95)", p95, "ms", "<= 33.3",
+        p95 <= 1000 / 30, p95_quiet, "the same app idle",
+        f"{n} x {n} line map took {took:.1f} s in the background process",
+    ))  # fmt: skip
+    return figures
+
+
 def _rss_mb() -> float:
     with open("/proc/self/status") as fh:
         for line in fh:
@@ -499,6 +540,7 @@ SECTIONS = {
     "frame": lambda q: frame_time(200 if q else 600),
     "batch": lambda q: batch(3 if q else 5),
     "memory": lambda q: memory_hour(300.0 if q else 3600.0),
+    "basins": basins,
     "browser": lambda q: browser_click(3 if q else 5),
 }
 

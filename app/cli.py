@@ -202,7 +202,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 BENCH_SECTIONS = ("live", "obstacles", "heightfield", "click", "frame", "batch", "memory",
-                  "browser")  # fmt: skip
+                  "basins", "browser")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

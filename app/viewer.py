@@ -665,7 +665,7 @@ class Viewer:
         fv = self._folder(self.tab_vehicle, f"Vehicle: {s.vehicle.name}")
         with fv:  # removed with their folder
             kind = gui.add_dropdown("vehicle", tuple(VEHICLES), initial_value=s.vehicle_kind)
-            gui.add_markdown(controllability_text(s.vehicle))
+            self.controllability = gui.add_markdown(controllability_text(s.vehicle))
         kind.on_update(lambda e, h=kind: self._edit(e, lambda: st.set_vehicle_kind(h.value),
                                                     revert=self._request_sync))  # fmt: skip
         for f in (fld.name for fld in fields(s.vehicle)):
@@ -1025,13 +1025,14 @@ class Viewer:
 
     # -- rendering -------------------------------------------------------------------------------
     def render(self) -> None:
-        snap = self.state.snapshot()
         st = self.state
-        structure, obstacles, surface = snap.versions
+        surface = st.surface_version
         if surface != self._seen[2]:  # the mesh first: what a click is waiting to see
             self.mesh.glb_data = self._surface_glb()
             self.mesh_handed = time.perf_counter()
             self._place_grid()
+        snap = self.state.snapshot()
+        structure, obstacles, _ = snap.versions
         if structure != self._seen[0]:
             self._rebuild_dynamic()
             self._sync_run_controls()
@@ -1042,7 +1043,7 @@ class Viewer:
             self._aim_cameras(move_clients=self._camera_grid is not None)
         if obstacles != self._seen[1] or surface != self._seen[2]:
             self._draw_markers()
-        self._seen = snap.versions
+        self._seen = (structure, obstacles, surface)  # the mesh shown is of `surface`
         self._ensure_model()
         with self.server.atomic():
             self._draw_vehicle(snap)

@@ -1,0 +1,67 @@
+"""The robot in the app, and basin maps shown on the surface (a real viser server, port 0)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from app.builtins import BUILTINS
+from app.server import start
+from app.state import controllability_text
+from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+
+
+@pytest.fixture
+def app(tmp_path):
+    a = start(BUILTINS["line"], port=0, resolution=64, save_dir=tmp_path)
+    yield a
+    a.stop()
+
+
+def wait_for(cond, timeout=10.0):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_controllability_readout_says_what_the_check_found():
+    robot = controllability_text(TwoWheeledRobot(rho=0.5, d=2.0))
+    assert "rank 4 of dim Q = 5" in robot and "ERRATA" in robot
+    assert "psi_R" in robot and "0.25" in robot  # θ − (ρ/d)(ψ_R − ψ_L) with ρ/d = 1/4
+    disk = controllability_text(RollingDisk())
+    assert "rank 4 of dim Q = 4" in disk and "controllable" in disk
+
+
+def test_robot_is_selectable_and_drawn_with_turning_wheels(app):
+    v, st = app.viewer, app.state
+    st.set_vehicle_kind("robot")
+    assert wait_for(lambda: getattr(v, "_model", None) == st.scenario.vehicle)
+    assert isinstance(st.scenario.vehicle, TwoWheeledRobot) and not v.disk.visible
+    assert wait_for(lambda: "rank 4 of dim Q = 5" in v.controllability.content)
+    w0 = np.array(v._wheels["R"].wxyz)
+    p0 = np.array(v.robot.position)
+    assert wait_for(lambda: np.linalg.norm(np.array(v.robot.position) - p0) > 0.05)
+    assert not np.allclose(np.array(v._wheels["R"].wxyz), w0)  # the wheel turned as it rolled
+    assert np.all(np.isfinite(st.stepper.y))
+    st.set_vehicle_kind("disk")
+    assert wait_for(lambda: v.disk.visible)
+
+
+def test_basin_map_colours_the_surface(app):
+    v, st = app.viewer, app.state
+    st.start_basins(10, 3.0)
+    assert wait_for(lambda: st.basin is not None, timeout=120)
+    before = v.mesh.glb_data
+    v.colour_by.value = "basin: final distance"
+    assert wait_for(lambda: v.mesh.glb_data != before)
+    after = v.mesh.glb_data
+    v.colour_by.value = "basin: time to reach"
+    assert wait_for(lambda: v.mesh.glb_data not in (before, after))
+    assert wait_for(
+        lambda: "10 x 10" in v.basin_info.content or "100 starts" in v.basin_info.content
+    )

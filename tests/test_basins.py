@@ -1,0 +1,103 @@
+"""Basins of attraction: a grid of starts in one batch, its files, the CLI and the app's job."""
+
+import csv
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from app.basins import BasinError, basin_map, target_distance
+from app.builtins import BUILTINS
+from app.cli import main
+from dynamics.simulate import LIVE_DT, Stepper
+from dynamics.vehicles import TwoWheeledRobot
+
+
+def test_each_start_ends_where_the_live_loop_ends():
+    s = BUILTINS["line"]
+    m = basin_map(s, n=4, t_end=10.0, span=(-8.0, 4.0, -3.0, 5.0))
+    assert m.distance.shape == (1, 4, 4)
+    _, distance = target_distance(s)
+    for i in (0, 3):
+        for j in (0, 2):
+            y0 = s.initial_state()
+            y0[0], y0[1] = m.xs[j], m.ys[i]
+            st = Stepper(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+            st.step(round(10.0 / LIVE_DT))
+            assert m.distance[0, i, j] == pytest.approx(float(distance(st.y[0], st.y[1])), abs=1e-6)
+
+
+def test_parking_basin_reaches_and_times_are_consistent():
+    s = BUILTINS["park"]
+    m = basin_map(s, n=4, t_end=60.0, tol=0.01)
+    assert m.reached.sum() >= 12  # the sweep issue measured 200/200 on random starts
+    t = m.time[m.reached]
+    assert np.all((t >= 0) & (t <= 60.0))
+    assert np.all(m.distance[m.reached] <= 0.01)
+    assert not np.any(m.stuck & m.reached)
+    assert m.disk_steps < 16 * round(60.0 / LIVE_DT)  # finished starts left the batch
+
+
+def test_headings_multiply_the_starts():
+    m = basin_map(BUILTINS["line"], n=3, headings=4, t_end=2.0)
+    assert m.distance.shape == (4, 3, 3)
+    assert len(set(np.round(m.headings, 9))) == 4
+
+
+def test_unmappable_scenarios_are_refused():
+    with pytest.raises(BasinError, match="no goal or path"):
+        basin_map(BUILTINS["obstacles"], n=3, t_end=1.0)
+    robot = replace(BUILTINS["line"], vehicle=TwoWheeledRobot())
+    with pytest.raises(BasinError, match="TwoWheeledRobot"):
+        basin_map(robot, n=3, t_end=1.0)
+
+
+def test_sweep_scenario_writes_png_and_csv(tmp_path, capsys):
+    out = tmp_path / "maps" / "line"
+    assert main(["sweep", "line", "--grid", "5", "--t-end", "3", "--out", str(out)]) == 0
+    png, table = out.with_suffix(".png"), out.with_suffix(".csv")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = list(csv.DictReader(table.open()))
+    assert len(rows) == 25
+    assert {"x", "y", "theta", "final_distance", "time_to_reach", "stuck"} <= set(rows[0])
+    assert all(math.isfinite(float(r["final_distance"])) for r in rows)
+    assert "25 starts" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [(["sweep", "line", "--grid", "1"], "--grid"), (["sweep", "nope"], "'nope'"),
+     (["sweep", "obstacles", "--grid", "3"], "no goal or path")],
+)  # fmt: skip
+def test_sweep_rejects_bad_arguments(args, says, capsys):
+    try:
+        code = main(args)
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "error:" in err[-1] and says in err[-1]  # one line (argparse prints its usage first)
+    assert sum("error:" in line for line in err) == 1
+
+
+def test_app_computes_a_basin_map_in_the_background():
+    from app.state import AppState, EditError
+
+    st = AppState(BUILTINS["line"], resolution=64)
+    v0 = st.surface_version
+    st.start_basins(10, 5.0)
+    with pytest.raises(EditError, match="already"):
+        st.start_basins(10, 5.0)
+    deadline = time.time() + 120
+    while st.basin is None and time.time() < deadline:
+        time.sleep(0.1)
+    assert st.basin is not None and st.basin.distance.shape == (1, 10, 10)
+    assert st.basin_current and st.surface_version > v0
+    g = st.grid
+    assert st.basin.xs[0] == g.x_min and st.basin.xs[-1] == g.x_max
+    with pytest.raises(EditError, match="basin grid"):
+        st.start_basins(5000, 5.0)
+    st.add_obstacle(0.0, 0.0)
+    assert not st.basin_current  # the map is kept, and marked as older than the scenario

@@ -185,3 +185,33 @@ KEEP_OUT = Scenario(
     80.0,
 )
 BUILTINS[KEEP_OUT.name] = KEEP_OUT
+
+
+def _crossing() -> Scenario:
+    """Five disks on a circle of radius 10, each bound for the far side, and a mover between."""
+    from app.scenario import OtherSpec
+    from surfaces.moving import Mover
+
+    ends = []
+    for k in range(5):
+        a = math.pi / 2 + 2 * math.pi * k / 5
+        b = a + math.pi
+        ends.append((10 * math.cos(a), 10 * math.sin(a), b, 10 * math.cos(b), 10 * math.sin(b)))
+    x, y, th, x_f, y_f = ends[0]
+    others = tuple(OtherSpec(*e) for e in ends[1:])
+    return Scenario(
+        "crossing",
+        "Five vehicles whose straight paths all cross, each seeing the others as keep-out "
+        "barriers (radius 2.5), and a mover going to and fro between them",
+        RollingDisk(),
+        (("x", x), ("y", y), ("theta", th), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
+        DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm")),
+        (GoalBowl(x_f, y_f, 1.0, 2.0),),
+        120.0,
+        others,
+        (Mover(waypoints=((-6.0, -4.0), (6.0, -4.0)), speed=0.8, radius=1.2, width=2.0),),
+    )
+
+
+CROSSING = _crossing()
+BUILTINS[CROSSING.name] = CROSSING

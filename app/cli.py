@@ -236,6 +236,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.task not in SWEEP_TASKS:
         return _basins(args)
+    if args.task == "crossing":
+        from app.sweep import crossing, crossing_table
+
+        with tqdm(total=args.starts or 100, desc="versions", unit="run") as bar:
+            out = crossing(args.starts or 100, t_end=args.t_end or 120.0, jobs=args.jobs,
+                           progress=lambda: bar.update(1))  # fmt: skip
+        print(crossing_table(out))
+        _write_json(args.json, out)
+        return 0
     if args.task == "random-obstacles":
         from app.sweep import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
 
@@ -262,16 +271,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if name not in STRATEGIES:
             raise UsageError(f"--strategy {name!r}: one of {', '.join(STRATEGIES)}")
     variants = list(VARIANTS) if not args.nominal_only else ["nominal"]
-    total = len(strategies) * len(variants) * args.starts
+    starts = args.starts or 200
+    total = len(strategies) * len(variants) * starts
     with tqdm(total=total, desc="runs", unit="run") as bar:
-        out = sweep(strategies, variants, args.starts, args.seed, args.t_end, args.tol_pos,
+        out = sweep(strategies, variants, starts, args.seed, args.t_end or 60.0, args.tol_pos,
                     args.tol_angle, jobs=args.jobs, progress=lambda: bar.update(1))  # fmt: skip
     print(table(out))
     _write_json(args.json, to_json(out))
     return 0
 
 
-SWEEP_TASKS = ("random-parking", "path-tracking", "random-obstacles")
+SWEEP_TASKS = ("random-parking", "path-tracking", "random-obstacles", "crossing")
 
 
 def _basins(args: argparse.Namespace) -> int:
@@ -285,7 +295,8 @@ def _basins(args: argparse.Namespace) -> int:
     prefix = Path(args.out or f"basins-{scenario.name}")
     with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
         try:
-            out = basin_map(scenario, args.grid, args.headings, args.t_end, tol=args.tol_pos,
+            out = basin_map(scenario, args.grid, args.headings, args.t_end or 60.0,
+                            tol=args.tol_pos,
                             progress=lambda f: bar.update(round(1000 * f) - bar.n))  # fmt: skip
         except BasinError as exc:
             raise UsageError(str(exc)) from None
@@ -450,9 +461,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="SCENARIO: write PREFIX.png and PREFIX.csv (default basins-NAME)",
     )
     p.add_argument("--fields", type=_count, default=500, help="random-obstacles: fields (500)")
-    p.add_argument("--starts", type=_count, default=200, help="number of random runs (default 200)")
+    p.add_argument("--starts", type=_count, default=None,
+                   help="random runs (default 200; crossing: 100 versions)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--t-end", type=_positive_float, default=60.0)
+    p.add_argument("--t-end", type=_positive_float, default=None,
+                   help="simulated seconds per run (crossing: 120, else 60)")  # fmt: skip
     p.add_argument("--tol-pos", type=_positive_float, default=0.01)
     p.add_argument("--tol-angle", type=_positive_float, default=0.01)
     p.add_argument(

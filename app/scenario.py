@@ -44,9 +44,11 @@ import numpy as np
 
 from dynamics.control import SATURATIONS, Gains, HeadingPotential, PathHeading
 from dynamics.engine import project_velocity
+from dynamics.fleet import Separation
 from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from dynamics.vehicles import VEHICLES, RollingDisk, TwoWheeledRobot
-from surfaces import TERM_KINDS, CurveDrive, CurveTrough, LineTrough, Surface
+from surfaces import TERM_KINDS, CurveDrive, CurveTrough, GoalBowl, LineTrough, Surface
+from surfaces.moving import Mover
 
 
 class ScenarioError(ValueError):
@@ -282,6 +284,29 @@ class DescentSpec:
 
 
 @dataclass(frozen=True)
+class OtherSpec:
+    """One more vehicle (of the scenario's kind) bound for its own goal: ``[[others]]``.
+
+    It descends a bowl at (x_f, y_f) whose slope is at most ``max_slope``, with τ* of (6.4.2)
+    (norm saturation), on the scenario's obstacles and barriers, and sees every other vehicle
+    and mover as a keep-out barrier.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    x_f: float = 0.0
+    y_f: float = 0.0
+    K_star: float = 6.0
+    a: float = 2.0
+    max_slope: float = 2.0
+
+
+_MOVER_KEYS = ("x_o", "y_o", "v_x", "v_y", "waypoints", "closed", "speed", "radius", "width",
+               "strength")  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     description: str
@@ -291,6 +316,12 @@ class Scenario:
     strategy: DescentSpec | OrientSettleSpec | ParkSpec | FollowSpec | NavigateSpec
     terms: tuple = ()
     duration: float = 20.0
+    others: tuple[OtherSpec, ...] = ()
+    """More vehicles, each with its own goal (see :class:`OtherSpec`)."""
+    movers: tuple[Mover, ...] = ()
+    """Obstacles that move (keep-out barriers at constant velocity or along a path)."""
+    separation: Separation = field(default_factory=Separation)
+    """The keep-out barrier around each vehicle that the others see."""
 
     @property
     def vehicle_kind(self) -> str:
@@ -356,6 +387,21 @@ class Scenario:
             Phase("orient", V_O, s.orient), Phase("settle", V_S, s.settle), s.theta_f, s.epsilon
         )
 
+    @property
+    def is_fleet(self) -> bool:
+        return bool(self.others or self.movers)
+
+    def other_members(self) -> list[tuple]:
+        """(vehicle, strategy, y0) of every other vehicle, on the scenario's obstacles."""
+        shared = tuple(t for t in self.terms if t.kind in ("obstacle", "barrier"))
+        out = []
+        for o in self.others:
+            y0 = replace(self, start=(("x", o.x), ("y", o.y), ("theta", o.theta)),
+                         others=()).initial_state()  # fmt: skip
+            surface = Surface((GoalBowl(o.x_f, o.y_f, 1.0, o.max_slope), *shared))
+            out.append((self.vehicle, Descent(surface, Gains(o.K_star, o.a, "norm")), y0))
+        return out
+
     def goal(self) -> tuple[float, float] | None:
         """The point the surface is designed to reach, when there is one."""
         if isinstance(self.strategy, OrientSettleSpec | ParkSpec | NavigateSpec):
@@ -384,7 +430,8 @@ def from_dict(doc: Any) -> Scenario:
     """Build a scenario from parsed TOML; raise :class:`ScenarioError` on anything wrong."""
     if not isinstance(doc, dict):
         raise ScenarioError(f"the document must be a table, not {type(doc).__name__}")
-    top = {"name", "description", "duration", "vehicle", "start", "strategy", "surface"}
+    top = {"name", "description", "duration", "vehicle", "start", "strategy", "surface", "others",
+           "movers", "separation"}  # fmt: skip
     _unknown_keys(doc, top, "")
     name = _text(doc, "name", "", "unnamed")
     description = _text(doc, "description", "", "")
@@ -473,7 +520,62 @@ def from_dict(doc: Any) -> Scenario:
     if len(raw_terms) > 5000:
         raise ScenarioError(f"surface: {len(raw_terms)} terms; at most 5000 allowed")
     terms = tuple(_read_term(t, f"surface[{i}]") for i, t in enumerate(raw_terms))
-    return Scenario(name, description, vehicle, start, strategy, terms, duration)
+    others = tuple(_read_other(t, f"others[{i}]") for i, t in enumerate(_array(doc, "others")))
+    movers = tuple(_read_mover(t, f"movers[{i}]") for i, t in enumerate(_array(doc, "movers")))
+    sep = _table(doc, "separation", "", {})
+    _unknown_keys(sep, {"radius", "width", "strength"}, "separation")
+    d = Separation()
+    separation = Separation(**{k: _number(sep, k, "separation", getattr(d, k), low=0,
+                                          low_open=True, high=1e4)
+                               for k in ("radius", "width", "strength")})  # fmt: skip
+    return Scenario(name, description, vehicle, start, strategy, terms, duration, others, movers,
+                    separation)  # fmt: skip
+
+
+def _array(doc: dict, key: str, limit: int = 50) -> list:
+    raw = doc.get(key, [])
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{key} = {raw!r}: must be an array of tables [[{key}]]")
+    if len(raw) > limit:
+        raise ScenarioError(f"{key}: {len(raw)} given; at most {limit} allowed")
+    for i, t in enumerate(raw):
+        if not isinstance(t, dict):
+            raise ScenarioError(f"{key}[{i}] = {t!r}: must be a table")
+    return raw
+
+
+def _read_other(t: dict, path: str) -> OtherSpec:
+    names = [f.name for f in fields(OtherSpec)]
+    _unknown_keys(t, set(names), path)
+    d = OtherSpec()
+    for k in ("x", "y", "x_f", "y_f"):
+        if k not in t:
+            raise ScenarioError(f"{_where(path, k)}: missing; every other vehicle needs a start "
+                                "(x, y) and a goal (x_f, y_f)")  # fmt: skip
+    positive = {"max_slope"}
+    nonneg = {"a"}
+    return OtherSpec(**{
+        n: _number(t, n, path, getattr(d, n), low=0, low_open=n in positive, high=1e4)
+        if n in positive | nonneg else _number(t, n, path, getattr(d, n), low=-1e6, high=1e6)
+        for n in names
+    })  # fmt: skip
+
+
+def _read_mover(t: dict, path: str) -> Mover:
+    _unknown_keys(t, set(_MOVER_KEYS), path)
+    d = Mover()
+    kw: dict[str, Any] = {}
+    for k in ("x_o", "y_o", "v_x", "v_y"):
+        kw[k] = _number(t, k, path, getattr(d, k), low=-1e6, high=1e6)
+    for k in ("radius", "width", "strength", "speed"):
+        kw[k] = _number(t, k, path, getattr(d, k), low=0, low_open=k != "speed", high=1e4)
+    kw["closed"] = _bool(t, "closed", path, False)
+    if "waypoints" in t:
+        kw["waypoints"] = _waypoints(t, "waypoints", path)
+    try:
+        return Mover(**kw)
+    except ValueError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
 
 
 def loads(text: str) -> Scenario:
@@ -551,6 +653,14 @@ def to_dict(s: Scenario) -> dict:
             },
         }
     doc["surface"] = [_write_term(t) for t in s.terms]
+    doc["others"] = [{f.name: getattr(o, f.name) for f in fields(o)} for o in s.others]
+    doc["movers"] = [
+        {k: ([list(p) for p in v] if k == "waypoints" else v)
+         for k in _MOVER_KEYS if (v := getattr(m, k)) != () }
+        for m in s.movers
+    ]  # fmt: skip
+    if s.separation != Separation():
+        doc["separation"] = {f.name: getattr(s.separation, f.name) for f in fields(Separation)}
     return doc
 
 
@@ -568,8 +678,12 @@ def dumps(s: Scenario) -> str:
         else:
             lines.append(f"{k} = {_toml_value(v)}")
     lines += nested
-    for t in doc["surface"]:
-        lines += ["", "[[surface]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    for table in ("surface", "others", "movers"):
+        for t in doc[table]:
+            lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    if "separation" in doc:
+        lines += ["", "[separation]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in doc["separation"].items()]
     return "\n".join(lines) + "\n"
 
 

@@ -28,6 +28,7 @@ from app.scenario import (
     Scenario,
 )
 from dynamics.control import SATURATIONS, Gains, rolling_energy, total_energy
+from dynamics.fleet import Fleet
 from dynamics.geometry import controllability
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
@@ -41,6 +42,7 @@ from surfaces import (
     HeightField,
     Surface,
 )
+from surfaces.moving import MovingBarriers
 
 # Allowed ranges of every number a user can set in the app (GUI and any client).
 RANGES: dict[str, tuple[float, float]] = {
@@ -233,16 +235,28 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self._basin_job = None
+        self.fleet = None
         self.load(scenario)
 
     # -- whole-scenario changes ----------------------------------------------------------------
+    @staticmethod
+    def _run_for(scenario: Scenario, strategy, y, others_y=None, t: float = 0.0):
+        """(the vehicle's stepper, the fleet or None): a fleet when there are others or movers."""
+        if not scenario.is_fleet:
+            return Stepper(scenario.vehicle, strategy, y, dt=DT, t=t), None
+        members = [(scenario.vehicle, strategy, y), *scenario.other_members()]
+        if others_y is not None:
+            members[1:] = [(v, g, yy) for (v, g, _), yy in zip(members[1:], others_y, strict=True)]
+        fleet = Fleet(members, MovingBarriers, scenario.movers, scenario.separation, dt=DT, t=t)
+        return fleet.steppers[0], fleet
+
     def load(self, scenario: Scenario) -> None:
         """Replace everything by ``scenario`` and start it from its start state."""
         with self.lock:
-            stepper = Stepper(
-                scenario.vehicle, scenario.strategy_object(), scenario.initial_state(), dt=DT
-            )
+            stepper, fleet = self._run_for(scenario, scenario.strategy_object(),
+                                           scenario.initial_state())  # fmt: skip
             self.scenario = scenario
+            self.fleet = fleet
             self.term_ids = tuple(next(self._ids) for _ in scenario.terms)
             self.stepper = stepper
             self._fit()
@@ -260,9 +274,15 @@ class AppState:
         self._fit_scale()
 
     def display_surface(self) -> Surface:
-        """The surface the vehicle is on now: the current phase's (strategies switch surfaces)."""
+        """The surface the vehicle is on now: the current phase's (strategies switch surfaces).
+
+        Without the barriers that move (other vehicles, movers): they are drawn as markers.
+        """
         st = self.stepper
-        return st.strategy.phases[st.phase].surface
+        surface = st.strategy.phases[st.phase].surface
+        if self.fleet is None:
+            return surface
+        return Surface(tuple(t for t in surface.terms if not isinstance(t, MovingBarriers)))
 
     def _sync_display(self) -> None:
         before = self.heightfield.version
@@ -317,7 +337,7 @@ class AppState:
         """Back to the scenario's start state (keeps every edit)."""
         with self.lock:
             s = self.scenario
-            self.stepper = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=DT)
+            self.stepper, self.fleet = self._run_for(s, s.strategy_object(), s.initial_state())
             self._sync_display()
             self._reset_buffers()
             self.status = "reset to the start"
@@ -335,7 +355,7 @@ class AppState:
         try:
             strategy = scenario.strategy_object()
             if restart:
-                stepper = Stepper(scenario.vehicle, strategy, scenario.initial_state(), dt=DT)
+                stepper, fleet = self._run_for(scenario, strategy, scenario.initial_state())
             else:
                 st = self.stepper
                 y = st.y.copy()
@@ -344,19 +364,17 @@ class AppState:
 
                     n = scenario.vehicle.n
                     y[n:] = project_velocity(scenario.vehicle, y[:n], y[n:])
-                stepper = Stepper(
-                    scenario.vehicle,
-                    strategy,
-                    y,
-                    dt=DT,
-                    t=st.t,
-                    phase=min(st.phase, len(strategy.phases) - 1),
-                    switches=list(st.switches),
-                    switch_points=list(st.switch_points),
-                )
+                keep = None
+                if self.fleet is not None and len(scenario.others) == len(self.scenario.others):
+                    keep = [o.y for o in self.fleet.steppers[1:]]  # the others roll on
+                stepper, fleet = self._run_for(scenario, strategy, y, others_y=keep, t=st.t)
+                stepper.phase = min(st.phase, len(strategy.phases) - 1)
+                stepper.switches = list(st.switches)
+                stepper.switch_points = list(st.switch_points)
         except ValueError as exc:
             raise EditError(str(exc)) from None
         self.scenario = scenario
+        self.fleet = fleet
         if ids is not None:
             self.term_ids = ids
         self.stepper = stepper
@@ -731,7 +749,10 @@ class AppState:
         phase = self.stepper.phase
         try:
             for _ in range(n):
-                self.stepper.step()
+                if self.fleet is not None:
+                    self.fleet.step()  # every vehicle, the movers and the barriers between
+                else:
+                    self.stepper.step()
                 done += 1
                 if self.stepper.phase != phase:
                     t, name = self.stepper.switches[-1]
@@ -749,11 +770,7 @@ class AppState:
     def _likely_cause(self) -> str:
         s = self.scenario
         causes = []
-        gains = (
-            [s.strategy.gains]
-            if isinstance(s.strategy, DescentSpec)
-            else [s.strategy.orient, s.strategy.settle]
-        )
+        gains = [p.gains for p in self.stepper.strategy.phases]
         v = s.vehicle
         spin = getattr(v, "J_spin", getattr(v, "I_body", 1.0))
         for g in gains:

@@ -401,7 +401,8 @@ def crossing_members(rng, vehicles: int = 5, radius: float = 10.0):
     """Vehicles on a circle, each bound for the far side: every straight path crosses the rest.
 
     Start angles 2πk/n jittered by ±0.25 rad, radii 10 ± 1, goals opposite (jittered too),
-    headings uniform. Each descends a slope-limited bowl at its goal with τ* of (6.4.2).
+    headings uniform. Each descends a bowl at its goal (slope at most 2) with τ* of (6.4.2),
+    K* = 6, a = 2, norm saturation; the others' keep-out barriers are in its V*.
     """
     from dynamics.strategies import Descent
     from surfaces import GoalBowl, Surface
@@ -414,7 +415,7 @@ def crossing_members(rng, vehicles: int = 5, radius: float = 10.0):
         r0, r1 = radius + rng.uniform(-1, 1), radius + rng.uniform(-1, 1)
         b = a + np.pi + rng.uniform(-0.25, 0.25)
         x_f, y_f = r1 * math.cos(b), r1 * math.sin(b)
-        surface = Surface((GoalBowl(x_f, y_f, 1.0, 1.0),))
+        surface = Surface((GoalBowl(x_f, y_f, 1.0, 2.0),))
         y0 = np.zeros(8)
         y0[0], y0[1], y0[2] = r0 * math.cos(a), r0 * math.sin(a), rng.uniform(-np.pi, np.pi)
         members.append((disk, Descent(surface, CROSSING_GAINS), y0, (x_f, y_f)))
@@ -441,7 +442,7 @@ def crossing_run(args) -> dict:
             "worst_final_distance": max(dist), "error": error}  # fmt: skip
 
 
-def crossing(versions: int = 100, vehicles: int = 5, t_end: float = 60.0, tol: float = 0.05,
+def crossing(versions: int = 100, vehicles: int = 5, t_end: float = 120.0, tol: float = 0.05,
              jobs: int = 2, progress=None) -> dict:  # fmt: skip
     """Closest approach between any two vehicles over ``versions`` random crossings."""
     tasks = [(seed, vehicles, t_end, tol) for seed in range(versions)]

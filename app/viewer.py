@@ -113,6 +113,8 @@ class Viewer:
         """Wall time between rendered frames (seconds), for measurements."""
         self.selected_obstacle: int | None = None
         self.mesh_handed = 0.0
+        self._colour_version = 0
+        self._mesh_key = None
         """perf_counter() when the last surface mesh was handed to viser."""
         server.scene.set_up_direction("+z")
         self._camera_grid = None
@@ -121,6 +123,7 @@ class Viewer:
         self._draw_markers()
         with state.lock:
             self._seen = (state.structure_version, state.obstacle_version, state.surface_version)
+            self._mesh_key = (state.surface_version, self._colour_version)
         server.scene.on_click()(self._on_click)
 
     # -- helpers ---------------------------------------------------------------------------------
@@ -507,7 +510,7 @@ class Viewer:
         def _(event) -> None:
             if self.colour_by.value not in COLOUR_MODES:
                 return
-            self._seen = (self._seen[0], self._seen[1], -1)  # recolour on the next frame
+            self._colour_version += 1  # recolour on the next frame
 
     def _surface_colors(self, V, lo: float, hi: float) -> np.ndarray:
         """Per-vertex linear colours (glTF's): V* through the colour map, or a basin map."""
@@ -1027,9 +1030,11 @@ class Viewer:
     def render(self) -> None:
         st = self.state
         surface = st.surface_version
-        if surface != self._seen[2]:  # the mesh first: what a click is waiting to see
+        mesh_key = (surface, self._colour_version)
+        if mesh_key != self._mesh_key:  # the mesh first: what a click is waiting to see
             self.mesh.glb_data = self._surface_glb()
             self.mesh_handed = time.perf_counter()
+            self._mesh_key = mesh_key
             self._place_grid()
         snap = self.state.snapshot()
         structure, obstacles, _ = snap.versions
@@ -1047,6 +1052,7 @@ class Viewer:
         self._ensure_model()
         with self.server.atomic():
             self._draw_vehicle(snap)
+            self._draw_fleet()
         self._draw_status(snap)
         if self._frame % 4 == 0:
             self._draw_plots()
@@ -1187,6 +1193,47 @@ class Viewer:
             tip = base + [0, 0, 0.1] + np.array([math.cos(th), math.sin(th), 0]) * 1.6 * rho
             self.labels["X1"].position = tuple(tip)
             self.labels["X2"].position = (c[0], c[1], c[2] + 0.3)
+
+    def _draw_fleet(self) -> None:
+        """The other vehicles (their own disks, goals as small flags) and the movers' keep-out
+        disks, at their positions now; built when the scenario's set of them changes."""
+        st, scene = self.state, self.server.scene
+        with st.lock:
+            fleet, s = st.fleet, st.scenario
+            others = [o.y.copy() for o in fleet.steppers[1:]] if fleet else []
+            movers = fleet.mover_centres() if fleet else np.zeros((0, 2))
+            V, hf = st.heightfield.V, st.heightfield
+        key = (len(others), s.movers, s.others, s.vehicle)
+        if key != getattr(self, "_fleet_key", None):
+            for h in getattr(self, "_fleet_nodes", []):
+                h.remove()
+            self._fleet_nodes, self._fleet_key = [], key
+            self._others, self._movers = [], []
+            rho = s.vehicle.rho
+            for k, o in enumerate(s.others):
+                frame = self._add_wheel(f"/others/{k}", rho, 0.3 * rho)
+                flag = scene.add_icosphere(f"/others_goal/{k}", radius=0.25, color=(40, 160, 240),
+                                           position=(o.x_f, o.y_f, 0.0))  # fmt: skip
+                self._fleet_nodes += [frame, flag]
+                self._others.append((frame, flag, o))
+            for k, m in enumerate(s.movers):
+                h = scene.add_cylinder(f"/movers/{k}", radius=m.radius, height=0.6,
+                                       color=(220, 40, 40), opacity=0.55)  # fmt: skip
+                self._fleet_nodes.append(h)
+                self._movers.append(h)
+        if not others and not len(movers):
+            return
+
+        def z_at(x, y):
+            return float(st.display_z(hf.sample(x, y, V)))
+
+        rho = s.vehicle.rho
+        for (frame, flag, o), y in zip(self._others, others, strict=True):
+            frame.position = (float(y[0]), float(y[1]), z_at(y[0], y[1]) + rho)
+            frame.wxyz = wheel_quaternion(float(y[2]), float(y[3]))
+            flag.position = (o.x_f, o.y_f, z_at(o.x_f, o.y_f) + 0.3)
+        for h, (x, y) in zip(self._movers, movers, strict=True):
+            h.position = (float(x), float(y), z_at(x, y) + 0.3)
 
     def _draw_status(self, snap) -> None:
         n = self.state.scenario.vehicle.n

@@ -45,11 +45,12 @@ class Fleet:
     """
 
     def __init__(self, members: Sequence, barriers: Callable, movers: Sequence = (),
-                 separation: Separation = Separation(), dt: float = LIVE_DT):  # fmt: skip
+                 separation: Separation = Separation(), dt: float = LIVE_DT,
+                 t: float = 0.0):  # fmt: skip
         self.movers = tuple(movers)
         self.separation = separation
         self.dt = float(dt)
-        self.t = 0.0
+        self.t = float(t)
         n = len(members)
         self.barriers: list = []
         self.steppers: list[Stepper] = []
@@ -60,7 +61,9 @@ class Fleet:
                 [separation.strength] * (n - 1) + [m.strength for m in self.movers],
             )
             self.barriers.append(mb)
-            self.steppers.append(Stepper(vehicle, with_terms(strategy, mb), y0, dt=self.dt))
+            self.steppers.append(
+                Stepper(vehicle, with_terms(strategy, mb), y0, dt=self.dt, t=self.t)
+            )
         self.closest = math.inf
         """Least centre-to-centre distance between two vehicles seen at any step."""
         self.closest_mover = math.inf

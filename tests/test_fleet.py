@@ -1,6 +1,8 @@
 """Several vehicles and moving obstacles."""
 
 import math
+import re
+import time
 
 import numpy as np
 import pytest
@@ -100,3 +102,56 @@ def test_a_vehicle_keeps_out_of_a_mover():
     fleet.step(round(40 / fleet.dt))
     assert fleet.closest_mover > 0.0
     assert math.hypot(fleet.steppers[0].y[0] - 8.0, fleet.steppers[0].y[1]) < 0.5
+
+
+def test_crossing_builtin_runs_in_the_app_state_without_contact():
+    from app.builtins import BUILTINS
+    from app.state import AppState
+
+    st = AppState(BUILTINS["crossing"], resolution=64)
+    st.speed = 10.0
+    for _ in range(400):  # 133 s simulated
+        st.advance(1 / 30, budget=1.0)
+    assert st.fleet is not None and len(st.fleet.steppers) == 5
+    assert st.fleet.closest > st.scenario.separation.radius
+    assert st.fleet.closest_mover > 0.0
+    goals = [st.scenario.goal(), *((o.x_f, o.y_f) for o in st.scenario.others)]
+    P = st.fleet.positions()
+    assert max(math.hypot(p[0] - g[0], p[1] - g[1]) for p, g in zip(P, goals, strict=True)) < 0.1
+    # the moving barriers are not baked into the mesh
+    assert not any(isinstance(t, MovingBarriers) for t in st.display_surface().terms)
+
+
+def test_fleet_scenario_round_trips_and_refuses_bad_tables():
+    from app.builtins import BUILTINS
+    from app.scenario import ScenarioError, dumps, loads
+
+    s = BUILTINS["crossing"]
+    assert loads(dumps(s)) == s
+    text = dumps(s)
+    for bad, says in [
+        (text + "\n[[others]]\nx = 1.0\ny = 2.0\n", "others[4].x_f"),
+        (text.replace("speed = 0.8", "speed = -1.0"), "movers[0].speed"),
+        (text + "\n[separation]\nradius = 0.0\n", "separation.radius"),
+        (text + "\n[[movers]]\nradius = 1.0\nwaypoints = [[0.0, 0.0]]\n", "movers[1].waypoints"),
+    ]:
+        with pytest.raises(ScenarioError, match=re.escape(says)):
+            loads(bad)
+
+
+def test_app_draws_the_other_vehicles_and_movers(tmp_path):
+    from app.builtins import BUILTINS
+    from app.server import start
+
+    app = start(BUILTINS["crossing"], port=0, resolution=64, save_dir=tmp_path)
+    try:
+        t0 = time.time()
+        while time.time() - t0 < 10 and not getattr(app.viewer, "_others", None):
+            time.sleep(0.05)
+        v = app.viewer
+        assert len(v._others) == 4 and len(v._movers) == 1
+        p0 = np.array(v._movers[0].position)
+        time.sleep(1.0)
+        assert not np.allclose(np.array(v._movers[0].position), p0)  # it moves
+    finally:
+        app.stop()

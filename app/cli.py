@@ -157,6 +157,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from dynamics.simulate import simulate, simulate_fixed
 
     s = _scenario(args.scenario)
+    if args.vehicle:
+        s = s.with_vehicle_kind(args.vehicle)
     t_end = args.t_end if args.t_end is not None else 20.0
     if args.sample_dt > t_end:
         raise UsageError(f"--sample-dt {args.sample_dt:g} is longer than --t-end {t_end:g}")
@@ -343,6 +345,8 @@ def cmd_app(args: argparse.Namespace) -> int:
         print(f"virtual-surfaces: resuming from {path}", flush=True)
     else:
         scenario = _scenario(args.scenario or DEFAULT)
+    if args.vehicle:
+        scenario = scenario.with_vehicle_kind(args.vehicle)
     return serve(scenario, args.host, args.port, autosave=path)
 
 
@@ -372,6 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE",
         help="a scenario file or built-in name to start with (default: demo)",
+    )
+    app_opts.add_argument(
+        "--vehicle",
+        choices=("disk", "robot"),
+        help="drive the scenario with this vehicle instead of its own (default: the scenario's)",
     )
     app_opts.add_argument(
         "--resume", action="store_true",
@@ -430,6 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="sample every DT seconds, at t = k DT exactly (default 0.01)",
     )
     p.add_argument("--out", metavar="FILE.csv", help="write every sample to a CSV file")
+    p.add_argument("--vehicle", choices=("disk", "robot"),
+                   help="drive the scenario with this vehicle instead of its own")  # fmt: skip
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser(

@@ -387,6 +387,22 @@ class Scenario:
             Phase("orient", V_O, s.orient), Phase("settle", V_S, s.settle), s.theta_f, s.epsilon
         )
 
+    def with_vehicle_kind(self, kind: str) -> Scenario:
+        """The same scenario driven by a default vehicle of ``kind`` ("disk" or "robot").
+
+        The start keeps x, y, θ (and any coordinate both share); base rates start at zero.
+        """
+        if kind not in VEHICLES:
+            raise ScenarioError(f"vehicle = {kind!r}: must be one of {', '.join(VEHICLES)}")
+        if kind == self.vehicle_kind:
+            return self
+        cls = VEHICLES[kind]
+        old = dict(self.start)
+        start = tuple((c, old.get(c, 0.0)) for c in cls.coordinates) + tuple(
+            (f"{cls.coordinates[i]}dot", 0.0) for i in cls.actuated
+        )
+        return replace(self, vehicle=cls(), start=start)
+
     @property
     def is_fleet(self) -> bool:
         return bool(self.others or self.movers)

@@ -394,14 +394,7 @@ class AppState:
         with self.lock:
             if kind == self.scenario.vehicle_kind:
                 return
-            cls = VEHICLES[kind]
-            old = dict(self.scenario.start)
-            start = tuple((c, old.get(c, 0.0)) for c in cls.coordinates) + tuple(
-                (f"{cls.coordinates[i]}dot", 0.0) for i in cls.actuated
-            )
-            self._apply(
-                replace(self.scenario, vehicle=cls(), start=start), structure=True, restart=True
-            )
+            self._apply(self.scenario.with_vehicle_kind(kind), structure=True, restart=True)
 
     def set_vehicle_param(self, name: str, value) -> None:
         with self.lock:

@@ -65,3 +65,16 @@ def test_basin_map_colours_the_surface(app):
     assert wait_for(
         lambda: "10 x 10" in v.basin_info.content or "100 starts" in v.basin_info.content
     )
+
+
+def test_cli_drives_a_scenario_with_the_robot(tmp_path):
+    from app.cli import main
+
+    out = tmp_path / "park.csv"
+    args = ["simulate", "park", "--vehicle", "robot", "--t-end", "2", "--sample-dt", "1"]
+    assert main([*args, "--out", str(out)]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:6] == ["t", "x", "y", "theta", "psi_R", "psi_L"]
+    assert header[-2:] == ["tau_R", "tau_L"]
+    with pytest.raises(SystemExit):
+        main(["simulate", "park", "--vehicle", "tricycle"])

@@ -55,10 +55,10 @@ def mesh_glb(
     """
     V = np.ascontiguousarray(vertices, dtype=np.float32)
     if isinstance(faces, bytes | bytearray):  # already uint32 bytes (a cached index buffer)
-        F_bytes, F_size = bytes(faces), len(faces) // 4
+        F_bytes, F_size = faces, len(faces) // 4
     else:
         F = np.ascontiguousarray(faces, dtype=np.uint32)
-        F_bytes, F_size = F.tobytes(), F.size
+        F_bytes, F_size = memoryview(F).cast("B"), F.size
     rgb = np.asarray(colors)[:, :3] if linear else srgb_to_linear(np.asarray(colors)[:, :3])
     C = np.empty((len(V), 4), dtype=np.uint8)
     C[:, :3] = rgb
@@ -67,7 +67,7 @@ def mesh_glb(
         lo, hi = V.min(axis=0).tolist(), V.max(axis=0).tolist()
     else:
         lo, hi = [float(v) for v in bounds[0]], [float(v) for v in bounds[1]]
-    parts = [V.tobytes()]
+    parts = [memoryview(V).cast("B")]  # views: each buffer is copied once, into the result
     attributes = {"POSITION": 0}
     accessors = [
         {
@@ -80,12 +80,12 @@ def mesh_glb(
         },
     ]
     if normals is not None:
-        parts.append(np.ascontiguousarray(normals, dtype=np.float32).tobytes())
+        parts.append(memoryview(np.ascontiguousarray(normals, dtype=np.float32)).cast("B"))
         attributes["NORMAL"] = len(accessors)
         accessors.append(
             {"bufferView": len(accessors), "componentType": _FLOAT, "count": len(V), "type": "VEC3"}
         )
-    parts.append(C.tobytes())
+    parts.append(memoryview(C).cast("B"))
     attributes["COLOR_0"] = len(accessors)
     accessors.append(
         {
@@ -143,14 +143,5 @@ def mesh_glb(
     }
     js = _pad(json.dumps(doc, separators=(",", ":")).encode(), b" ")
     total = 12 + 8 + len(js) + 8 + offset
-    out = bytearray(total)  # one buffer, each part copied into it once
-    struct.pack_into("<4sII", out, 0, b"glTF", 2, total)
-    struct.pack_into("<II", out, 12, len(js), 0x4E4F534A)
-    out[20 : 20 + len(js)] = js
-    at = 20 + len(js)
-    struct.pack_into("<II", out, at, offset, 0x004E4942)
-    at += 8
-    for p in parts:
-        out[at : at + len(p)] = p
-        at += len(p)
-    return bytes(out)
+    head = struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<II", len(js), 0x4E4F534A)
+    return b"".join([head, js, struct.pack("<II", offset, 0x004E4942), *parts])

@@ -193,16 +193,14 @@ class HeightField:
         if last is None:
             wanted = Counter(obstacles)
             return self._obstacles - wanted, wanted - self._obstacles
-        old, new = Counter(map(id, last)), Counter(map(id, obstacles))
-        by_id = {id(o): o for o in last} | {id(o): o for o in obstacles}
-        gone = Counter({by_id[i]: 0 for i in old - new})
-        for i, c in (old - new).items():
-            gone[by_id[i]] += c
-        added = Counter({by_id[i]: 0 for i in new - old})
-        for i, c in (new - old).items():
-            added[by_id[i]] += c
-        # an equal obstacle both gone and added (a new object, same values) is no change
-        same = gone & added
+        old = {id(o): o for o in last}
+        new = {id(o): o for o in obstacles}
+        if len(old) != len(last) or len(new) != len(obstacles):  # an object twice: by value
+            wanted = Counter(obstacles)
+            return self._obstacles - wanted, wanted - self._obstacles
+        gone = Counter(old[i] for i in old.keys() - new.keys())
+        added = Counter(new[i] for i in new.keys() - old.keys())
+        same = gone & added  # an equal obstacle both gone and added (a new object): no change
         return gone - same, added - same
 
     # -- reading ----------------------------------------------------------------------------

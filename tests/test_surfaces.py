@@ -371,3 +371,16 @@ def test_goal_bowl_slope_limit():
     assert 1.49 < far < 1.5
     near = cone.gradient(1.001, 2.0)
     assert near[0] == pytest.approx(0.001, rel=1e-3)
+
+
+def test_colormap_table_is_within_one_level_of_linear_interpolation():
+    from surfaces.colormap import _MAPS, COLORMAPS
+
+    t = np.linspace(0.0, 1.0, 5001)
+    for name in COLORMAPS:
+        table = np.asarray(_MAPS[name], dtype=float)
+        x = t * (len(table) - 1)
+        i = np.minimum(x.astype(int), len(table) - 2)
+        f = (x - i)[:, None]
+        exact = table[i] * (1 - f) + table[i + 1] * f
+        assert np.max(np.abs(colormap(t, name).astype(float) - exact)) <= 1.0

@@ -161,8 +161,8 @@ def live_integrator(repeats: int, steps: int) -> list[Figure]:
         Figure(
             "live integrator, line, one disk", rt, "x real time", ">= 1000", rt >= 1000,
             0.005 / float(np.median(slow)), "numpy RK4 + P_D, 5 ms step",
-            f"step {LIVE_DT * 1e3:g} ms, {np.median(fast) * 1e6:.2f} us/step; max |state - "
-            f"tight solve| over 20 s = {worst:.1e} (limit 1e-6)",
+            f"step {LIVE_DT * 1e3:g} ms, {np.median(fast) * 1e6:.2f} us/step; max abs(state − "
+            f"tight solve) over 20 s = {worst:.1e} (limit 1e-6)",
         )
     ]  # fmt: skip
 
@@ -251,7 +251,7 @@ def heightfield_edits(repeats: int, n: int = 256) -> list[Figure]:
             f"{n}^2 full rebuild, {OBSTACLES} obstacles, {label} (V* and gradient)",
             t_rebuild * 1e3, "ms", "<= 40", t_rebuild * 1e3 <= 40, t_naive * 1e3,
             "every obstacle at every grid point",
-            f"max |rebuilt - untruncated| = {err:.1e}",
+            f"max abs(rebuilt − untruncated) = {err:.1e}",
         ))  # fmt: skip
         rng = np.random.default_rng(1)
         obstacles = list(surface.obstacles)

@@ -362,13 +362,15 @@ class Scenario:
                 route = np.array([p0, (s.x_f, s.y_f)])
             wp = tuple(map(tuple, densify(route, 1.0)))
             path = (CurveTrough(wp), CurveDrive(wp, c=s.c))
-            law = PathHeading(path[0].curve.frame_at, s.K_theta, s.b, s.k_n, s.a)
+            c = path[0].curve
+            law = PathHeading(c.frame_at, s.K_theta, s.b, s.k_n, s.a, frames=c.frames)
             return Descent(Surface((*path, *extra)), Gains(0.0, s.a), law)
         if isinstance(s, FollowSpec):
             path = next((t for t in self.terms if t.kind in ("curve", "curve_drive")), None)
             if path is None:
                 raise ScenarioError("strategy follow: the surface needs a curve path term")
-            law = PathHeading(path.curve.frame_at, s.K_theta, s.b, s.k_n, s.a)
+            c = path.curve
+            law = PathHeading(c.frame_at, s.K_theta, s.b, s.k_n, s.a, frames=c.frames)
             return Descent(self.surface(), Gains(0.0, s.a), law)
         if isinstance(s, ParkSpec):
             slope = s.max_speed * s.a / self.vehicle.rho**2

@@ -74,8 +74,10 @@ class _PhaseLaw:
         if isinstance(h, HeadingPotential):  # −K_θ sin(θ − θ_f), by the angle difference
             cf, sf = math.cos(h.theta_f), math.sin(h.theta_f)
             return -h.K_theta * (s * cf - c * sf)
-        # any other heading law (a path's): one call per disk
         speed = rho * b[PHD]
+        if getattr(h, "frames", None) is not None:  # a path's law, vectorized
+            return h.torque_batch(b[X], b[Y], b[TH], speed, b[THD])
+        # any other heading law: one call per disk
         return np.array(
             [
                 h.torque_at(xi, yi, ti, vi, wi)

@@ -160,6 +160,8 @@ class PathHeading:
     b: float = 14.0
     k_n: float = 2.0
     a: float = 2.0
+    frames: object = None
+    """The same as ``frame`` for arrays of points (optional: batches use it, else loop)."""
 
     def torque_at(self, x: float, y: float, theta: float, speed: float, theta_dot: float) -> float:
         tx, ty, kappa, n, directed = self.frame(x, y)
@@ -170,9 +172,23 @@ class PathHeading:
             error = (error + math.pi / 2) % math.pi - math.pi / 2
         return -self.K_theta * math.sin(error) - self.b * (theta_dot - rate) + self.a * rate
 
+    def torque_batch(self, x, y, theta, speed, theta_dot):
+        """:meth:`torque_at` for arrays (needs ``frames``)."""
+        tx, ty, kappa, n, directed = self.frames(x, y)
+        error = theta - (np.arctan2(ty, tx) - np.arctan(self.k_n * n))
+        error = np.where(directed, error, (error + np.pi / 2) % np.pi - np.pi / 2)
+        rate = speed * kappa
+        return -self.K_theta * np.sin(error) - self.b * (theta_dot - rate) + self.a * rate
+
     def torque(self, q, qdot):
         q = np.asarray(q)
         qdot = np.asarray(qdot)
+        if q.ndim > 1 and self.frames is not None:
+            th = q[..., 2]
+            v = qdot[..., 0] * np.cos(th) + qdot[..., 1] * np.sin(th)
+            out = self.torque_batch(q[..., 0].ravel(), q[..., 1].ravel(), th.ravel(), v.ravel(),
+                                    qdot[..., 2].ravel())  # fmt: skip
+            return out.reshape(q.shape[:-1])
         if q.ndim == 1:
             v = qdot[0] * math.cos(q[2]) + qdot[1] * math.sin(q[2])
             return self.torque_at(float(q[0]), float(q[1]), float(q[2]), float(v), float(qdot[2]))

@@ -76,6 +76,7 @@ class Curve:
         self.length = float(s[-1])
         self._s_dense = s
         self._last = None
+        self._last_u = None
         self._knots = np.array(self._spline.x)
         self._coef = np.array(self._spline.c)
         # plain lists for the one-point path: coef_list[k][axis] = (a, b, c, d) of piece k
@@ -193,6 +194,55 @@ class Curve:
                 return ex / d, ey / d, 0.0, 0.0, False
         return r[3], r[4], r[6], r[7], True
 
+    def _closest_u(self, p: NDArray, newton_steps: int, key=None) -> NDArray:
+        """Curve parameters of the closest points to the points p (K, 2): k-d tree, Newton.
+
+        The last answer is kept under ``key`` (the points' bytes): a path's trough, drive and
+        heading law ask for the same points at every stage.
+        """
+        if key is not None and self._last_u is not None and self._last_u[0] == key:
+            return self._last_u[1]
+        _, idx = self._tree.query(p)
+        u = self._u_dense[idx]
+        h = self._u_dense[1] - self._u_dense[0]
+        for _ in range(newton_steps):
+            c, d1, d2 = self._eval(u)
+            diff = c - p
+            F = np.einsum("ij,ij->i", d1, diff)
+            dF = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", d2, diff)
+            step = np.where(dF > 0, F / np.where(dF > 0, dF, 1.0), 0.0)
+            u = u - np.clip(step, -h, h)  # stay in the basin the k-d tree found
+            u = np.mod(u, self.u_end) if self.closed else np.clip(u, 0.0, self.u_end)
+            if np.all(np.abs(step) < 1e-13 * (1.0 + self.u_end)):
+                break
+        if key is not None:
+            self._last_u = (key, u)
+        return u
+
+    def frames(self, x: NDArray, y: NDArray, newton_steps: int = 6):
+        """:meth:`frame_at` for arrays of points: (t_x, t_y, curvature, offset, directed)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        key = (x.tobytes(), y.tobytes(), x.shape)
+        x, y = x.ravel(), y.ravel()
+        p = np.stack([x, y], axis=1)
+        u = self._closest_u(p, newton_steps, key if newton_steps == 6 else None)
+        c, d1, d2 = self._eval(u)
+        speed = np.sqrt(np.einsum("ij,ij->i", d1, d1))
+        tx, ty = d1[:, 0] / speed, d1[:, 1] / speed
+        kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**3
+        offset = (x - c[:, 0]) * -ty + (y - c[:, 1]) * tx
+        directed = np.ones(len(x), dtype=bool)
+        if not self.closed:  # past the far end: aim at the end point, either way round
+            ex, ey = c[:, 0] - x, c[:, 1] - y
+            d = np.hypot(ex, ey)
+            end = (u >= self.u_end) & (d > 1e-9)
+            safe = np.where(end, d, 1.0)
+            tx, ty = np.where(end, ex / safe, tx), np.where(end, ey / safe, ty)
+            kappa, offset = np.where(end, 0.0, kappa), np.where(end, 0.0, offset)
+            directed = ~end
+        return tx, ty, kappa, offset, directed
+
     def closest(self, x: NDArray, y: NDArray, newton_steps: int = 6) -> ClosestPoint:
         """Closest points on the curve to the points (x, y) (any shape)."""
         x = np.asarray(x, dtype=float)
@@ -209,19 +259,7 @@ class Curve:
             self._last = (key, result)
             return result
         p = np.stack([x.ravel(), y.ravel()], axis=1)
-        _, idx = self._tree.query(p)
-        u = self._u_dense[idx]
-        h = self._u_dense[1] - self._u_dense[0]
-        for _ in range(newton_steps):
-            c, d1, d2 = self._eval(u)
-            diff = c - p
-            F = np.einsum("ij,ij->i", d1, diff)
-            dF = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", d2, diff)
-            step = np.where(dF > 0, F / np.where(dF > 0, dF, 1.0), 0.0)
-            u = u - np.clip(step, -h, h)  # stay in the basin the k-d tree found
-            u = np.mod(u, self.u_end) if self.closed else np.clip(u, 0.0, self.u_end)
-            if np.all(np.abs(step) < 1e-13 * (1.0 + self.u_end)):
-                break
+        u = self._closest_u(p, newton_steps, key if newton_steps == 6 else None)
         c, d1, d2 = self._eval(u)
         speed2 = np.einsum("ij,ij->i", d1, d1)
         denom = speed2 + np.einsum("ij,ij->i", d2, c - p)

@@ -89,3 +89,32 @@ def test_only_active_disks_move():
     np.testing.assert_array_equal(batch.y[1], unpack(pack(y0[None]), s.vehicle.rho)[0])
     np.testing.assert_array_equal(batch.y[0], batch.y[2])
     assert not np.array_equal(batch.y[0], batch.y[1])
+
+
+def test_vectorized_path_frames_match_the_scalar_ones():
+    from surfaces.terms import _curve
+
+    wp = ((-5.0, 0.0), (0.0, 2.0), (5.0, -1.0), (9.0, 1.0))
+    rng = np.random.default_rng(5)
+    for closed in (False, True):
+        c = _curve(wp, closed)
+        x, y = rng.uniform(-8, 12, 300), rng.uniform(-4, 5, 300)
+        tx, ty, k, n, d = c.frames(x, y)
+        for i in range(300):
+            want = c.frame_at(float(x[i]), float(y[i]))
+            if abs(abs(n[i]) - abs(want[3])) > 1e-6:  # two closest points (equidistant): skip
+                continue
+            np.testing.assert_allclose([tx[i], ty[i], k[i], n[i]], want[:4], atol=1e-8)
+            assert bool(d[i]) == want[4]
+
+
+@pytest.mark.parametrize("name", ["demo", "keep-out"])
+def test_batch_follows_the_live_loop_under_a_path_heading_law(name):
+    s = BUILTINS[name]
+    y0 = s.initial_state()
+    batch = DiskBatch(s.vehicle, s.strategy_object(), y0[None, :], dt=LIVE_DT)
+    live = Stepper(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+    for _ in range(20):
+        batch.step(50)
+        live.step(50)
+    np.testing.assert_allclose(batch.y[0], live.y, atol=1e-6)

@@ -277,7 +277,6 @@ class Viewer:
             except Exception:
                 pass
         v = self.state.scenario.vehicle
-        self._model = v
         if isinstance(v, TwoWheeledRobot):
             self.disk.visible = False
             self.robot = s.add_frame("/robot", show_axes=False)
@@ -294,6 +293,7 @@ class Viewer:
             self.disk.visible = True
             self._add_wheel("/disk/wheel", rho, 0.3 * rho)
         self._disk_rho = rho
+        self._model = v  # last: the model is complete once this says so
 
     def _ensure_model(self) -> None:
         v = self.state.scenario.vehicle
@@ -1139,7 +1139,7 @@ class Viewer:
                 else np.zeros(0)
             )
         zc = zs * (float(surface.value(x, y)) - v_ref)
-        if n == 5:  # the robot: body frame yawed by θ, each wheel rolled by its ψ
+        if n == 5 and isinstance(self._model, TwoWheeledRobot):  # body yawed by θ, wheels by ψ
             self.robot.position = (x, y, zc + rho)
             self.robot.wxyz = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
             self._wheels["R"].wxyz = wheel_quaternion(0.0, float(q[3]))

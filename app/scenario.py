@@ -285,11 +285,12 @@ class DescentSpec:
 
 @dataclass(frozen=True)
 class OtherSpec:
-    """One more vehicle (of the scenario's kind) bound for its own goal: ``[[others]]``.
+    """One more vehicle (of the scenario's kind) with its own goal or path: ``[[others]]``.
 
-    It descends a bowl at (x_f, y_f) whose slope is at most ``max_slope``, with τ* of (6.4.2)
-    (norm saturation), on the scenario's obstacles and barriers, and sees every other vehicle
-    and mover as a keep-out barrier.
+    With a goal it descends a bowl at (x_f, y_f) whose slope is at most ``max_slope``, with τ* of
+    (6.4.2) (norm saturation); with ``waypoints`` it follows that path (trough, drive c and the
+    path heading law, as the ``follow`` strategy). Either way on the scenario's obstacles and
+    barriers, seeing every other vehicle and mover as a keep-out barrier.
     """
 
     x: float = 0.0
@@ -300,6 +301,11 @@ class OtherSpec:
     K_star: float = 6.0
     a: float = 2.0
     max_slope: float = 2.0
+    waypoints: tuple[tuple[float, float], ...] = ()
+    """A path instead of a goal: followed with the path heading law (as ``follow``)."""
+    closed: bool = False
+    c: float = 1.0
+    """The path's drive (speed along it is about c ρ² / a)."""
 
 
 _MOVER_KEYS = ("x_o", "y_o", "v_x", "v_y", "waypoints", "closed", "speed", "radius", "width",
@@ -416,8 +422,15 @@ class Scenario:
         for o in self.others:
             y0 = replace(self, start=(("x", o.x), ("y", o.y), ("theta", o.theta)),
                          others=()).initial_state()  # fmt: skip
-            surface = Surface((GoalBowl(o.x_f, o.y_f, 1.0, o.max_slope), *shared))
-            out.append((self.vehicle, Descent(surface, Gains(o.K_star, o.a, "norm")), y0))
+            if o.waypoints:
+                path = (CurveTrough(o.waypoints, o.closed), CurveDrive(o.waypoints, o.closed, o.c))
+                f, curve = FollowSpec(a=o.a), path[0].curve
+                law = PathHeading(curve.frame_at, f.K_theta, f.b, f.k_n, f.a, frames=curve.frames)
+                strategy = Descent(Surface((*path, *shared)), Gains(0.0, o.a), law)
+            else:
+                surface = Surface((GoalBowl(o.x_f, o.y_f, 1.0, o.max_slope), *shared))
+                strategy = Descent(surface, Gains(o.K_star, o.a, "norm"))
+            out.append((self.vehicle, strategy, y0))
         return out
 
     def goal(self) -> tuple[float, float] | None:
@@ -566,17 +579,30 @@ def _read_other(t: dict, path: str) -> OtherSpec:
     names = [f.name for f in fields(OtherSpec)]
     _unknown_keys(t, set(names), path)
     d = OtherSpec()
-    for k in ("x", "y", "x_f", "y_f"):
+    need = ("x", "y") if "waypoints" in t else ("x", "y", "x_f", "y_f")
+    for k in need:
         if k not in t:
             raise ScenarioError(f"{_where(path, k)}: missing; every other vehicle needs a start "
-                                "(x, y) and a goal (x_f, y_f)")  # fmt: skip
+                                "(x, y) and a goal (x_f, y_f) or a path (waypoints)")  # fmt: skip
     positive = {"max_slope"}
-    nonneg = {"a"}
-    return OtherSpec(**{
+    nonneg = {"a", "c"}
+    kw: dict[str, Any] = {
         n: _number(t, n, path, getattr(d, n), low=0, low_open=n in positive, high=1e4)
         if n in positive | nonneg else _number(t, n, path, getattr(d, n), low=-1e6, high=1e6)
-        for n in names
-    })  # fmt: skip
+        for n in names if n not in ("waypoints", "closed")
+    }  # fmt: skip
+    kw["closed"] = _bool(t, "closed", path, False)
+    if "waypoints" in t:
+        kw["waypoints"] = _waypoints(t, "waypoints", path)
+        try:
+            _curve_check(kw["waypoints"], kw["closed"])
+        except ValueError as exc:
+            raise ScenarioError(f"{_where(path, 'waypoints')}: {exc}") from None
+    return OtherSpec(**kw)
+
+
+def _curve_check(waypoints, closed: bool) -> None:
+    CurveTrough(waypoints, closed).curve  # noqa: B018 (builds it: raises on a bad path)
 
 
 def _read_mover(t: dict, path: str) -> Mover:
@@ -671,7 +697,11 @@ def to_dict(s: Scenario) -> dict:
             },
         }
     doc["surface"] = [_write_term(t) for t in s.terms]
-    doc["others"] = [{f.name: getattr(o, f.name) for f in fields(o)} for o in s.others]
+    doc["others"] = [
+        {f.name: ([list(p) for p in v] if f.name == "waypoints" else v)
+         for f in fields(o) if (v := getattr(o, f.name)) != ()}
+        for o in s.others
+    ]  # fmt: skip
     doc["movers"] = [
         {k: ([list(p) for p in v] if k == "waypoints" else v)
          for k in _MOVER_KEYS if (v := getattr(m, k)) != () }

@@ -1212,10 +1212,11 @@ class Viewer:
             rho = s.vehicle.rho
             for k, o in enumerate(s.others):
                 frame = self._add_wheel(f"/others/{k}", rho, 0.3 * rho)
+                goal = o.waypoints[-1] if o.waypoints else (o.x_f, o.y_f)  # a path: its end
                 flag = scene.add_icosphere(f"/others_goal/{k}", radius=0.25, color=(40, 160, 240),
-                                           position=(o.x_f, o.y_f, 0.0))  # fmt: skip
+                                           position=(*goal, 0.0))  # fmt: skip
                 self._fleet_nodes += [frame, flag]
-                self._others.append((frame, flag, o))
+                self._others.append((frame, flag, goal))
             for k, m in enumerate(s.movers):
                 h = scene.add_cylinder(f"/movers/{k}", radius=m.radius, height=0.6,
                                        color=(220, 40, 40), opacity=0.55)  # fmt: skip
@@ -1228,10 +1229,10 @@ class Viewer:
             return float(st.display_z(hf.sample(x, y, V)))
 
         rho = s.vehicle.rho
-        for (frame, flag, o), y in zip(self._others, others, strict=True):
+        for (frame, flag, (gx, gy)), y in zip(self._others, others, strict=True):
             frame.position = (float(y[0]), float(y[1]), z_at(y[0], y[1]) + rho)
             frame.wxyz = wheel_quaternion(float(y[2]), float(y[3]))
-            flag.position = (o.x_f, o.y_f, z_at(o.x_f, o.y_f) + 0.3)
+            flag.position = (gx, gy, z_at(gx, gy) + 0.3)
         for h, (x, y) in zip(self._movers, movers, strict=True):
             h.position = (float(x), float(y), z_at(x, y) + 0.3)
 

@@ -155,3 +155,23 @@ def test_app_draws_the_other_vehicles_and_movers(tmp_path):
         assert not np.allclose(np.array(v._movers[0].position), p0)  # it moves
     finally:
         app.stop()
+
+
+def test_another_vehicle_can_follow_a_path_instead_of_a_goal():
+    from dataclasses import replace
+
+    from app.builtins import BUILTINS
+    from app.scenario import OtherSpec, dumps, loads
+    from app.state import AppState
+
+    s = BUILTINS["crossing"]
+    wp = ((-14.0, 13.0), (0.0, 14.0), (14.0, 13.0))
+    s = replace(s, others=(*s.others, OtherSpec(x=-14.0, y=13.0, waypoints=wp)))
+    assert loads(dumps(s)) == s
+    st = AppState(s, resolution=64)
+    st.speed = 10.0
+    for _ in range(300):
+        st.advance(1 / 30, budget=1.0)
+    end = st.fleet.positions()[-1]
+    assert math.hypot(end[0] - 14.0, end[1] - 13.0) < 0.1  # at the path's end
+    assert st.fleet.closest > s.separation.radius

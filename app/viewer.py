@@ -268,6 +268,32 @@ class Viewer:
                         position=(0.85 * rho, 0.0, 0.55 * width))  # fmt: skip
         return frame
 
+    def _add_robot(self, path: str, v: TwoWheeledRobot, body=(90, 130, 200)):
+        """The robot under ``path``: a body, a nose (its heading) and two wheels that turn."""
+        s, rho = self.server.scene, v.rho
+        frame = s.add_frame(path, show_axes=False)
+        s.add_box(f"{path}/body", dimensions=(0.9 * v.d, 0.7 * v.d, 0.6 * rho), color=body,
+                  position=(0.0, 0.0, 0.1 * rho))  # fmt: skip
+        s.add_icosphere(f"{path}/nose", radius=0.12 * v.d, color=(250, 200, 40),
+                        position=(0.45 * v.d, 0.0, 0.45 * rho))  # fmt: skip
+        width = 0.18 * v.d
+        wheels = {
+            side: self._add_wheel(f"{path}/wheel_{side}", rho, width, position=(0.0, y, 0.0))
+            for side, y in (("R", -0.5 * v.d), ("L", 0.5 * v.d))
+        }
+        return frame, wheels
+
+    def _pose(self, frame, wheels, v, q, z: float) -> None:
+        """Place a vehicle model at configuration q with its contact point at height z."""
+        x, y, th = float(q[0]), float(q[1]), float(q[2])
+        frame.position = (x, y, z + v.rho)
+        if wheels is not None:  # the robot: body yawed by θ, each wheel rolled by its ψ
+            frame.wxyz = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+            wheels["R"].wxyz = wheel_quaternion(0.0, float(q[3]))
+            wheels["L"].wxyz = wheel_quaternion(0.0, float(q[4]))
+        else:
+            frame.wxyz = wheel_quaternion(th, float(q[3]))
+
     def _build_disk(self, rho: float) -> None:
         """The vehicle's model: the disk, or the robot's body and two wheels that turn."""
         s = self.server.scene
@@ -279,16 +305,7 @@ class Viewer:
         v = self.state.scenario.vehicle
         if isinstance(v, TwoWheeledRobot):
             self.disk.visible = False
-            self.robot = s.add_frame("/robot", show_axes=False)
-            s.add_box("/robot/body", dimensions=(0.9 * v.d, 0.7 * v.d, 0.6 * rho),
-                      color=(90, 130, 200), position=(0.0, 0.0, 0.1 * rho))  # fmt: skip
-            s.add_icosphere("/robot/nose", radius=0.12 * v.d, color=(250, 200, 40),
-                            position=(0.45 * v.d, 0.0, 0.45 * rho))  # fmt: skip
-            width = 0.18 * v.d
-            self._wheels = {
-                side: self._add_wheel(f"/robot/wheel_{side}", rho, width, position=(0.0, y, 0.0))
-                for side, y in (("R", -0.5 * v.d), ("L", 0.5 * v.d))
-            }
+            self.robot, self._wheels = self._add_robot("/robot", v)
         else:
             self.disk.visible = True
             self._add_wheel("/disk/wheel", rho, 0.3 * rho)
@@ -1135,21 +1152,19 @@ class Viewer:
             zs, v_ref = st.z_scale, st.v_ref
             trail_z = (
                 st.heightfield.sample(snap.trail[:, 0], snap.trail[:, 1])
-                if len(snap.trail)
+                if len(snap.trail) and self._frame % 2 == 0
                 else np.zeros(0)
             )
         zc = zs * (float(surface.value(x, y)) - v_ref)
-        if n == 5 and isinstance(self._model, TwoWheeledRobot):  # body yawed by θ, wheels by ψ
-            self.robot.position = (x, y, zc + rho)
-            self.robot.wxyz = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
-            self._wheels["R"].wxyz = wheel_quaternion(0.0, float(q[3]))
-            self._wheels["L"].wxyz = wheel_quaternion(0.0, float(q[4]))
+        if n == 5 and isinstance(self._model, TwoWheeledRobot):
+            self._pose(self.robot, self._wheels, self._model, q, zc)
         else:
-            self.disk.position = (x, y, zc + rho)
-            self.disk.wxyz = wheel_quaternion(th, float(q[3]))
+            self._pose(self.disk, None, st.scenario.vehicle, q, zc)
         # trail: oldest to newest, padded with the oldest point
         m = self.state.trail.size
-        if len(snap.trail) >= 2:
+        # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
+        # and every message goes to every browser
+        if len(snap.trail) >= 2 and self._frame % 2 == 0:
             P = np.column_stack([snap.trail, zs * (trail_z - v_ref) + 0.05]).astype(np.float32)
             if len(P) < m:
                 P = np.concatenate([np.repeat(P[:1], m - len(P), axis=0), P])
@@ -1210,13 +1225,17 @@ class Viewer:
             self._fleet_nodes, self._fleet_key = [], key
             self._others, self._movers = [], []
             rho = s.vehicle.rho
+            robot = isinstance(s.vehicle, TwoWheeledRobot)
             for k, o in enumerate(s.others):
-                frame = self._add_wheel(f"/others/{k}", rho, 0.3 * rho)
+                if robot:
+                    frame, wheels = self._add_robot(f"/others/{k}", s.vehicle, (110, 110, 120))
+                else:
+                    frame, wheels = self._add_wheel(f"/others/{k}", rho, 0.3 * rho), None
                 goal = o.waypoints[-1] if o.waypoints else (o.x_f, o.y_f)  # a path: its end
                 flag = scene.add_icosphere(f"/others_goal/{k}", radius=0.25, color=(40, 160, 240),
                                            position=(*goal, 0.0))  # fmt: skip
                 self._fleet_nodes += [frame, flag]
-                self._others.append((frame, flag, goal))
+                self._others.append((frame, wheels, flag, goal))
             for k, m in enumerate(s.movers):
                 h = scene.add_cylinder(f"/movers/{k}", radius=m.radius, height=0.6,
                                        color=(220, 40, 40), opacity=0.55)  # fmt: skip
@@ -1228,10 +1247,8 @@ class Viewer:
         def z_at(x, y):
             return float(st.display_z(hf.sample(x, y, V)))
 
-        rho = s.vehicle.rho
-        for (frame, flag, (gx, gy)), y in zip(self._others, others, strict=True):
-            frame.position = (float(y[0]), float(y[1]), z_at(y[0], y[1]) + rho)
-            frame.wxyz = wheel_quaternion(float(y[2]), float(y[3]))
+        for (frame, wheels, flag, (gx, gy)), y in zip(self._others, others, strict=True):
+            self._pose(frame, wheels, s.vehicle, y, z_at(y[0], y[1]))
             flag.position = (gx, gy, z_at(gx, gy) + 0.3)
         for h, (x, y) in zip(self._movers, movers, strict=True):
             h.position = (float(x), float(y), z_at(x, y) + 0.3)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import re
 import resource
 import sys
@@ -48,12 +49,30 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def renice_chromium(value: int) -> int:
+    """Lower the priority of every Chromium process (the ones it starts later inherit it)."""
+    count = 0
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if b"chromium" in (d / "cmdline").read_bytes():
+                os.setpriority(os.PRIO_PROCESS, int(d.name), value)
+                count += 1
+        except OSError:
+            continue
+    return count
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--browsers", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--placers", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=100)
+    ap.add_argument("--nice", type=int, default=0,
+                    help="run the browsers at this nice value (the server keeps its share of "
+                    "the CPU, as when the browsers are on other machines)")  # fmt: skip
     args = ap.parse_args()
     if CHROMIUM is None:
         print("needs Debian's chromium (apt-get install -y chromium)")
@@ -68,6 +87,8 @@ def main() -> int:
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=BROWSER_ARGS)
+            if args.nice:
+                print(f"browsers at nice {args.nice}: {renice_chromium(args.nice)} processes")
             pages, clients = [], []
             for i in range(args.browsers):
                 # placers need a view to click into; the watchers render small (software GL)

@@ -139,17 +139,20 @@ def test_fleet_scenario_round_trips_and_refuses_bad_tables():
             loads(bad)
 
 
-def test_app_draws_the_other_vehicles_and_movers(tmp_path):
+@pytest.mark.parametrize("kind", ["disk", "robot"])
+def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
     from app.builtins import BUILTINS
     from app.server import start
 
-    app = start(BUILTINS["crossing"], port=0, resolution=64, save_dir=tmp_path)
+    scenario = BUILTINS["crossing"].with_vehicle_kind(kind)
+    app = start(scenario, port=0, resolution=64, save_dir=tmp_path)
     try:
         t0 = time.time()
         while time.time() - t0 < 10 and not getattr(app.viewer, "_others", None):
             time.sleep(0.05)
         v = app.viewer
         assert len(v._others) == 4 and len(v._movers) == 1
+        assert all((o[1] is not None) == (kind == "robot") for o in v._others)  # wheels to turn
         p0 = np.array(v._movers[0].position)
         time.sleep(1.0)
         assert not np.allclose(np.array(v._movers[0].position), p0)  # it moves

@@ -352,8 +352,8 @@ def frame_time(frames: int = 600) -> list[Figure]:
         return [Figure(
             "Python time per animation frame, demo (p95)", p95, "ms", "<= 2", p95 <= 2,
             naive * 1e3, "redraw the surface and markers every frame",
-            f"median {np.median(each) * 1e3:.2f} ms; disk pose, trail, overlays, status, "
-            "plots every 4th frame",
+            f"median {np.median(each) * 1e3:.2f} ms; disk pose, overlays, status every frame, "
+            "the trail every 2nd, plots every 4th",
         )]  # fmt: skip
     finally:
         server.stop()

@@ -28,6 +28,21 @@ Layout::
     [[surface]]                    # one table per term; kind = goal, line, path, drive, ...
     kind = "path"
     shape = "line"
+
+    [[others]]                     # more vehicles of the same kind (optional, any number)
+    x = 8.0                        # start (x, y, theta) and a goal (x_f, y_f) ...
+    y = 0.0
+    x_f = -8.0
+    y_f = 0.0                      # ... or waypoints = [[x, y], ...] to follow instead
+
+    [[movers]]                     # keep-out disks that move (optional)
+    x_o = 0.0                      # at (v_x, v_y) from (x_o, y_o), or along waypoints at speed
+    y_o = -6.0
+    v_y = 0.5
+    radius = 1.5
+
+    [separation]                   # the keep-out barrier around each vehicle (optional)
+    radius = 2.5
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import time
 
 import pytest
 
@@ -21,6 +22,16 @@ BROWSER_ARGS = [
     "--no-first-run",
     "--disable-quic",
 ]
+
+
+def wait_for(cond, timeout: float = 10.0, poll: float = 0.02) -> bool:
+    """Poll ``cond`` until it holds (True) or ``timeout`` seconds pass (False)."""
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if cond():
+            return True
+        time.sleep(poll)
+    return False
 
 
 @pytest.fixture(scope="session")

@@ -16,6 +16,7 @@ import viser
 
 from app.builtins import BUILTINS, DEFAULT
 from app.server import start
+from tests.conftest import wait_for as _wait_for
 
 
 @pytest.fixture
@@ -26,12 +27,7 @@ def app(tmp_path):
 
 
 def wait_for(cond, timeout=5.0):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
+    return _wait_for(cond, timeout)
 
 
 def test_server_binds_loopback_on_a_real_port(app):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -11,6 +9,7 @@ from app.builtins import BUILTINS
 from app.server import start
 from app.state import controllability_text
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+from tests.conftest import wait_for as _wait_for
 
 
 @pytest.fixture
@@ -21,12 +20,7 @@ def app(tmp_path):
 
 
 def wait_for(cond, timeout=10.0):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
+    return _wait_for(cond, timeout)
 
 
 def test_controllability_readout_says_what_the_check_found():

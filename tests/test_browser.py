@@ -11,6 +11,7 @@ import pytest
 
 from app.builtins import BUILTINS, DEFAULT
 from app.server import start
+from tests.conftest import wait_for as _wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -34,12 +35,7 @@ def page(chromium, live):
 
 
 def wait_for(cond, timeout=20.0):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return False
+    return _wait_for(cond, timeout)
 
 
 def canvas_box(pg):

@@ -384,10 +384,20 @@ def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
         Y[0] = out
 
     slow = float(np.median(_per_call(naive, 10, repeats)))
-    rate, rate0 = count / fast / 1e6, count / slow / 1e6
+    # and one disk at a time: the live loop's plain-float step, disk after disk
+    loop = DiskLoop(s.vehicle, strategy.surface.gradient_at, strategy.gains)
+    ys = [y.tolist() for y in y0[:200]]
+
+    def one_at_a_time():
+        for k, y in enumerate(ys):
+            ys[k] = loop.step(y, LIVE_DT)
+
+    single = float(np.median(_per_call(one_at_a_time, 5, repeats))) / len(ys)
+    rate, rate0, rate1 = count / fast / 1e6, count / slow / 1e6, 1 / single / 1e6
     return [Figure(
         f"batch, {count} disks, line, RK4 at {LIVE_DT * 1e3:g} ms", rate, "M disk-steps/s",
-        ">= 6.5", rate >= 6.5, rate0, "plain numpy RK4 of the 8-state + projection",
+        ">= 6.5", rate >= 6.5, rate1, "one disk at a time (the live loop's step)",
+        f"a plain numpy loop (RK4 of the 8-state of all disks + projection) {rate0:.2f} M/s; "
         "cos, sin carried as states: no trig per stage",
     )]  # fmt: skip
 

@@ -1222,8 +1222,7 @@ class Viewer:
         if key != getattr(self, "_fleet_key", None):
             for h in getattr(self, "_fleet_nodes", []):
                 h.remove()
-            self._fleet_nodes, self._fleet_key = [], key
-            self._others, self._movers = [], []
+            nodes, others_drawn, movers_drawn = [], [], []
             rho = s.vehicle.rho
             robot = isinstance(s.vehicle, TwoWheeledRobot)
             for k, o in enumerate(s.others):
@@ -1234,13 +1233,16 @@ class Viewer:
                 goal = o.waypoints[-1] if o.waypoints else (o.x_f, o.y_f)  # a path: its end
                 flag = scene.add_icosphere(f"/others_goal/{k}", radius=0.25, color=(40, 160, 240),
                                            position=(*goal, 0.0))  # fmt: skip
-                self._fleet_nodes += [frame, flag]
-                self._others.append((frame, wheels, flag, goal))
+                nodes += [frame, flag]
+                others_drawn.append((frame, wheels, flag, goal))
             for k, m in enumerate(s.movers):
                 h = scene.add_cylinder(f"/movers/{k}", radius=m.radius, height=0.6,
                                        color=(220, 40, 40), opacity=0.55)  # fmt: skip
-                self._fleet_nodes.append(h)
-                self._movers.append(h)
+                nodes.append(h)
+                movers_drawn.append(h)
+            # published whole, once built (other threads read them)
+            self._fleet_nodes, self._others, self._movers = nodes, others_drawn, movers_drawn
+            self._fleet_key = key
         if not others and not len(movers):
             return
 

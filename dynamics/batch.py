@@ -104,6 +104,7 @@ class DiskBatch:
         self.n = self.b.shape[1]
         self.t = 0.0
         self.phase = np.zeros(self.n, dtype=np.int64)
+        self._work: NDArray | None = None
         self.rho = disk.rho
         self._inv_J = 1.0 / disk.J_spin
         self._inv_M = 1.0 / disk.rolling_inertia()
@@ -134,15 +135,27 @@ class DiskBatch:
         return out
 
     def _rk4(self, b: NDArray, law: _PhaseLaw, h: float) -> NDArray:
-        k1 = self.derivative(b, law, np.empty_like(b))
-        k2 = self.derivative(b + (0.5 * h) * k1, law, np.empty_like(b))
-        k3 = self.derivative(b + (0.5 * h) * k2, law, np.empty_like(b))
-        acc = k2
-        acc += k3
+        """One RK4 step of the batch ``b``; returns the new state (a buffer of its own)."""
+        n = b.shape[1]
+        if self._work is None or self._work.shape[2] != n:
+            self._work = np.empty((6, ROWS, n))  # reused: large temporaries cost page faults
+        k1, k2, k3, tmp, acc, other = self._work
+        if np.shares_memory(acc, b):  # the last result is the state now: write to the other
+            acc = other
+        self.derivative(b, law, k1)
+        np.multiply(k1, 0.5 * h, out=tmp)
+        tmp += b
+        self.derivative(tmp, law, k2)
+        np.multiply(k2, 0.5 * h, out=tmp)
+        tmp += b
+        self.derivative(tmp, law, k3)
+        np.add(k2, k3, out=acc)
         acc *= 2.0
         acc += k1
-        k4 = self.derivative(np.add(b, h * k3, out=k1), law, k3)
-        acc += k4
+        np.multiply(k3, h, out=tmp)
+        tmp += b
+        self.derivative(tmp, law, k1)  # k4
+        acc += k1
         acc *= h / 6.0
         acc += b
         r = 1.0 / np.sqrt(acc[C] * acc[C] + acc[S] * acc[S])

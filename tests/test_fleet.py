@@ -148,7 +148,7 @@ def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
     app = start(scenario, port=0, resolution=64, save_dir=tmp_path)
     try:
         t0 = time.time()
-        while time.time() - t0 < 10 and not getattr(app.viewer, "_others", None):
+        while time.time() - t0 < 10 and len(getattr(app.viewer, "_others", ())) < 4:
             time.sleep(0.05)
         v = app.viewer
         assert len(v._others) == 4 and len(v._movers) == 1

@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from surfaces.terms import _curve, _xy, barrier_profile
+from surfaces.terms import _curve, _xy, barrier_profile, require_positive
 
 
 @dataclass(frozen=True)
@@ -43,10 +43,7 @@ class Mover:
     kind: ClassVar[str] = "mover"
 
     def __post_init__(self) -> None:
-        for name in ("radius", "width", "strength"):
-            v = getattr(self, name)
-            if not v > 0:
-                raise ValueError(f"Mover.{name} = {v!r}: must be > 0")
+        require_positive(self, "radius", "width", "strength")
         if self.waypoints and len(self.waypoints) < 2:
             raise ValueError(f"Mover.waypoints: {len(self.waypoints)} given, need at least 2")
         object.__setattr__(self, "waypoints", tuple(tuple(map(float, p)) for p in self.waypoints))

@@ -300,6 +300,14 @@ class GaussianObstacle:
         return _truncation_radius(abs(self.height), self.beta, tol)
 
 
+def require_positive(term, *names: str) -> None:
+    """ValueError naming the first of ``names`` that is not > 0 (NaN included)."""
+    for name in names:
+        v = getattr(term, name)
+        if not v > 0:
+            raise ValueError(f"{type(term).__name__}.{name} = {v!r}: must be > 0")
+
+
 def barrier_profile(r, R: float, w: float, k: float):
     """(V, dV/dr) of the keep-out profile k (1/(r − R) − 1/w)² on R < r < R + w, 0 beyond.
 
@@ -337,10 +345,7 @@ class BarrierObstacle:
     kind: ClassVar[str] = "barrier"
 
     def __post_init__(self) -> None:
-        for name in ("radius", "width", "strength"):
-            v = getattr(self, name)
-            if not v > 0:
-                raise ValueError(f"BarrierObstacle.{name} = {v!r}: must be > 0")
+        require_positive(self, "radius", "width", "strength")
 
     @property
     def eps(self) -> float:

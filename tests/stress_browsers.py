@@ -70,6 +70,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--placers", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=100)
+    ap.add_argument("--fps", type=float, default=40.0, help="the server's target frame rate")
     ap.add_argument("--nice", type=int, default=0,
                     help="run the browsers at this nice value (the server keeps its share of "
                     "the CPU, as when the browsers are on other machines)")  # fmt: skip
@@ -81,7 +82,7 @@ def main() -> int:
 
     collect = Collect()
     logging.getLogger().addHandler(collect)
-    app = start(BUILTINS[DEFAULT], port=0, resolution=64)
+    app = start(BUILTINS[DEFAULT], port=0, resolution=64, fps=args.fps)
     url = f"http://127.0.0.1:{app.port}/"
     ok = True
     try:

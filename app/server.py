@@ -61,11 +61,17 @@ class App:
         return self.server.get_port()
 
     def stop(self) -> None:
+        self.state.cancel_basins()  # a basin map being computed in its own process
         self.stop_event.set()
         self.thread.join(timeout=5)
         if self.autosave_thread is not None:
             self.autosave_thread.join(timeout=5)
         self.server.stop()
+
+
+FPS = 50.0
+"""The animation's target frame rate: a 20 ms period leaves room under 30 Hz for the moments
+the machine is busy (measured with 10 browsers on the same 2 cores; README)."""
 
 
 def build(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, *,
@@ -92,7 +98,7 @@ def start(
     host: str = "127.0.0.1",
     port: int = 8080,
     *,
-    fps: float = 40.0,
+    fps: float = FPS,
     resolution: int = 128,
     save_dir=None,
     autosave: Path | None = None,

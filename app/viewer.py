@@ -1289,7 +1289,7 @@ class Viewer:
         self.plot_energy.data = (t, rows[:, 7], rows[:, 8])
 
     # -- the loop --------------------------------------------------------------------------------
-    def run(self, stop: threading.Event, fps: float = 40.0) -> None:
+    def run(self, stop: threading.Event, fps: float = 50.0) -> None:
         """Advance the simulation and draw, paced so that viser's send thread is never starved."""
         period = 1.0 / fps
         last = time.perf_counter()

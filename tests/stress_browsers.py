@@ -70,7 +70,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--placers", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=100)
-    ap.add_argument("--fps", type=float, default=40.0, help="the server's target frame rate")
+    ap.add_argument("--fps", type=float, default=50.0, help="the server's target frame rate")
     ap.add_argument("--nice", type=int, default=0,
                     help="run the browsers at this nice value (the server keeps its share of "
                     "the CPU, as when the browsers are on other machines)")  # fmt: skip

@@ -101,3 +101,17 @@ def test_app_computes_a_basin_map_in_the_background():
         st.start_basins(5000, 5.0)
     st.add_obstacle(0.0, 0.0)
     assert not st.basin_current  # the map is kept, and marked as older than the scenario
+
+
+def test_a_running_basin_map_can_be_cancelled():
+    from app.state import AppState
+
+    st = AppState(BUILTINS["line"], resolution=64)
+    st.start_basins(200, 300.0)  # minutes of work
+    job = st._basin_job
+    st.cancel_basins()
+    deadline = time.time() + 10
+    while job.running and time.time() < deadline:
+        time.sleep(0.05)
+    assert not job.running and st.basin is None
+    assert "cancelled" in st.basin_status

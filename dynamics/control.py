@@ -16,6 +16,7 @@ Two routes to the same torques:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -63,7 +64,7 @@ def disk_torques(
     K_star: float,
     a: float,
     saturation="componentwise",
-    heading: HeadingPotential | None = None,
+    heading: HeadingLaw | None = None,
 ):
     """(τ_θ, τ_φ) of eqs. (6.3.1)-(6.3.2) with F_d = a(θ̇ dθ + φ̇ dφ) and τ* of (6.4.2).
 
@@ -89,7 +90,7 @@ def virtual_force(
     K_star: float,
     a: float,
     saturation="componentwise",
-    heading: HeadingPotential | None = None,
+    heading: HeadingLaw | None = None,
 ):
     """The virtual covector −dV* + F_d + F* on Q at one state (n,).
 
@@ -121,6 +122,20 @@ def matched_torques(vehicle, q, F_virtual):
     M = P_D @ np.linalg.solve(G, vehicle.input_matrix())
     target = P_D @ np.linalg.solve(G, np.asarray(F_virtual, dtype=float))
     return np.linalg.solve(M.T @ G @ M, M.T @ G @ target)
+
+
+class HeadingLaw(Protocol):
+    """A virtual torque on the heading that takes the place of τ* of (6.4.2)."""
+
+    def torque(self, q: NDArray, qdot: NDArray) -> NDArray | float: ...
+
+    def torque_at(
+        self, x: float, y: float, theta: float, speed: float, theta_dot: float
+    ) -> float: ...
+
+
+Frame = Callable[[float, float], tuple[float, float, float, float, bool]]
+"""(x, y) -> (t_x, t_y, κ, n, directed) at the closest point of a path."""
 
 
 @dataclass(frozen=True)
@@ -155,12 +170,12 @@ class PathHeading:
     directed); undirected (a path's end point) means the heading may face either way.
     """
 
-    frame: object
+    frame: Frame
     K_theta: float = 100.0
     b: float = 14.0
     k_n: float = 2.0
     a: float = 2.0
-    frames: object = None
+    frames: Callable[..., tuple] | None = None
     """The same as ``frame`` for arrays of points (optional: batches use it, else loop)."""
 
     def torque_at(self, x: float, y: float, theta: float, speed: float, theta_dot: float) -> float:
@@ -174,6 +189,7 @@ class PathHeading:
 
     def torque_batch(self, x, y, theta, speed, theta_dot):
         """:meth:`torque_at` for arrays (needs ``frames``)."""
+        assert self.frames is not None, "PathHeading.torque_batch needs frames"
         tx, ty, kappa, n, directed = self.frames(x, y)
         error = theta - (np.arctan2(ty, tx) - np.arctan(self.k_n * n))
         error = np.where(directed, error, (error + np.pi / 2) % np.pi - np.pi / 2)
@@ -186,8 +202,9 @@ class PathHeading:
         if q.ndim > 1 and self.frames is not None:
             th = q[..., 2]
             v = qdot[..., 0] * np.cos(th) + qdot[..., 1] * np.sin(th)
-            out = self.torque_batch(q[..., 0].ravel(), q[..., 1].ravel(), th.ravel(), v.ravel(),
-                                    qdot[..., 2].ravel())  # fmt: skip
+            out = self.torque_batch(
+                q[..., 0].ravel(), q[..., 1].ravel(), th.ravel(), v.ravel(), qdot[..., 2].ravel()
+            )
             return out.reshape(q.shape[:-1])
         if q.ndim == 1:
             v = qdot[0] * math.cos(q[2]) + qdot[1] * math.sin(q[2])
@@ -229,7 +246,7 @@ class VirtualSurfaceController:
     surface: SurfaceLike
     gains: Gains
     method: str | None = None
-    heading: HeadingPotential | PathHeading | None = None
+    heading: HeadingLaw | None = None
 
     @property
     def resolved_method(self) -> str:

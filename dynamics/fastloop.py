@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from dynamics.control import Gains, HeadingPotential
+from dynamics.control import Gains, HeadingLaw
 from dynamics.vehicles import RollingDisk
 
 GradientAt = Callable[[float, float], tuple[float, float]]
@@ -26,7 +26,7 @@ class DiskLoop:
         disk: RollingDisk,
         gradient_at: GradientAt,
         gains: Gains,
-        heading: HeadingPotential | None = None,
+        heading: HeadingLaw | None = None,
     ):
         self.rho = disk.rho
         self.J_spin = disk.J_spin

@@ -44,9 +44,15 @@ class Fleet:
     ``radius``, ``width`` and ``strength``.
     """
 
-    def __init__(self, members: Sequence, barriers: Callable, movers: Sequence = (),
-                 separation: Separation = Separation(), dt: float = LIVE_DT,
-                 t: float = 0.0):  # fmt: skip
+    def __init__(
+        self,
+        members: Sequence,
+        barriers: Callable,
+        movers: Sequence = (),
+        separation: Separation = Separation(),
+        dt: float = LIVE_DT,
+        t: float = 0.0,
+    ):
         self.movers = tuple(movers)
         self.separation = separation
         self.dt = float(dt)

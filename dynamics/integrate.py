@@ -123,8 +123,12 @@ def solve(
     def guarded(t, y):
         count[0] += 1
         if count[0] > max_evaluations:
-            raise BlowUpError(t, y, f"integrator failed: more than {max_evaluations} evaluations "
-                              "(a discontinuous right-hand side?)")  # fmt: skip
+            raise BlowUpError(
+                t,
+                y,
+                f"integrator failed: more than {max_evaluations} evaluations "
+                "(a discontinuous right-hand side?)",
+            )
         _check(t, y, max_abs)
         dy = f(t, y)
         if not np.all(np.isfinite(dy)):

@@ -25,13 +25,15 @@ from dynamics.integrate import (
     solve,
     vehicle_rhs,
 )
+from dynamics.strategies import Strategy
+from dynamics.vehicles import Vehicle
 
 
 @dataclass(frozen=True)
 class Trajectory:
     """A sampled closed-loop run."""
 
-    vehicle: object
+    vehicle: Vehicle
     t: NDArray
     """Sample times (N,), exactly k·dt."""
     y: NDArray
@@ -140,8 +142,14 @@ def simulate(
     )
 
 
-def simulate_fixed(vehicle, strategy, y0: NDArray, t_end: float = 20.0,
-                   sample_dt: float = 0.01, max_dt: float = 0.005) -> Trajectory:  # fmt: skip
+def simulate_fixed(
+    vehicle,
+    strategy,
+    y0: NDArray,
+    t_end: float = 20.0,
+    sample_dt: float = 0.01,
+    max_dt: float = 0.005,
+) -> Trajectory:
     """The same run by fixed RK4 steps (the live integrator), sampled at t = k·sample_dt.
 
     For right-hand sides the adaptive integrator cannot step across, such as the closest-point
@@ -156,8 +164,14 @@ def simulate_fixed(vehicle, strategy, y0: NDArray, t_end: float = 20.0,
         ys.append(st.y.copy())
         taus.append(st.torques())
         phases.append(st.phase)
-    return Trajectory(vehicle, np.arange(n_samples) * sample_dt, np.array(ys), np.array(taus),
-                      np.array(phases), tuple(st.switches))  # fmt: skip
+    return Trajectory(
+        vehicle,
+        np.arange(n_samples) * sample_dt,
+        np.array(ys),
+        np.array(taus),
+        np.array(phases),
+        tuple(st.switches),
+    )
 
 
 LIVE_DT = 0.01
@@ -175,10 +189,10 @@ class Stepper:
     non-finite or past ``MAX_ABS`` raises :class:`BlowUpError` and leaves the state as it was.
     """
 
-    vehicle: object
-    strategy: object
+    vehicle: Vehicle
+    strategy: Strategy
     y: NDArray
-    dt: float = 0.005
+    dt: float = LIVE_DT
     t: float = 0.0
     phase: int = 0
     switches: list = field(default_factory=list)

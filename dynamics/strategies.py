@@ -9,12 +9,13 @@ after every step.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.control import Gains, HeadingPotential, SurfaceLike
+from dynamics.control import Gains, HeadingLaw, SurfaceLike
 
 
 @dataclass(frozen=True)
@@ -24,10 +25,21 @@ class Phase:
     name: str
     surface: SurfaceLike
     gains: Gains
-    heading: HeadingPotential | None = None
+    heading: HeadingLaw | None = None
 
 
 SwitchFunction = Callable[[NDArray, NDArray], float]
+
+
+class Strategy(Protocol):
+    """A sequence of phases and, for each but the last, the function whose rise ends it."""
+
+    name: str
+
+    @property
+    def phases(self) -> tuple[Phase, ...]: ...
+
+    def switch_function(self, phase: int) -> SwitchFunction | None: ...
 
 
 @dataclass(frozen=True)
@@ -36,7 +48,7 @@ class Descent:
 
     surface: SurfaceLike
     gains: Gains
-    heading: object = None
+    heading: HeadingLaw | None = None
     """A heading law that replaces τ* of (6.4.2) (e.g. a PathHeading); None for the report's."""
 
     name = "descent"
@@ -151,8 +163,6 @@ class Park:
 
 def with_terms(strategy, *terms):
     """The same strategy with ``terms`` added to the surface of every phase."""
-    from dataclasses import fields, replace
-
     if isinstance(strategy, Descent):
         return replace(strategy, surface=strategy.surface.with_terms(*terms))
     changes = {

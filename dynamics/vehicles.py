@@ -11,10 +11,42 @@ leading axes are a batch.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields
+from typing import ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+
+
+class Vehicle(Protocol):
+    """What the engine, the controller and the app need of a vehicle (either of chapter 5's)."""
+
+    name: ClassVar[str]
+    coordinates: ClassVar[tuple[str, ...]]
+    actuated: ClassVar[tuple[int, ...]]
+    group: ClassVar[tuple[int, ...]]
+    base: ClassVar[tuple[int, ...]]
+    report_rank_claim: ClassVar[int]
+    torque_names: ClassVar[tuple[str, ...]]
+    rho: float
+
+    @property
+    def n(self) -> int: ...
+
+    def metric(self, q: NDArray) -> NDArray: ...
+
+    def constraints(self, q: NDArray) -> NDArray: ...
+
+    def input_matrix(self) -> NDArray: ...
+
+    def vector_fields(self) -> dict[str, Callable[[NDArray], NDArray]]: ...
+
+    def connection(self, q: NDArray) -> NDArray: ...
+
+    def left_translation(self, q: NDArray) -> NDArray: ...
+
+    def accelerations(self, q: NDArray, qdot: NDArray, tau: NDArray) -> NDArray: ...
 
 
 def _positive(obj) -> None:
@@ -53,6 +85,8 @@ class RollingDisk:
     J_roll: float = 1.0
 
     name = "rolling disk"
+    torque_names = ("tau_theta", "tau_phi")
+    """The inputs, in the order of ``input_matrix``'s columns: the spin and rolling torques."""
     report_rank_claim = 4
     """Bracket rank the report states (end of Example 5.2.2)."""
     coordinates = ("x", "y", "theta", "phi")
@@ -157,6 +191,8 @@ class TwoWheeledRobot:
     d: float = 1.0
 
     name = "two-wheeled robot"
+    torque_names = ("tau_R", "tau_L")
+    """The inputs, in the order of ``input_matrix``'s columns: the right and left wheels'."""
     report_rank_claim = 5
     """Bracket rank the report states (end of Example 5.2.4); the true rank is 4 (ERRATA)."""
     coordinates = ("x", "y", "theta", "psi_R", "psi_L")
@@ -253,5 +289,21 @@ class TwoWheeledRobot:
         return q[..., 2] - self.rho / self.d * (q[..., 3] - q[..., 4])
 
 
-VEHICLES = {"disk": RollingDisk, "robot": TwoWheeledRobot}
+def lift(vehicle: Vehicle, q: NDArray, base_rates: NDArray) -> NDArray:
+    """q̇ in D from the rates of the base variables: the group part is −T_e L_g A(x) ẋ.
+
+    The principal-bundle split of Example 5.3.9 (the disk) and 5.3.10 (the robot): the base
+    rates ẋ determine the whole velocity through the local connection A.
+    """
+    base_rates = np.asarray(base_rates, dtype=float)
+    qdot = np.zeros(vehicle.n)
+    qdot[list(vehicle.group)] = -vehicle.left_translation(q) @ vehicle.connection(q) @ base_rates
+    qdot[list(vehicle.base)] = base_rates
+    return qdot
+
+
+VEHICLES: dict[str, type[RollingDisk] | type[TwoWheeledRobot]] = {
+    "disk": RollingDisk,
+    "robot": TwoWheeledRobot,
+}
 """Vehicle kinds by the short name used in scenario files and on the command line."""

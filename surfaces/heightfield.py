@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
@@ -95,6 +95,20 @@ def _bumps(obstacles, xs: NDArray, ys: NDArray, tol: float, counts=None) -> NDAr
     ey, dey = _factors(np.array([o.y_o for o in obs], dtype=float), beta, R, ys)
     ay = (amp[:, None] * ey).T  # (ny, K)
     return np.stack([ay @ ex, ay @ dex, (amp[:, None] * dey).T @ ex])
+
+
+def bilinear(g: Grid, V: NDArray, x: ArrayLike, y: ArrayLike) -> NDArray:
+    """Bilinear interpolation of the grid array V at points; points outside are clamped."""
+    fx = np.clip((np.asarray(x, dtype=float) - g.x_min) / g.dx, 0, g.nx - 1 - 1e-9)
+    fy = np.clip((np.asarray(y, dtype=float) - g.y_min) / g.dy, 0, g.ny - 1 - 1e-9)
+    j, i = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    tx, ty = fx - j, fy - i
+    return (
+        V[i, j] * (1 - tx) * (1 - ty)
+        + V[i, j + 1] * tx * (1 - ty)
+        + V[i + 1, j] * (1 - tx) * ty
+        + V[i + 1, j + 1] * tx * ty
+    )
 
 
 class HeightField:
@@ -213,24 +227,18 @@ class HeightField:
         return self._base[0] + self._obs[0]
 
     @property
+    def obstacles_V(self) -> NDArray:
+        """The Gaussian obstacles' part of V on the grid (the rest is the base terms')."""
+        return self._obs[0]
+
+    @property
     def gradient(self) -> tuple[NDArray, NDArray]:
         return self._base[1] + self._obs[1], self._base[2] + self._obs[2]
 
     def sample(self, x: NDArray, y: NDArray, V: NDArray | None = None) -> NDArray:
         """Bilinear interpolation of V (or of the given grid array) at points; points outside
         are clamped to the edge."""
-        g = self.grid
-        fx = np.clip((np.asarray(x, dtype=float) - g.x_min) / g.dx, 0, g.nx - 1 - 1e-9)
-        fy = np.clip((np.asarray(y, dtype=float) - g.y_min) / g.dy, 0, g.ny - 1 - 1e-9)
-        j, i = np.floor(fx).astype(int), np.floor(fy).astype(int)
-        tx, ty = fx - j, fy - i
-        V = self.V if V is None else V
-        return (
-            V[i, j] * (1 - tx) * (1 - ty)
-            + V[i, j + 1] * tx * (1 - ty)
-            + V[i + 1, j] * (1 - tx) * ty
-            + V[i + 1, j + 1] * tx * ty
-        )
+        return bilinear(self.grid, self.V if V is None else V, x, y)
 
     # -- meshes -----------------------------------------------------------------------------
     def faces(self) -> NDArray:

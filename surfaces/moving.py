@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from surfaces.terms import _curve, _xy, barrier_profile, require_positive
+from surfaces.terms import as_xy, barrier_profile, require_positive, shared_curve
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class Mover:
         """Where the centre is at time t."""
         if not self.waypoints:
             return self.x_o + self.v_x * t, self.y_o + self.v_y * t
-        curve = _curve(self.waypoints, self.closed)
+        curve = shared_curve(self.waypoints, self.closed)
         length = curve.length
         s = self.speed * t
         if self.closed:
@@ -86,27 +86,34 @@ class MovingBarriers:
         self._lists = self._as_lists()
 
     def _as_lists(self):
-        return (self.centres[:, 0].tolist(), self.centres[:, 1].tolist(), self.radius.tolist(),
-                self.width.tolist(), self.strength.tolist())  # fmt: skip
+        return (
+            self.centres[:, 0].tolist(),
+            self.centres[:, 1].tolist(),
+            self.radius.tolist(),
+            self.width.tolist(),
+            self.strength.tolist(),
+        )
 
     def set(self, centres: NDArray) -> None:
         self.centres = np.asarray(centres, dtype=float).reshape(len(self.radius), 2)
         self._lists = self._as_lists()
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         out = np.zeros(np.broadcast(x, y).shape)
-        for (cx, cy), R, w, k in zip(self.centres, self.radius, self.width, self.strength,
-                                     strict=True):  # fmt: skip
+        for (cx, cy), R, w, k in zip(
+            self.centres, self.radius, self.width, self.strength, strict=True
+        ):
             out = out + barrier_profile(np.hypot(x - cx, y - cy), R, w, k)[0]
         return out
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         gx = np.zeros(np.broadcast(x, y).shape)
         gy = np.zeros_like(gx)
-        for (cx, cy), R, w, k in zip(self.centres, self.radius, self.width, self.strength,
-                                     strict=True):  # fmt: skip
+        for (cx, cy), R, w, k in zip(
+            self.centres, self.radius, self.width, self.strength, strict=True
+        ):
             dx, dy = x - cx, y - cy
             r = np.hypot(dx, dy)
             dV = barrier_profile(r, R, w, k)[1]

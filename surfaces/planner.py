@@ -21,7 +21,7 @@ def _blocked(X, Y, disks, margin):
     return mask
 
 
-def _segment_clear(p, q, disks, margin) -> bool:
+def segment_clear(p, q, disks, margin) -> bool:
     p, q = np.asarray(p, float), np.asarray(q, float)
     d = q - p
     L2 = float(d @ d)
@@ -33,8 +33,9 @@ def _segment_clear(p, q, disks, margin) -> bool:
     return True
 
 
-def plan_route(start, goal, disks, margins=(1.3, 0.9, 0.6, 0.35), cell: float = 0.25,
-               pad: float = 6.0) -> NDArray | None:  # fmt: skip
+def plan_route(
+    start, goal, disks, margins=(1.3, 0.9, 0.6, 0.35), cell: float = 0.25, pad: float = 6.0
+) -> NDArray | None:
     """Waypoints from ``start`` to ``goal`` that keep ``margin`` outside every disk (x, y, r).
 
     Tries the margins in order (widest first) and returns the first route found, as an (N, 2)
@@ -42,7 +43,7 @@ def plan_route(start, goal, disks, margins=(1.3, 0.9, 0.6, 0.35), cell: float = 
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     for margin in margins:
-        if _segment_clear(start, goal, disks, margin):
+        if segment_clear(start, goal, disks, margin):
             return np.array([start, goal])
         route = _astar(start, goal, disks, margin, cell, pad)
         if route is not None:
@@ -96,7 +97,7 @@ def _astar(start, goal, disks, margin, cell, pad):
     k = 0
     while k < len(pts) - 1:
         j = len(pts) - 1
-        while j > k + 1 and not _segment_clear(pts[k], pts[j], disks, margin):
+        while j > k + 1 and not segment_clear(pts[k], pts[j], disks, margin):
             j -= 1
         out.append(pts[j])
         k = j

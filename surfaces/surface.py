@@ -27,8 +27,9 @@ class ObstacleIndex:
     def __init__(self, obstacles: Iterable[GaussianObstacle], tol: float = TRUNCATION_TOL):
         obs = list(obstacles)
         self.count = len(obs)
-        cols = np.array([(o.x_o, o.y_o, o.weight * o.alpha, o.beta) for o in obs],
-                        dtype=float).reshape(-1, 4)  # fmt: skip
+        cols = np.array(
+            [(o.x_o, o.y_o, o.weight * o.alpha, o.beta) for o in obs], dtype=float
+        ).reshape(-1, 4)
         self.xo, self.yo, self.beta = cols[:, 0].copy(), cols[:, 1].copy(), cols[:, 3].copy()
         self.amp = 0.5 * cols[:, 2]
         # truncation radii: one computation per distinct (height, β), most obstacles share them

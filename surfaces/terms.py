@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 from surfaces.curve import Curve
 
 
-def _xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+def as_xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+    """x and y as float arrays broadcast to one shape."""
     return np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
 
 
@@ -57,11 +58,11 @@ class GoalBowl:
         return w * d * d * (root - 1.0), w / root, -w / (d * d * root**3)
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         return self._scale((x - self.x_f) ** 2 + (y - self.y_f) ** 2)[0]
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         dx, dy = x - self.x_f, y - self.y_f
         k = self._scale(dx * dx + dy * dy)[1]
         return k * dx, k * dy
@@ -75,7 +76,7 @@ class GoalBowl:
         return k * dx, k * dy
 
     def hessian(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         dx, dy = x - self.x_f, y - self.y_f
         _, k, dk = self._scale(dx * dx + dy * dy)
         return k + dk * dx * dx, dk * dx * dy, k + dk * dy * dy
@@ -106,7 +107,7 @@ class LineTrough:
             raise ValueError(f"LineTrough.max_slope = {self.max_slope!r}: must be >= 0")
 
     def signed_distance(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         return (y - self.y_f) * math.cos(self.beta) - (x - self.x_f) * math.sin(self.beta)
 
     def _profile(self, n):
@@ -162,20 +163,21 @@ class PathTrough:
         if self.shape not in self.SHAPES:
             raise ValueError(f"PathTrough.shape = {self.shape!r}: must be one of {self.SHAPES}")
 
-    def _f(self, x):
+    def centre_line(self, x):
+        """The centre line y = f(x) with f' and f'' (PT-1: a line; PT-2: a sine)."""
         if self.shape == "line":
             return self.y0 + 0.0 * x, 0.0 * x, 0.0 * x
         k, A = self.wavenumber, self.amplitude
         return self.y0 + A * np.sin(k * x), A * k * np.cos(k * x), -A * k * k * np.sin(k * x)
 
     def value(self, x, y):
-        x, y = _xy(x, y)
-        f, _, _ = self._f(x)
+        x, y = as_xy(x, y)
+        f, _, _ = self.centre_line(x)
         return 0.5 * self.weight * (y - f) ** 2
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
-        f, fp, _ = self._f(x)
+        x, y = as_xy(x, y)
+        f, fp, _ = self.centre_line(x)
         e = y - f
         return -self.weight * e * fp, self.weight * e
 
@@ -187,8 +189,8 @@ class PathTrough:
         return -self.weight * e * A * k * math.cos(k * x), self.weight * e
 
     def hessian(self, x, y):
-        x, y = _xy(x, y)
-        f, fp, fpp = self._f(x)
+        x, y = as_xy(x, y)
+        f, fp, fpp = self.centre_line(x)
         e, w = y - f, self.weight
         return w * (fp * fp - e * fpp), -w * fp, w * np.ones_like(x)
 
@@ -207,11 +209,11 @@ class Drive:
     kind: ClassVar[str] = "drive"
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         return -self.weight * self.c * (x * math.cos(self.gamma) + y * math.sin(self.gamma))
 
     def gradient(self, x, y):
-        x, _ = _xy(x, y)
+        x, _ = as_xy(x, y)
         gx, gy = self.gradient_at(0.0, 0.0)
         return np.full_like(x, gx), np.full_like(x, gy)
 
@@ -220,7 +222,7 @@ class Drive:
         return -k * math.cos(self.gamma), -k * math.sin(self.gamma)
 
     def hessian(self, x, y):
-        x, _ = _xy(x, y)
+        x, _ = as_xy(x, y)
         z = np.zeros_like(x)
         return z, z, z
 
@@ -261,12 +263,12 @@ class GaussianObstacle:
             raise ValueError(f"GaussianObstacle.beta = {self.beta!r}: must be > 0")
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         r2 = (x - self.x_o) ** 2 + (y - self.y_o) ** 2
         return 0.5 * self.weight * self.alpha * np.exp(-r2 / self.beta)
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         dx, dy = x - self.x_o, y - self.y_o
         g = -(self.weight * self.alpha / self.beta) * np.exp(-(dx * dx + dy * dy) / self.beta)
         return g * dx, g * dy
@@ -277,7 +279,7 @@ class GaussianObstacle:
         return g * dx, g * dy
 
     def hessian(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         dx, dy, b = x - self.x_o, y - self.y_o, self.beta
         e = (self.weight * self.alpha / b) * np.exp(-(dx * dx + dy * dy) / b)
         return e * (2 * dx * dx / b - 1), e * 2 * dx * dy / b, e * (2 * dy * dy / b - 1)
@@ -356,11 +358,11 @@ class BarrierObstacle:
         return barrier_profile(r, self.radius, self.width, self.strength)
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         return self.profile(np.hypot(x - self.x_o, y - self.y_o))[0]
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         dx, dy = x - self.x_o, y - self.y_o
         r = np.hypot(dx, dy)
         dV = self.profile(r)[1]
@@ -384,7 +386,7 @@ class BarrierObstacle:
 
 
 @lru_cache(maxsize=64)
-def _curve(waypoints: tuple[tuple[float, float], ...], closed: bool) -> Curve:
+def shared_curve(waypoints: tuple[tuple[float, float], ...], closed: bool) -> Curve:
     """One curve per distinct path, shared by the path's trough and drive terms."""
     return Curve(np.array(waypoints, dtype=float), closed=closed)
 
@@ -403,7 +405,7 @@ class _CurveTerm:
 
     @property
     def curve(self) -> Curve:
-        return _curve(self.waypoints, self.closed)
+        return shared_curve(self.waypoints, self.closed)
 
 
 @dataclass(frozen=True)
@@ -417,12 +419,12 @@ class CurveTrough(_CurveTerm):
     kind: ClassVar[str] = "curve"
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         cp = self.curve.closest(x, y)
         return 0.5 * self.weight * ((x - cp.x) ** 2 + (y - cp.y) ** 2)
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         cp = self.curve.closest(x, y)
         return self.weight * (x - cp.x), self.weight * (y - cp.y)
 
@@ -447,11 +449,11 @@ class CurveDrive(_CurveTerm):
     kind: ClassVar[str] = "curve_drive"
 
     def value(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         return -self.weight * self.c * self.curve.closest(x, y).s
 
     def gradient(self, x, y):
-        x, y = _xy(x, y)
+        x, y = as_xy(x, y)
         cp = self.curve.closest(x, y)
         k = -self.weight * self.c * cp.arc_gradient_scale
         return k * cp.tx, k * cp.ty

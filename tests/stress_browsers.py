@@ -27,8 +27,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.builtins import BUILTINS, DEFAULT
-from app.server import start
+from app.live.server import start
+from app.scenario.builtins import BUILTINS, DEFAULT
 from tests.conftest import BROWSER_ARGS, CHROMIUM
 
 
@@ -71,9 +71,13 @@ def main() -> int:
     ap.add_argument("--placers", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=100)
     ap.add_argument("--fps", type=float, default=50.0, help="the server's target frame rate")
-    ap.add_argument("--nice", type=int, default=0,
-                    help="run the browsers at this nice value (the server keeps its share of "
-                    "the CPU, as when the browsers are on other machines)")  # fmt: skip
+    ap.add_argument(
+        "--nice",
+        type=int,
+        default=0,
+        help="run the browsers at this nice value (the server keeps its share of "
+        "the CPU, as when the browsers are on other machines)",
+    )
     args = ap.parse_args()
     if CHROMIUM is None:
         print("needs Debian's chromium (apt-get install -y chromium)")
@@ -114,9 +118,9 @@ def main() -> int:
             # whose rays hit it (the same projection as tests/test_browser.py)
             from tests.test_browser import canvas_box, pixel_ray
 
-            g = app.state.grid
+            g = app.state.display.grid
             cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
-            cz = float(app.state.display_z(app.state.display_surface().value(cx, cy)))
+            cz = float(app.state.display.display_z(app.state.display_surface().value(cx, cy)))
             targets = []
             for j, pg in enumerate(pages[: args.placers]):
                 cam = app.server.get_clients()[clients[j]].camera
@@ -143,7 +147,7 @@ def main() -> int:
             t0 = time.time()
             while time.time() - t0 < args.seconds:
                 for j, pg in enumerate(pages[: args.placers]):
-                    pg.mouse.click(*targets[j][(k + 3 * j) % len(targets[j])])  # fmt: skip
+                    pg.mouse.click(*targets[j][(k + 3 * j) % len(targets[j])])
                     clicks += 1
                 k += 1
                 time.sleep(max(0.0, t0 + k - time.time()))  # one click per placer per second
@@ -156,10 +160,14 @@ def main() -> int:
                 text = pg.get_by_text(re.compile(r"\d+ obstacles\.")).inner_text(timeout=120_000)
                 shown.append(int(text.split()[0].strip("*")))
             p50, p95 = np.percentile(intervals, [50, 95])
-            print(f"{len(pages)} browsers ({n_clients} clients on the server) for {args.seconds:g} s, "
-                  f"{args.placers} placing: {clicks} clicks, server has {server_count} obstacles")  # fmt: skip
-            print(f"frame interval: median {p50:.1f} ms, p95 {p95:.1f} ms "
-                  f"({1000 / p95:.1f} Hz at p95); target p95 <= 33.3 ms")  # fmt: skip
+            print(
+                f"{len(pages)} browsers ({n_clients} clients on the server) for {args.seconds:g} s, "
+                f"{args.placers} placing: {clicks} clicks, server has {server_count} obstacles"
+            )
+            print(
+                f"frame interval: median {p50:.1f} ms, p95 {p95:.1f} ms "
+                f"({1000 / p95:.1f} Hz at p95); target p95 <= 33.3 ms"
+            )
             print(f"obstacle counts shown by the browsers: {sorted(set(shown))}")
             ok &= p95 <= 1000 / 30 and set(shown) == {server_count}
             for pg in pages:
@@ -175,8 +183,10 @@ def main() -> int:
                 ctx.close()
             time.sleep(3.0)
             threads1, rss1 = threading.active_count(), rss_mb()
-            print(f"{args.cycles} connect/disconnect cycles: threads {threads0} -> {threads1}, "
-                  f"resident memory {rss0:.1f} -> {rss1:.1f} MB")  # fmt: skip
+            print(
+                f"{args.cycles} connect/disconnect cycles: threads {threads0} -> {threads1}, "
+                f"resident memory {rss0:.1f} -> {rss1:.1f} MB"
+            )
             ok &= threads1 <= threads0 + 2 and rss1 - rss0 < 50
             browser.close()
     finally:

@@ -17,8 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.builtins import BUILTINS
-from app.server import start
+from app.live.server import start
+from app.scenario.builtins import BUILTINS
 from tests.stress_browsers import rss_mb
 
 
@@ -46,8 +46,10 @@ def main() -> int:
     base = next((s for s in samples if s[0] >= 60.0), samples[0])
     growth = samples[-1][1] - base[1]
     threads = samples[-1][2] - base[2]
-    print(f"{args.sim_seconds:g} s simulated in {wall:.0f} s of wall time; memory growth after the "
-          f"first minute {growth:+.1f} MB, threads {threads:+d}")  # fmt: skip
+    print(
+        f"{args.sim_seconds:g} s simulated in {wall:.0f} s of wall time; memory growth after the "
+        f"first minute {growth:+.1f} MB, threads {threads:+d}"
+    )
     ok = growth <= 20 and threads <= 0
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1

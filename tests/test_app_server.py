@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import viser
 
-from app.builtins import BUILTINS, DEFAULT
-from app.server import start
+from app.live.server import start
+from app.scenario.builtins import BUILTINS, DEFAULT
 from tests.conftest import wait_for as _wait_for
 
 
@@ -45,18 +45,18 @@ def test_the_loop_runs_the_simulation_and_renders(app):
 
 def test_gui_inputs_drive_the_state(app):
     v = app.viewer
-    v.speed.value = 3.0  # what a browser's slider change does, through viser's own handle
+    v.run_panel.speed.value = 3.0  # what a browser's slider change does, through viser's own handle
     assert app.state.speed == 3.0
-    v.gain_sliders[(None, "K_star")].value = 2.5
+    v.vehicle_panel.gain_sliders[(None, "K_star")].value = 2.5
     assert app.state.scenario.strategy.gains.K_star == 2.5
     assert app.state.stepper.controller.gains.K_star == 2.5
 
 
 def test_out_of_range_gui_value_is_refused_and_reverted(app):
     v = app.viewer
-    v.speed.value = 55.0
+    v.run_panel.speed.value = 55.0
     assert app.state.speed == 1.0
-    assert wait_for(lambda: v.speed.value == 1.0)
+    assert wait_for(lambda: v.run_panel.speed.value == 1.0)
 
 
 def click_event(app, origin, direction):
@@ -73,47 +73,50 @@ def click_event(app, origin, direction):
 def test_a_click_places_an_obstacle_under_the_cursor_on_the_surface(app):
     st = app.state
     x, y = 3.0, 1.0
-    z = float(st.display_z(st.scenario.surface().value(x, y)))
+    z = float(st.display.display_z(st.scenario.surface().value(x, y)))
     target = np.array([x, y, z])
     origin = target + np.array([-10.0, -25.0, 30.0])  # oblique: a flat-plane hit would miss by far
     n0 = len(st.obstacles())
-    glb0 = app.viewer.mesh.glb_data
-    app.viewer._on_click(click_event(app, origin, target - origin))
+    glb0 = app.viewer.mesh.handle.glb_data
+    app.viewer.clicks.on_click(click_event(app, origin, target - origin))
     obs = st.obstacles()
     assert len(obs) == n0 + 1
     o = obs[-1][1]
     assert np.hypot(o.x_o - x, o.y_o - y) < 0.05
-    assert wait_for(lambda: app.viewer.mesh.glb_data != glb0)
+    assert wait_for(lambda: app.viewer.mesh.handle.glb_data != glb0)
 
 
 def test_click_modes_remove_and_set_start(app):
     st = app.state
     v = app.viewer
     oid, o = st.obstacles()[0]
-    z = float(st.display_z(st.scenario.surface().value(o.x_o, o.y_o)))
+    z = float(st.display.display_z(st.scenario.surface().value(o.x_o, o.y_o)))
     down = (0.0, 0.0, -1.0)
-    v.click_mode.value = "remove obstacle"
-    v._on_click(click_event(app, (o.x_o + 0.1, o.y_o, z + 50), down))
+    v.run_panel.click_mode.value = "remove obstacle"
+    v.clicks.on_click(click_event(app, (o.x_o + 0.1, o.y_o, z + 50), down))
     assert oid not in dict(st.obstacles())
-    v.click_mode.value = "set start"
-    v._on_click(click_event(app, (2.0, 1.0, 80.0), down))
+    v.run_panel.click_mode.value = "set start"
+    v.clicks.on_click(click_event(app, (2.0, 1.0, 80.0), down))
     assert dict(st.scenario.start)["x"] == pytest.approx(2.0, abs=1e-6)
     assert st.stepper.t == 0.0
     n = len(st.obstacles())
-    v.click_mode.value = "place obstacle"
-    v._on_click(click_event(app, (0.0, 0.0, 80.0), (0.0, 0.0, 1.0)))  # at the sky: a miss
+    v.run_panel.click_mode.value = "place obstacle"
+    v.clicks.on_click(click_event(app, (0.0, 0.0, 80.0), (0.0, 0.0, 1.0)))  # at the sky: a miss
     assert len(st.obstacles()) == n
 
 
 def test_scenario_switch_rebuilds_the_controls(app):
     v = app.viewer
-    v.builtin.value = "orient-settle"
-    v.load_builtin._impl.value = True
-    for cb in v.load_builtin._impl.update_cb:
-        cb(viser.GuiEvent(client=None, client_id=None, target=v.load_builtin))
+    v.files_panel.builtin.value = "orient-settle"
+    v.files_panel.load_builtin._impl.value = True
+    for cb in v.files_panel.load_builtin._impl.update_cb:
+        cb(viser.GuiEvent(client=None, client_id=None, target=v.files_panel.load_builtin))
     assert app.state.scenario.name == "orient-settle"
     assert wait_for(
-        lambda: (None, "K_star") not in v.gain_sliders and ("orient", "K_star") in v.gain_sliders
+        lambda: (
+            (None, "K_star") not in v.vehicle_panel.gain_sliders
+            and ("orient", "K_star") in v.vehicle_panel.gain_sliders
+        )
     )
 
 
@@ -184,14 +187,14 @@ def test_cli_bad_app_arguments(args, message):
 
 def test_drawing_a_path_by_clicks(app):
     v, st = app.viewer, app.state
-    v.click_mode.value = "draw path"
+    v.run_panel.click_mode.value = "draw path"
     for x, y in ((-10.0, -2.0), (-3.0, 2.0), (4.0, -2.0), (11.0, 1.0)):
-        z = float(st.display_z(st.display_surface().value(x, y)))
-        v._on_click(click_event(app, (x, y, z + 40.0), (0.0, 0.0, -1.0)))
-    assert len(v.drawing) == 4
+        z = float(st.display.display_z(st.display_surface().value(x, y)))
+        v.clicks.on_click(click_event(app, (x, y, z + 40.0), (0.0, 0.0, -1.0)))
+    assert len(v.run_panel.drawing) == 4
     from tests.test_reliability import press
 
-    press(v.path_finish)
+    press(v.run_panel.path_finish)
     curve = next(t for t in st.scenario.terms if t.kind == "curve")
     assert len(curve.waypoints) == 4 and abs(curve.waypoints[0][0] + 10.0) < 1e-6
-    assert v.drawing == []
+    assert v.run_panel.drawing == []

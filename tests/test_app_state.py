@@ -8,8 +8,9 @@ import threading
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS, DEFAULT
-from app.state import AppState, EditError, fit_region
+from app.live.display import fit_region
+from app.live.state import AppState, EditError
+from app.scenario.builtins import BUILTINS, DEFAULT
 from surfaces import Surface
 
 
@@ -30,11 +31,11 @@ def test_default_scenario_has_a_path_obstacles_in_the_way_and_a_goal():
 
 
 def test_adding_an_obstacle_changes_mesh_and_dynamics_at_once(state):
-    before_V = state.heightfield.V.copy()
+    before_V = state.display.heightfield.V.copy()
     before_v = state.surface_version
     oid = state.add_obstacle(2.0, 0.5, alpha=3.0, beta=0.5)
     assert state.surface_version > before_v
-    assert not np.array_equal(state.heightfield.V, before_V)
+    assert not np.array_equal(state.display.heightfield.V, before_V)
     running = state.stepper.controller.surface
     assert any(t.kind == "obstacle" and t.x_o == 2.0 for t in running.terms)
     assert dict(state.obstacles())[oid].alpha == 3.0
@@ -142,15 +143,15 @@ def test_speed_readout_tracks_the_requested_speed(state):
     state.set_speed(2.0)
     for _ in range(20):
         state.advance(1 / 40)
-    assert state.actual_speed() == pytest.approx(2.0, rel=0.05)
+    assert state.sim.actual_speed() == pytest.approx(2.0, rel=0.05)
 
 
 def test_memory_is_bounded_by_ring_buffers(state):
     state.set_speed(10.0)
     for _ in range(3000):
         state.advance(1 / 40)
-    assert len(state.trail.rows()) == state.trail.size
-    assert len(state.history.rows()) == state.history.size
+    assert len(state.sim.trail.rows()) == state.sim.trail.size
+    assert len(state.sim.history.rows()) == state.sim.history.size
 
 
 def test_concurrent_edits_are_never_lost_or_torn(state):
@@ -195,7 +196,7 @@ def test_concurrent_edits_are_never_lost_or_torn(state):
     t.join()
     assert not errors
     assert len(state.obstacles()) == sum(adds) - sum(removes)
-    assert Counter_of(state.heightfield.surface) == Counter_of(state.scenario.surface())
+    assert Counter_of(state.display.heightfield.surface) == Counter_of(state.scenario.surface())
 
 
 def Counter_of(surface: Surface):
@@ -213,11 +214,11 @@ def test_fit_region_contains_start_goal_and_obstacles():
 
 
 def test_display_height_and_ray_hit_agree(state):
-    zs = state.z_scale
+    zs = state.display.z_scale
     x, y = 1.5, 0.7
-    z = float(state.display_z(state.scenario.surface().value(x, y)))
-    hit = state.heightfield.intersect_ray(
-        np.array([x, y, z + 20]), np.array([0, 0, -1.0]), zs, -zs * state.v_ref
+    z = float(state.display.display_z(state.scenario.surface().value(x, y)))
+    hit = state.display.heightfield.intersect_ray(
+        np.array([x, y, z + 20]), np.array([0, 0, -1.0]), zs, -zs * state.display.v_ref
     )
     assert np.hypot(hit[0] - x, hit[1] - y) < 1e-9
     assert abs(hit[2] - z) < 0.05 * max(1.0, abs(z))
@@ -233,30 +234,36 @@ def test_the_mesh_follows_the_phase_in_force():
     assert st.stepper.phase == 2  # approach and turn share a surface; roll adds a trough
     assert st.status.startswith("switched to roll at t =")
     assert st.surface_version > v0
-    assert st.heightfield.surface.base_terms == st.display_surface().base_terms
+    assert st.display.heightfield.surface.base_terms == st.display_surface().base_terms
 
 
-def test_every_editable_number_has_a_range():
-    """Each term's, vehicle's and strategy's numeric fields can be shown and checked in the app."""
+def test_every_editable_field_is_in_the_table_of_fields():
+    """Each term's, vehicle's, strategy's, other vehicle's and mover's field has an entry."""
     from dataclasses import fields
 
-    from app.scenario import OrientSettleSpec, ParkSpec
-    from app.state import RANGES, _range_key
-    from dynamics.vehicles import VEHICLES
-    from surfaces import TERM_KINDS
+    from app.scenario.fields import STRATEGIES, TERMS, VEHICLE_KINDS, field
+    from app.scenario.model import OtherSpec
+    from dynamics.control import Gains
+    from dynamics.fleet import Separation
+    from surfaces.moving import Mover
 
-    for cls in TERM_KINDS.values():
-        term = cls()
-        for f in fields(term):
-            if isinstance(getattr(term, f.name), float):
-                assert _range_key(term, f.name) in RANGES, (cls.kind, f.name)
-    for cls in VEHICLES.values():
+    owners = [
+        *((k, c) for k, c in TERMS.items()),
+        *((k, c) for k, c in VEHICLE_KINDS.items()),
+        *((k, c) for k, c in STRATEGIES.items()),
+        ("others", OtherSpec),
+        ("movers", Mover),
+        ("separation", Separation),
+        ("descent", Gains),
+    ]
+    for owner, cls in owners:
         for f in fields(cls):
-            assert f.name in RANGES
-    for spec in (OrientSettleSpec(), ParkSpec()):
-        for f in fields(spec):
-            if isinstance(getattr(spec, f.name), float):
-                assert f.name in RANGES, (spec.kind, f.name)
+            if f.type in ("Gains", Gains):
+                continue
+            spec = field(owner, f.name)  # raises KeyError when missing
+            default = getattr(cls(), f.name)
+            if isinstance(default, float):  # every default is a value the GUI can show
+                assert spec.low <= default <= spec.high, (owner, f.name, default)
 
 
 def test_stuck_in_front_of_a_barrier_is_detected_and_said():
@@ -274,8 +281,14 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
         ("phidot", 0.0),
     )
     # a barrier exactly on the axis: the disk comes to rest at the saddle in front of it
-    s = Scenario("stuck", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
-                 (GoalBowl(8.0, 0.0, 1.0, max_slope=1.0), BarrierObstacle(0.0, 0.0, 1.0)))  # fmt: skip
+    s = Scenario(
+        "stuck",
+        "",
+        RollingDisk(),
+        start,
+        DescentSpec(Gains(6.0, 2.0)),
+        (GoalBowl(8.0, 0.0, 1.0, max_slope=1.0), BarrierObstacle(0.0, 0.0, 1.0)),
+    )
     st = AppState(s, resolution=32)
     st.set_speed(10.0)
     for _ in range(2000):
@@ -290,7 +303,7 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
 
 
 def test_every_term_kind_has_a_label_in_the_app():
-    from app.viewer import TERM_LABELS
+    from app.scenario.fields import TERM_LABELS
     from surfaces import TERM_KINDS
 
     assert set(TERM_LABELS) == set(TERM_KINDS)

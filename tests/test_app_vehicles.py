@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS
-from app.server import start
-from app.state import controllability_text
+from app.live.server import start
+from app.live.state import controllability_text
+from app.scenario.builtins import BUILTINS
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 from tests.conftest import wait_for as _wait_for
 
@@ -34,30 +34,34 @@ def test_controllability_readout_says_what_the_check_found():
 def test_robot_is_selectable_and_drawn_with_turning_wheels(app):
     v, st = app.viewer, app.state
     st.set_vehicle_kind("robot")
-    assert wait_for(lambda: getattr(v, "_model", None) == st.scenario.vehicle)
-    assert isinstance(st.scenario.vehicle, TwoWheeledRobot) and not v.disk.visible
-    assert wait_for(lambda: "rank 4 of dim Q = 5" in v.controllability.content)
-    w0 = np.array(v._wheels["R"].wxyz)
-    p0 = np.array(v.robot.position)
-    assert wait_for(lambda: np.linalg.norm(np.array(v.robot.position) - p0) > 0.05)
-    assert not np.allclose(np.array(v._wheels["R"].wxyz), w0)  # the wheel turned as it rolled
+    assert wait_for(lambda: v.vehicle.vehicle == st.scenario.vehicle)
+    assert isinstance(st.scenario.vehicle, TwoWheeledRobot) and set(v.vehicle.wheels) == {"R", "L"}
+    assert wait_for(lambda: "rank 4 of dim Q = 5" in v.vehicle_panel.controllability.content)
+    w0 = np.array(v.vehicle.wheels["R"].wxyz)
+    p0 = np.array(v.vehicle.frame.position)
+    assert wait_for(lambda: np.linalg.norm(np.array(v.vehicle.frame.position) - p0) > 0.05)
+    assert not np.allclose(
+        np.array(v.vehicle.wheels["R"].wxyz), w0
+    )  # the wheel turned as it rolled
     assert np.all(np.isfinite(st.stepper.y))
     st.set_vehicle_kind("disk")
-    assert wait_for(lambda: v.disk.visible)
+    assert wait_for(lambda: v.vehicle.vehicle == st.scenario.vehicle and not v.vehicle.wheels)
 
 
 def test_basin_map_colours_the_surface(app):
     v, st = app.viewer, app.state
     st.start_basins(10, 3.0)
     assert wait_for(lambda: st.basin is not None, timeout=120)
-    before = v.mesh.glb_data
-    v.colour_by.value = "basin: final distance"
-    assert wait_for(lambda: v.mesh.glb_data != before)
-    after = v.mesh.glb_data
-    v.colour_by.value = "basin: time to reach"
-    assert wait_for(lambda: v.mesh.glb_data not in (before, after))
+    before = v.mesh.handle.glb_data
+    v.basins_panel.colour_by.value = "basin: final distance"
+    assert wait_for(lambda: v.mesh.handle.glb_data != before)
+    after = v.mesh.handle.glb_data
+    v.basins_panel.colour_by.value = "basin: time to reach"
+    assert wait_for(lambda: v.mesh.handle.glb_data not in (before, after))
     assert wait_for(
-        lambda: "10 x 10" in v.basin_info.content or "100 starts" in v.basin_info.content
+        lambda: (
+            "10 x 10" in v.basins_panel.info.content or "100 starts" in v.basins_panel.info.content
+        )
     )
 
 

@@ -12,10 +12,10 @@ import time
 
 import pytest
 
-from app.autosave import Autosaver
-from app.builtins import BUILTINS
+from app.live.autosave import Autosaver
+from app.live.state import AppState
 from app.scenario import ScenarioError, load
-from app.state import AppState
+from app.scenario.builtins import BUILTINS
 
 
 def test_autosave_writes_each_change_within_a_second(tmp_path):
@@ -43,10 +43,19 @@ def test_autosave_failure_is_reported_not_fatal(tmp_path):
 
 
 def start_app(tmp_path, *args):
-    env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state"),
-           "XDG_DATA_HOME": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}  # fmt: skip
-    p = subprocess.Popen([sys.executable, "-m", "app", "--port", "0", *args], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    env = {
+        **os.environ,
+        "XDG_STATE_HOME": str(tmp_path / "state"),
+        "XDG_DATA_HOME": str(tmp_path / "data"),
+        "PYTHONUNBUFFERED": "1",
+    }
+    p = subprocess.Popen(
+        [sys.executable, "-m", "app", "--port", "0", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     t0 = time.time()
     line, resumed = "", None
     while "serving" not in line and time.time() - t0 < 60:
@@ -84,13 +93,17 @@ def test_sigkill_during_a_burst_of_edits_loses_nothing_older_than_a_second(chrom
         page.get_by_role("tab", name="Obstacles").click()
         counter = page.get_by_text(re.compile(r"\d+ obstacles\."))
         seen = []  # (time, obstacle count the server reports)
-        box = max((c.bounding_box() for c in page.locator("canvas").all() if c.bounding_box()),
-                  key=lambda b: b["width"] * b["height"])  # fmt: skip
+        box = max(
+            (c.bounding_box() for c in page.locator("canvas").all() if c.bounding_box()),
+            key=lambda b: b["width"] * b["height"],
+        )
         t0 = time.time()
         k = 0
         while time.time() - t0 < 5.0:
-            page.mouse.click(box["x"] + (0.34 + 0.02 * (k % 5)) * box["width"],
-                             box["y"] + (0.45 + 0.03 * (k % 4)) * box["height"])  # fmt: skip
+            page.mouse.click(
+                box["x"] + (0.34 + 0.02 * (k % 5)) * box["width"],
+                box["y"] + (0.45 + 0.03 * (k % 4)) * box["height"],
+            )
             k += 1
             page.wait_for_timeout(150)
             seen.append((time.time(), int(counter.inner_text().split()[0].strip("*"))))
@@ -116,7 +129,12 @@ def test_sigkill_during_a_burst_of_edits_loses_nothing_older_than_a_second(chrom
 
 def test_resume_without_an_autosave_is_a_clear_error(tmp_path):
     env = {**os.environ, "XDG_STATE_HOME": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-m", "app", "--resume"], env=env,
-                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-m", "app", "--resume"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2
     assert "--resume: nothing to resume" in out.stderr

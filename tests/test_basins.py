@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from app.basins import BasinError, basin_map, target_distance
-from app.builtins import BUILTINS
 from app.cli import main
+from app.experiments.basins import BasinError, basin_map, target_distance
+from app.scenario.builtins import BUILTINS
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.vehicles import TwoWheeledRobot
 
@@ -68,9 +68,12 @@ def test_sweep_scenario_writes_png_and_csv(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "args, says",
-    [(["sweep", "line", "--grid", "1"], "--grid"), (["sweep", "nope"], "'nope'"),
-     (["sweep", "obstacles", "--grid", "3"], "no goal or path")],
-)  # fmt: skip
+    [
+        (["sweep", "line", "--grid", "1"], "--grid"),
+        (["sweep", "nope"], "'nope'"),
+        (["sweep", "obstacles", "--grid", "3"], "no goal or path"),
+    ],
+)
 def test_sweep_rejects_bad_arguments(args, says, capsys):
     try:
         code = main(args)
@@ -83,7 +86,7 @@ def test_sweep_rejects_bad_arguments(args, says, capsys):
 
 
 def test_app_computes_a_basin_map_in_the_background():
-    from app.state import AppState, EditError
+    from app.live.state import AppState, EditError
 
     st = AppState(BUILTINS["line"], resolution=64)
     v0 = st.surface_version
@@ -95,7 +98,7 @@ def test_app_computes_a_basin_map_in_the_background():
         time.sleep(0.1)
     assert st.basin is not None and st.basin.distance.shape == (1, 10, 10)
     assert st.basin_current and st.surface_version > v0
-    g = st.grid
+    g = st.display.grid
     assert st.basin.xs[0] == g.x_min and st.basin.xs[-1] == g.x_max
     with pytest.raises(EditError, match="basin grid"):
         st.start_basins(5000, 5.0)
@@ -104,11 +107,11 @@ def test_app_computes_a_basin_map_in_the_background():
 
 
 def test_a_running_basin_map_can_be_cancelled():
-    from app.state import AppState
+    from app.live.state import AppState
 
     st = AppState(BUILTINS["line"], resolution=64)
     st.start_basins(200, 300.0)  # minutes of work
-    job = st._basin_job
+    job = st.basin_job
     st.cancel_basins()
     deadline = time.time() + 10
     while job.running and time.time() < deadline:

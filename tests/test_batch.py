@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS
+from app.scenario.builtins import BUILTINS
 from dynamics.batch import DiskBatch, pack, unpack
 from dynamics.control import Gains
 from dynamics.simulate import LIVE_DT, Stepper, simulate
@@ -49,8 +49,10 @@ def test_batch_columns_follow_the_live_loop_and_a_tight_solve(name):
     starts[:, :3] += shifts
     batch = DiskBatch(s.vehicle, s.strategy_object(), starts, dt=LIVE_DT)
     per = round(0.1 / LIVE_DT)
-    refs = [simulate(s.vehicle, s.strategy_object(), y, 20.0, sample_dt=0.1, rtol=1e-12,
-                     atol=1e-13) for y in starts]  # fmt: skip
+    refs = [
+        simulate(s.vehicle, s.strategy_object(), y, 20.0, sample_dt=0.1, rtol=1e-12, atol=1e-13)
+        for y in starts
+    ]
     live = Stepper(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
     worst_ref = worst_live = 0.0
     for k in range(1, 201):
@@ -92,12 +94,12 @@ def test_only_active_disks_move():
 
 
 def test_vectorized_path_frames_match_the_scalar_ones():
-    from surfaces.terms import _curve
+    from surfaces.terms import shared_curve
 
     wp = ((-5.0, 0.0), (0.0, 2.0), (5.0, -1.0), (9.0, 1.0))
     rng = np.random.default_rng(5)
     for closed in (False, True):
-        c = _curve(wp, closed)
+        c = shared_curve(wp, closed)
         x, y = rng.uniform(-8, 12, 300), rng.uniform(-4, 5, 300)
         tx, ty, k, n, d = c.frames(x, y)
         for i in range(300):

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS, DEFAULT
-from app.server import start
+from app.live.server import start
+from app.scenario.builtins import BUILTINS, DEFAULT
 from tests.conftest import wait_for as _wait_for
 
 pytestmark = pytest.mark.browser
@@ -82,7 +82,7 @@ def pixel_ray(camera, u, v):
 
 def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     st, v = live.state, live.viewer
-    v.click_mode.value = "place obstacle"
+    v.run_panel.click_mode.value = "place obstacle"
     assert wait_for(lambda: len(live.server.get_clients()) > 0)
     clients = live.server.get_clients()
     client = clients[max(clients)]  # this page's (the newest) connection
@@ -91,7 +91,7 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     time.sleep(1.0)
     # look closely at a point of the surface so that a pixel is a few hundredths of a unit
     x0, y0 = -4.0, -1.0
-    z0 = float(st.display_z(st.scenario.surface().value(x0, y0)))
+    z0 = float(st.display.display_z(st.scenario.surface().value(x0, y0)))
     client.camera.look_at = (x0, y0, z0)
     client.camera.position = (x0, y0 - 5.0, z0 + 5.0)
     assert wait_for(
@@ -108,14 +108,14 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     expected = v.hit_point(origin, direction)
     assert expected is not None, "the chosen pixel must look at the surface"
     n0 = len(st.obstacles())
-    glb0 = v.mesh.glb_data
+    glb0 = v.mesh.handle.glb_data
     page.mouse.click(px, py)
     assert wait_for(lambda: len(st.obstacles()) == n0 + 1)
     time.sleep(0.5)
     assert len(st.obstacles()) == n0 + 1  # exactly one
     o = st.obstacles()[-1][1]
     assert math.hypot(o.x_o - expected[0], o.y_o - expected[1]) < 0.05
-    assert wait_for(lambda: v.mesh.glb_data != glb0)
+    assert wait_for(lambda: v.mesh.handle.glb_data != glb0)
 
 
 def test_moving_a_gain_slider_changes_the_server_state(page, live):

@@ -64,14 +64,14 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     out = run("scenario", "list")
     assert out.returncode == 0
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    from app.builtins import BUILTINS as ALL
+    from app.scenario.builtins import BUILTINS as ALL
 
     assert names == list(ALL)
     assert names[:5] == ["bowl", "orient-settle", "line", "sine", "obstacles"]
     path = tmp_path / "sine.toml"
     assert run("scenario", "export", "sine", str(path)).returncode == 0
-    from app.builtins import BUILTINS
     from app.scenario import load
+    from app.scenario.builtins import BUILTINS
 
     assert load(path) == BUILTINS["sine"]
     # and the exported file simulates like the built-in
@@ -125,7 +125,7 @@ def test_simulate_reports_a_bad_file(tmp_path):
     path.write_text("[vehicle]\nkind = 'disk'\nm = -3\n")
     out = run("simulate", str(path))
     assert out.returncode == 2
-    assert "vehicle.m = -3: must be a number > 0" in out.stderr
+    assert "vehicle.m = -3: must be a number in [0.01, 100]" in out.stderr
 
 
 def test_reproduce_writes_figures_and_an_honest_summary(tmp_path):

@@ -25,8 +25,9 @@ def test_moving_barriers_are_barrier_obstacles_at_their_centres():
     for a, b in zip(mb.gradient(x, y), static.gradient(x, y), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     for xi, yi in zip(x[:50], y[:50], strict=True):
-        np.testing.assert_allclose(mb.gradient_at(xi, yi), static.gradient_at(xi, yi),
-                                   rtol=1e-12, atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            mb.gradient_at(xi, yi), static.gradient_at(xi, yi), rtol=1e-12, atol=1e-12
+        )
     assert mb.min_clearance(0.0, 2.0) == pytest.approx(1.0)
 
 
@@ -61,7 +62,7 @@ def test_mover_moves_at_constant_velocity_or_along_its_path():
 
 
 def test_with_terms_adds_to_every_phase():
-    from app.builtins import BUILTINS
+    from app.scenario.builtins import BUILTINS
 
     strategy = BUILTINS["park"].strategy_object()
     extra = Drive(0.5)
@@ -105,8 +106,8 @@ def test_a_vehicle_keeps_out_of_a_mover():
 
 
 def test_crossing_builtin_runs_in_the_app_state_without_contact():
-    from app.builtins import BUILTINS
-    from app.state import AppState
+    from app.live.state import AppState
+    from app.scenario.builtins import BUILTINS
 
     st = AppState(BUILTINS["crossing"], resolution=64)
     st.speed = 10.0
@@ -123,8 +124,8 @@ def test_crossing_builtin_runs_in_the_app_state_without_contact():
 
 
 def test_fleet_scenario_round_trips_and_refuses_bad_tables():
-    from app.builtins import BUILTINS
     from app.scenario import ScenarioError, dumps, loads
+    from app.scenario.builtins import BUILTINS
 
     s = BUILTINS["crossing"]
     assert loads(dumps(s)) == s
@@ -141,21 +142,21 @@ def test_fleet_scenario_round_trips_and_refuses_bad_tables():
 
 @pytest.mark.parametrize("kind", ["disk", "robot"])
 def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
-    from app.builtins import BUILTINS
-    from app.server import start
+    from app.live.server import start
+    from app.scenario.builtins import BUILTINS
 
     scenario = BUILTINS["crossing"].with_vehicle_kind(kind)
     app = start(scenario, port=0, resolution=64, save_dir=tmp_path)
     try:
         t0 = time.time()
-        while time.time() - t0 < 10 and len(getattr(app.viewer, "_others", ())) < 4:
+        while time.time() - t0 < 10 and len(app.viewer.fleet.others) < 4:
             time.sleep(0.05)
         v = app.viewer
-        assert len(v._others) == 4 and len(v._movers) == 1
-        assert all((o[1] is not None) == (kind == "robot") for o in v._others)  # wheels to turn
-        p0 = np.array(v._movers[0].position)
+        assert len(v.fleet.others) == 4 and len(v.fleet.movers) == 1
+        assert all(bool(o[0].wheels) == (kind == "robot") for o in v.fleet.others)  # wheels to turn
+        p0 = np.array(v.fleet.movers[0].position)
         time.sleep(1.0)
-        assert not np.allclose(np.array(v._movers[0].position), p0)  # it moves
+        assert not np.allclose(np.array(v.fleet.movers[0].position), p0)  # it moves
     finally:
         app.stop()
 
@@ -163,9 +164,9 @@ def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
 def test_another_vehicle_can_follow_a_path_instead_of_a_goal():
     from dataclasses import replace
 
-    from app.builtins import BUILTINS
+    from app.live.state import AppState
     from app.scenario import OtherSpec, dumps, loads
-    from app.state import AppState
+    from app.scenario.builtins import BUILTINS
 
     s = BUILTINS["crossing"]
     wp = ((-14.0, 13.0), (0.0, 14.0), (14.0, 13.0))

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import trimesh
 
-from app.glb import mesh_glb, srgb_to_linear
+from app.viewer.glb import mesh_glb, srgb_to_linear
 
 
 def colour_attribute(data: bytes) -> np.ndarray:

@@ -11,8 +11,11 @@ from dynamics.simulate import simulate
 from dynamics.vehicles import RollingDisk
 from surfaces import BarrierObstacle, Drive, GaussianObstacle, GoalBowl
 
-BARRIERS = (BarrierObstacle(-5.0, 0.6, 1.0), BarrierObstacle(1.0, -0.7, 1.2),
-            BarrierObstacle(6.5, 0.4, 0.8))  # fmt: skip
+BARRIERS = (
+    BarrierObstacle(-5.0, 0.6, 1.0),
+    BarrierObstacle(1.0, -0.7, 1.2),
+    BarrierObstacle(6.5, 0.4, 0.8),
+)
 
 
 def scenario(drive, terms, y=0.0):
@@ -24,8 +27,14 @@ def scenario(drive, terms, y=0.0):
         ("thetadot", 0.0),
         ("phidot", 0.0),
     )
-    return Scenario("k", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
-                    (GoalBowl(12.0, 0.0, 1.0, max_slope=drive), *terms))  # fmt: skip
+    return Scenario(
+        "k",
+        "",
+        RollingDisk(),
+        start,
+        DescentSpec(Gains(6.0, 2.0)),
+        (GoalBowl(12.0, 0.0, 1.0, max_slope=drive), *terms),
+    )
 
 
 def clearance(tr, barriers):
@@ -48,8 +57,10 @@ def test_no_keep_out_disk_is_entered_whatever_the_drive_and_start_speed(drive, s
 
 def test_a_bump_is_rolled_over_where_a_barrier_holds():
     """The report's α = β = 1 bump is climbed at drive 2 head-on; a barrier in its place is not."""
-    for obstacle, enters in ((GaussianObstacle(0.0, 0.0, 1.0, 1.0), True),
-                             (BarrierObstacle(0.0, 0.0, radius=0.5), False)):  # fmt: skip
+    for obstacle, enters in (
+        (GaussianObstacle(0.0, 0.0, 1.0, 1.0), True),
+        (BarrierObstacle(0.0, 0.0, radius=0.5), False),
+    ):
         start = (
             ("x", -6.0),
             ("y", 0.0),
@@ -58,7 +69,8 @@ def test_a_bump_is_rolled_over_where_a_barrier_holds():
             ("thetadot", 0.0),
             ("phidot", 0.0),
         )
-        s = Scenario("h", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)),
-                     (Drive(2.0), obstacle))  # fmt: skip
+        s = Scenario(
+            "h", "", RollingDisk(), start, DescentSpec(Gains(6.0, 2.0)), (Drive(2.0), obstacle)
+        )
         tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 20.0, 0.01)
         assert (np.min(np.hypot(tr.q[:, 0], tr.q[:, 1])) < 0.5) == enters

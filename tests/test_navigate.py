@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from app.experiments.obstacles import obstacle_run
 from app.scenario import NavigateSpec, Scenario, dumps, loads
-from app.sweep import obstacle_run
 from dynamics.vehicles import RollingDisk
 from surfaces import BarrierObstacle
-from surfaces.planner import _segment_clear, densify, plan_route
+from surfaces.planner import densify, plan_route, segment_clear
 
 
 def test_planned_route_keeps_its_margin():
@@ -21,10 +21,11 @@ def test_planned_route_keeps_its_margin():
     assert route is not None and np.allclose(route[0], (-10, 0)) and np.allclose(route[-1], (10, 0))
     margin = min(
         min(np.hypot(*(p + t * (q - p) - np.array(d[:2]))) - d[2] for t in np.linspace(0, 1, 50))
-        for p, q in itertools.pairwise(route) for d in disks
-    )  # fmt: skip
+        for p, q in itertools.pairwise(route)
+        for d in disks
+    )
     assert margin > 0.3
-    assert all(_segment_clear(p, q, disks, 0.3) for p, q in itertools.pairwise(route))
+    assert all(segment_clear(p, q, disks, 0.3) for p, q in itertools.pairwise(route))
     assert len(densify(route, 1.0)) >= len(route)
 
 
@@ -51,8 +52,14 @@ def test_navigate_scenarios_round_trip():
         ("thetadot", 0.0),
         ("phidot", 0.0),
     )
-    s = Scenario("n", "", RollingDisk(), start, NavigateSpec(5.0, 1.0, c=1.5),
-                 (BarrierObstacle(0.0, 0.0, 1.0),))  # fmt: skip
+    s = Scenario(
+        "n",
+        "",
+        RollingDisk(),
+        start,
+        NavigateSpec(5.0, 1.0, c=1.5),
+        (BarrierObstacle(0.0, 0.0, 1.0),),
+    )
     assert loads(dumps(s)) == s
     assert s.goal() == (5.0, 1.0)
     strategy = s.strategy_object()
@@ -61,8 +68,8 @@ def test_navigate_scenarios_round_trip():
 
 
 def test_keep_out_builtin_reaches_its_goal_and_the_app_can_select_navigate():
-    from app.builtins import BUILTINS
-    from app.state import AppState
+    from app.live.state import AppState
+    from app.scenario.builtins import BUILTINS
     from dynamics.simulate import simulate_fixed
 
     s = BUILTINS["keep-out"]

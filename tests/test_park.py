@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS
 from app.scenario import ParkSpec, Scenario, dumps, loads
+from app.scenario.builtins import BUILTINS
 from dynamics.control import HeadingPotential
 from dynamics.simulate import Stepper, simulate
 from dynamics.strategies import wrap_angle

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import viser
 
-from app.builtins import BUILTINS, DEFAULT
-from app.server import start
-from app.state import AppState, EditError
+from app.live.server import start
+from app.live.state import AppState, EditError
+from app.scenario.builtins import BUILTINS, DEFAULT
 
 CORNERS = [
     {"gain": ("K_star", 50.0), "vehicle": ("J_spin", 0.001)},
@@ -62,12 +62,12 @@ def test_gui_save_writes_only_inside_its_folder(tmp_path):
     try:
         v = app.viewer
         for bad in ("../escape", "/etc/passwd", "a/b", "..", "", "x" * 200):
-            v.save_name.value = bad
-            press(v.save_button)
+            v.files_panel.save_name.value = bad
+            press(v.files_panel.save_button)
         assert not (tmp_path / "escape.toml").exists()
         assert not folder.exists() or list(folder.iterdir()) == []
-        v.save_name.value = "my-run_1"
-        press(v.save_button)
+        v.files_panel.save_name.value = "my-run_1"
+        press(v.files_panel.save_button)
         assert [p.name for p in folder.iterdir()] == ["my-run_1.toml"]
     finally:
         app.stop()
@@ -133,5 +133,7 @@ def test_32_threads_editing_for_30_seconds():
     loop_thread.join()
     assert not errors, errors[:3]
     assert len(st.obstacles()) == counts["add"] - counts["remove"]
-    assert Counter(st.heightfield.surface.obstacles) == Counter(st.scenario.surface().obstacles)
+    assert Counter(st.display.heightfield.surface.obstacles) == Counter(
+        st.scenario.surface().obstacles
+    )
     assert counts["add"] > 100 and counts["remove"] > 50

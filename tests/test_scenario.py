@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from app.builtins import BUILTINS
 from app.scenario import (
     DescentSpec,
     OrientSettleSpec,
@@ -17,6 +18,8 @@ from app.scenario import (
     loads,
     save,
 )
+from app.scenario.builtins import BUILTINS
+from app.scenario.fields import field
 from dynamics import engine
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
@@ -56,23 +59,34 @@ def test_builtins_round_trip_exactly(name, tmp_path):
     assert dumps(load(path)) == dumps(s)
 
 
-finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
-positive = st.floats(1e-6, 1e6, allow_nan=False, allow_infinity=False)
+def within(owner: str, name: str):
+    """Any float the table of fields allows for ``owner.name`` (what a file may hold)."""
+    spec = field(owner, name)
+    return st.floats(spec.low, spec.high, allow_nan=False, allow_infinity=False)
+
+
+def record(cls, owner: str, **fixed):
+    """``cls`` built from values drawn within each of its fields' ranges."""
+    names = [f.name for f in fields(cls) if f.name not in fixed]
+    return st.builds(
+        cls, **{n: within(owner, n) for n in names}, **{k: st.just(v) for k, v in fixed.items()}
+    )
+
+
 term_strategy = st.one_of(
-    st.builds(GoalBowl, finite, finite, positive),
-    st.builds(LineTrough, finite, finite, finite, positive),
-    st.builds(PathTrough, st.sampled_from(["line", "sine"]), finite, finite, finite, positive),
-    st.builds(Drive, finite, finite, positive),
-    st.builds(GaussianObstacle, finite, finite, finite, positive, positive),
+    record(GoalBowl, "goal"),
+    record(LineTrough, "line"),
+    record(PathTrough, "path", shape="sine") | record(PathTrough, "path", shape="line"),
+    record(Drive, "drive"),
+    record(GaussianObstacle, "obstacle"),
 )
 
 
 @given(
     st.lists(term_strategy, max_size=6),
-    st.builds(RollingDisk, positive, positive, positive, positive)
-    | st.builds(TwoWheeledRobot, positive, positive, positive, positive, positive),
+    record(RollingDisk, "disk") | record(TwoWheeledRobot, "robot"),
     st.text(max_size=40),
-    finite,
+    within("start", "x"),
     st.booleans(),
 )
 def test_random_scenarios_round_trip_exactly(terms, vehicle, name, x0, orient):
@@ -102,11 +116,11 @@ BAD = [
     (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nmass = 2.0'), "vehicle.mass: unknown key"),
     (
         with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = -1.0'),
-        "vehicle.m = -1.0: must be a number > 0",
+        "vehicle.m = -1.0: must be a number in [0.01, 100]",
     ),
     (
         with_(GOOD, 'kind = "disk"', 'kind = "disk"\nrho = 0.0'),
-        "vehicle.rho = 0.0: must be a number > 0",
+        "vehicle.rho = 0.0: must be a number in [0.05, 10]",
     ),
     (
         with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_spin = "1"'),
@@ -114,19 +128,19 @@ BAD = [
     ),
     (
         with_(GOOD, 'kind = "disk"', 'kind = "disk"\nJ_roll = nan'),
-        "vehicle.J_roll = nan: must be a finite number",
+        "vehicle.J_roll = nan: must be a number in [0.001, 100]",
     ),
     (
         with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = inf'),
-        "vehicle.m = inf: must be a finite number",
+        "vehicle.m = inf: must be a number in [0.01, 100]",
     ),
     (with_(GOOD, 'kind = "disk"', 'kind = "disk"\nm = true'), "vehicle.m = True: must be a number"),
     (with_(GOOD, "x = 1.0", "x = 1.0\npsi_R = 2.0"), "start.psi_R: unknown key"),
     (
         with_(GOOD, "x = 1.0", "x = 1e300"),
-        "start.x = 1e+300: must be a number >= -1e+06 and <= 1e+06",
+        "start.x = 1e+300: must be a number in [-500, 500]",
     ),
-    (with_(GOOD, "a = 2", "a = -2"), "strategy.a = -2: must be a number >= 0"),
+    (with_(GOOD, "a = 2", "a = -2"), "strategy.a = -2: must be a number in [0, 50]"),
     (with_(GOOD, "K_star = 6", "K_star = [6]"), "strategy.K_star = [6]: must be a number"),
     (with_(GOOD, 'kind = "descent"', 'kind = "teleport"'), "strategy.kind = 'teleport'"),
     (
@@ -135,15 +149,15 @@ BAD = [
     ),
     (
         with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = 0.0'),
-        "surface[0].beta = 0.0: must be a number > 0",
+        "surface[0].beta = 0.0: must be a number in [0.01, 100]",
     ),
     (
         with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nbeta = -1.0'),
-        "surface[0].beta = -1.0: must be a number > 0",
+        "surface[0].beta = -1.0: must be a number in [0.01, 100]",
     ),
     (
         with_(GOOD, 'kind = "obstacle"', 'kind = "obstacle"\nweight = 0'),
-        "surface[0].weight = 0: must be a number > 0",
+        "surface[0].weight = 0: must be a number in [0.001, 100]",
     ),
     (
         with_(GOOD, 'kind = "obstacle"', 'kind = "volcano"'),
@@ -180,14 +194,14 @@ BAD = [
     ("vehicle = 3\n", "vehicle = 3: must be a table"),
     (
         "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\nepsilon=0\n",
-        "strategy.epsilon = 0: must be a number > 0 and <= 3.14",
+        "strategy.epsilon = 0: must be a number in [0.001, 3.14159]",
     ),
     (
         "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\n[strategy.orient]\nk=1\n",
         "strategy.orient.k: unknown key",
     ),
     ("[vehicle]\nkind='disk'\nduration = 0\n", "vehicle.duration: unknown key"),
-    ("duration = -1\n[vehicle]\nkind='disk'\n", "duration = -1: must be a number > 0"),
+    ("duration = -1\n[vehicle]\nkind='disk'\n", "duration = -1: must be a number in [0.1, 10000]"),
     ("[vehicle]\nkind='disk'\n[[surface]]\n", "surface[0].kind: missing"),
     ("[vehicle]\nkind='disk'\nsurface = 1\n", "vehicle.surface: unknown key"),
     (

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.builtins import BUILTINS, REPORT_SCENARIOS
+from app.scenario.builtins import BUILTINS, REPORT_SCENARIOS
 from dynamics.simulate import Stepper, simulate
 from dynamics.strategies import wrap_angle
 
@@ -130,8 +130,18 @@ def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation):
     f = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))
 
     def on_D(z):  # (x, y, θ, φ, θ̇, φ̇) -> the 8-state on D
-        return np.array([z[0], z[1], z[2], z[3], disk.rho * np.cos(z[2]) * z[5],
-                         disk.rho * np.sin(z[2]) * z[5], z[4], z[5]])  # fmt: skip
+        return np.array(
+            [
+                z[0],
+                z[1],
+                z[2],
+                z[3],
+                disk.rho * np.cos(z[2]) * z[5],
+                disk.rho * np.sin(z[2]) * z[5],
+                z[4],
+                z[5],
+            ]
+        )
 
     def reduced(t, z):
         d = f(t, on_D(z))
@@ -143,8 +153,12 @@ def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation):
         qd = engine.project_velocity(disk, q, rng.normal(size=4))
         y = np.concatenate([q, qd])
         d = f(0.0, y)
-        np.testing.assert_allclose(fast.rates(y[0], y[1], y[2], y[6], y[7]),
-                                   [d[0], d[1], d[6], d[7]], rtol=1e-12, atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            fast.rates(y[0], y[1], y[2], y[6], y[7]),
+            [d[0], d[1], d[6], d[7]],
+            rtol=1e-12,
+            atol=1e-12,
+        )
         z = y[[0, 1, 2, 3, 6, 7]]
         want = on_D(rk4_step(reduced, 0.0, z, 0.01))
         np.testing.assert_allclose(fast.step(y.tolist(), 0.01), want, rtol=1e-12, atol=1e-12)
@@ -155,8 +169,15 @@ def test_live_step_stays_within_1e6_of_a_tight_solve_over_20_s(name):
     from dynamics.simulate import LIVE_DT
 
     s = BUILTINS[name]
-    ref = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 20.0, rtol=1e-12,
-                   atol=1e-13, sample_dt=0.1)  # fmt: skip
+    ref = simulate(
+        s.vehicle,
+        s.strategy_object(),
+        s.initial_state(),
+        20.0,
+        rtol=1e-12,
+        atol=1e-13,
+        sample_dt=0.1,
+    )
     st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=LIVE_DT)
     per = round(0.1 / LIVE_DT)
     worst = 0.0

@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import math
 
-from app.scenario import (
+from app.scenario.model import (
     DescentSpec,
     FollowSpec,
     NavigateSpec,
     OrientSettleSpec,
+    OtherSpec,
     ParkSpec,
     Scenario,
 )
+from app.scenario.toml import load
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk
 from surfaces import (
@@ -27,6 +29,7 @@ from surfaces import (
     GoalBowl,
     PathTrough,
 )
+from surfaces.moving import Mover
 
 REPORT_START = (
     ("x", -6.0),
@@ -161,8 +164,6 @@ DEFAULT = DEMO.name
 
 def resolve(name_or_path: str) -> Scenario:
     """A built-in by name, else a scenario file by path."""
-    from app.scenario import load
-
     if name_or_path in BUILTINS:
         return BUILTINS[name_or_path]
     return load(name_or_path)
@@ -189,9 +190,6 @@ BUILTINS[KEEP_OUT.name] = KEEP_OUT
 
 def _crossing() -> Scenario:
     """Five disks on a circle of radius 10, each bound for the far side, and a mover between."""
-    from app.scenario import OtherSpec
-    from surfaces.moving import Mover
-
     ends = []
     for k in range(5):
         a = math.pi / 2 + 2 * math.pi * k / 5

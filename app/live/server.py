@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import errno
+import gc
+import signal
 import socket
 import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.autosave import Autosaver
-from app.scenario import Scenario
-from app.state import AppState
+import viser
+
+from app.live.autosave import Autosaver
+from app.live.state import AppState
+from app.scenario.model import Scenario
+from app.viewer.viewer import Viewer
 
 LOOPBACK = {"127.0.0.1", "localhost", "::1"}
 
@@ -49,9 +54,9 @@ def check_port_free(host: str, port: int) -> None:
 class App:
     """A running app: the viser server, the state, the viewer and its loop thread."""
 
-    server: object
+    server: viser.ViserServer
     state: AppState
-    viewer: object
+    viewer: Viewer
     thread: threading.Thread
     stop_event: threading.Event
     autosave_thread: threading.Thread | None = None
@@ -74,15 +79,15 @@ FPS = 50.0
 the machine is busy (measured with 10 browsers on the same 2 cores; README)."""
 
 
-def build(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, *,
-          resolution: int = 128, save_dir=None):  # fmt: skip
+def build(
+    scenario: Scenario,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    *,
+    resolution: int = 128,
+    save_dir=None,
+):
     """The viser server, the state and the viewer, with no loop running yet."""
-    import gc
-
-    import viser
-
-    from app.viewer import Viewer
-
     check_port_free(host, port)
     server = viser.ViserServer(host=host, port=port, verbose=False)
     state = AppState(scenario, resolution=resolution)
@@ -113,8 +118,9 @@ def start(
     saver_thread = None
     if autosave is not None:
         saver = Autosaver(state, autosave)
-        saver_thread = threading.Thread(target=saver.run, args=(stop_event,), name="autosave",
-                                        daemon=True)  # fmt: skip
+        saver_thread = threading.Thread(
+            target=saver.run, args=(stop_event,), name="autosave", daemon=True
+        )
         saver_thread.start()
     return App(server, state, viewer, thread, stop_event, saver_thread)
 
@@ -136,7 +142,6 @@ def serve(scenario: Scenario, host: str, port: int, autosave: Path | None = None
     )
     if port not in (0, real):
         print(f"note: port {port} was taken at the last moment; using {real}", flush=True)
-    import signal
 
     def on_term(signum, frame):
         raise KeyboardInterrupt

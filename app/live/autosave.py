@@ -8,24 +8,15 @@ After every change the scenario is written, at most 0.5 s later and never more o
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from pathlib import Path
 
-from app.scenario import save
-from app.state import AppState
+from app.live.state import AppState
+from app.paths import autosave_path
+from app.scenario.toml import save
 
 INTERVAL = 0.5
-
-
-def state_folder() -> Path:
-    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
-    return Path(base) / "virtual-surfaces"
-
-
-def autosave_path() -> Path:
-    return state_folder() / "autosave.toml"
 
 
 class Autosaver:

@@ -8,19 +8,25 @@ the machines are shared and noisy, so the figures are reported, never asserted.
 from __future__ import annotations
 
 import gc
+import io
 import json
 import math
 import os
 import platform
+import shutil
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
+from importlib.metadata import version
 
 import numpy as np
 import scipy
 
-from app.builtins import BUILTINS
+from app.experiments.basins import basin_map
+from app.live.server import build, start
+from app.scenario.builtins import BUILTINS
+from dynamics import engine
 from dynamics.batch import DiskBatch
 from dynamics.control import VirtualSurfaceController
 from dynamics.fastloop import DiskLoop
@@ -55,15 +61,13 @@ class Figure:
 
 
 def machine() -> dict:
-    import viser
-
     info = {
         "cpus": os.cpu_count(),
         "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "viser": viser.__version__,
+        "viser": version("viser"),
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "numba": None,
@@ -139,8 +143,6 @@ def live_integrator(repeats: int, steps: int) -> list[Figure]:
     # the naive path: numpy RK4 of the 8-state, projection onto D, at the report's 5 ms
     ctrl = VirtualSurfaceController(s.vehicle, strategy.surface, strategy.gains)
     f = vehicle_rhs(s.vehicle, ctrl)
-    from dynamics import engine
-
     y = [y0.copy()]
 
     def naive():
@@ -159,17 +161,21 @@ def live_integrator(repeats: int, steps: int) -> list[Figure]:
     rt = LIVE_DT / float(np.median(fast))
     return [
         Figure(
-            "live integrator, line, one disk", rt, "x real time", ">= 1000", rt >= 1000,
-            0.005 / float(np.median(slow)), "numpy RK4 + P_D, 5 ms step",
+            "live integrator, line, one disk",
+            rt,
+            "x real time",
+            ">= 1000",
+            rt >= 1000,
+            0.005 / float(np.median(slow)),
+            "numpy RK4 + P_D, 5 ms step",
             f"step {LIVE_DT * 1e3:g} ms, {np.median(fast) * 1e6:.2f} us/step; max abs(state − "
             f"tight solve) over 20 s = {worst:.1e} (limit 1e-6)",
         )
-    ]  # fmt: skip
+    ]
 
 
 def _live_cost(scenario, repeats: int, steps: int) -> float:
-    st = Stepper(scenario.vehicle, scenario.strategy_object(), scenario.initial_state(),
-                 dt=LIVE_DT)  # fmt: skip
+    st = Stepper(scenario.vehicle, scenario.strategy_object(), scenario.initial_state(), dt=LIVE_DT)
     st.step(10)  # builds the obstacle index
     return float(np.median(_per_call(lambda: st.step(steps), 1, repeats))) / steps
 
@@ -195,20 +201,36 @@ def live_obstacles(repeats: int, steps: int) -> list[Figure]:
     ratio = c_spread / c_few
     return [
         Figure(
-            f"live, {OBSTACLES} obstacles over 200 x 200", rt, "x real time", ">= 250",
-            rt >= 250, LIVE_DT / c_naive, "every obstacle at every evaluation",
-            f"{c_spread * 1e6:.2f} us/step; truncation error <= {bound:.0e} per gradient "
-            "component",
+            f"live, {OBSTACLES} obstacles over 200 x 200",
+            rt,
+            "x real time",
+            ">= 250",
+            rt >= 250,
+            LIVE_DT / c_naive,
+            "every obstacle at every evaluation",
+            f"{c_spread * 1e6:.2f} us/step; truncation error <= {bound:.0e} per gradient component",
         ),
         Figure(
-            f"cost ratio {OBSTACLES} / 10 obstacles (200 x 200)", ratio, "ratio", "<= 2",
-            ratio <= 2, None, "", f"10 obstacles: {c_few * 1e6:.2f} us/step",
+            f"cost ratio {OBSTACLES} / 10 obstacles (200 x 200)",
+            ratio,
+            "ratio",
+            "<= 2",
+            ratio <= 2,
+            None,
+            "",
+            f"10 obstacles: {c_few * 1e6:.2f} us/step",
         ),
         Figure(
-            f"live, {OBSTACLES} obstacles packed in 40 x 40", LIVE_DT / c_packed, "x real time",
-            "reported", None, None, "", f"{c_packed * 1e6:.2f} us/step",
+            f"live, {OBSTACLES} obstacles packed in 40 x 40",
+            LIVE_DT / c_packed,
+            "x real time",
+            "reported",
+            None,
+            None,
+            "",
+            f"{c_packed * 1e6:.2f} us/step",
         ),
-    ]  # fmt: skip
+    ]
 
 
 def _naive_grid(surface: Surface, grid: Grid, chunk: int = 50) -> np.ndarray:
@@ -246,13 +268,19 @@ def heightfield_edits(repeats: int, n: int = 256) -> list[Figure]:
         t0 = time.perf_counter()
         naive = _naive_grid(surface, grid)
         t_naive = time.perf_counter() - t0
-        err = float(np.max(np.abs(naive[0] - (hf.V - hf._base[0]))))
-        figures.append(Figure(
-            f"{n}^2 full rebuild, {OBSTACLES} obstacles, {label} (V* and gradient)",
-            t_rebuild * 1e3, "ms", "<= 40", t_rebuild * 1e3 <= 40, t_naive * 1e3,
-            "every obstacle at every grid point",
-            f"max abs(rebuilt − untruncated) = {err:.1e}",
-        ))  # fmt: skip
+        err = float(np.max(np.abs(naive[0] - hf.obstacles_V)))
+        figures.append(
+            Figure(
+                f"{n}^2 full rebuild, {OBSTACLES} obstacles, {label} (V* and gradient)",
+                t_rebuild * 1e3,
+                "ms",
+                "<= 40",
+                t_rebuild * 1e3 <= 40,
+                t_naive * 1e3,
+                "every obstacle at every grid point",
+                f"max abs(rebuilt − untruncated) = {err:.1e}",
+            )
+        )
         rng = np.random.default_rng(1)
         obstacles = list(surface.obstacles)
         times = {"add": [], "move": [], "remove": []}
@@ -270,19 +298,24 @@ def heightfield_edits(repeats: int, n: int = 256) -> list[Figure]:
             times["remove"].append(time.perf_counter() - t)
         p95 = {k: float(np.percentile(v, 95)) * 1e3 for k, v in times.items()}
         worst = max(p95.values())
-        figures.append(Figure(
-            f"edit one obstacle on {n}^2, {OBSTACLES} obstacles, {label} (p95)", worst, "ms",
-            "<= 0.5", worst <= 0.5, t_rebuild * 1e3, "full rebuild",
-            ", ".join(f"{k} {v:.3f} ms" for k, v in p95.items()),
-        ))  # fmt: skip
+        figures.append(
+            Figure(
+                f"edit one obstacle on {n}^2, {OBSTACLES} obstacles, {label} (p95)",
+                worst,
+                "ms",
+                "<= 0.5",
+                worst <= 0.5,
+                t_rebuild * 1e3,
+                "full rebuild",
+                ", ".join(f"{k} {v:.3f} ms" for k, v in p95.items()),
+            )
+        )
         del obstacles
     return figures
 
 
 def _viewer(scenario, resolution: int):
     """The app's server, state and viewer as ``virtual-surfaces`` builds them, on a free port."""
-    from app.server import build
-
     server, state, viewer = build(scenario, port=0, resolution=resolution)
     viewer.render()
     return server, state, viewer
@@ -292,13 +325,13 @@ def click_to_mesh(clicks: int = 100, n: int = 256) -> list[Figure]:
     scenario = _line_with(obstacle_field(OBSTACLES, 20.0))
     server, state, viewer = _viewer(scenario, n)
     try:
-        g = state.grid
+        g = state.display.grid
         rng = np.random.default_rng(2)
         times = np.empty(clicks)
         frames = np.empty(clicks)
         for k in range(clicks):
             x, y = rng.uniform(g.x_min + 2, g.x_max - 2), rng.uniform(g.y_min + 2, g.y_max - 2)
-            z = float(state.display_z(state.heightfield.sample(x, y)))
+            z = float(state.display.on_mesh(x, y))
             origin = np.array([x, y - 15.0, z + 20.0])
             direction = np.array([x, y, z]) - origin
             t = time.perf_counter()
@@ -308,22 +341,28 @@ def click_to_mesh(clicks: int = 100, n: int = 256) -> list[Figure]:
             times[k] = viewer.mesh_handed - t
             frames[k] = time.perf_counter() - t
         # baseline: the whole grid re-evaluated and exported by trimesh
-        hf = state.heightfield
+        hf = state.display.heightfield
         surface = hf.surface
 
         def naive():
-            HeightField(surface, state.grid).mesh().export(file_type="glb")
+            HeightField(surface, state.display.grid).mesh().export(file_type="glb")
 
         t_naive = float(np.median(_per_call(naive, 1, 3)))
         p95 = float(np.percentile(times, 95)) * 1e3
-        return [Figure(
-            f"click to mesh handed to viser, {n}^2, {OBSTACLES}+ obstacles (p95 of {clicks})",
-            p95, "ms", "<= 10", p95 <= 10, t_naive * 1e3,
-            "full re-evaluation + trimesh GLB export",
-            f"median {np.median(times) * 1e3:.2f} ms; the whole frame after a click (markers, "
-            f"obstacle list too) median {np.median(frames) * 1e3:.2f} ms, p95 "
-            f"{np.percentile(frames, 95) * 1e3:.2f} ms",
-        )]  # fmt: skip
+        return [
+            Figure(
+                f"click to mesh handed to viser, {n}^2, {OBSTACLES}+ obstacles (p95 of {clicks})",
+                p95,
+                "ms",
+                "<= 10",
+                p95 <= 10,
+                t_naive * 1e3,
+                "full re-evaluation + trimesh GLB export",
+                f"median {np.median(times) * 1e3:.2f} ms; the whole frame after a click (markers, "
+                f"obstacle list too) median {np.median(frames) * 1e3:.2f} ms, p95 "
+                f"{np.percentile(frames, 95) * 1e3:.2f} ms",
+            )
+        ]
     finally:
         server.stop()
 
@@ -344,17 +383,24 @@ def frame_time(frames: int = 600) -> list[Figure]:
 
         def resend():
             state.advance(1 / 30)
-            viewer._seen = (viewer._seen[0], -1, -1)  # as if everything changed every frame
+            viewer.invalidate()  # as if everything changed every frame
             viewer.render()
 
         naive = float(np.median(_each(resend, 60)))
         p95 = float(np.percentile(each, 95)) * 1e3
-        return [Figure(
-            "Python time per animation frame, demo (p95)", p95, "ms", "<= 2", p95 <= 2,
-            naive * 1e3, "redraw the surface and markers every frame",
-            f"median {np.median(each) * 1e3:.2f} ms; disk pose, overlays, status every frame, "
-            "the trail every 2nd, plots every 4th",
-        )]  # fmt: skip
+        return [
+            Figure(
+                "Python time per animation frame, demo (p95)",
+                p95,
+                "ms",
+                "<= 2",
+                p95 <= 2,
+                naive * 1e3,
+                "redraw the surface and markers every frame",
+                f"median {np.median(each) * 1e3:.2f} ms; disk pose, overlays, status every frame, "
+                "the trail every 2nd, plots every 4th",
+            )
+        ]
     finally:
         server.stop()
 
@@ -370,8 +416,9 @@ def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
     b = DiskBatch(s.vehicle, strategy, y0, dt=LIVE_DT)
     fast = float(np.median(_per_call(lambda: b.step(steps), 1, repeats))) / steps
     # baseline: a plain numpy loop, RK4 of the 8-state of every disk, projected onto D
-    f = vehicle_rhs(s.vehicle, VirtualSurfaceController(s.vehicle, strategy.surface,
-                                                       strategy.gains))  # fmt: skip
+    f = vehicle_rhs(
+        s.vehicle, VirtualSurfaceController(s.vehicle, strategy.surface, strategy.gains)
+    )
     rho, M = s.vehicle.rho, s.vehicle.rolling_inertia()
     mr, Jr = s.vehicle.m * rho, s.vehicle.J_roll
     Y = [y0.copy()]
@@ -394,31 +441,41 @@ def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
 
     single = float(np.median(_per_call(one_at_a_time, 5, repeats))) / len(ys)
     rate, rate0, rate1 = count / fast / 1e6, count / slow / 1e6, 1 / single / 1e6
-    return [Figure(
-        f"batch, {count} disks, line, RK4 at {LIVE_DT * 1e3:g} ms", rate, "M disk-steps/s",
-        ">= 6.5", rate >= 6.5, rate1, "one disk at a time (the live loop's step)",
-        f"a plain numpy loop (RK4 of the 8-state of all disks + projection) {rate0:.2f} M/s; "
-        "cos, sin carried as states: no trig per stage",
-    )]  # fmt: skip
+    return [
+        Figure(
+            f"batch, {count} disks, line, RK4 at {LIVE_DT * 1e3:g} ms",
+            rate,
+            "M disk-steps/s",
+            ">= 6.5",
+            rate >= 6.5,
+            rate1,
+            "one disk at a time (the live loop's step)",
+            f"a plain numpy loop (RK4 of the 8-state of all disks + projection) {rate0:.2f} M/s; "
+            "cos, sin carried as states: no trig per stage",
+        )
+    ]
 
 
 def basins(quick: bool) -> list[Figure]:
     """100 x 100 starts over 60 s in one batch; and the app's frames while one is computed."""
-    from app.basins import basin_map
-
     n = 50 if quick else 100
     figures = []
     for name in ("line", "park"):
         m = basin_map(BUILTINS[name], n, t_end=60.0)
-        figures.append(Figure(
-            f"basin map, {name}, {n} x {n} starts, 60 s", m.seconds, "s", "<= 30",
-            m.seconds <= 30, None, "",
-            f"{m.disk_steps / 1e6:.0f} M disk-steps ({m.disk_steps / m.seconds / 1e6:.1f} M/s); "
-            f"reached {int(m.reached.sum())}/{m.distance.size}",
-        ))  # fmt: skip
+        figures.append(
+            Figure(
+                f"basin map, {name}, {n} x {n} starts, 60 s",
+                m.seconds,
+                "s",
+                "<= 30",
+                m.seconds <= 30,
+                None,
+                "",
+                f"{m.disk_steps / 1e6:.0f} M disk-steps ({m.disk_steps / m.seconds / 1e6:.1f} M/s);"
+                + f" reached {int(m.reached.sum())}/{m.distance.size}",
+            )
+        )
     # the app's animation while the app computes one in its background process
-    from app.server import start
-
     app = start(BUILTINS["line"], port=0, resolution=128)
     try:
         time.sleep(2.0)
@@ -435,11 +492,18 @@ def basins(quick: bool) -> list[Figure]:
     finally:
         app.stop()
     p95, p95_quiet = float(np.percentile(busy, 95)), float(np.percentile(quiet, 95))
-    figures.append(Figure(
-        "frame interval while the app computes a basin map (p95)", p95, "ms", "<= 33.3",
-        p95 <= 1000 / 30, p95_quiet, "the same app idle",
-        f"{n} x {n} line map took {took:.1f} s in the background process",
-    ))  # fmt: skip
+    figures.append(
+        Figure(
+            "frame interval while the app computes a basin map (p95)",
+            p95,
+            "ms",
+            "<= 33.3",
+            p95 <= 1000 / 30,
+            p95_quiet,
+            "the same app idle",
+            f"{n} x {n} line map took {took:.1f} s in the background process",
+        )
+    )
     return figures
 
 
@@ -469,35 +533,49 @@ def memory_hour(sim_seconds: float = 3600.0, speed: float = 10.0) -> list[Figure
         gc.collect()
         growth = _rss_mb() - rss0
         simulated = state.stepper.t - t0
-        return [Figure(
-            f"memory growth over {simulated / 3600:.2f} h simulated at {speed:g}x", growth, "MB",
-            "<= 20", growth <= 20, None, "",
-            f"resident {rss0:.0f} MB at start; threads {threads0} -> {threading.active_count()}; "
-            "trail and plots on (frames driven as fast as they render)",
-        )]  # fmt: skip
+        return [
+            Figure(
+                f"memory growth over {simulated / 3600:.2f} h simulated at {speed:g}x",
+                growth,
+                "MB",
+                "<= 20",
+                growth <= 20,
+                None,
+                "",
+                f"resident {rss0:.0f} MB at start; threads {threads0} -> "
+                + f"{threading.active_count()}; trail and plots on (frames driven as fast as they "
+                + "render)",
+            )
+        ]
     finally:
         server.stop()
 
 
 def browser_click(clicks: int = 5) -> list[Figure]:
     """Click to changed pixels in headless Chromium (software rendering here)."""
-    import io
-
     from PIL import Image
     from playwright.sync_api import sync_playwright
 
-    from app.server import start
-
     chromium = _chromium()
     if chromium is None:
-        return [Figure("click to changed pixels (Chromium)", math.nan, "ms", "reported", None,
-                       note="not measured: no chromium on PATH")]  # fmt: skip
+        return [
+            Figure(
+                "click to changed pixels (Chromium)",
+                math.nan,
+                "ms",
+                "reported",
+                None,
+                note="not measured: no chromium on PATH",
+            )
+        ]
     app = start(BUILTINS["line"], port=0, resolution=128)
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=["--no-sandbox", "--use-angle=swiftshader",
-                                              "--enable-unsafe-swiftshader"])  # fmt: skip
+            browser = p.chromium.launch(
+                executable_path=chromium,
+                headless=True,
+                args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+            )
             pg = browser.new_page(viewport={"width": 800, "height": 600})
             pg.goto(f"http://127.0.0.1:{app.port}/")
             pg.get_by_text("Connected").first.wait_for(timeout=120_000)
@@ -514,8 +592,9 @@ def browser_click(clicks: int = 5) -> list[Figure]:
                 before = pixels()
                 count = len(app.state.obstacles())
                 t = time.perf_counter()
-                pg.mouse.click(box["x"] + box["width"] * (0.25 + 0.04 * k),
-                               box["y"] + box["height"] * 0.55)  # fmt: skip
+                pg.mouse.click(
+                    box["x"] + box["width"] * (0.25 + 0.04 * k), box["y"] + box["height"] * 0.55
+                )
                 while time.perf_counter() - t < 20:
                     if np.any(np.abs(pixels() - before) > 8):
                         break
@@ -524,17 +603,22 @@ def browser_click(clicks: int = 5) -> list[Figure]:
                 time.sleep(1.0)
             browser.close()
         med = float(np.median(times)) * 1e3
-        return [Figure("click to changed pixels, headless Chromium (median)", med, "ms",
-                       "reported", None,
-                       note=f"{clicks} clicks, software rendering; last click placed {placed} "
-                       "obstacle; includes one screenshot (~the resolution)")]  # fmt: skip
+        return [
+            Figure(
+                "click to changed pixels, headless Chromium (median)",
+                med,
+                "ms",
+                "reported",
+                None,
+                note=f"{clicks} clicks, software rendering; last click placed {placed} "
+                "obstacle; includes one screenshot (~the resolution)",
+            )
+        ]
     finally:
         app.stop()
 
 
 def _chromium() -> str | None:
-    import shutil
-
     for name in ("chromium", "chromium-browser"):
         path = shutil.which(name)
         if path:
@@ -568,19 +652,22 @@ def run(sections=None, quick: bool = False, echo=print) -> dict:
             ok = "" if fig.met is None else ("  ok" if fig.met else "  MISSED")
             base = "" if fig.baseline is None else f"{fig.baseline:10.3g}"
             ratio = "" if fig.ratio is None else f"{fig.ratio:6.1f}x"
-            echo(f"{fig.name:<66} {fig.value:10.3g} {fig.unit:<15} {fig.target:<9} {base:>10} "
-                 f"{ratio:>7}{ok}")  # fmt: skip
-            detail = "; ".join(x for x in (fig.baseline_what and f"baseline: {fig.baseline_what}",
-                                           fig.note) if x)  # fmt: skip
+            echo(
+                f"{fig.name:<66} {fig.value:10.3g} {fig.unit:<15} {fig.target:<9} {base:>10} "
+                f"{ratio:>7}{ok}"
+            )
+            detail = "; ".join(
+                x for x in (fig.baseline_what and f"baseline: {fig.baseline_what}", fig.note) if x
+            )
             if detail:
                 echo(f"    {detail}")
 
     def clean(d):  # JSON has no NaN: an unmeasured figure is null
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in d.items()}  # fmt: skip
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
 
-    return {"machine": info,
-            "figures": [clean(asdict(f) | {"ratio": f.ratio}) for f in figures]}  # fmt: skip
+    return {"machine": info, "figures": [clean(asdict(f) | {"ratio": f.ratio}) for f in figures]}
 
 
 def write_json(result: dict, path) -> None:

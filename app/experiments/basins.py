@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from app.scenario import Scenario
+from app.experiments.plotting import pyplot
+from app.live.display import fit_region
+from app.scenario.model import Scenario
 from dynamics.batch import PHD, THD, DiskBatch
 from dynamics.simulate import LIVE_DT
 from dynamics.vehicles import RollingDisk
@@ -43,7 +46,7 @@ def target_distance(scenario: Scenario) -> tuple[str, Callable[[NDArray, NDArray
         return f"goal ({gx:g}, {gy:g})", lambda x, y: np.hypot(x - gx, y - gy)
     for t in scenario.terms:
         if t.kind == "path":
-            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t._f(x)[0])
+            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t.centre_line(x)[0])
         if t.kind == "line":
             return "line", lambda x, y, t=t: np.abs(t.signed_distance(x, y))
         if t.kind == "curve":
@@ -81,11 +84,16 @@ class BasinMap:
         n = self.distance.size
         r, s = int(self.reached.sum()), int(self.stuck.sum())
         t = self.time[self.reached]
-        tt = f", time to reach median {np.median(t):.1f} s, p95 {np.percentile(t, 95):.1f} s" \
-            if t.size else ""  # fmt: skip
-        return (f"{self.scenario}: {n} starts, reached the {self.target} (within {self.tol:g}) "
-                f"{r} ({100 * r / n:.1f} %), stuck {s}, still moving {n - r - s}{tt}; "
-                f"{self.disk_steps / 1e6:.1f} M disk-steps in {self.seconds:.1f} s")  # fmt: skip
+        tt = (
+            f", time to reach median {np.median(t):.1f} s, p95 {np.percentile(t, 95):.1f} s"
+            if t.size
+            else ""
+        )
+        return (
+            f"{self.scenario}: {n} starts, reached the {self.target} (within {self.tol:g}) "
+            f"{r} ({100 * r / n:.1f} %), stuck {s}, still moving {n - r - s}{tt}; "
+            f"{self.disk_steps / 1e6:.1f} M disk-steps in {self.seconds:.1f} s"
+        )
 
     def write_csv(self, path: Path) -> None:
         with open(path, "w", newline="") as fh:
@@ -95,24 +103,32 @@ class BasinMap:
                 for i, y in enumerate(self.ys):
                     for j, x in enumerate(self.xs):
                         t = self.time[h, i, j]
-                        w.writerow([f"{x:.6g}", f"{y:.6g}", f"{th:.6g}",
-                                    f"{self.distance[h, i, j]:.6g}",
-                                    "" if math.isnan(t) else f"{t:.3f}",
-                                    int(self.stuck[h, i, j])])  # fmt: skip
+                        w.writerow(
+                            [
+                                f"{x:.6g}",
+                                f"{y:.6g}",
+                                f"{th:.6g}",
+                                f"{self.distance[h, i, j]:.6g}",
+                                "" if math.isnan(t) else f"{t:.3f}",
+                                int(self.stuck[h, i, j]),
+                            ]
+                        )
 
     def write_png(self, path: Path) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
 
         k = len(self.headings)
         fig, axes = plt.subplots(k, 2, figsize=(10, 4.2 * k), squeeze=False)
         ext = (self.xs[0], self.xs[-1], self.ys[0], self.ys[-1])
         for h in range(k):
             ax = axes[h, 0]
-            im = ax.imshow(np.log10(np.maximum(self.distance[h], 1e-6)), origin="lower",
-                           extent=ext, cmap="viridis", aspect="equal")  # fmt: skip
+            im = ax.imshow(
+                np.log10(np.maximum(self.distance[h], 1e-6)),
+                origin="lower",
+                extent=ext,
+                cmap="viridis",
+                aspect="equal",
+            )
             fig.colorbar(im, ax=ax, label="log10 final distance")
             sy, sx = np.nonzero(self.stuck[h])
             if sx.size:
@@ -121,8 +137,15 @@ class BasinMap:
             ax.set_title(f"final distance to the {self.target}, θ0 = {self.headings[h]:.2f}")
             ax = axes[h, 1]
             t = np.where(self.reached[h], self.time[h], np.nan)
-            im = ax.imshow(t, origin="lower", extent=ext, cmap="magma_r", aspect="equal",
-                           vmin=0, vmax=self.t_end)  # fmt: skip
+            im = ax.imshow(
+                t,
+                origin="lower",
+                extent=ext,
+                cmap="magma_r",
+                aspect="equal",
+                vmin=0,
+                vmax=self.t_end,
+            )
             fig.colorbar(im, ax=ax, label="time to reach (s); blank: not reached")
             ax.set_title(f"time to reach (within {self.tol:g})")
             for ax in axes[h]:
@@ -134,11 +157,19 @@ class BasinMap:
         plt.close(fig)
 
 
+def check_mappable(scenario: Scenario) -> None:
+    """Refuse at once what cannot be mapped: no goal or path, or not the disk."""
+    target_distance(scenario)
+    if not isinstance(scenario.vehicle, RollingDisk):
+        raise BasinError(
+            "basin maps run the rolling disk's batch loop; this vehicle is "
+            f"{type(scenario.vehicle).__name__}"
+        )
+
+
 def grid_axes(scenario: Scenario, n: int, span: tuple[float, float, float, float] | None):
     """The x and y of the starts: ``span`` or the app's fitted region of the scenario."""
     if span is None:
-        from app.state import fit_region
-
         span = fit_region(scenario)
     x0, x1, y0, y1 = span
     return np.linspace(x0, x1, n), np.linspace(y0, y1, n)
@@ -158,16 +189,15 @@ def basin_map(
     cancel: Callable[[], bool] | None = None,
 ) -> BasinMap:
     """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch."""
-    import time as _time
-
-    if not isinstance(scenario.vehicle, RollingDisk):
-        raise BasinError("basin maps run the rolling disk's batch loop; this vehicle is "
-                         f"{type(scenario.vehicle).__name__}")  # fmt: skip
+    check_mappable(scenario)
     target, distance_to = target_distance(scenario)
     xs, ys = grid_axes(scenario, n, span)
     y0 = scenario.initial_state()
-    ths = (np.array([y0[2]]) if headings == 1
-           else y0[2] + np.linspace(0, 2 * np.pi, headings, endpoint=False))  # fmt: skip
+    ths = (
+        np.array([y0[2]])
+        if headings == 1
+        else y0[2] + np.linspace(0, 2 * np.pi, headings, endpoint=False)
+    )
     H, Yg, Xg = np.meshgrid(ths, ys, xs, indexing="ij")
     starts = np.tile(y0, (H.size, 1))
     starts[:, 0], starts[:, 1], starts[:, 2] = Xg.ravel(), Yg.ravel(), H.ravel()
@@ -184,7 +214,7 @@ def basin_map(
     active = np.arange(count)
     steps = round(t_end / dt)
     disk_steps = 0
-    t0 = _time.perf_counter()
+    t0 = time.perf_counter()
     done = 0
     while done < steps:
         k = min(CHECK_EVERY, steps - done)
@@ -222,81 +252,5 @@ def basin_map(
         time=time_to.reshape(shape),
         stuck=(~reached & still_now).reshape(shape),
         disk_steps=disk_steps,
-        seconds=_time.perf_counter() - t0,
+        seconds=time.perf_counter() - t0,
     )
-
-
-# -- in the background (the app's button) ------------------------------------------------------
-def _child(text: str, n: int, t_end: float, span, queue) -> None:
-    """The job in a process of its own: the app's animation thread keeps its core and the GIL."""
-    from app.scenario import loads
-
-    sent = [0.0]
-
-    def progress(f: float) -> None:
-        if f - sent[0] >= 0.01 or f >= 1.0:
-            sent[0] = f
-            queue.put(("progress", f))
-
-    try:
-        queue.put(("done", basin_map(loads(text), n, 1, t_end, span=span, progress=progress)))
-    except Exception as exc:  # reported to the app as a message, never raised there
-        queue.put(("error", f"{type(exc).__name__}: {exc}"))
-
-
-class BasinJob:
-    """A basin map computed in a spawned process; callbacks run on a watcher thread."""
-
-    def __init__(self, scenario: Scenario, n: int, t_end: float, span, on_progress, on_done):
-        import multiprocessing
-        import threading
-
-        from app.scenario import dumps
-
-        target_distance(scenario)  # refuse at once what cannot be mapped
-        if not isinstance(scenario.vehicle, RollingDisk):
-            raise BasinError("basin maps run the rolling disk's batch loop; this vehicle is "
-                             f"{type(scenario.vehicle).__name__}")  # fmt: skip
-        ctx = multiprocessing.get_context("spawn")
-        self._queue = ctx.Queue()
-        self._proc = ctx.Process(target=_child, args=(dumps(scenario), n, t_end, span,
-                                                      self._queue), daemon=True)  # fmt: skip
-        self._on_progress, self._on_done = on_progress, on_done
-        self._cancelled = False
-        self._proc.start()
-        self._watcher = threading.Thread(target=self._watch, name="basins", daemon=True)
-        self._watcher.start()
-
-    def _watch(self) -> None:
-        import queue as _queue
-
-        while True:
-            try:
-                kind, payload = self._queue.get(timeout=0.5)
-            except _queue.Empty:
-                if not self._proc.is_alive():
-                    if not self._cancelled:
-                        self._on_done(None, f"the worker stopped (exit code {self._proc.exitcode})")
-                    return
-                continue
-            if kind == "progress":
-                self._on_progress(payload)
-                continue
-            self._proc.join(timeout=5)
-            if not self._cancelled:
-                self._on_done(payload if kind == "done" else None,
-                              payload if kind == "error" else None)  # fmt: skip
-            return
-
-    @property
-    def running(self) -> bool:
-        return self._watcher.is_alive()
-
-    def cancel(self) -> None:
-        self._cancelled = True
-        if self._proc.is_alive():
-            self._proc.terminate()
-        self._proc.join(timeout=5)
-
-    def join(self, timeout: float | None = None) -> None:
-        self._watcher.join(timeout)

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.builtins import BUILTINS
-from app.scenario import OrientSettleSpec, Scenario
+from app.experiments.plotting import pyplot
+from app.scenario.builtins import BUILTINS
+from app.scenario.model import OrientSettleSpec, Scenario
 from dynamics.control import rolling_energy, total_energy
 from dynamics.simulate import Trajectory, simulate
 
@@ -134,11 +135,7 @@ def _largest_rise(E: np.ndarray) -> float:
 
 
 def plot(fig: Figure, s: Scenario, tr: Trajectory, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     x, y, th = tr.q[:, 0], tr.q[:, 1], tr.q[:, 2]
     E, W = _energy(s, tr)
     f = plt.figure(figsize=(12, 8), constrained_layout=True)

@@ -1,0 +1,316 @@
+"""What each subcommand of ``virtual-surfaces`` does; :mod:`app.cli` parses and dispatches.
+
+Each ``cmd_*`` takes the parsed arguments and returns the exit status. A bad value raises
+:class:`UsageError`, which the command line reports in one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from app.experiments import bench
+from app.experiments.basins import BasinError, basin_map
+from app.experiments.crossing import crossing, crossing_table
+from app.experiments.obstacles import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
+from app.experiments.parking import STRATEGIES, VARIANTS, sweep, table
+from app.experiments.pool import to_json
+from app.experiments.reproduce import FIGURES, reproduce
+from app.experiments.tracking import path_tracking, tracking_table
+from app.live.server import serve
+from app.paths import autosave_path
+from app.scenario.builtins import BUILTINS, DEFAULT, resolve
+from app.scenario.model import Scenario, ScenarioError
+from app.scenario.toml import load, save
+from dynamics import engine
+from dynamics.geometry import controllability, evaluate
+from dynamics.integrate import BlowUpError
+from dynamics.simulate import simulate, simulate_fixed
+from dynamics.vehicles import VEHICLES
+
+
+def package_version() -> str:
+    try:
+        return version("virtual-surfaces")
+    except PackageNotFoundError:  # running from a source tree that was not installed
+        return "0+unknown"
+
+
+class UsageError(Exception):
+    """A bad command-line value: reported in one line, exit status 2."""
+
+
+def _parse_params(items: Sequence[str], cls) -> dict[str, float]:
+    allowed = [f for f in cls.__dataclass_fields__]
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in allowed:
+            raise UsageError(
+                f"--param {item!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}"
+            )
+        try:
+            number = float(value)
+        except ValueError:
+            raise UsageError(f"--param {name}={value!r}: the value must be a number") from None
+        if not (np.isfinite(number) and number > 0):
+            raise UsageError(f"--param {name}={value!r}: must be a finite number > 0")
+        out[name] = number
+    return out
+
+
+def _fmt_vector(v: np.ndarray, names: Sequence[str]) -> str:
+    terms = [f"{c:+.4g} ∂{n}" for c, n in zip(v, names, strict=True) if abs(c) > 1e-12]
+    return " ".join(terms) if terms else "0"
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    kinds = list(VEHICLES) if args.vehicle == "all" else [args.vehicle]
+    for kind in kinds:
+        cls = VEHICLES[kind]
+        vehicle = cls(**_parse_params(args.param, cls))
+        names = vehicle.coordinates
+        q = np.zeros(vehicle.n)
+        q[2] = np.pi / 6
+        print(f"== {vehicle.name}: {vehicle}")
+        print(f"   Q has coordinates q = ({', '.join(names)}), dim Q = {vehicle.n}")
+        print(f"   values below at q* = ({', '.join(f'{v:.4g}' for v in q)}) (theta = pi/6)")
+        print("   D = ker Omega, spanned by")
+        for name, X in vehicle.vector_fields().items():
+            print(f"     {name} = {_fmt_vector(evaluate(X, q), names)}")
+        P_D, _ = engine.projections(vehicle, q)
+        print(f"   P_D is the G-orthogonal projection onto D: rank {np.linalg.matrix_rank(P_D)}")
+        report = controllability(vehicle.vector_fields(), names)
+        print("   Lie brackets ([X, Y] = (DY)X - (DX)Y) that raise the rank:")
+        for b in report.spanning:
+            print(f"     {b.name:<18} = {_fmt_vector(evaluate(b.field, q), names)}")
+        print(f"   rank {report.rank} (at {len(report.samples)} random configurations)")
+        print(f"   verdict: {report.verdict()}")
+        claim = vehicle.report_rank_claim
+        agrees = "confirmed" if claim == report.rank else "NOT confirmed (see ERRATA)"
+        print(f"   the report claims rank {claim}: {agrees}")
+        if report.conserved:
+            for c in report.conserved:
+                print(f"   conserved: {c}  (its differential annihilates every bracket)")
+        elif not report.controllable:
+            print("   the annihilating one-forms vary with q: no linear conserved quantity")
+        else:
+            print("   conserved: none")
+        print()
+    return 0
+
+
+def scenario_arg(name_or_path: str) -> Scenario:
+    try:
+        return resolve(name_or_path)
+    except ScenarioError as exc:
+        if not any(c in name_or_path for c in "/\\.") and name_or_path not in BUILTINS:
+            raise UsageError(
+                f"scenario {name_or_path!r}: not a built-in ({', '.join(BUILTINS)}) "
+                f"and not a readable file"
+            ) from None
+        raise UsageError(f"scenario {name_or_path}: {exc}") from None
+
+
+def cmd_scenario_list(args: argparse.Namespace) -> int:
+    width = max(map(len, BUILTINS))
+    for name, s in BUILTINS.items():
+        print(f"{name:<{width}}  {s.description}")
+    return 0
+
+
+def cmd_scenario_export(args: argparse.Namespace) -> int:
+    if args.name not in BUILTINS:
+        raise UsageError(f"scenario {args.name!r}: not a built-in; one of {', '.join(BUILTINS)}")
+    try:
+        save(BUILTINS[args.name], args.file)
+    except OSError as exc:
+        raise UsageError(f"cannot write {args.file}: {exc.strerror}") from None
+    print(f"wrote {args.file}")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    s = scenario_arg(args.scenario)
+    if args.vehicle:
+        s = s.with_vehicle_kind(args.vehicle)
+    t_end = args.t_end if args.t_end is not None else 20.0
+    if args.sample_dt > t_end:
+        raise UsageError(f"--sample-dt {args.sample_dt:g} is longer than --t-end {t_end:g}")
+    try:
+        tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt)
+    except BlowUpError as exc:
+        if "integrator failed" not in exc.reason:
+            print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
+            return 1
+        note = (
+            f"virtual-surfaces simulate: note: the adaptive integrator could not step past "
+            f"t = {exc.t:.4g} s (a discontinuous right-hand side, e.g. where a path crosses "
+            f"itself); this run uses fixed RK4 steps of at most 5 ms instead"
+        )
+        print(note, file=sys.stderr)
+        try:
+            tr = simulate_fixed(
+                s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt
+            )
+        except BlowUpError as exc2:
+            print(f"virtual-surfaces simulate: {exc2}", file=sys.stderr)
+            return 1
+    if args.out:
+        header = ",".join(tr.header())
+        try:
+            np.savetxt(args.out, tr.table(), delimiter=",", header=header, comments="", fmt="%.17g")
+        except OSError as exc:
+            raise UsageError(f"cannot write {args.out}: {exc.strerror}") from None
+        print(f"wrote {len(tr.t)} rows to {args.out}")
+    else:
+        names = tr.header()[1 : 1 + 2 * s.vehicle.n]
+        print(f"final state at t = {tr.t[-1]:g} s:")
+        for name, v in zip(names, tr.y[-1], strict=True):
+            print(f"  {name:<10} = {v: .10g}")
+    x, y = tr.q[-1, 0], tr.q[-1, 1]
+    goal = s.goal()
+    where = f", {np.hypot(x - goal[0], y - goal[1]):.3g} from the goal" if goal else ""
+    switch = "".join(f", switched to {n} at t = {t:.4f} s" for t, n in tr.switches)
+    print(
+        f"{s.name}: {len(tr.t)} samples to t = {tr.t[-1]:g} s, ended at ({x:.4g}, {y:.4g}){where}"
+        f"{switch}, max constraint residual {tr.constraint_residual().max():.1e}"
+    )
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    for name in args.only or ():
+        if name not in bench.SECTIONS:
+            raise UsageError(f"--only {name!r}: one of {', '.join(bench.SECTIONS)}")
+    result = bench.run(args.only, quick=args.quick)
+    _write_json(args.json, result)
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    with tqdm(total=len(FIGURES), desc="figures", unit="fig") as bar:
+        summary = reproduce(Path(args.out), progress=lambda fig: bar.update(1))
+    print(f"wrote {summary} and {len(FIGURES)} figures")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    if args.task not in SWEEP_TASKS:
+        return _basins(args)
+    if args.task == "crossing":
+        with tqdm(total=args.starts or 100, desc="versions", unit="run") as bar:
+            out = crossing(
+                args.starts or 100,
+                t_end=args.t_end or 120.0,
+                jobs=args.jobs,
+                progress=lambda: bar.update(1),
+            )
+        print(crossing_table(out))
+        _write_json(args.json, out)
+        return 0
+    if args.task == "random-obstacles":
+        names = args.strategy or ["navigate", "descent"]
+        for name in names:
+            if name not in ("navigate", "descent"):
+                raise UsageError(f"--strategy {name!r}: one of navigate, descent")
+        fields = args.fields
+        with tqdm(total=fields * len(names) * len(OBSTACLE_VARIANTS), desc="runs") as bar:
+            out = random_obstacles(fields, names, jobs=args.jobs, progress=lambda: bar.update(1))
+        print(obstacles_table(out))
+        _write_json(args.json, to_json(out))
+        return 0
+    if args.task == "path-tracking":
+        with tqdm(total=18, desc="runs", unit="run") as bar:
+            out = path_tracking(jobs=args.jobs, progress=lambda: bar.update(1))
+        print(tracking_table(out))
+        _write_json(args.json, out)
+        return 0
+    strategies = args.strategy or ["park", "park-speed-limited", "orient-settle"]
+    for name in strategies:
+        if name not in STRATEGIES:
+            raise UsageError(f"--strategy {name!r}: one of {', '.join(STRATEGIES)}")
+    variants = list(VARIANTS) if not args.nominal_only else ["nominal"]
+    starts = args.starts or 200
+    total = len(strategies) * len(variants) * starts
+    with tqdm(total=total, desc="runs", unit="run") as bar:
+        out = sweep(
+            strategies,
+            variants,
+            starts,
+            args.seed,
+            args.t_end or 60.0,
+            args.tol_pos,
+            args.tol_angle,
+            jobs=args.jobs,
+            progress=lambda: bar.update(1),
+        )
+    print(table(out))
+    _write_json(args.json, to_json(out))
+    return 0
+
+
+SWEEP_TASKS = ("random-parking", "path-tracking", "random-obstacles", "crossing")
+
+
+def _basins(args: argparse.Namespace) -> int:
+    scenario = scenario_arg(args.task)
+    prefix = Path(args.out or f"basins-{scenario.name}")
+    with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
+        try:
+            out = basin_map(
+                scenario,
+                args.grid,
+                args.headings,
+                args.t_end or 60.0,
+                tol=args.tol_pos,
+                progress=lambda f: bar.update(round(1000 * f) - bar.n),
+            )
+        except BasinError as exc:
+            raise UsageError(str(exc)) from None
+    print(out.summary())
+    try:
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        out.write_png(prefix.with_suffix(".png"))
+        out.write_csv(prefix.with_suffix(".csv"))
+    except OSError as exc:
+        raise UsageError(f"cannot write {prefix}: {exc.strerror}") from None
+    print(f"wrote {prefix.with_suffix('.png')} and {prefix.with_suffix('.csv')}")
+    return 0
+
+
+def _write_json(path: str | None, data) -> None:
+    if not path:
+        return
+    try:
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2, allow_nan=False)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+    print(f"wrote {path}")
+
+
+def cmd_app(args: argparse.Namespace) -> int:
+    path = autosave_path()
+    if args.resume:
+        if args.scenario:
+            raise UsageError("--resume and --scenario: choose one")
+        if not path.exists():
+            raise UsageError(f"--resume: nothing to resume, {path} does not exist")
+        try:
+            scenario = load(path)
+        except ScenarioError as exc:
+            raise UsageError(f"--resume: {exc}") from None
+        print(f"virtual-surfaces: resuming from {path}", flush=True)
+    else:
+        scenario = scenario_arg(args.scenario or DEFAULT)
+    if args.vehicle:
+        scenario = scenario.with_vehicle_kind(args.vehicle)
+    return serve(scenario, args.host, args.port, autosave=path)

@@ -1,0 +1,595 @@
+"""The live app's state, without any viser: one scenario, one running simulation, one lock.
+
+Every change goes through a method of :class:`AppState`, which takes the lock, checks each value
+against the table of fields (:mod:`app.scenario.fields`), builds the new immutable
+:class:`Scenario` and only then swaps it in: a bad value raises :class:`EditError` (one line: the
+field, the value, what is allowed) and changes nothing. The loop calls :meth:`AppState.advance`
+under the same lock, so it never sees half an edit. Viewers read a consistent :class:`Snapshot`
+and the few read-only views below (:meth:`AppState.terms`, :meth:`AppState.mesh_source`, ...).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+import threading
+from dataclasses import fields, replace
+from typing import Any
+
+from app.experiments.basins import BasinError, BasinMap
+from app.live.display import RESOLUTIONS, Display
+from app.live.jobs import BasinJob
+from app.live.simulation import BlowUp, Simulation
+from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
+from app.scenario.fields import (
+    FIELDS,
+    MAX_TERMS,
+    STRATEGIES,
+    TERMS,
+    VEHICLE_KINDS,
+    FieldError,
+    choices,
+    field,
+    start_field,
+)
+from app.scenario.model import Scenario, ScenarioError
+from dynamics.engine import project_velocity
+from dynamics.geometry import controllability
+from surfaces import CurveDrive, CurveTrough, GaussianObstacle, Surface
+from surfaces.moving import MovingBarriers
+
+
+@functools.lru_cache(maxsize=32)
+def controllability_text(vehicle) -> str:
+    """What the Lie algebra rank check finds for ``vehicle`` (exact brackets), as markdown."""
+    r = controllability(vehicle.vector_fields(), vehicle.coordinates)
+    claim = vehicle.report_rank_claim
+    said = "as the report says" if claim == r.rank else f"the report says {claim}: see ERRATA"
+    text = f"**Controllability (LARC):** rank {r.rank} of dim Q = {r.dimension} ({said}).  \n"
+    if r.controllable:
+        return text + "Every configuration can be reached: small-time locally controllable."
+    kept = ", ".join(str(c) for c in r.conserved) or "a non-linear quantity"
+    return text + (
+        f"Conserved by every motion: **{kept}**; the vehicle moves on its "
+        f"{r.rank}-dimensional level sets."
+    )
+
+
+class EditError(FieldError):
+    """A refused edit; nothing was changed."""
+
+
+def check(owner: str, name: str, value: Any, label: str | None = None) -> Any:
+    """``value`` checked by the table of fields (``owner.name``), else :class:`EditError`."""
+    return field(owner, name).parse(value, label or name, EditError)
+
+
+class AppState:
+    """The scenario being edited and the simulation running on it."""
+
+    def __init__(self, scenario: Scenario, *, resolution: int = 128, trail_length: int = 600):
+        self.lock = threading.RLock()
+        self.display = Display(resolution)
+        self._ids = itertools.count(1)
+        self.default_alpha = 6.0
+        self.default_beta = 1.0
+        self.speed = 1.0
+        self.playing = True
+        self.status = ""
+        self.structure_version = 0  # terms added/removed, scenario or strategy replaced
+        self.obstacle_version = 0  # obstacle set or parameters changed
+        self.surface_version = 0  # V* or its display changed: the mesh must be redrawn
+        self.edit_version = 0  # the scenario changed: autosave it, redraw the markers
+        self.basin: BasinMap | None = None  # the last basin map and the edit it is for
+        self.basin_edit = -1
+        self.basin_status = "no basin map yet"
+        self.basin_job: BasinJob | None = None
+        self.sim = Simulation(scenario, trail_length=trail_length)
+        self.load(scenario)
+
+    # -- read-only views -----------------------------------------------------------------------
+    @property
+    def scenario(self) -> Scenario:
+        return self.sim.scenario
+
+    @property
+    def stepper(self):
+        return self.sim.stepper
+
+    @property
+    def fleet(self):
+        return self.sim.fleet
+
+    @property
+    def versions(self) -> Versions:
+        return Versions(
+            self.structure_version, self.obstacle_version, self.surface_version, self.edit_version
+        )
+
+    def mesh_source(self) -> MeshSource:
+        """The height field and its display scale now (new arrays: safe after the lock)."""
+        with self.lock:
+            d = self.display
+            hf = d.heightfield
+            return MeshSource(
+                d.grid,
+                hf.V,
+                hf.gradient,
+                d.z_scale,
+                d.v_ref,
+                d.v_range,
+                self.basin,
+                self.surface_version,
+            )
+
+    def marks(self) -> Marks:
+        """Where the obstacles, the goal, the start, the goal pose and the switches are."""
+        with self.lock:
+            s = self.scenario
+            st = s.strategy
+            pose = None
+            if st.has_pose:
+                pose = (st.x_f, st.y_f, getattr(st, "theta_f", 0.0))  # type: ignore[attr-defined]
+            return Marks(
+                obstacles=tuple((i, t.x_o, t.y_o) for i, t in self.obstacles()),
+                goal=s.goal(),
+                start=s.start_xy,
+                pose=pose,
+                switch_points=tuple(map(tuple, self.stepper.switch_points)),
+            )
+
+    def display_surface(self) -> Surface:
+        """The surface the vehicle is on now: the current phase's (strategies switch surfaces).
+
+        Without the barriers that move (other vehicles, movers): they are drawn as markers.
+        """
+        surface = self.sim.phase_surface
+        if self.sim.fleet is None:
+            return surface
+        return Surface(tuple(t for t in surface.terms if not isinstance(t, MovingBarriers)))
+
+    # -- whole-scenario changes ----------------------------------------------------------------
+    def load(self, scenario: Scenario) -> None:
+        """Replace everything by ``scenario`` and start it from its start state."""
+        with self.lock:
+            if len(scenario.terms) > MAX_TERMS:
+                raise EditError(
+                    f"{scenario.name}: {len(scenario.terms)} terms; at most {MAX_TERMS} allowed"
+                )
+            try:
+                self.sim.start(scenario)
+            except ValueError as exc:
+                raise EditError(f"{scenario.name}: {exc}") from None
+            self.term_ids = tuple(next(self._ids) for _ in scenario.terms)
+            self._fit()
+            self.status = f"loaded {scenario.name}"
+            self.structure_version += 1
+            self.obstacle_version += 1
+            self.edit_version += 1
+
+    def _fit(self) -> None:
+        self.display.fit(self.scenario, self.display_surface())
+        self.surface_version += 1
+
+    def _sync_display(self) -> None:
+        if self.display.sync(self.display_surface()):
+            self.surface_version += 1
+
+    def set_exaggeration(self, value) -> None:
+        with self.lock:
+            self.display.exaggeration = check("run", "exaggeration", value, "vertical exaggeration")
+            self.surface_version += 1
+
+    def refit(self) -> None:
+        """Fit the region and the display scale to the scenario as it is now."""
+        with self.lock:
+            self._fit()
+
+    def set_resolution(self, n) -> None:
+        if isinstance(n, bool) or n not in RESOLUTIONS:
+            raise EditError(
+                f"resolution = {n!r}: must be one of {', '.join(map(str, RESOLUTIONS))}"
+            )
+        with self.lock:
+            self.display.resolution = int(n)
+            self._fit()
+
+    def reset(self) -> None:
+        """Back to the scenario's start state (keeps every edit)."""
+        with self.lock:
+            self.sim.start(self.scenario)
+            self._sync_display()
+            self.status = "reset to the start"
+
+    def _apply(
+        self,
+        scenario: Scenario,
+        ids: tuple[int, ...] | None = None,
+        *,
+        structure=False,
+        obstacles=False,
+        restart=False,
+    ) -> None:
+        """Swap in an edited scenario; the running motion continues on the new surface."""
+        try:
+            strategy = scenario.strategy_object()
+            if restart:
+                self.sim.restart(scenario, strategy)
+            else:
+                y = self.sim.stepper.y.copy()
+                if scenario.vehicle != self.scenario.vehicle:
+                    n = scenario.vehicle.n
+                    y[n:] = project_velocity(scenario.vehicle, y[:n], y[n:])
+                self.sim.carry_on(scenario, strategy, y)
+        except ValueError as exc:
+            raise EditError(str(exc)) from None
+        if ids is not None:
+            self.term_ids = ids
+        self.edit_version += 1
+        self._sync_display()
+        if obstacles:
+            self.obstacle_version += 1
+        if structure:
+            self.structure_version += 1
+
+    # -- vehicle, gains, strategy, start -----------------------------------------------------------
+    def set_vehicle_kind(self, kind: str) -> None:
+        if kind not in VEHICLE_KINDS:
+            raise EditError(f"vehicle = {kind!r}: must be one of {choices(VEHICLE_KINDS)}")
+        with self.lock:
+            if kind == self.scenario.vehicle_kind:
+                return
+            self._apply(self.scenario.with_vehicle_kind(kind), structure=True, restart=True)
+
+    def set_vehicle_param(self, name: str, value) -> None:
+        with self.lock:
+            v = self.scenario.vehicle
+            if name not in {f.name for f in fields(v)}:
+                raise EditError(f"vehicle parameter {name!r}: not a parameter of the {v.name}")
+            new = replace(v, **{name: check(self.scenario.vehicle_kind, name, value)})
+            self._apply(replace(self.scenario, vehicle=new))
+
+    def set_gain(self, name: str, value, phase: str | None = None) -> None:
+        """K_star, a or saturation of the descent gains, or of phase 'orient'/'settle'."""
+        with self.lock:
+            st = self.scenario.strategy
+            if name not in ("K_star", "a", "saturation"):
+                raise EditError(f"gain {name!r}: must be K_star, a or saturation")
+            new_value = check(st.kind, name, value)
+            try:
+                spec = st.with_gain(phase, name, new_value)
+            except ScenarioError as exc:
+                raise EditError(str(exc)) from None
+            self._apply(replace(self.scenario, strategy=spec))
+
+    def set_strategy_kind(self, kind: str) -> None:
+        with self.lock:
+            st = self.scenario.strategy
+            if kind == st.kind:
+                return
+            cls = STRATEGIES.get(kind) if isinstance(kind, str) else None
+            if cls is None:
+                raise EditError(f"strategy = {kind!r}: must be one of {choices(STRATEGIES)}")
+            if cls.NEEDS_PATH and self.scenario.path() is None:
+                raise EditError(
+                    f"strategy {kind}: draw a path first (Run tab, click mode 'draw path') "
+                    "or add a curve trough on the Surface tab"
+                )
+            spec = cls.default_for(self.scenario)
+            self._apply(replace(self.scenario, strategy=spec), structure=True, restart=True)
+
+    def set_strategy_param(self, name: str, value) -> None:
+        """A number of the strategy: a goal pose, ε, or Park's, follow's, navigate's parameters."""
+        with self.lock:
+            st = self.scenario.strategy
+            allowed = st.numbers()
+            if not allowed:
+                raise EditError(
+                    f"{name}: plain descent has no goal pose; choose orient-settle or park"
+                )
+            if name not in allowed:
+                raise EditError(
+                    f"{name}: not a parameter of {st.kind}; one of {', '.join(sorted(allowed))}"
+                )
+            spec = replace(st, **{name: check(st.kind, name, value)})
+            self._apply(replace(self.scenario, strategy=spec))
+
+    def set_goal_pose(self, x: float, y: float, theta: float) -> None:
+        """Move the goal pose of Orient-Settle, Park or navigate (one edit: the gizmo drags all)."""
+        with self.lock:
+            st = self.scenario.strategy
+            if not st.has_pose:
+                raise EditError("goal pose: only orient-settle, park and navigate have one")
+            goal = {"x_f": check(st.kind, "x_f", x), "y_f": check(st.kind, "y_f", y)}
+            if "theta_f" in st.numbers():
+                theta = check(st.kind, "theta_f", theta)
+                goal["theta_f"] = math.atan2(math.sin(theta), math.cos(theta))
+            self._apply(replace(self.scenario, strategy=replace(st, **goal)))
+
+    def set_path(self, waypoints, closed: bool, speed: float = 1.0) -> None:
+        """Replace the scenario's path by a smooth curve through ``waypoints``: its trough and a
+        drive along it whose slope gives about ``speed`` (the terminal speed is ρ²c/a)."""
+        with self.lock:
+            pts = check("curve", "waypoints", list(waypoints), "path")
+            closed = check("curve", "closed", closed, "path closed")
+            need = 3 if closed else 2
+            if len(pts) < need:
+                raise EditError(
+                    f"path: {len(pts)} waypoints; a {'closed' if closed else 'open'} "
+                    f"path needs at least {need}"
+                )
+            st = self.scenario.strategy
+            gains = next(iter(st.phase_gains().values()), None)
+            a = getattr(st, "a", None) or (gains.a if gains else 2.0) or 2.0
+            c = check("run", "path_speed", speed, "path speed") * a / self.scenario.vehicle.rho**2
+            try:
+                new = (CurveTrough(pts, closed=closed), CurveDrive(pts, closed=closed, c=c))
+            except ValueError as exc:
+                raise EditError(f"path: {exc}") from None
+            keep = [
+                (i, t)
+                for i, t in self.terms()
+                if t.kind not in ("curve", "curve_drive", "path", "drive")
+            ]
+            ids = (*(i for i, _ in keep), next(self._ids), next(self._ids))
+            self._apply(
+                self.scenario.with_terms((*(t for _, t in keep), *new)), ids, structure=True
+            )
+            self.status = f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})"
+
+    def set_start(self, **values) -> None:
+        """Set start coordinates (x, y, theta, phi); the run restarts from the new start."""
+        with self.lock:
+            start = dict(self.scenario.start)
+            for k, v in values.items():
+                if k not in start:
+                    raise EditError(f"start.{k}: unknown; one of {', '.join(start)}")
+                start[k] = start_field(k).parse(v, f"start.{k}", EditError)
+            self._apply(replace(self.scenario, start=tuple(start.items())), restart=True)
+            self.status = "start set"
+
+    # -- surface terms -------------------------------------------------------------------------
+    def _index(self, term_id: int) -> int:
+        try:
+            return self.term_ids.index(term_id)
+        except ValueError:
+            raise EditError(f"term #{term_id}: no such term (it may have been removed)") from None
+
+    def terms(self) -> list[tuple[int, Any]]:
+        with self.lock:
+            return list(zip(self.term_ids, self.scenario.terms, strict=True))
+
+    def add_term(self, kind: str, **params) -> int:
+        if not isinstance(kind, str) or kind not in TERMS:
+            raise EditError(f"term kind = {kind!r}: must be one of {', '.join(TERMS)}")
+        with self.lock:
+            if len(self.term_ids) >= MAX_TERMS:
+                raise EditError(f"surface: {MAX_TERMS} terms already; at most {MAX_TERMS}")
+            term = self._validated(self._default_term(kind), params)
+            new_id = next(self._ids)
+            self._apply(
+                self.scenario.with_terms((*self.scenario.terms, term)),
+                (*self.term_ids, new_id),
+                structure=kind != "obstacle",
+                obstacles=kind == "obstacle",
+            )
+            return new_id
+
+    def _default_term(self, kind: str):
+        g = self.display.grid
+        cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
+        if kind == "goal":
+            return TERMS[kind](cx, cy, 0.1)
+        if kind in ("curve", "curve_drive"):
+            w = ((g.x_min + 3, cy), (cx, cy + 3), (g.x_max - 3, cy))
+            return TERMS[kind](w)
+        if kind == "obstacle":
+            return GaussianObstacle(cx, cy, self.default_alpha, self.default_beta)
+        return TERMS[kind]()
+
+    @staticmethod
+    def _validated(term, params: dict):
+        names = {f.name for f in fields(term)}
+        clean = {}
+        for k, v in params.items():
+            if k not in names:
+                raise EditError(f"{term.kind}.{k}: unknown; one of {', '.join(sorted(names))}")
+            clean[k] = check(term.kind, k, v, f"{term.kind}.{k}")
+        try:
+            return replace(term, **clean)
+        except ValueError as exc:
+            raise EditError(f"{term.kind}: {exc}") from None
+
+    def update_term(self, term_id: int, **params) -> None:
+        with self.lock:
+            i = self._index(term_id)
+            old = self.scenario.terms[i]
+            term = self._validated(old, params)
+            terms = list(self.scenario.terms)
+            terms[i] = term
+            self._apply(self.scenario.with_terms(terms), obstacles=old.kind == "obstacle")
+
+    def remove_term(self, term_id: int) -> None:
+        with self.lock:
+            i = self._index(term_id)
+            kind = self.scenario.terms[i].kind
+            terms = self.scenario.terms[:i] + self.scenario.terms[i + 1 :]
+            ids = self.term_ids[:i] + self.term_ids[i + 1 :]
+            self._apply(
+                self.scenario.with_terms(terms),
+                ids,
+                structure=kind != "obstacle",
+                obstacles=kind == "obstacle",
+            )
+
+    # -- obstacles -------------------------------------------------------------------------------
+    def obstacles(self) -> list[tuple[int, GaussianObstacle]]:
+        return [(i, t) for i, t in self.terms() if t.kind == "obstacle"]
+
+    def add_obstacle(self, x: float, y: float, alpha=None, beta=None) -> int:
+        with self.lock:
+            params = {
+                "x_o": x,
+                "y_o": y,
+                "alpha": self.default_alpha if alpha is None else alpha,
+                "beta": self.default_beta if beta is None else beta,
+            }
+            new_id = self.add_term("obstacle", **params)
+            self.status = f"obstacle #{new_id} placed at ({x:.3g}, {y:.3g})"
+            return new_id
+
+    def remove_obstacle(self, term_id: int) -> None:
+        with self.lock:
+            self._index(term_id)
+            self.remove_term(term_id)
+            self.status = f"obstacle #{term_id} removed"
+
+    def clear_obstacles(self) -> int:
+        with self.lock:
+            keep = [(i, t) for i, t in self.terms() if t.kind != "obstacle"]
+            removed = len(self.term_ids) - len(keep)
+            self._apply(
+                self.scenario.with_terms(t for _, t in keep),
+                tuple(i for i, _ in keep),
+                obstacles=True,
+            )
+            self.status = f"removed {removed} obstacles"
+            return removed
+
+    def nearest_obstacle(self, x: float, y: float, within: float | None = None) -> int | None:
+        """The obstacle nearest (x, y); None if none is within ``within`` (default 2√β)."""
+        best, best_d = None, math.inf
+        for i, o in self.obstacles():
+            d = math.hypot(o.x_o - x, o.y_o - y)
+            limit = within if within is not None else 2 * math.sqrt(o.beta)
+            if d <= limit and d < best_d:
+                best, best_d = i, d
+        return best
+
+    def set_obstacle_defaults(self, alpha=None, beta=None) -> None:
+        with self.lock:
+            if alpha is not None:
+                self.default_alpha = check("obstacle", "alpha", alpha, "default alpha")
+            if beta is not None:
+                self.default_beta = check("obstacle", "beta", beta, "default beta")
+
+    # -- basins of attraction ----------------------------------------------------------------
+    def start_basins(self, n: int, t_end: float) -> None:
+        """Compute the basin map of the scenario as it is now, in a background process."""
+        n = int(check("run", "basin_grid", n, "basin grid"))
+        t_end = check("run", "basin_t_end", t_end, "basin duration")
+        with self.lock:
+            if self.basin_job is not None and self.basin_job.running:
+                raise EditError("a basin map is already being computed: wait or cancel it")
+            g, edit = self.display.grid, self.edit_version
+            span = (g.x_min, g.x_max, g.y_min, g.y_max)
+
+            def progress(f: float) -> None:
+                self.basin_status = f"basin map: {100 * f:.0f} % of {t_end:g} s simulated"
+
+            def done(result: BasinMap | None, error: str | None) -> None:
+                with self.lock:
+                    if result is None:
+                        self.basin_status = f"basin map failed: {error}"
+                        return
+                    self.basin, self.basin_edit = result, edit
+                    self.basin_status = result.summary()
+                    self.surface_version += 1
+
+            try:
+                self.basin_job = BasinJob(self.scenario, n, t_end, span, progress, done)
+            except BasinError as exc:
+                raise EditError(str(exc)) from None
+            self.basin_status = f"basin map: {n} x {n} starts, starting"
+
+    def cancel_basins(self) -> None:
+        job = self.basin_job
+        if job is not None and job.running:
+            job.cancel()
+            self.basin_status = "basin map cancelled"
+
+    @property
+    def basin_current(self) -> bool:
+        """Whether the basin map is for the scenario as it is now."""
+        return self.basin is not None and self.basin_edit == self.edit_version
+
+    # -- running -------------------------------------------------------------------------------
+    def set_playing(self, playing: bool) -> None:
+        with self.lock:
+            self.playing = bool(playing)
+            if playing:
+                self.sim.reset_clock()
+
+    def set_speed(self, speed) -> None:
+        with self.lock:
+            self.speed = check("run", "speed", speed)
+            self.sim.reset_clock()
+
+    def step_once(self) -> None:
+        """Pause and advance by one display frame's worth (1/30 s of simulated time)."""
+        with self.lock:
+            self.playing = False
+            self._guarded(lambda: self.sim.run_steps(max(1, round((1 / 30) / self.stepper.dt))))
+            self.sim.record()
+
+    def advance(self, wall_dt: float, budget: float = 0.02) -> None:
+        """Advance by wall_dt × speed of simulated time (at most ``budget`` s of compute)."""
+        with self.lock:
+            if self.playing:
+                self._guarded(lambda: self.sim.advance(wall_dt, self.speed, budget))
+
+    def _guarded(self, run) -> None:
+        """Run steps; say what happened; on a blow-up pause with its message."""
+        phase = self.sim.stepper.phase
+        try:
+            result = run()
+        except BlowUp as exc:
+            self.playing = False
+            self.status = str(exc)
+            return
+        finally:
+            if self.sim.stepper.phase != phase:
+                self._sync_display()
+        message = result[1] if isinstance(result, tuple) else result
+        if message:
+            self.status = message
+
+    def fault(self, message: str) -> None:
+        """Something failed outside the user's edits: pause and say what, in one short line."""
+        with self.lock:
+            self.playing = False
+            line = " ".join(message.split())
+            self.status = f"paused: {line[:300]}"
+
+    @property
+    def stuck(self) -> bool:
+        return self.sim.stuck
+
+    def snapshot(self) -> Snapshot:
+        with self.lock:
+            sim = self.sim
+            st = sim.stepper
+            n = self.scenario.vehicle.n
+            x, y = float(st.y[0]), float(st.y[1])
+            surface = st.controller.surface
+            fleet = sim.fleet
+            return Snapshot(
+                t=st.t,
+                y=st.y.copy(),
+                tau=st.torques(),
+                V_grad=surface.gradient_at(x, y),
+                V=float(surface.value(x, y)),
+                phase=st.strategy.phases[st.phase].name,
+                playing=self.playing,
+                status=self.status,
+                trail=sim.trail.rows(),
+                speed_requested=self.speed,
+                speed_actual=sim.actual_speed(),
+                versions=self.versions,
+                others=tuple(o.y[:n].copy() for o in fleet.steppers[1:]) if fleet else (),
+                movers=fleet.mover_centres() if fleet else None,
+            )
+
+
+__all__ = ["FIELDS", "AppState", "EditError", "controllability_text"]

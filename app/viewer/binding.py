@@ -1,0 +1,187 @@
+"""GUI inputs bound to state edits: make an input from the table of fields, run its edit,
+tell the browser that made a refused edit why, and put the input back to the state's value.
+
+Callbacks never change the state themselves: they call one :class:`~app.live.state.AppState`
+method, which validates under its lock. Setting an input from the state (``set``) does not
+re-enter its callback.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import viser
+
+from app.live.state import AppState, EditError
+from app.scenario.fields import Field, FieldError
+from app.scenario.model import ScenarioError
+
+log = logging.getLogger(__name__)
+
+
+def step_for(lo: float, hi: float) -> float:
+    """A number input's step: about a thousandth of its range, a power of ten."""
+    span = hi - lo
+    return 10 ** math.floor(math.log10(span / 1000)) if 0 < span < math.inf else 0.01
+
+
+class Binding:
+    """What every panel shares: the server, the state, notifications and guarded edits."""
+
+    def __init__(self, server: viser.ViserServer, state: AppState, request_sync: Callable):
+        self.server = server
+        self.state = state
+        self.request_sync = request_sync
+        """Ask the viewer to rebuild the inputs from the state on its next frame."""
+        self._local = threading.local()
+
+    # -- state to GUI --------------------------------------------------------------------------
+    def syncing(self) -> bool:
+        return getattr(self._local, "syncing", False)
+
+    def set(self, handle, value) -> None:
+        """Set a GUI value from the state without re-entering its callback."""
+        self._local.syncing = True
+        try:
+            if handle.value != value:
+                handle.value = value
+        finally:
+            self._local.syncing = False
+
+    def quietly(self, fn: Callable[[], None]) -> None:
+        """Run ``fn`` (which sets GUI or scene values) without re-entering their callbacks."""
+        self._local.syncing = True
+        try:
+            fn()
+        finally:
+            self._local.syncing = False
+
+    # -- GUI to state --------------------------------------------------------------------------
+    def notify(self, client, title: str, body: str, error: bool = True) -> None:
+        if client is not None:
+            client.add_notification(
+                title, body, auto_close_seconds=6.0, color="red" if error else "blue"
+            )
+
+    def edit(self, event, fn: Callable[[], Any], revert: Callable | None = None) -> bool:
+        """Run one state edit for a GUI event; on refusal tell that browser and revert the input."""
+        if self.syncing():
+            return False
+        try:
+            fn()
+            return True
+        except (EditError, ScenarioError, FieldError) as exc:
+            self.notify(getattr(event, "client", None), "Not applied", str(exc))
+            if revert is not None:
+                revert()
+            return False
+
+    def number(
+        self,
+        spec: Field,
+        value: float,
+        on_change: Callable[[float], Any],
+        *,
+        label: str | None = None,
+    ):
+        """A number input (or a slider) for ``spec``: its range, step, label and hint.
+
+        A refused value is reverted from the state (the viewer rebuilds the inputs).
+        """
+        lo, hi = spec.low, spec.high
+        gui = self.server.gui
+        text = label or spec.label
+        hint = f"{spec.hint} [{spec.unit}]" if spec.unit else spec.hint
+        if spec.widget == "slider":
+            h = gui.add_slider(
+                text, lo, hi, spec.step or 0.1, float(np.clip(value, lo, hi)), hint=hint or None
+            )
+        else:
+            h = gui.add_number(
+                text,
+                float(value),
+                min=lo,
+                max=hi,
+                step=spec.step or step_for(lo, hi),
+                hint=hint or None,
+            )
+
+        def changed(event, h=h) -> None:
+            self.edit(event, lambda: on_change(h.value), self.request_sync)
+
+        h.on_update(changed)
+        return h
+
+    def dropdown(
+        self,
+        spec: Field,
+        value: str,
+        on_change: Callable[[str], Any],
+        *,
+        label: str | None = None,
+        options: tuple[str, ...] | None = None,
+    ):
+        """A dropdown for a choice field; a refused choice is reverted from the state."""
+        h = self.server.gui.add_dropdown(
+            label or spec.label,
+            options or spec.choices,
+            initial_value=value,
+            hint=spec.hint or None,
+        )
+        h.on_update(lambda e, h=h: self.edit(e, lambda: on_change(h.value), self.request_sync))
+        return h
+
+    def checkbox(
+        self,
+        spec: Field,
+        value: bool,
+        on_change: Callable[[bool], Any],
+        *,
+        label: str | None = None,
+    ):
+        h = self.server.gui.add_checkbox(label or spec.label, value, hint=spec.hint or None)
+        h.on_update(lambda e, h=h: self.edit(e, lambda: on_change(h.value), self.request_sync))
+        return h
+
+    def field_input(
+        self, spec: Field, value: Any, on_change: Callable[[Any], Any], *, label: str | None = None
+    ):
+        """The input the table of fields names for ``spec`` (number, slider, dropdown, box)."""
+        if spec.widget == "checkbox":
+            return self.checkbox(spec, value, on_change, label=label)
+        if spec.choices:
+            return self.dropdown(spec, value, on_change, label=label)
+        if spec.widget == "points":
+            return self.points(spec, value, on_change, label=label)
+        return self.number(spec, value, on_change, label=label)
+
+    def points(
+        self, spec: Field, value, on_change: Callable[[list], Any], *, label: str | None = None
+    ):
+        """A text input of ``x,y; x,y; ...`` points."""
+        text = "; ".join(f"{a:g},{b:g}" for a, b in value)
+        h = self.server.gui.add_text(
+            label or "waypoints x,y; x,y; ...", text, hint=spec.hint or None
+        )
+
+        def changed(event, h=h) -> None:
+            self.edit(event, lambda: on_change(parse_points(h.value)), self.request_sync)
+
+        h.on_update(changed)
+        return h
+
+
+def parse_points(text: str) -> list[tuple[float, ...]]:
+    """``"x,y; x,y"`` as a list of pairs, else :class:`EditError` naming the text."""
+    try:
+        pts = [tuple(float(v) for v in p.split(",")) for p in text.split(";") if p.strip()]
+    except ValueError:
+        raise EditError(f"waypoints {text[:80]!r}: write x,y pairs separated by ';'") from None
+    if any(len(p) != 2 for p in pts):
+        raise EditError(f"waypoints {text[:80]!r}: each point needs exactly x,y")
+    return pts

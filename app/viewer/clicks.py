@@ -1,0 +1,88 @@
+"""A click on the surface: intersect its ray with the displayed V*, then do what the click mode
+says (place, remove or select an obstacle, add a waypoint, set the start or the goal)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from app.viewer.binding import Binding
+
+CLICK_MODES = (
+    "place obstacle",
+    "draw path",
+    "remove obstacle",
+    "select obstacle",
+    "set start",
+    "set goal",
+    "nothing",
+)
+MAX_DRAWN = 500
+"""Waypoints a drawn path may have (the table of fields' limit)."""
+
+
+class Clicks:
+    """Handles ``scene.on_click`` events for the mode chosen on the Run tab."""
+
+    def __init__(
+        self,
+        bind: Binding,
+        mode: Callable[[], str],
+        *,
+        drawing: list,
+        on_drawn: Callable[[], None],
+        on_select: Callable[[int], None],
+    ):
+        self.bind = bind
+        self.mode = mode
+        self.drawing = drawing
+        """The waypoints of the path being drawn (the Run tab's, shared)."""
+        self.on_drawn = on_drawn
+        self.on_select = on_select
+
+    def hit_point(self, origin, direction):
+        """Where the ray meets the displayed surface, or None."""
+        with self.bind.state.lock:
+            return self.bind.state.display.hit_point(np.asarray(origin), np.asarray(direction))
+
+    def on_click(self, event) -> None:
+        mode = self.mode()
+        if mode == "nothing":
+            return
+        bind, st = self.bind, self.bind.state
+        hit = self.hit_point(event.ray_origin, event.ray_direction)
+        if hit is None:
+            bind.notify(
+                event.client,
+                "Missed the surface",
+                "That click did not hit the surface (sky or beyond its edge); nothing changed.",
+            )
+            return
+        x, y = float(hit[0]), float(hit[1])
+        if mode == "place obstacle":
+            bind.edit(event, lambda: st.add_obstacle(x, y))
+        elif mode == "draw path":
+            if len(self.drawing) >= MAX_DRAWN:
+                bind.notify(event.client, "Path too long", f"at most {MAX_DRAWN} waypoints")
+                return
+            self.drawing.append((x, y))
+            self.on_drawn()
+        elif mode in ("remove obstacle", "select obstacle"):
+            oid = st.nearest_obstacle(x, y)
+            if oid is None:
+                bind.notify(
+                    event.client,
+                    "No obstacle there",
+                    f"No obstacle near ({x:.2f}, {y:.2f}).",
+                    error=False,
+                )
+            elif mode == "remove obstacle":
+                bind.edit(event, lambda: st.remove_obstacle(oid))
+            else:
+                self.on_select(oid)
+        elif mode == "set start":
+            bind.edit(event, lambda: st.set_start(x=x, y=y))
+        elif mode == "set goal":
+            theta_f = getattr(st.scenario.strategy, "theta_f", 0.0)
+            bind.edit(event, lambda: st.set_goal_pose(x, y, theta_f))

@@ -1,0 +1,105 @@
+"""Markers on the surface: obstacles, the goal, the start, phase switches, drawn waypoints, and
+the goal-pose gizmo (drag to move the goal, turn about z to set θ_f)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from viser.transforms import SO3
+
+from app.live.snapshot import Marks, MeshSource
+from app.viewer.vehicle_model import yaw
+
+OBSTACLE = (220, 30, 30)
+SELECTED = (255, 160, 0)
+
+
+class Markers:
+    """The marker nodes of the scene, drawn from :class:`Marks` on the mesh's heights."""
+
+    def __init__(self, scene, on_goal_drag: Callable):
+        s = scene
+        self.goal = s.add_icosphere("/goal", radius=0.35, color=(250, 200, 20))
+        self.obstacles = s.add_point_cloud(
+            "/obstacles",
+            np.zeros((1, 3), np.float32),
+            colors=OBSTACLE,
+            point_size=0.3,
+            point_shape="circle",
+        )
+        self.start = s.add_icosphere("/start", radius=0.2, color=(40, 110, 220))
+        self.switches = s.add_point_cloud(
+            "/switches",
+            np.zeros((1, 3), np.float32),
+            colors=(255, 140, 0),
+            point_size=0.45,
+            point_shape="diamond",
+            visible=False,
+        )
+        self.drawn = s.add_point_cloud(
+            "/drawn",
+            np.zeros((1, 3), np.float32),
+            colors=(20, 200, 255),
+            point_size=0.35,
+            point_shape="circle",
+            visible=False,
+        )
+        self.goal_pose = s.add_transform_controls(
+            "/goal_pose", scale=2.5, disable_sliders=True, visible=False
+        )
+        s.add_arrows(
+            "/goal_pose/heading",
+            np.array([[[0, 0, 0.1], [2.0, 0, 0.1]]], np.float32),
+            (250, 200, 20),
+            shaft_radius=0.07,
+            head_radius=0.2,
+            head_length=0.4,
+        )
+        self.goal_pose.on_update(on_goal_drag)
+
+    def draw(self, m: Marks, src: MeshSource, selected: int | None, quietly: Callable) -> None:
+        """Place every marker on the mesh ``src`` (the gizmo without firing its callback)."""
+        if m.obstacles:
+            xy = np.array([(x, y) for _, x, y in m.obstacles])
+            z = src.height(xy[:, 0], xy[:, 1]) + 0.3
+            colors = np.tile(np.array([OBSTACLE], np.uint8), (len(m.obstacles), 1))
+            colors[[k for k, (i, _, _) in enumerate(m.obstacles) if i == selected]] = SELECTED
+            self.obstacles.points = np.column_stack([xy, z]).astype(np.float32)
+            self.obstacles.colors = colors
+        self.obstacles.visible = bool(m.obstacles)
+        if m.goal is not None:
+            self.goal.position = (m.goal[0], m.goal[1], float(src.height(*m.goal)) + 0.35)
+        self.goal.visible = m.goal is not None
+        sx, sy = m.start
+        self.start.position = (sx, sy, float(src.height(sx, sy)) + 0.2)
+        self.goal_pose.visible = m.pose is not None
+        if m.pose is not None:
+            x_f, y_f, theta_f = m.pose
+            z = float(src.height(x_f, y_f)) + 0.05
+
+            def place() -> None:
+                self.goal_pose.position = (x_f, y_f, z)
+                self.goal_pose.wxyz = yaw(theta_f)
+
+            quietly(place)
+        if m.switch_points:
+            P = np.array(m.switch_points, dtype=float)
+            z = src.height(P[:, 0], P[:, 1]) + 0.4
+            self.switches.points = np.column_stack([P, z]).astype(np.float32)
+        self.switches.visible = bool(m.switch_points)
+
+    def draw_waypoints(self, points: list[tuple[float, float]], heights) -> None:
+        """The waypoints of a path being drawn (click mode 'draw path')."""
+        if points:
+            P = np.array(points)
+            z = heights(P[:, 0], P[:, 1]) + 0.3
+            self.drawn.points = np.column_stack([P, z]).astype(np.float32)
+        self.drawn.visible = bool(points)
+
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, θ) of the gizmo: its position and where its x axis points on the plane."""
+        R = SO3(np.asarray(self.goal_pose.wxyz, dtype=float)).as_matrix()
+        x, y = float(self.goal_pose.position[0]), float(self.goal_pose.position[1])
+        return x, y, math.atan2(R[1, 0], R[0, 0])

@@ -1,0 +1,86 @@
+"""The Vehicle tab: the vehicle and what the rank check finds, its parameters, the strategy with
+its gains, and the start pose. Every row is built from the table of fields, so its range, label
+and hint are the ones a file is checked against."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from app.live.state import controllability_text
+from app.scenario.fields import FIELDS, STRATEGIES, VEHICLE_KINDS, field, start_field
+from app.viewer.binding import Binding
+
+
+class VehiclePanel:
+    """Rebuilt whenever the scenario's structure changes (vehicle or strategy replaced)."""
+
+    def __init__(self, bind: Binding, tab):
+        self.bind = bind
+        self.tab = tab
+        self.handles: list = []
+        self.gain_sliders: dict = {}
+        self.controllability = None
+
+    def _folder(self, label: str):
+        with self.tab:
+            f = self.bind.server.gui.add_folder(label)
+        self.handles.append(f)
+        return f
+
+    def clear(self) -> None:
+        for h in self.handles:
+            h.remove()
+        self.handles = []
+        self.gain_sliders = {}
+
+    def build(self) -> None:
+        bind, st, gui = self.bind, self.bind.state, self.bind.server.gui
+        self.clear()
+        s = st.scenario
+        v, kind = s.vehicle, s.vehicle_kind
+        with self._folder(f"Vehicle: {v.name}"):
+            bind.dropdown(
+                FIELDS["vehicle"], kind, st.set_vehicle_kind, options=tuple(VEHICLE_KINDS)
+            )
+            self.controllability = gui.add_markdown(controllability_text(v))
+            for f in fields(v):
+                bind.number(
+                    field(kind, f.name),
+                    getattr(v, f.name),
+                    lambda x, n=f.name: st.set_vehicle_param(n, x),
+                )
+        spec = s.strategy
+        with self._folder("Strategy and gains"):
+            bind.dropdown(
+                FIELDS["strategy"], spec.kind, st.set_strategy_kind, options=tuple(STRATEGIES)
+            )
+            if spec.DESCRIPTION:
+                gui.add_markdown(spec.DESCRIPTION)
+            for name in spec.numbers():
+                bind.number(
+                    field(spec.kind, name),
+                    getattr(spec, name),
+                    lambda x, n=name: st.set_strategy_param(n, x),
+                )
+            for phase, gains in spec.phase_gains().items():
+                tag = f" ({phase})" if phase else ""
+                for name in ("K_star", "a"):
+                    f = field(spec.kind, name)
+                    self.gain_sliders[(phase, name)] = bind.number(
+                        f,
+                        getattr(gains, name),
+                        lambda x, p=phase, n=name: st.set_gain(n, x, p),
+                        label=f"{f.label}{tag}",
+                    )
+                bind.dropdown(
+                    FIELDS["saturation"],
+                    gains.saturation,
+                    lambda x, p=phase: st.set_gain("saturation", x, p),
+                    label=f"saturation{tag}",
+                )
+        start = dict(s.start)
+        with self._folder("Start pose (also: click mode 'set start')"):
+            for c in v.coordinates:
+                bind.number(
+                    start_field(c), start.get(c, 0.0), lambda x, c=c: st.set_start(**{c: x})
+                )

@@ -1,0 +1,273 @@
+"""The viser front end: builds the panels and the scene, and draws one snapshot per frame.
+
+Callbacks only ask :class:`app.live.state.AppState` for changes (which validates them under its
+lock); :meth:`Viewer.render` reads a snapshot of the state and brings the scene and the GUI up
+to date, redrawing only what the state's version counters say changed. :meth:`Viewer.run` is
+the loop: advance the simulation, render, sleep to the frame period.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from app.live.snapshot import MeshSource, RingBuffer, Snapshot, Versions
+from app.live.state import AppState
+from app.paths import scenarios_folder
+from app.viewer.binding import Binding
+from app.viewer.clicks import Clicks
+from app.viewer.fleet import FleetView
+from app.viewer.markers import Markers
+from app.viewer.panels.basins import BasinsPanel
+from app.viewer.panels.files import FilesPanel
+from app.viewer.panels.obstacles import ObstaclesPanel
+from app.viewer.panels.plots import PlotsPanel
+from app.viewer.panels.run import RunPanel
+from app.viewer.panels.surface import SurfacePanel
+from app.viewer.panels.vehicle import VehiclePanel
+from app.viewer.surface_mesh import SurfaceMesh
+from app.viewer.vehicle_model import Overlays, vehicle_model
+
+log = logging.getLogger(__name__)
+
+TRAIL_COLOUR = np.array([230, 80, 30])
+
+
+class Viewer:
+    """Binds one :class:`AppState` to one viser server (shared by every browser)."""
+
+    def __init__(self, server: viser.ViserServer, state: AppState, *, save_dir: Path | None = None):
+        self.server = server
+        self.state = state
+        self.bind = Binding(server, state, self.request_sync)
+        self.frame_intervals = RingBuffer(1, 2000)
+        """Wall time between rendered frames (seconds), for measurements."""
+        self.mesh_handed = 0.0
+        """perf_counter() when the last surface mesh was handed to viser."""
+        self._frame = 0
+        self._seen: Versions | None = None
+        self._markers_key: tuple | None = None
+        self._src: MeshSource = state.mesh_source()
+        self._camera_grid = None
+        server.scene.set_up_direction("+z")
+        self._build_gui(save_dir or scenarios_folder())
+        self._build_scene()
+        self.clicks = Clicks(
+            self.bind,
+            lambda: self.run_panel.click_mode.value,
+            drawing=self.run_panel.drawing,
+            on_drawn=self.run_panel.drawn,
+            on_select=self._select,
+        )
+        server.scene.on_click()(self.clicks.on_click)
+        self.render_structure()
+        self._seen = state.versions
+
+    # -- building --------------------------------------------------------------------------------
+    def _build_gui(self, save_dir: Path) -> None:
+        gui, bind = self.server.gui, self.bind
+        gui.configure_theme(control_width="large")
+        self.status = gui.add_markdown("starting...")
+        tabs = gui.add_tab_group()
+        tab = {
+            name: tabs.add_tab(name, icon)
+            for name, icon in (
+                ("Run", viser.Icon.PLAYER_PLAY),
+                ("Vehicle", viser.Icon.CAR),
+                ("Surface", viser.Icon.CHART_AREA),
+                ("Obstacles", viser.Icon.BARRIER_BLOCK),
+                ("Scenario", viser.Icon.FILE),
+                ("Plots", viser.Icon.CHART_LINE),
+                ("Basins", viser.Icon.MAP),
+            )
+        }
+        self.run_panel = RunPanel(bind, tab["Run"], self._draw_waypoints)
+        self.vehicle_panel = VehiclePanel(bind, tab["Vehicle"])
+        self.surface_panel = SurfacePanel(bind, tab["Surface"])
+        self.obstacles_panel = ObstaclesPanel(bind, tab["Obstacles"])
+        self.files_panel = FilesPanel(bind, tab["Scenario"], save_dir)
+        self.plots_panel = PlotsPanel(bind, tab["Plots"])
+        self.basins_panel = BasinsPanel(bind, tab["Basins"])
+
+    def _build_scene(self) -> None:
+        s = self.server.scene
+        self.mesh = SurfaceMesh(s, self._src, self.basins_panel.mode)
+        self._aim_cameras(move_clients=False)
+        self.vehicle = vehicle_model(s, "/vehicle", self.state.scenario.vehicle)
+        n = self.state.sim.trail.size
+        fade = np.linspace(0.15, 1.0, n - 1)[:, None] * TRAIL_COLOUR
+        colours = np.repeat(fade[:, None, :], 2, axis=1).astype(np.uint8)
+        self.trail = s.add_line_segments(
+            "/trail", np.zeros((n - 1, 2, 3), np.float32), colours, thickness=0.08
+        )
+        self.overlays = Overlays(s)
+        self.markers = Markers(s, self._on_goal_drag)
+        self.fleet = FleetView(s)
+
+    # -- what other parts may ask ------------------------------------------------------------------
+    def invalidate(self) -> None:
+        """Redraw everything on the next frame (the mesh, the panels, the markers)."""
+        self._seen = None
+        self._markers_key = None
+        self.mesh.key = None
+        self.obstacles_panel.invalidate()
+
+    def request_sync(self) -> None:
+        """After a refused edit: rebuild the inputs from the state (on the render thread)."""
+        self._seen = None
+        self.obstacles_panel.invalidate()
+
+    def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """A view of the whole region from the south, above: (position, look_at)."""
+        g = self._src.grid
+        cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
+        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
+        return (cx, cy - 0.85 * size, 0.75 * size), (cx, cy, 0.0)
+
+    def hit_point(self, origin, direction):
+        return self.clicks.hit_point(origin, direction)
+
+    # -- reacting to the user ----------------------------------------------------------------------
+    def _select(self, oid: int) -> None:
+        self.obstacles_panel.select(oid)
+        self._markers_key = None
+
+    def _draw_waypoints(self, points) -> None:
+        self.markers.draw_waypoints(points, self._mesh_source().height)
+
+    def _on_goal_drag(self, event) -> None:
+        if self.bind.syncing():
+            return
+        x, y, theta = self.markers.pose()
+        self.bind.edit(event, lambda: self.state.set_goal_pose(x, y, theta), self.request_sync)
+        self._markers_key = None  # the gizmo back where the state has the goal
+
+    def _aim_cameras(self, move_clients: bool) -> None:
+        position, look_at = self.camera_pose()
+        self.server.initial_camera.position = position
+        self.server.initial_camera.look_at = look_at
+        if move_clients:
+            for client in self.server.get_clients().values():
+                client.camera.position = position
+                client.camera.look_at = look_at
+        self._camera_grid = self._src.grid
+
+    # -- rendering ---------------------------------------------------------------------------------
+    def _mesh_source(self) -> MeshSource:
+        if self._src.version != self.state.surface_version:
+            self._src = self.state.mesh_source()
+        return self._src
+
+    def render_structure(self) -> None:
+        """The panels whose shape depends on the scenario: vehicle, strategy, terms, plots."""
+        self.vehicle_panel.build()
+        self.surface_panel.build()
+        self.plots_panel.build()
+        self.obstacles_panel.refresh()
+        self.run_panel.sync()
+        self.files_panel.sync()
+
+    def render(self) -> None:
+        src = self._mesh_source()
+        if self.mesh.redraw(src, self.basins_panel.mode):  # first: what a click waits to see
+            self.mesh_handed = time.perf_counter()
+        snap = self.state.snapshot()
+        v, seen = snap.versions, self._seen
+        if seen is None or v.structure != seen.structure:
+            self.render_structure()
+        elif v.obstacles != seen.obstacles:
+            self.obstacles_panel.refresh()
+        if src.grid is not self._camera_grid:
+            self._aim_cameras(move_clients=self._camera_grid is not None)
+        marks_key = (
+            v.edit,
+            src.version,
+            len(self.state.stepper.switch_points),
+            self.obstacles_panel.selected,
+        )
+        if marks_key != self._markers_key:
+            self.markers.draw(
+                self.state.marks(), src, self.obstacles_panel.selected, self.bind.quietly
+            )
+            self._markers_key = marks_key
+        self._seen = v
+        scenario = self.state.scenario
+        if scenario.vehicle != self.vehicle.vehicle:
+            self.vehicle.remove()
+            self.vehicle = vehicle_model(self.server.scene, "/vehicle", scenario.vehicle)
+        with self.server.atomic():
+            self._draw_vehicle(snap, src)
+            self.fleet.draw(scenario, snap, src)
+        self._draw_status(snap)
+        self.basins_panel.draw()
+        if self._frame % 4 == 0:
+            self.plots_panel.draw()
+        self._frame += 1
+
+    def _draw_vehicle(self, snap: Snapshot, src: MeshSource) -> None:
+        n = self.vehicle.vehicle.n
+        q = snap.y[:n]
+        zc = src.z_scale * (snap.V - src.v_ref)
+        self.vehicle.update(q, zc)
+        # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
+        # and every message goes to every browser
+        m = self.state.sim.trail.size
+        if len(snap.trail) >= 2 and self._frame % 2 == 0:
+            z = src.height(snap.trail[:, 0], snap.trail[:, 1]) + 0.05
+            P = np.column_stack([snap.trail, z]).astype(np.float32)
+            if len(P) < m:  # oldest to newest, padded with the oldest point
+                P = np.concatenate([np.repeat(P[:1], m - len(P), axis=0), P])
+            self.trail.points = np.stack([P[:-1], P[1:]], axis=1)
+        self.overlays.update(
+            q, zc, snap.V_grad, self.vehicle.vehicle.rho, **self.run_panel.overlays
+        )
+
+    def _draw_status(self, snap: Snapshot) -> None:
+        q = snap.y
+        self.run_panel.draw(snap)
+        speed = (
+            f"speed {snap.speed_actual:.2f}x (requested {snap.speed_requested:.2f}x)"
+            if snap.playing
+            else "paused"
+        )
+        text = (
+            f"**t = {snap.t:.2f} s** · phase *{snap.phase}* · {speed}  \n"
+            f"x = {q[0]:.3f}, y = {q[1]:.3f}, theta = {q[2]:.3f}  \n{snap.status}"
+        )
+        if self.status.content != text:
+            self.status.content = text
+
+    def _guarded(self, what: str, work) -> None:
+        """Run one part of a frame; a fault is logged with its traceback, and pauses the run
+        with a one-line cause in the status line."""
+        try:
+            work()
+        except Exception as exc:
+            log.exception("%s failed", what)
+            self.state.fault(f"{what} error: {type(exc).__name__}: {exc}")
+
+    # -- the loop ----------------------------------------------------------------------------------
+    def run(self, stop: threading.Event, fps: float = 50.0) -> None:
+        """Advance the simulation and draw, paced so that viser's send thread is never starved.
+
+        Nothing stops the loop: a fault in a step or a frame pauses the run, is logged with its
+        traceback and is shown in the status line, and the loop goes on serving.
+        """
+        period = 1.0 / fps
+        last = time.perf_counter()
+        prev_frame = None
+        while not stop.is_set():
+            now = time.perf_counter()
+            wall_dt, last = min(now - last, 0.25), now
+            self._guarded("step", lambda dt=wall_dt: self.state.advance(dt))
+            self._guarded("display", self.render)
+            end = time.perf_counter()
+            if prev_frame is not None:
+                self.frame_intervals.append([end - prev_frame])
+            prev_frame = end
+            stop.wait(max(0.004, period - (end - now)))

@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.control import HeadingPotential
+from dynamics.control import HeadingPotential, SurfaceLike
 from dynamics.vehicles import RollingDisk
 
 X, Y, TH, PHI, THD, PHD, C, S = range(8)
@@ -55,11 +56,11 @@ def unpack(b: NDArray, rho: float) -> NDArray:
 class _PhaseLaw:
     """One phase's torques on a batch: its surface's gradient and its τ* law."""
 
-    surface: object
+    surface: SurfaceLike
     K_star: float
     a: float
     norm: bool
-    heading: object
+    heading: Any
 
     def tau_star(self, b: NDArray, Vx: NDArray, Vy: NDArray, rho: float) -> NDArray:
         h = self.heading

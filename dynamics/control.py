@@ -24,13 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics import engine
-from dynamics.vehicles import RollingDisk
+from dynamics.vehicles import RollingDisk, Vehicle
 
 
 class SurfaceLike(Protocol):
+    """A surface V*: its value and gradient at arrays of points, and the gradient at one."""
+
     def value(self, x, y): ...
 
     def gradient(self, x, y): ...
+
+    def gradient_at(self, x: float, y: float) -> tuple[float, float]: ...
 
 
 SATURATIONS = ("componentwise", "norm")
@@ -242,7 +246,7 @@ class VirtualSurfaceController:
     form, every other vehicle to matching.
     """
 
-    vehicle: object
+    vehicle: Vehicle
     surface: SurfaceLike
     gains: Gains
     method: str | None = None

@@ -21,12 +21,13 @@ where C_i = Σ_jk (∂_k G_ij − ½ ∂_i G_jk) q̇_j q̇_k are the Christoffel
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from dynamics.autodiff import complex_step_jacobian
 
@@ -34,7 +35,8 @@ from dynamics.autodiff import complex_step_jacobian
 class MechanicalSystem(Protocol):
     """What the engine needs to know about a constrained simple mechanical system."""
 
-    coordinates: tuple[str, ...]
+    @property
+    def coordinates(self) -> tuple[str, ...]: ...
 
     def metric(self, q: NDArray) -> NDArray: ...
 
@@ -56,8 +58,8 @@ class GenericSystem:
     """
 
     coordinates: tuple[str, ...]
-    metric_fn: object
-    constraints_fn: object
+    metric_fn: Callable[[NDArray], ArrayLike]
+    constraints_fn: Callable[[NDArray], ArrayLike]
 
     def metric(self, q: NDArray) -> NDArray:
         return np.asarray(self.metric_fn(q))

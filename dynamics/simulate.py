@@ -26,7 +26,7 @@ from dynamics.integrate import (
     vehicle_rhs,
 )
 from dynamics.strategies import Strategy
-from dynamics.vehicles import Vehicle
+from dynamics.vehicles import RollingDisk, Vehicle
 
 
 @dataclass(frozen=True)
@@ -105,8 +105,8 @@ def simulate(
             def event(t, yy, g=g):
                 return g(yy[:n], yy[n:])
 
-            event.terminal = True
-            event.direction = 1.0
+            event.terminal = True  # type: ignore[attr-defined]
+            event.direction = 1.0  # type: ignore[attr-defined]
             events = [event]
         t_eval = t_samples[(t_samples >= t0) & (t_samples > last_sample)]
         if t_end > t0:
@@ -204,9 +204,12 @@ class Stepper:
         self.y = np.array(self.y, dtype=float)
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
+        v = self.vehicle
         self._fast = [
-            DiskLoop(self.vehicle, c.surface.gradient_at, c.gains, c.heading)
-            if c.resolved_method == "closed" and hasattr(c.surface, "gradient_at")
+            DiskLoop(v, c.surface.gradient_at, c.gains, c.heading)
+            if isinstance(v, RollingDisk)
+            and c.resolved_method == "closed"
+            and hasattr(c.surface, "gradient_at")
             else None
             for c in self._ctrls
         ]
@@ -225,7 +228,7 @@ class Stepper:
             self.switch_points.append((float(self.y[0]), float(self.y[1])))
             g = self.strategy.switch_function(self.phase)
 
-    def _advance(self, y: NDArray, h: float) -> NDArray:
+    def _advance(self, y: NDArray | list[float], h: float) -> NDArray | list[float]:
         fast = self._fast[self.phase]
         if fast is not None:
             out = fast.step(y, h)  # plain floats in and out: no numpy call per step
@@ -236,13 +239,14 @@ class Stepper:
                     raise BlowUpError(self.t + h, np.array(y), f"|state| exceeded {MAX_ABS:g}")
             return out
         n = self.vehicle.n
-        out = rk4_step(self._rhs[self.phase], self.t, y, h)
-        out[n:] = engine.project_velocity(self.vehicle, out[:n], out[n:])
-        if not np.all(np.isfinite(out)):
+        y = np.asarray(y, dtype=float)
+        new = rk4_step(self._rhs[self.phase], self.t, y, h)
+        new[n:] = engine.project_velocity(self.vehicle, new[:n], new[n:])
+        if not np.all(np.isfinite(new)):
             raise BlowUpError(self.t + h, y, "non-finite state")
-        if np.max(np.abs(out)) > MAX_ABS:
+        if np.max(np.abs(new)) > MAX_ABS:
             raise BlowUpError(self.t + h, y, f"|state| exceeded {MAX_ABS:g}")
-        return out
+        return new
 
     def step(self, count: int = 1) -> None:
         """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import ClassVar, Protocol
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,14 +22,29 @@ from numpy.typing import NDArray
 class Vehicle(Protocol):
     """What the engine, the controller and the app need of a vehicle (either of chapter 5's)."""
 
-    name: ClassVar[str]
-    coordinates: ClassVar[tuple[str, ...]]
-    actuated: ClassVar[tuple[int, ...]]
-    group: ClassVar[tuple[int, ...]]
-    base: ClassVar[tuple[int, ...]]
-    report_rank_claim: ClassVar[int]
-    torque_names: ClassVar[tuple[str, ...]]
-    rho: float
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def coordinates(self) -> tuple[str, ...]: ...
+
+    @property
+    def torques(self) -> tuple[str, ...]: ...
+
+    @property
+    def actuated(self) -> tuple[int, ...]: ...
+
+    @property
+    def group(self) -> tuple[int, ...]: ...
+
+    @property
+    def base(self) -> tuple[int, ...]: ...
+
+    @property
+    def report_rank_claim(self) -> int: ...
+
+    @property
+    def rho(self) -> float: ...
 
     @property
     def n(self) -> int: ...
@@ -85,8 +100,6 @@ class RollingDisk:
     J_roll: float = 1.0
 
     name = "rolling disk"
-    torque_names = ("tau_theta", "tau_phi")
-    """The inputs, in the order of ``input_matrix``'s columns: the spin and rolling torques."""
     report_rank_claim = 4
     """Bracket rank the report states (end of Example 5.2.2)."""
     coordinates = ("x", "y", "theta", "phi")
@@ -191,8 +204,6 @@ class TwoWheeledRobot:
     d: float = 1.0
 
     name = "two-wheeled robot"
-    torque_names = ("tau_R", "tau_L")
-    """The inputs, in the order of ``input_matrix``'s columns: the right and left wheels'."""
     report_rank_claim = 5
     """Bracket rank the report states (end of Example 5.2.4); the true rank is 4 (ERRATA)."""
     coordinates = ("x", "y", "theta", "psi_R", "psi_L")

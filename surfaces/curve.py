@@ -75,14 +75,14 @@ class Curve:
         self._s = scipy.interpolate.CubicSpline(self._u_dense, s)
         self.length = float(s[-1])
         self._s_dense = s
-        self._last = None
-        self._last_u = None
+        self._last: tuple | None = None
+        self._last_u: tuple | None = None
         self._knots = np.array(self._spline.x)
         self._coef = np.array(self._spline.c)
         # plain lists for the one-point path: coef_list[k][axis] = (a, b, c, d) of piece k
         self._knots_list = self._knots.tolist()
         self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
-        self._last_scalar = None
+        self._last_scalar: tuple | None = None
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
         """The point at arc length s from the start (clamped to [0, length])."""

@@ -107,9 +107,9 @@ class ObstacleIndex:
             dy = y[idx, None] - self.yo[k]
             r2 = dx * dx + dy * dy
             e = np.where(r2 < self.R2[k], self.amp[k] * np.exp(-r2 / self.beta[k]), 0.0)
-            if want_value:
+            if V is not None:
                 V[idx] += e.sum(axis=1)
-            if want_gradient:
+            if Gx is not None and Gy is not None:
                 g = (-2.0 / self.beta[k]) * e
                 Gx[idx] += (g * dx).sum(axis=1)
                 Gy[idx] += (g * dy).sum(axis=1)

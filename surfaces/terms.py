@@ -7,6 +7,9 @@ alike (inputs broadcast), the same gradient for one point in plain floats, ``gra
 :class:`surfaces.surface.Surface`.
 
 This module is pure math on the plane: it knows nothing of vehicles.
+
+The file is long because it is the catalogue: every term kind side by side (each short, with
+its value, gradient and Hessian), and the registry of kinds at the end.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from surfaces.curve import Curve
 
 def as_xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
     """x and y as float arrays broadcast to one shape."""
-    return np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    bx, by = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    return bx, by
 
 
 @dataclass(frozen=True)

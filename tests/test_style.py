@@ -121,16 +121,16 @@ def test_experiments_never_import_the_viewer():
 
 def test_no_import_circles():
     mods = modules()
+    # ``from pkg import mod`` is an edge to pkg.mod; ``from mod import name`` one to mod
     graph = {
         name: {
-            m
+            target
             for m, names, _ in imports(p, top_level_only=True)
-            for m in [m, *(f"{m}.{n}" for n in names)]
-            if m in mods and m != name
+            for target in ([f"{m}.{n}" for n in names if f"{m}.{n}" in mods] or [m])
+            if target in mods and target != name
         }
         for name, p in mods.items()
     }
-    # a package's __init__ re-exports its modules: an edge into it stands for those
     state: dict[str, int] = {}
     cycle: list[str] = []
 

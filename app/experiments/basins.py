@@ -157,14 +157,16 @@ class BasinMap:
         plt.close(fig)
 
 
-def check_mappable(scenario: Scenario) -> None:
-    """Refuse at once what cannot be mapped: no goal or path, or not the disk."""
+def check_mappable(scenario: Scenario) -> RollingDisk:
+    """The disk to map, or :class:`BasinError` at once: no goal or path, or not the disk."""
     target_distance(scenario)
-    if not isinstance(scenario.vehicle, RollingDisk):
+    disk = scenario.vehicle
+    if not isinstance(disk, RollingDisk):
         raise BasinError(
             "basin maps run the rolling disk's batch loop; this vehicle is "
             f"{type(scenario.vehicle).__name__}"
         )
+    return disk
 
 
 def grid_axes(scenario: Scenario, n: int, span: tuple[float, float, float, float] | None):
@@ -189,7 +191,7 @@ def basin_map(
     cancel: Callable[[], bool] | None = None,
 ) -> BasinMap:
     """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch."""
-    check_mappable(scenario)
+    disk = check_mappable(scenario)
     target, distance_to = target_distance(scenario)
     xs, ys = grid_axes(scenario, n, span)
     y0 = scenario.initial_state()
@@ -207,7 +209,7 @@ def basin_map(
     rho = scenario.vehicle.rho
     starts[:, 4] = rho * np.cos(starts[:, 2]) * starts[:, 7]
     starts[:, 5] = rho * np.sin(starts[:, 2]) * starts[:, 7]
-    batch = DiskBatch(scenario.vehicle, scenario.strategy_object(), starts, dt=dt)
+    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt)
     last_phase = len(batch.strategy.phases) - 1
     count = starts.shape[0]
     last_out = np.zeros(count)  # the last checked time each start was farther than tol

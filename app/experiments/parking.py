@@ -23,7 +23,7 @@ from dynamics.simulate import simulate
 from dynamics.strategies import wrap_angle
 from dynamics.vehicles import RollingDisk
 
-STRATEGIES = {
+STRATEGIES: dict[str, ParkSpec | OrientSettleSpec] = {
     "park": ParkSpec(),
     "park-speed-limited": ParkSpec(max_speed=1.5),
     "orient-settle": OrientSettleSpec(0.0, 0.0, 0.0, 0.05, Gains(6.0, 2.0), Gains(0.0, 2.0)),

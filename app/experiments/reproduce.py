@@ -85,9 +85,10 @@ def findings(fig: Figure, s: Scenario, tr: Trajectory) -> list[str]:
     elif fig.scenario == "orient-settle":
         if tr.switches:
             ts = tr.switches[0][0]
-            k = np.searchsorted(tr.t, ts)
+            k = int(np.searchsorted(tr.t, ts))
+            eps = getattr(s.strategy, "epsilon", None)
             out.append(
-                f"Switch to settle at t = {ts:.4f} s, where |θ − θ_f| = ε = {s.strategy.epsilon}, "
+                f"Switch to settle at t = {ts:.4f} s, where |θ − θ_f| = ε = {eps}, "
                 f"while the disk is at ({x[k]:.3g}, {y[k]:.3g}), far from the target line y = 0."
             )
         out.append(
@@ -175,13 +176,13 @@ def plot(fig: Figure, s: Scenario, tr: Trajectory, path: Path) -> None:
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"Fig {fig.number} re-run: {s.name}")
     a1 = f.add_subplot(gs[0, 1])
-    for k, name in enumerate(s.vehicle.coordinates):
-        a1.plot(tr.t, tr.q[:, k], label=name)
+    for i, name in enumerate(s.vehicle.coordinates):
+        a1.plot(tr.t, tr.q[:, i], label=name)
     a1.legend(fontsize=8)
     a1.set_ylabel("configuration")
     a2 = f.add_subplot(gs[1, 1], sharex=a1)
-    for k, name in enumerate(s.vehicle.torques):
-        a2.plot(tr.t, tr.tau[:, k], label=name)
+    for i, name in enumerate(s.vehicle.torques):
+        a2.plot(tr.t, tr.tau[:, i], label=name)
     a2.legend(fontsize=8)
     a2.set_ylabel("torque")
     a3 = f.add_subplot(gs[2, 1], sharex=a1)

@@ -8,6 +8,7 @@ and the report's own law on a straight line at 22.5 degrees under both saturatio
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ def path_tracking(jobs: int = 2, progress=None) -> dict:
                 tasks.append((path, speed, J_spin))
                 keys.append((name, speed, J_spin))
     results = run_pool(track_one, tasks, max(1, jobs), progress)
-    out = {"paths": [], "slanted_line": {}}
+    out: dict[str, Any] = {"paths": [], "slanted_line": {}}
     for (name, speed, J_spin), r in zip(keys, results, strict=True):
         target = 0.01 if speed == 0.3 else 0.03
         out["paths"].append(

@@ -32,9 +32,9 @@ def fit_region(s: Scenario, pad: float = 5.0) -> tuple[float, float, float, floa
             xs.append(t.x_o)
             ys.append(t.y_o)
         elif t.kind in ("curve", "curve_drive"):
-            w = np.array(t.waypoints)
-            xs += w[:, 0].tolist()
-            ys += w[:, 1].tolist()
+            pts = np.array(t.waypoints)
+            xs += pts[:, 0].tolist()
+            ys += pts[:, 1].tolist()
         elif t.kind == "drive":
             drive = (math.cos(t.gamma) * np.sign(t.c), math.sin(t.gamma) * np.sign(t.c))
     if drive is not None and goal is None:  # leave room to roll along the drive for a while
@@ -72,13 +72,13 @@ class Display:
         self.grid = Grid(x0, x1, y0, y1, n, n)
         self.heightfield = HeightField(surface, self.grid)
         V = self.heightfield.V
-        lo, hi = np.percentile(V, [2, 98])
+        lo, hi = (float(v) for v in np.percentile(V, [2, 98]))
         spread = max(hi - lo, 1e-9)
         g = self.grid
         size = max(g.x_max - g.x_min, g.y_max - g.y_min)
         self.z_scale_base = 0.3 * size / spread
-        self.v_ref = float(lo)
-        self.v_range = (float(lo), float(hi))
+        self.v_ref = lo
+        self.v_range = (lo, hi)
 
     def sync(self, surface: Surface) -> bool:
         """Bring the height field up to ``surface`` (only what changed); True if it changed."""

@@ -6,6 +6,9 @@ against the table of fields (:mod:`app.scenario.fields`), builds the new immutab
 field, the value, what is allowed) and changes nothing. The loop calls :meth:`AppState.advance`
 under the same lock, so it never sees half an edit. Viewers read a consistent :class:`Snapshot`
 and the few read-only views below (:meth:`AppState.terms`, :meth:`AppState.mesh_source`, ...).
+
+The file is long because every edit the GUI can make is one method here, each validating its
+values and swapping in the new scenario under the one lock; split, the lock would be shared.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -94,7 +94,7 @@ class Field:
             return f"a string of at most {MAX_TEXT} characters"
         return f"a number in [{self.low:g}, {self.high:g}]"
 
-    def parse(self, value: Any, name: str, error: type[FieldError] = FieldError) -> Any:
+    def parse(self, value: Any, name: str, error: type[ValueError] = FieldError) -> Any:
         """``value`` checked against this field (a float, bool, str or points), else ``error``."""
         bad = error(f"{name} = {shown(value)}: must be {self.allowed}")
         if self.widget == "checkbox":
@@ -113,7 +113,7 @@ class Field:
             return self._points(value, name, error)
         return self._number(value, bad)
 
-    def _number(self, value: Any, bad: FieldError) -> float:
+    def _number(self, value: Any, bad: ValueError) -> float:
         # bool is an int in Python, and a 400-digit int is no physical value: both refused
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise bad
@@ -124,7 +124,7 @@ class Field:
             raise bad
         return x
 
-    def _points(self, value: Any, name: str, error: type[FieldError]) -> tuple:
+    def _points(self, value: Any, name: str, error: type[ValueError]) -> tuple:
         if not isinstance(value, list | tuple) or not 2 <= len(value) <= MAX_WAYPOINTS:
             n = f"{len(value)} points" if isinstance(value, list | tuple) else shown(value)
             raise error(f"{name} = {n}: must be {self.allowed}")
@@ -148,7 +148,7 @@ STRATEGIES: dict[str, type[StrategySpec]] = {
 }
 """Every strategy kind (the ``kind`` of a file's ``[strategy]``) and its spec class."""
 
-TERMS = TERM_KINDS
+TERMS: dict[str, Any] = TERM_KINDS
 """Every surface term kind (the ``kind`` of a file's ``[[surface]]``) and its class."""
 
 TERM_LABELS: dict[str, str] = {
@@ -172,7 +172,11 @@ VEHICLE_KINDS = VEHICLES
 XY = 500.0
 ANGLE = 20.0  # radians: a few turns either way
 
-_angle = dict(low=-ANGLE, high=ANGLE, unit="rad", step=0.01)
+
+def angle(label: str, hint: str) -> Field:
+    """A field holding an angle in radians (a few turns either way)."""
+    return Field(label, -ANGLE, ANGLE, "rad", hint, step=0.01)
+
 
 FIELDS: dict[str, Field] = {
     # -- vehicles (section 5.4) --
@@ -185,7 +189,7 @@ FIELDS: dict[str, Field] = {
     # -- start pose and rates --
     "start.x": Field("start x", -XY, XY, "m", "start position x (also: click mode 'set start')"),
     "start.y": Field("start y", -XY, XY, "m", "start position y"),
-    "start.theta": Field("start theta", **_angle, hint="start heading theta"),
+    "start.theta": angle("start theta", "start heading theta"),
     "start.phi": Field("start phi", -1e4, 1e4, "rad", "start rolling angle phi"),
     "start.psi_R": Field("start psi_R", -1e4, 1e4, "rad", "start angle of the right wheel"),
     "start.psi_L": Field("start psi_L", -1e4, 1e4, "rad", "start angle of the left wheel"),
@@ -204,7 +208,7 @@ FIELDS: dict[str, Field] = {
     # -- strategies' goal poses and parameters --
     "x_f": Field("goal x_f", -XY, XY, "m", "goal x"),
     "y_f": Field("goal y_f", -XY, XY, "m", "goal y"),
-    "theta_f": Field("goal theta_f", **_angle, hint="goal heading (drag the gizmo's ring)"),
+    "theta_f": angle("goal theta_f", "goal heading (drag the gizmo's ring)"),
     "epsilon": Field(
         "switch epsilon",
         0.001,
@@ -228,7 +232,7 @@ FIELDS: dict[str, Field] = {
     "y_o": Field("y_o", -XY, XY, "m", "centre y"),
     "alpha": Field("alpha", -100.0, 100.0, "", "height of the bump alpha exp(-r²/beta)"),
     "beta": Field("beta", 0.01, 100.0, "m²", "width of the bump alpha exp(-r²/beta)"),
-    "line.beta": Field("beta", **_angle, hint="the line's direction (an angle)"),
+    "line.beta": angle("beta", "the line's direction (an angle)"),
     "weight": Field("weight", 0.001, 100.0, "", "the term's weight in V*"),
     "max_slope": Field("max_slope", 0.0, 100.0, "", "cap on the slope (0 = none)"),
     "shape": Field(
@@ -238,7 +242,7 @@ FIELDS: dict[str, Field] = {
     "wavenumber": Field("wavenumber", -10.0, 10.0, "1/m", "wavenumber of the sine path"),
     "y0": Field("y0", -XY, XY, "m", "offset of the path"),
     "c": Field("c", -20.0, 20.0, "", "slope of the drive -c x"),
-    "gamma": Field("gamma", **_angle, hint="direction of the drive"),
+    "gamma": angle("gamma", "direction of the drive"),
     "radius": Field("radius", 0.05, 50.0, "m", "keep-out radius R: V* grows without bound there"),
     "width": Field("width", 0.05, 50.0, "m", "the barrier is zero beyond R + width"),
     "strength": Field("strength", 0.001, 1000.0, "", "strength of the barrier"),
@@ -249,7 +253,7 @@ FIELDS: dict[str, Field] = {
     # -- more vehicles and movers --
     "others.x": Field("x", -XY, XY, "m", "start x"),
     "others.y": Field("y", -XY, XY, "m", "start y"),
-    "others.theta": Field("theta", **_angle, hint="start heading"),
+    "others.theta": angle("theta", "start heading"),
     "others.max_slope": Field("max_slope", 0.01, 100.0, "", "slope of the goal bowl"),
     "others.c": Field("c", 0.0, 20.0, "", "the path's drive"),
     "v_x": Field("v_x", -50.0, 50.0, "m/s", "velocity x"),
@@ -306,5 +310,5 @@ def start_field(coordinate: str) -> Field:
     return FIELDS.get(f"start.{coordinate}") or FIELDS["start.rate"]
 
 
-def choices(names: Sequence[str]) -> str:
+def choices(names: Iterable[str]) -> str:
     return ", ".join(map(repr, names))

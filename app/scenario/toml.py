@@ -43,6 +43,9 @@ Layout::
 
     [separation]                   # the keep-out barrier around each vehicle (optional)
     radius = 2.5
+
+The file is long because its docstring shows the whole layout of a file, and reading and
+writing, which must agree key for key, sit side by side.
 """
 
 from __future__ import annotations

@@ -85,7 +85,7 @@ class Binding:
         self,
         spec: Field,
         value: float,
-        on_change: Callable[[float], Any],
+        on_change: Callable[..., Any],
         *,
         label: str | None = None,
     ):
@@ -97,6 +97,7 @@ class Binding:
         gui = self.server.gui
         text = label or spec.label
         hint = f"{spec.hint} [{spec.unit}]" if spec.unit else spec.hint
+        h: Any
         if spec.widget == "slider":
             h = gui.add_slider(
                 text, lo, hi, spec.step or 0.1, float(np.clip(value, lo, hi)), hint=hint or None
@@ -111,17 +112,14 @@ class Binding:
                 hint=hint or None,
             )
 
-        def changed(event, h=h) -> None:
-            self.edit(event, lambda: on_change(h.value), self.request_sync)
-
-        h.on_update(changed)
+        self.on_update(h, on_change)
         return h
 
     def dropdown(
         self,
         spec: Field,
         value: str,
-        on_change: Callable[[str], Any],
+        on_change: Callable[..., Any],
         *,
         label: str | None = None,
         options: tuple[str, ...] | None = None,
@@ -133,23 +131,39 @@ class Binding:
             initial_value=value,
             hint=spec.hint or None,
         )
-        h.on_update(lambda e, h=h: self.edit(e, lambda: on_change(h.value), self.request_sync))
+        self.on_update(h, on_change)
         return h
+
+    def on_update(self, handle, on_change: Callable[..., Any]) -> None:
+        """Run ``on_change(handle.value)`` as a guarded edit on every update of ``handle``."""
+
+        def changed(event) -> None:
+            self.edit(event, lambda: on_change(handle.value), self.request_sync)
+
+        handle.on_update(changed)
+
+    def on_click(self, button, fn: Callable[[], Any]) -> None:
+        """Run ``fn()`` as a guarded edit on every click of ``button``."""
+
+        def clicked(event) -> None:
+            self.edit(event, fn)
+
+        button.on_click(clicked)
 
     def checkbox(
         self,
         spec: Field,
         value: bool,
-        on_change: Callable[[bool], Any],
+        on_change: Callable[..., Any],
         *,
         label: str | None = None,
     ):
         h = self.server.gui.add_checkbox(label or spec.label, value, hint=spec.hint or None)
-        h.on_update(lambda e, h=h: self.edit(e, lambda: on_change(h.value), self.request_sync))
+        self.on_update(h, on_change)
         return h
 
     def field_input(
-        self, spec: Field, value: Any, on_change: Callable[[Any], Any], *, label: str | None = None
+        self, spec: Field, value: Any, on_change: Callable[..., Any], *, label: str | None = None
     ):
         """The input the table of fields names for ``spec`` (number, slider, dropdown, box)."""
         if spec.widget == "checkbox":
@@ -161,7 +175,7 @@ class Binding:
         return self.number(spec, value, on_change, label=label)
 
     def points(
-        self, spec: Field, value, on_change: Callable[[list], Any], *, label: str | None = None
+        self, spec: Field, value, on_change: Callable[..., Any], *, label: str | None = None
     ):
         """A text input of ``x,y; x,y; ...`` points."""
         text = "; ".join(f"{a:g},{b:g}" for a, b in value)
@@ -169,10 +183,7 @@ class Binding:
             label or "waypoints x,y; x,y; ...", text, hint=spec.hint or None
         )
 
-        def changed(event, h=h) -> None:
-            self.edit(event, lambda: on_change(parse_points(h.value)), self.request_sync)
-
-        h.on_update(changed)
+        self.on_update(h, lambda text: on_change(parse_points(text)))
         return h
 
 

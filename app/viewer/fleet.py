@@ -3,6 +3,8 @@ movers' keep-out disks, drawn where they are now."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.model import Scenario
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
@@ -16,9 +18,9 @@ class FleetView:
     def __init__(self, scene):
         self.scene = scene
         self.key: tuple | None = None
-        self.others: list[tuple[DiskModel | RobotModel, object, tuple[float, float]]] = []
+        self.others: list[tuple[DiskModel | RobotModel, Any, tuple[float, float]]] = []
         """(model, goal flag, goal) of each other vehicle."""
-        self.movers: list = []
+        self.movers: list[Any] = []
 
     def _rebuild(self, s: Scenario) -> None:
         for model, flag, _ in self.others:

@@ -38,7 +38,7 @@ def _pad(data: bytes, fill: bytes) -> bytes:
 
 def mesh_glb(
     vertices: NDArray,
-    faces: NDArray,
+    faces: NDArray | bytes,
     colors: NDArray,
     normals: NDArray | None = None,
     *,
@@ -54,11 +54,12 @@ def mesh_glb(
     ``linear``: the colours are already linear (see :func:`srgb_to_linear`), not sRGB.
     """
     V = np.ascontiguousarray(vertices, dtype=np.float32)
+    F_bytes: bytes | memoryview
     if isinstance(faces, bytes | bytearray):  # already uint32 bytes (a cached index buffer)
         F_bytes, F_size = faces, len(faces) // 4
     else:
         F = np.ascontiguousarray(faces, dtype=np.uint32)
-        F_bytes, F_size = memoryview(F).cast("B"), F.size
+        F_bytes, F_size = F.data.cast("B"), F.size
     rgb = np.asarray(colors)[:, :3] if linear else srgb_to_linear(np.asarray(colors)[:, :3])
     C = np.empty((len(V), 4), dtype=np.uint8)
     C[:, :3] = rgb
@@ -67,7 +68,9 @@ def mesh_glb(
         lo, hi = V.min(axis=0).tolist(), V.max(axis=0).tolist()
     else:
         lo, hi = [float(v) for v in bounds[0]], [float(v) for v in bounds[1]]
-    parts = [memoryview(V).cast("B")]  # views: each buffer is copied once, into the result
+    parts: list[bytes | memoryview] = [
+        V.data.cast("B")
+    ]  # views: each buffer is copied once, into the result
     attributes = {"POSITION": 0}
     accessors = [
         {
@@ -80,12 +83,12 @@ def mesh_glb(
         },
     ]
     if normals is not None:
-        parts.append(memoryview(np.ascontiguousarray(normals, dtype=np.float32)).cast("B"))
+        parts.append(np.ascontiguousarray(normals, dtype=np.float32).data.cast("B"))
         attributes["NORMAL"] = len(accessors)
         accessors.append(
             {"bufferView": len(accessors), "componentType": _FLOAT, "count": len(V), "type": "VEC3"}
         )
-    parts.append(memoryview(C).cast("B"))
+    parts.append(C.data.cast("B"))
     attributes["COLOR_0"] = len(accessors)
     accessors.append(
         {

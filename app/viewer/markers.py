@@ -77,10 +77,10 @@ class Markers:
         self.goal_pose.visible = m.pose is not None
         if m.pose is not None:
             x_f, y_f, theta_f = m.pose
-            z = float(src.height(x_f, y_f)) + 0.05
+            z_f = float(src.height(x_f, y_f)) + 0.05
 
             def place() -> None:
-                self.goal_pose.position = (x_f, y_f, z)
+                self.goal_pose.position = (x_f, y_f, z_f)
                 self.goal_pose.wxyz = yaw(theta_f)
 
             quietly(place)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -111,8 +112,8 @@ class SurfaceMesh:
         self.scene = scene
         self.mode = mode
         self.handle = scene.add_glb("/surface", surface_glb(src, mode))
-        self.key = (src.version, mode)
-        self.ground = None
+        self.key: tuple[int, str] | None = (src.version, mode)
+        self.ground: Any = None
         self._ground_key: tuple | None = None
         self.place_ground(src)
 

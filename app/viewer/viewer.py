@@ -32,6 +32,7 @@ from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
 from app.viewer.surface_mesh import SurfaceMesh
 from app.viewer.vehicle_model import Overlays, vehicle_model
+from surfaces import Grid
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +54,7 @@ class Viewer:
         self._seen: Versions | None = None
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
-        self._camera_grid = None
+        self._camera_grid: Grid | None = None
         server.scene.set_up_direction("+z")
         self._build_gui(save_dir or scenarios_folder())
         self._build_scene()

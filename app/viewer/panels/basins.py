@@ -33,7 +33,7 @@ class BasinsPanel:
         def _(event) -> None:
             bind.edit(event, lambda: st.start_basins(int(self.starts.value), self.t_end.value))
 
-        self.cancel.on_click(lambda event: st.cancel_basins())
+        bind.on_click(self.cancel, st.cancel_basins)
 
     @property
     def mode(self) -> str:

@@ -3,6 +3,8 @@ delete button each, clear all. Updated in place: a click adds one button, not a 
 
 from __future__ import annotations
 
+import functools
+
 import viser
 
 from app.scenario.fields import field
@@ -38,7 +40,7 @@ class ObstaclesPanel:
         self.buttons: dict[int, tuple] = {}  # id -> (button, label)
         self._selected_key: tuple | None = None
         self._selected_widgets: list = []
-        clear.on_click(lambda e: bind.edit(e, st.clear_obstacles))
+        bind.on_click(clear, st.clear_obstacles)
 
     def select(self, oid: int) -> None:
         self.selected = oid
@@ -70,8 +72,8 @@ class ObstaclesPanel:
                 h.remove()
             self._selected_widgets = []
             self._selected_key = key
-            if sel is not None:
-                oid = self.selected
+            if sel is not None and self.selected is not None:
+                oid: int = self.selected
                 with self.selected_slot:
                     f = gui.add_folder(f"obstacle #{oid}")
                 self._selected_widgets.append(f)
@@ -94,7 +96,7 @@ class ObstaclesPanel:
             if have is None:
                 with self.list:
                     btn = gui.add_button(label)
-                btn.on_click(lambda e, oid=oid: bind.edit(e, lambda: st.remove_obstacle(oid)))
+                bind.on_click(btn, functools.partial(st.remove_obstacle, oid))
                 self.buttons[oid] = (btn, label)
             elif have[1] != label:
                 have[0].label = label

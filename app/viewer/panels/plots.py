@@ -10,6 +10,7 @@ import numpy as np
 import viser.uplot
 
 from app.viewer.binding import Binding
+from dynamics.vehicles import Vehicle
 
 SYMBOLS = {
     "theta": "θ",
@@ -39,7 +40,7 @@ class PlotsPanel:
         self.bind = bind
         self.tab = tab
         self.handles: list = []
-        self.vehicle = None
+        self.vehicle: Vehicle | None = None
 
     def build(self) -> None:
         """(Re)build the plots for the scenario's vehicle, if it changed."""
@@ -50,12 +51,12 @@ class PlotsPanel:
             h.remove()
         gui = self.bind.server.gui
         q = [SYMBOLS.get(c, c) for c in v.coordinates[:4]]
-        tau = [SYMBOLS.get(c, c) for c in v.torque_names]
+        tau = [SYMBOLS.get(c, c) for c in v.torques]
         energies = ["V* + kinetic"]
         if hasattr(v, "J_spin"):  # the disk: its rolling energy W never increases
             energies.append("W = V* + (m rho^2 + J_roll) phidot^2 / 2")
         empty = np.zeros(2)
-        x_axis = {"x": {"time": False, "auto": True}}
+        x_axis: dict[str, viser.uplot.Scale] = {"x": {"time": False, "auto": True}}
         with self.tab:
             self.state_plot = gui.add_uplot(
                 data=(empty,) * 5,

@@ -51,11 +51,11 @@ class RunPanel:
             if bind.edit(event, lambda: st.set_path(pts, closed, speed)):
                 self.clear_drawing()
 
-        self.path_cancel.on_click(lambda event: self.clear_drawing())
-        self.play.on_click(lambda e: bind.edit(e, lambda: st.set_playing(not st.playing)))
-        self.step_button.on_click(lambda e: bind.edit(e, st.step_once))
-        self.reset_button.on_click(lambda e: bind.edit(e, st.reset))
-        self.fit_button.on_click(lambda e: bind.edit(e, st.refit))
+        bind.on_click(self.path_cancel, self.clear_drawing)
+        bind.on_click(self.play, lambda: st.set_playing(not st.playing))
+        bind.on_click(self.step_button, st.step_once)
+        bind.on_click(self.reset_button, st.reset)
+        bind.on_click(self.fit_button, st.refit)
 
     def clear_drawing(self) -> None:
         self.drawing.clear()

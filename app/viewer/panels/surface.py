@@ -37,7 +37,7 @@ class SurfacePanel:
 
         @add.on_click
         def _(event) -> None:
-            kind = labels.get(add_kind.value)
+            kind = labels.get(add_kind.value, str(add_kind.value))  # add_term refuses junk
             bind.edit(event, lambda: st.add_term(kind))
 
         for term_id, term in st.terms():
@@ -57,4 +57,4 @@ class SurfacePanel:
                     lambda v, n=f.name: st.update_term(term_id, **{n: v}),
                 )
             rm = bind.server.gui.add_button("Remove term", icon=viser.Icon.TRASH, color="red")
-        rm.on_click(lambda e: bind.edit(e, lambda: st.remove_term(term_id)))
+        bind.on_click(rm, lambda: st.remove_term(term_id))

@@ -5,6 +5,7 @@ and hint are the ones a file is checked against."""
 from __future__ import annotations
 
 from dataclasses import fields
+from typing import Any
 
 from app.live.state import controllability_text
 from app.scenario.fields import FIELDS, STRATEGIES, VEHICLE_KINDS, field, start_field
@@ -19,7 +20,7 @@ class VehiclePanel:
         self.tab = tab
         self.handles: list = []
         self.gain_sliders: dict = {}
-        self.controllability = None
+        self.controllability: Any = None
 
     def _folder(self, label: str):
         with self.tab:
@@ -65,12 +66,12 @@ class VehiclePanel:
             for phase, gains in spec.phase_gains().items():
                 tag = f" ({phase})" if phase else ""
                 for name in ("K_star", "a"):
-                    f = field(spec.kind, name)
+                    gain = field(spec.kind, name)
                     self.gain_sliders[(phase, name)] = bind.number(
-                        f,
+                        gain,
                         getattr(gains, name),
                         lambda x, p=phase, n=name: st.set_gain(n, x, p),
-                        label=f"{f.label}{tag}",
+                        label=f"{gain.label}{tag}",
                     )
                 bind.dropdown(
                     FIELDS["saturation"],

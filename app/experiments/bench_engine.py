@@ -1,0 +1,258 @@
+"""Benchmarks of the engine: the live integrator, obstacles, the height field, the batch.
+
+Each figure is the median (or p95) of repeats beside a naive way of doing the same work."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from app.experiments.measure import (
+    OBSTACLES,
+    Figure,
+    NaiveBumps,
+    line,
+    line_with,
+    obstacle_field,
+    per_call,
+)
+from dynamics import engine
+from dynamics.batch import DiskBatch
+from dynamics.control import VirtualSurfaceController
+from dynamics.fastloop import DiskLoop
+from dynamics.integrate import rk4_step, vehicle_rhs
+from dynamics.simulate import LIVE_DT, Stepper, simulate
+from surfaces import GaussianObstacle, Surface
+from surfaces.heightfield import Grid, HeightField
+from surfaces.terms import TRUNCATION_TOL
+
+
+def live_integrator(repeats: int, steps: int) -> list[Figure]:
+    """One disk at the live step: real-time factor (dt / cost of a step)."""
+    s, disk, strategy = line()
+    y0 = s.initial_state()
+    st = Stepper(disk, strategy, y0, dt=LIVE_DT)
+    fast = [c / steps for c in per_call(lambda: st.step(steps), 1, repeats)]
+    # the naive path: numpy RK4 of the 8-state, projection onto D, at the report's 5 ms
+    ctrl = VirtualSurfaceController(disk, strategy.surface, strategy.gains)
+    f = vehicle_rhs(disk, ctrl)
+    y = [y0.copy()]
+
+    def naive():
+        out = rk4_step(f, 0.0, y[0], 0.005)
+        out[4:] = engine.project_velocity(disk, out[:4], out[4:])
+        y[0] = out
+
+    slow = per_call(naive, max(50, steps // 20), repeats)
+    # accuracy of the live step against a tight adaptive solve over 20 s
+    ref = simulate(disk, strategy, y0, 20.0, sample_dt=0.1, rtol=1e-12, atol=1e-13)
+    chk = Stepper(disk, strategy, y0, dt=LIVE_DT)
+    worst = 0.0
+    for k in range(1, len(ref.t)):
+        chk.step(round(0.1 / LIVE_DT))
+        worst = max(worst, float(np.max(np.abs(chk.y - ref.y[k]))))
+    rt = LIVE_DT / float(np.median(fast))
+    return [
+        Figure(
+            "live integrator, line, one disk",
+            rt,
+            "x real time",
+            ">= 1000",
+            rt >= 1000,
+            0.005 / float(np.median(slow)),
+            "numpy RK4 + P_D, 5 ms step",
+            f"step {LIVE_DT * 1e3:g} ms, {np.median(fast) * 1e6:.2f} us/step; max abs(state − "
+            f"tight solve) over 20 s = {worst:.1e} (limit 1e-6)",
+        )
+    ]
+
+
+def _live_cost(scenario, repeats: int, steps: int) -> float:
+    st = Stepper(scenario.vehicle, scenario.strategy_object(), scenario.initial_state(), dt=LIVE_DT)
+    st.step(10)  # builds the obstacle index
+    return float(np.median(per_call(lambda: st.step(steps), 1, repeats))) / steps
+
+
+def live_obstacles(repeats: int, steps: int) -> list[Figure]:
+    spread = line_with(obstacle_field(OBSTACLES, 100.0))
+    few = line_with(obstacle_field(10, 100.0))
+    packed = line_with(obstacle_field(OBSTACLES, 20.0))
+    c_spread = _live_cost(spread, repeats, steps)
+    c_few = _live_cost(few, repeats, steps)
+    c_packed = _live_cost(packed, repeats, steps)
+    # baseline: every obstacle at every evaluation
+    strategy = spread.strategy_object()
+    naive = DiskLoop(spread.vehicle, NaiveBumps(strategy.surface).gradient_at, strategy.gains)
+    y = [spread.initial_state().tolist()]
+
+    def step():
+        y[0] = naive.step(y[0], LIVE_DT)
+
+    c_naive = float(np.median(per_call(step, max(20, steps // 50), repeats)))
+    bound = OBSTACLES * TRUNCATION_TOL
+    rt = LIVE_DT / c_spread
+    ratio = c_spread / c_few
+    return [
+        Figure(
+            f"live, {OBSTACLES} obstacles over 200 x 200",
+            rt,
+            "x real time",
+            ">= 250",
+            rt >= 250,
+            LIVE_DT / c_naive,
+            "every obstacle at every evaluation",
+            f"{c_spread * 1e6:.2f} us/step; truncation error <= {bound:.0e} per gradient component",
+        ),
+        Figure(
+            f"cost ratio {OBSTACLES} / 10 obstacles (200 x 200)",
+            ratio,
+            "ratio",
+            "<= 2",
+            ratio <= 2,
+            None,
+            "",
+            f"10 obstacles: {c_few * 1e6:.2f} us/step",
+        ),
+        Figure(
+            f"live, {OBSTACLES} obstacles packed in 40 x 40",
+            LIVE_DT / c_packed,
+            "x real time",
+            "reported",
+            None,
+            None,
+            "",
+            f"{c_packed * 1e6:.2f} us/step",
+        ),
+    ]
+
+
+def _naive_grid(surface: Surface, grid: Grid, chunk: int = 50) -> np.ndarray:
+    """Every obstacle at every grid point, no truncation (value, V_x, V_y)."""
+    X, Y = np.meshgrid(grid.xs, grid.ys)
+    out = np.zeros((3, *X.shape))
+    obs = surface.obstacles
+    for k in range(0, len(obs), chunk):
+        part = obs[k : k + chunk]
+        xo = np.array([o.x_o for o in part])[:, None, None]
+        yo = np.array([o.y_o for o in part])[:, None, None]
+        amp = np.array([0.5 * o.weight * o.alpha for o in part])[:, None, None]
+        beta = np.array([o.beta for o in part])[:, None, None]
+        dx, dy = X - xo, Y - yo
+        e = amp * np.exp(-(dx * dx + dy * dy) / beta)
+        g = (-2.0 / beta) * e
+        out[0] += e.sum(0)
+        out[1] += (g * dx).sum(0)
+        out[2] += (g * dy).sum(0)
+    return out
+
+
+def heightfield_edits(repeats: int, n: int = 256) -> list[Figure]:
+    figures = []
+    for label, half in (("200 x 200", 100.0), ("40 x 40", 20.0)):
+        surface = line_with(obstacle_field(OBSTACLES, half)).surface()
+        grid = Grid(-half, half, -half, half, n, n)
+        hf = HeightField(surface, grid)
+
+        def rebuild(hf=hf, surface=surface):
+            hf.set_base(surface.base_terms)
+            hf.rebuild_obstacles()
+
+        t_rebuild = float(np.median(per_call(rebuild, 1, repeats)))
+        t0 = time.perf_counter()
+        naive = _naive_grid(surface, grid)
+        t_naive = time.perf_counter() - t0
+        err = float(np.max(np.abs(naive[0] - hf.obstacles_V)))
+        figures.append(
+            Figure(
+                f"{n}^2 full rebuild, {OBSTACLES} obstacles, {label} (V* and gradient)",
+                t_rebuild * 1e3,
+                "ms",
+                "<= 40",
+                t_rebuild * 1e3 <= 40,
+                t_naive * 1e3,
+                "every obstacle at every grid point",
+                f"max abs(rebuilt − untruncated) = {err:.1e}",
+            )
+        )
+        rng = np.random.default_rng(1)
+        obstacles = list(surface.obstacles)
+        times: dict[str, list[float]] = {"add": [], "move": [], "remove": []}
+        for _ in range(200):
+            x_o, y_o = rng.uniform(-half, half, 2)
+            new = GaussianObstacle(float(x_o), float(y_o), 1.0, 1.0)
+            t = time.perf_counter()
+            hf.add_obstacle(new)
+            times["add"].append(time.perf_counter() - t)
+            moved = replace(new, x_o=new.x_o + 0.5)
+            t = time.perf_counter()
+            hf.move_obstacle(new, moved)
+            times["move"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            hf.remove_obstacle(moved)
+            times["remove"].append(time.perf_counter() - t)
+        p95 = {k: float(np.percentile(v, 95)) * 1e3 for k, v in times.items()}
+        worst = max(p95.values())
+        figures.append(
+            Figure(
+                f"edit one obstacle on {n}^2, {OBSTACLES} obstacles, {label} (p95)",
+                worst,
+                "ms",
+                "<= 0.5",
+                worst <= 0.5,
+                t_rebuild * 1e3,
+                "full rebuild",
+                ", ".join(f"{k} {v:.3f} ms" for k, v in p95.items()),
+            )
+        )
+        del obstacles
+    return figures
+
+
+def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
+    s, disk, strategy = line()
+    rng = np.random.default_rng(3)
+    y0 = np.tile(s.initial_state(), (count, 1))
+    y0[:, 0] += rng.uniform(-5, 5, count)
+    y0[:, 1] += rng.uniform(-5, 5, count)
+    y0[:, 2] += rng.uniform(-np.pi, np.pi, count)
+    b = DiskBatch(disk, strategy, y0, dt=LIVE_DT)
+    fast = float(np.median(per_call(lambda: b.step(steps), 1, repeats))) / steps
+    # baseline: a plain numpy loop, RK4 of the 8-state of every disk, projected onto D
+    f = vehicle_rhs(disk, VirtualSurfaceController(disk, strategy.surface, strategy.gains))
+    rho, M = disk.rho, disk.rolling_inertia()
+    mr, Jr = disk.m * rho, disk.J_roll
+    Y = [y0.copy()]
+
+    def naive():
+        out = rk4_step(f, 0.0, Y[0], LIVE_DT)
+        c, sn = np.cos(out[:, 2]), np.sin(out[:, 2])
+        phd = (mr * (c * out[:, 4] + sn * out[:, 5]) + Jr * out[:, 7]) / M
+        out[:, 4], out[:, 5], out[:, 7] = rho * c * phd, rho * sn * phd, phd
+        Y[0] = out
+
+    slow = float(np.median(per_call(naive, 10, repeats)))
+    # and one disk at a time: the live loop's plain-float step, disk after disk
+    loop = DiskLoop(disk, strategy.surface.gradient_at, strategy.gains)
+    ys = [y.tolist() for y in y0[:200]]
+
+    def one_at_a_time():
+        for k, y in enumerate(ys):
+            ys[k] = loop.step(y, LIVE_DT)
+
+    single = float(np.median(per_call(one_at_a_time, 5, repeats))) / len(ys)
+    rate, rate0, rate1 = count / fast / 1e6, count / slow / 1e6, 1 / single / 1e6
+    return [
+        Figure(
+            f"batch, {count} disks, line, RK4 at {LIVE_DT * 1e3:g} ms",
+            rate,
+            "M disk-steps/s",
+            ">= 6.5",
+            rate >= 6.5,
+            rate1,
+            "one disk at a time (the live loop's step)",
+            f"a plain numpy loop (RK4 of the 8-state of all disks + projection) {rate0:.2f} M/s; "
+            "cos, sin carried as states: no trig per stage",
+        )
+    ]

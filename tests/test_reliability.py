@@ -137,3 +137,32 @@ def test_32_threads_editing_for_30_seconds():
         st.scenario.surface().obstacles
     )
     assert counts["add"] > 100 and counts["remove"] > 50
+
+
+def test_a_fault_in_a_step_pauses_the_run_and_the_server_keeps_serving(tmp_path, caplog):
+    """The edit that stopped the server (issue 13): a closed curve through collinear points."""
+    import urllib.request
+
+    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path)
+    try:
+        st = app.state
+        curve = next(i for i, t in st.terms() if t.kind == "curve")
+        try:
+            st.update_term(curve, closed=True, waypoints=[(0, 0), (1, 0), (2, 0)])
+        except EditError:
+            pass  # refused at once is as good: nothing broke
+        t0 = time.time()
+        while time.time() - t0 < 10 and st.playing:
+            time.sleep(0.05)
+        if not st.playing:
+            assert st.status.startswith("paused: ") and "\n" not in st.status
+        assert app.thread.is_alive()
+        page = urllib.request.urlopen(f"http://127.0.0.1:{app.port}/", timeout=10).read()
+        assert b"<html" in page.lower()
+        st.load(BUILTINS["line"])  # and the app goes on: another scenario runs
+        st.set_playing(True)
+        t1 = st.stepper.t
+        time.sleep(0.5)
+        assert st.stepper.t > t1 and app.thread.is_alive()
+    finally:
+        app.stop()

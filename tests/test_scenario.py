@@ -194,7 +194,7 @@ BAD = [
     ("vehicle = 3\n", "vehicle = 3: must be a table"),
     (
         "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\nepsilon=0\n",
-        "strategy.epsilon = 0: must be a number in [0.001, 3.14159]",
+        "strategy.epsilon = 0: must be a number in [0.001, 3.14]",
     ),
     (
         "[vehicle]\nkind='disk'\n[strategy]\nkind='orient-settle'\n[strategy.orient]\nk=1\n",

@@ -212,7 +212,7 @@ FIELDS: dict[str, Field] = {
     "epsilon": Field(
         "switch epsilon",
         0.001,
-        math.pi,
+        3.14,
         "rad",
         "Orient-Settle switches when |theta - theta_f| < epsilon (6.5.1)",
     ),

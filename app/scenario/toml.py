@@ -379,7 +379,12 @@ def to_dict(s: Scenario) -> dict:
 
 
 def dumps(s: Scenario) -> str:
-    doc = to_dict(s)
+    """The scenario as TOML text that loads back to an equal scenario."""
+    return dump_doc(to_dict(s))
+
+
+def dump_doc(doc: dict) -> str:
+    """A document of :func:`to_dict`'s shape as TOML text."""
     lines = [f"{k} = {_toml_value(doc[k])}" for k in ("name", "description", "duration")]
     nested: list[str] = []
     for table in ("vehicle", "start", "strategy", "separation"):

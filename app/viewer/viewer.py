@@ -55,6 +55,7 @@ class Viewer:
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
         self._camera_grid: Grid | None = None
+        self._last_fault = ""
         server.scene.set_up_direction("+z")
         self._build_gui(save_dir or scenarios_folder())
         self._build_scene()
@@ -244,13 +245,18 @@ class Viewer:
             self.status.content = text
 
     def _guarded(self, what: str, work) -> None:
-        """Run one part of a frame; a fault is logged with its traceback, and pauses the run
-        with a one-line cause in the status line."""
+        """Run one part of a frame. A fault pauses the run with a one-line cause in the status
+        line; it is logged with its traceback and every browser is told, once per cause."""
         try:
             work()
         except Exception as exc:
-            log.exception("%s failed", what)
-            self.state.fault(f"{what} error: {type(exc).__name__}: {exc}")
+            cause = f"{what} error: {type(exc).__name__}: {exc}"
+            self.state.fault(cause)
+            if cause != self._last_fault:
+                self._last_fault = cause
+                log.exception("%s failed", what)
+                for client in self.server.get_clients().values():
+                    self.bind.notify(client, "Paused", self.state.status)
 
     # -- the loop ----------------------------------------------------------------------------------
     def run(self, stop: threading.Event, fps: float = 50.0) -> None:

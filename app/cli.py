@@ -79,6 +79,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="drive the scenario with this vehicle instead of its own (default: the scenario's)",
     )
     app_opts.add_argument(
+        "--allow-origin",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="also accept websockets from pages at this origin, e.g. http://myhost:8080 "
+        "(repeatable; by default only the app's own page)",
+    )
+    app_opts.add_argument(
+        "--share",
+        action="store_true",
+        help="show viser's Share button, which can publish the app on a public URL (off by "
+        "default: anyone with the URL controls the app)",
+    )
+    app_opts.add_argument(
         "--resume",
         action="store_true",
         help="start from the automatically saved scenario of the last session",

@@ -313,4 +313,11 @@ def cmd_app(args: argparse.Namespace) -> int:
         scenario = scenario_arg(args.scenario or DEFAULT)
     if args.vehicle:
         scenario = scenario.with_vehicle_kind(args.vehicle)
-    return serve(scenario, args.host, args.port, autosave=path)
+    return serve(
+        scenario,
+        args.host,
+        args.port,
+        autosave=path,
+        allow_origins=args.allow_origin,
+        share=args.share,
+    )

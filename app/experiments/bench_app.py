@@ -108,7 +108,7 @@ def frame_time(frames: int = 600) -> list[Figure]:
                 "<= 2",
                 p95 <= 2,
                 naive * 1e3,
-                "redraw the surface and markers every frame",
+                "redraw everything (mesh, panels, markers) every frame",
                 f"median {np.median(each) * 1e3:.2f} ms; disk pose, overlays, status every frame, "
                 "the trail every 2nd, plots every 4th",
             )

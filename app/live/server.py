@@ -1,29 +1,135 @@
-"""Start the live app: a viser server on loopback, the render loop, a clean stop on Ctrl-C."""
+"""Start the live app: a viser server on loopback, the render loop, a clean stop on Ctrl-C.
+
+viser has no authentication and checks no websocket ``Origin``, and browsers let any web page
+open a websocket to 127.0.0.1 (websockets are not covered by CORS). So the server here refuses
+a websocket handshake whose ``Origin`` is not the page's own (the ``Host`` it connected to), and,
+on a loopback bind, one addressed to any name but a loopback one (DNS rebinding);
+``allow_origins`` widens it. viser's share tunnel, which any client may ask for and which would
+publish the app on a public URL, is switched off unless the user asks for it (``--share``).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import gc
+import http
+import ipaddress
+import logging
 import signal
 import socket
 import sys
 import threading
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import viser
+import websockets.asyncio.server
+from viser._messages import ShareUrlRequest
 
 from app.live.autosave import Autosaver
 from app.live.state import AppState
 from app.scenario.model import Scenario
 from app.viewer.viewer import Viewer
 
-LOOPBACK = {"127.0.0.1", "localhost", "::1"}
+LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
+log = logging.getLogger(__name__)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` names this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host.strip("[]") in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def check_host(host: str) -> None:
+    """Raise ValueError unless ``host`` is an address or a name this machine can bind."""
+    if not host.strip():
+        raise ValueError(
+            "--host '': an empty host binds every interface; say --host 0.0.0.0 to mean that"
+        )
+    try:
+        socket.getaddrinfo(host.strip("[]"), None)
+    except (OSError, UnicodeError):
+        raise ValueError(f"--host {host!r}: not an address or a name of this machine") from None
+
+
+def origin_refusal(headers, loopback: bool, allowed: Sequence[str] = ()) -> str | None:
+    """Why a websocket handshake with these headers is refused, or None to accept it.
+
+    No ``Origin``: not a browser (a script on this machine); accepted. Otherwise the origin must
+    be the page's own (``http://`` + the ``Host`` it connected to) or one of ``allowed``; on a
+    loopback bind the ``Host`` must be a loopback name too (a rebound DNS name is refused).
+    """
+    origins, hosts = headers.get_all("Origin"), headers.get_all("Host")
+    if len(origins) > 1 or len(hosts) != 1:
+        return "more than one Origin, or not one Host"
+    if not origins or origins[0] in allowed:
+        return None
+    origin, host = origins[0], hosts[0]
+    if origin.rstrip("/") not in (f"http://{host}", f"https://{host}"):
+        return f"origin {origin[:100]!r} is not this app's ({host[:100]})"
+    name = urlsplit(f"http://{host}").hostname or ""
+    if loopback and not is_loopback(name):
+        return f"host {host[:100]!r} is not a loopback name"
+    return None
+
+
+@contextlib.contextmanager
+def origin_checked(refusal: Callable[[object], str | None]) -> Iterator[None]:
+    """Within: every websocket server viser starts refuses a handshake that ``refusal`` names.
+
+    viser offers no hook for the handshake, so this wraps the ``process_request`` it passes to
+    ``websockets`` while a server is being started (viser starts it, and waits, in its
+    constructor).
+    """
+    original = websockets.asyncio.server.serve
+
+    def serve(*args, process_request=None, **kwargs):
+        def guarded(connection, request):
+            if request.headers.get("Upgrade", "").lower() == "websocket":
+                why = refusal(request.headers)
+                if why is not None:
+                    log.warning("refused a websocket: %s", why)
+                    return connection.respond(http.HTTPStatus.FORBIDDEN, f"refused: {why}\n")
+            return process_request(connection, request) if process_request else None
+
+        return original(*args, process_request=guarded, **kwargs)
+
+    websockets.asyncio.server.serve = serve  # type: ignore[misc,assignment]
+    try:
+        yield
+    finally:
+        websockets.asyncio.server.serve = original  # type: ignore[misc]
+
+
+def disable_share(server: viser.ViserServer) -> None:
+    """Take away viser's handler of share requests: no client can publish the app.
+
+    viser registers it on its websocket server and offers no switch (1.1.1), so the handler is
+    removed from there.
+    """
+    handlers = server._websock_server._incoming_handlers
+    if ShareUrlRequest in handlers:
+        server._websock_server.unregister_handler(ShareUrlRequest)
+
 
 NO_AUTH_WARNING = (
     "warning: binding {host}: anyone who can reach this port controls the app (viser has no "
     "authentication). To keep it private, bind 127.0.0.1 and use an SSH tunnel: "
     "ssh -L {port}:127.0.0.1:{port} this-host"
+)
+
+
+SHARE_WARNING = (
+    "warning: --share: the Share button can publish this app on a public URL through viser's "
+    "share server; anyone with the URL then controls it"
 )
 
 
@@ -86,12 +192,20 @@ def build(
     *,
     resolution: int = 128,
     save_dir=None,
+    allow_origins: Sequence[str] = (),
+    share: bool = False,
 ):
     """The viser server, the state and the viewer, with no loop running yet."""
+    check_host(host)
     check_port_free(host, port)
-    server = viser.ViserServer(host=host, port=port, verbose=False)
+    loopback = is_loopback(host)
+    allowed = tuple(o.rstrip("/") for o in allow_origins)
+    with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed)):
+        server = viser.ViserServer(host=host, port=port, verbose=False)
+    if not share:
+        disable_share(server)
     state = AppState(scenario, resolution=resolution)
-    viewer = Viewer(server, state, save_dir=save_dir)
+    viewer = Viewer(server, state, save_dir=save_dir, share=share)
     # what is built so far lives as long as the app: keep the cyclic collector off it, so that
     # its full passes (which would walk all of it) do not pause the animation
     gc.freeze()
@@ -107,9 +221,19 @@ def start(
     resolution: int = 128,
     save_dir=None,
     autosave: Path | None = None,
+    allow_origins: Sequence[str] = (),
+    share: bool = False,
 ) -> App:
     """Start the server and the render loop in a thread; return the running :class:`App`."""
-    server, state, viewer = build(scenario, host, port, resolution=resolution, save_dir=save_dir)
+    server, state, viewer = build(
+        scenario,
+        host,
+        port,
+        resolution=resolution,
+        save_dir=save_dir,
+        allow_origins=allow_origins,
+        share=share,
+    )
     stop_event = threading.Event()
     thread = threading.Thread(
         target=viewer.run, args=(stop_event, fps), name="sim-loop", daemon=True
@@ -125,12 +249,29 @@ def start(
     return App(server, state, viewer, thread, stop_event, saver_thread)
 
 
-def serve(scenario: Scenario, host: str, port: int, autosave: Path | None = None) -> int:
+def serve(
+    scenario: Scenario,
+    host: str,
+    port: int,
+    autosave: Path | None = None,
+    *,
+    allow_origins: Sequence[str] = (),
+    share: bool = False,
+) -> int:
     """Run until Ctrl-C (or SIGTERM). Returns the exit status."""
-    if host not in LOOPBACK:
-        print(NO_AUTH_WARNING.format(host=host, port=port or 8080), file=sys.stderr)
     try:
-        app = start(scenario, host, port, autosave=autosave)
+        check_host(host)
+    except ValueError as exc:
+        print(f"virtual-surfaces: error: {exc}", file=sys.stderr)
+        return 2
+    if not is_loopback(host):
+        print(NO_AUTH_WARNING.format(host=host, port=port or 8080), file=sys.stderr)
+    if share:
+        print(SHARE_WARNING, file=sys.stderr)
+    try:
+        app = start(
+            scenario, host, port, autosave=autosave, allow_origins=allow_origins, share=share
+        )
     except PortInUse as exc:
         print(f"virtual-surfaces: error: {exc}", file=sys.stderr)
         return 1

@@ -42,7 +42,14 @@ TRAIL_COLOUR = np.array([230, 80, 30])
 class Viewer:
     """Binds one :class:`AppState` to one viser server (shared by every browser)."""
 
-    def __init__(self, server: viser.ViserServer, state: AppState, *, save_dir: Path | None = None):
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        state: AppState,
+        *,
+        save_dir: Path | None = None,
+        share: bool = False,
+    ):
         self.server = server
         self.state = state
         self.bind = Binding(server, state, self.request_sync)
@@ -57,7 +64,7 @@ class Viewer:
         self._camera_grid: Grid | None = None
         self._last_fault = ""
         server.scene.set_up_direction("+z")
-        self._build_gui(save_dir or scenarios_folder())
+        self._build_gui(save_dir or scenarios_folder(), share)
         self._build_scene()
         self.clicks = Clicks(
             self.bind,
@@ -71,9 +78,9 @@ class Viewer:
         self._seen = state.versions
 
     # -- building --------------------------------------------------------------------------------
-    def _build_gui(self, save_dir: Path) -> None:
+    def _build_gui(self, save_dir: Path, share: bool) -> None:
         gui, bind = self.server.gui, self.bind
-        gui.configure_theme(control_width="large")
+        gui.configure_theme(control_width="large", show_share_button=share)
         self.status = gui.add_markdown("starting...")
         tabs = gui.add_tab_group()
         tab = {

@@ -56,27 +56,23 @@ class PlotsPanel:
         if hasattr(v, "J_spin"):  # the disk: its rolling energy W never increases
             energies.append("W = V* + (m rho^2 + J_roll) phidot^2 / 2")
         empty = np.zeros(2)
-        x_axis: dict[str, viser.uplot.Scale] = {"x": {"time": False, "auto": True}}
         with self.tab:
             self.state_plot = gui.add_uplot(
                 data=(empty,) * 5,
                 series=_series(q, COLOURS),
                 title="configuration",
-                scales=x_axis,
                 aspect=1.6,
             )
             self.torque_plot = gui.add_uplot(
                 data=(empty,) * 3,
                 series=_series(tau, ("#9467bd", "#8c564b")),
                 title="torques",
-                scales=x_axis,
                 aspect=1.6,
             )
             self.energy_plot = gui.add_uplot(
                 data=(empty,) * (1 + len(energies)),
                 series=_series(energies, ("#17becf", "#e377c2")),
                 title="energy" + (" (W never increases)" if len(energies) > 1 else ""),
-                scales=x_axis,
                 aspect=1.6,
             )
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]

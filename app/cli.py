@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from app import commands
-from app.commands import package_version
+from app.commands import MAX_T_END, package_version
 from app.experiments import bench
 from dynamics.vehicles import VEHICLES
 
@@ -34,16 +34,34 @@ def _whole(low: int, high: int):
 
 _count = _whole(1, 100_000)
 _port = _whole(0, 65535)
+_seed = _whole(0, 2**32 - 1)
+_jobs = _whole(1, 64)
 
 
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number") from None
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be a finite number > 0")
     return value
+
+
+def _within(low: float, high: float):
+    """An argparse type: a finite number in [low, high], else a one-line error."""
+
+    def parse(text: str) -> float:
+        value = _positive_float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value:g} must be in [{low:g}, {high:g}]")
+        return value
+
+    return parse
+
+
+_t_end = _within(0.01, MAX_T_END)
+_sample_dt = _within(1e-4, MAX_T_END)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -137,14 +155,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", metavar="SCENARIO")
     p.add_argument(
         "--t-end",
-        type=_positive_float,
+        type=_t_end,
         default=None,
         metavar="T",
-        help="end time in seconds (default 20)",
+        help="end time in seconds (default 20, at most 10000)",
     )
     p.add_argument(
         "--sample-dt",
-        type=_positive_float,
+        type=_sample_dt,
         default=0.01,
         metavar="DT",
         help="sample every DT seconds, at t = k DT exactly (default 0.01)",
@@ -196,10 +214,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="random runs (default 200; crossing: 100 versions)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument(
         "--t-end",
-        type=_positive_float,
+        type=_t_end,
         default=None,
         help="simulated seconds per run (crossing: 120, else 60)",
     )
@@ -212,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="park, park-speed-limited or orient-settle (repeatable; default all)",
     )
     p.add_argument("--nominal-only", action="store_true", help="skip the scaled-parameter variants")
-    p.add_argument("--jobs", type=_count, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=_jobs, default=2, help="worker processes (default 2)")
     p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     p.set_defaults(func=commands.cmd_sweep)
 

@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from dataclasses import fields
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -24,11 +25,13 @@ from app.experiments.parking import STRATEGIES, VARIANTS, sweep, table
 from app.experiments.pool import to_json
 from app.experiments.reproduce import FIGURES, reproduce
 from app.experiments.tracking import path_tracking, tracking_table
+from app.live.autosave import resume
 from app.live.server import serve
 from app.paths import autosave_path
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
+from app.scenario.fields import field
 from app.scenario.model import Scenario, ScenarioError
-from app.scenario.toml import load, save
+from app.scenario.toml import save
 from dynamics import engine
 from dynamics.geometry import controllability, evaluate
 from dynamics.integrate import BlowUpError
@@ -43,26 +46,34 @@ def package_version() -> str:
         return "0+unknown"
 
 
-class UsageError(Exception):
+MAX_T_END = 1e4
+"""The longest run a command simulates, in seconds (a file's ``duration`` has the same bound)."""
+MAX_SAMPLES = 2_000_000
+"""Samples ``simulate`` keeps (t_end / sample_dt); more would not fit a CSV one reads."""
+MAX_STARTS = 1_000_000
+"""Starts of one basin map (grid² × headings), about 1 GB of batch state at most."""
+
+
+class UsageError(ValueError):
     """A bad command-line value: reported in one line, exit status 2."""
 
 
-def _parse_params(items: Sequence[str], cls) -> dict[str, float]:
-    allowed = [f for f in cls.__dataclass_fields__]
+def _parse_params(items: Sequence[str], kind: str) -> dict[str, float]:
+    """``NAME=VALUE`` physical parameters of vehicle ``kind``, each checked by the table of
+    fields (the ranges a file and the GUI allow)."""
+    allowed = [f.name for f in fields(VEHICLES[kind])]
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or name not in allowed:
             raise UsageError(
-                f"--param {item!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}"
+                f"--param {item[:80]!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}"
             )
         try:
             number = float(value)
         except ValueError:
-            raise UsageError(f"--param {name}={value!r}: the value must be a number") from None
-        if not (np.isfinite(number) and number > 0):
-            raise UsageError(f"--param {name}={value!r}: must be a finite number > 0")
-        out[name] = number
+            raise UsageError(f"--param {name}={value[:40]!r}: the value must be a number") from None
+        out[name] = field(kind, name).parse(number, f"--param {name}", UsageError)
     return out
 
 
@@ -74,8 +85,7 @@ def _fmt_vector(v: np.ndarray, names: Sequence[str]) -> str:
 def cmd_check(args: argparse.Namespace) -> int:
     kinds = list(VEHICLES) if args.vehicle == "all" else [args.vehicle]
     for kind in kinds:
-        cls = VEHICLES[kind]
-        vehicle = cls(**_parse_params(args.param, cls))
+        vehicle = VEHICLES[kind](**_parse_params(args.param, kind))
         names = vehicle.coordinates
         q = np.zeros(vehicle.n)
         q[2] = np.pi / 6
@@ -144,6 +154,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     t_end = args.t_end if args.t_end is not None else 20.0
     if args.sample_dt > t_end:
         raise UsageError(f"--sample-dt {args.sample_dt:g} is longer than --t-end {t_end:g}")
+    if t_end / args.sample_dt > MAX_SAMPLES:
+        raise UsageError(
+            f"--t-end {t_end:g} / --sample-dt {args.sample_dt:g} is more than "
+            f"{MAX_SAMPLES:,} samples; sample less often"
+        )
     try:
         tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt)
     except BlowUpError as exc:
@@ -196,8 +211,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {str(out)[:200]}: cannot write there ({exc.strerror})") from None
     with tqdm(total=len(FIGURES), desc="figures", unit="fig") as bar:
-        summary = reproduce(Path(args.out), progress=lambda fig: bar.update(1))
+        summary = reproduce(out, progress=lambda fig: bar.update(1))
     print(f"wrote {summary} and {len(FIGURES)} figures")
     return 0
 
@@ -262,6 +285,12 @@ SWEEP_TASKS = ("random-parking", "path-tracking", "random-obstacles", "crossing"
 
 def _basins(args: argparse.Namespace) -> int:
     scenario = scenario_arg(args.task)
+    starts = args.grid**2 * args.headings
+    if starts > MAX_STARTS:
+        raise UsageError(
+            f"--grid {args.grid} x --headings {args.headings}: {starts:,} starts; "
+            f"at most {MAX_STARTS:,}"
+        )
     prefix = Path(args.out or f"basins-{scenario.name}")
     with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
         try:
@@ -304,11 +333,8 @@ def cmd_app(args: argparse.Namespace) -> int:
             raise UsageError("--resume and --scenario: choose one")
         if not path.exists():
             raise UsageError(f"--resume: nothing to resume, {path} does not exist")
-        try:
-            scenario = load(path)
-        except ScenarioError as exc:
-            raise UsageError(f"--resume: {exc}") from None
-        print(f"virtual-surfaces: resuming from {path}", flush=True)
+        scenario, happened = resume(path, BUILTINS[DEFAULT])
+        print(f"virtual-surfaces: {happened}", flush=True)
     else:
         scenario = scenario_arg(args.scenario or DEFAULT)
     if args.vehicle:

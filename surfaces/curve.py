@@ -34,6 +34,10 @@ class ClosestPoint:
     """|∇s| along t: |c'|² / (|c'|² + c''·(c − p)), capped to [0, 2]; 0 past an open end."""
 
 
+MIN_SPACING = 1e-3
+"""The closest two consecutive waypoints may be (closer, the closest point is ill-posed)."""
+
+
 class Curve:
     """A C² cubic spline through ``waypoints`` (K x 2), open or closed."""
 
@@ -54,6 +58,10 @@ class Curve:
         chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
         if np.any(chord < 1e-9):
             raise ValueError("waypoints: two consecutive waypoints coincide")
+        if np.any(chord < MIN_SPACING):
+            raise ValueError(
+                f"waypoints: two consecutive waypoints are closer than {MIN_SPACING:g}"
+            )
         u = np.concatenate([[0.0], np.cumsum(chord)])
         self.closed = closed
         self.waypoints = P
@@ -67,7 +75,14 @@ class Curve:
         self._u_dense = np.linspace(0.0, self.u_end, m)
         self._c_dense = self._spline(self._u_dense)
         self._tree = scipy.spatial.cKDTree(self._c_dense)
-        speed = np.linalg.norm(self._d1(self._u_dense), axis=1)
+        tangent = self._d1(self._u_dense)
+        speed = np.linalg.norm(tangent, axis=1)
+        unit = tangent / np.maximum(speed, 1e-300)[:, None]
+        if speed.min() <= 1e-9 * chord.max() or np.min(np.sum(unit[1:] * unit[:-1], 1)) < 0:
+            raise ValueError(
+                "waypoints: the curve turns back on itself (a cusp, e.g. a closed curve "
+                "through points on one line); move a waypoint off the line"
+            )
         # s(u): Simpson-accurate arc length on the dense grid, then a spline in u
         mid = np.linalg.norm(self._d1(0.5 * (self._u_dense[1:] + self._u_dense[:-1])), axis=1)
         ds = np.diff(self._u_dense) * (speed[:-1] + 4 * mid + speed[1:]) / 6

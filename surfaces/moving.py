@@ -47,6 +47,8 @@ class Mover:
         if self.waypoints and len(self.waypoints) < 2:
             raise ValueError(f"Mover.waypoints: {len(self.waypoints)} given, need at least 2")
         object.__setattr__(self, "waypoints", tuple(tuple(map(float, p)) for p in self.waypoints))
+        if self.waypoints:
+            shared_curve(self.waypoints, self.closed)  # a path that cannot be made fails here
 
     def centre(self, t: float) -> tuple[float, float]:
         """Where the centre is at time t."""

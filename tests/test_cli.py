@@ -47,7 +47,7 @@ def test_check_with_parameters():
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["check", "--param", "rho=-1"], "rho='-1': must be a finite number > 0"),
+        (["check", "--param", "rho=-1"], "--param rho = -1.0: must be a number in [0.05, 10]"),
         (["check", "--param", "mass=1"], "NAME one of"),
         (["check", "car"], "invalid choice"),
         (["nonsense"], "invalid choice"),

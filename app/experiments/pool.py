@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -18,6 +19,8 @@ def run_pool(
     """``fn`` of every task, in order, on ``jobs`` worker processes (in this one for 1 job);
     ``progress()`` after each result."""
     results: list[dict] = []
+    tasks = list(tasks)
+    jobs = min(jobs, len(tasks), 2 * (os.cpu_count() or 1))  # more workers than work: no use
     if jobs <= 1:
         for t in tasks:
             results.append(fn(t))

@@ -3,7 +3,12 @@
 After every change the scenario is written, at most 0.5 s later and never more often than every
 0.5 s (so within 1 s of any edit), by an atomic write (temporary file, flush, fsync, rename) to
 ``$XDG_STATE_HOME/virtual-surfaces/autosave.toml`` (default ``~/.local/state/...``).
-``virtual-surfaces --resume`` starts from it.
+``virtual-surfaces --resume`` starts from it: if it no longer loads or runs (a file from a
+newer version, or one that an older version accepted), the default scenario starts instead and
+the file is kept aside, renamed, never overwritten.
+
+A failed save (a full disk, a read-only folder) never stops the app: the status line shows a
+warning that stays until a save works again.
 """
 
 from __future__ import annotations
@@ -14,7 +19,8 @@ from pathlib import Path
 
 from app.live.state import AppState
 from app.paths import autosave_path
-from app.scenario.toml import save
+from app.scenario.model import Scenario
+from app.scenario.toml import load, save
 
 INTERVAL = 0.5
 
@@ -41,11 +47,15 @@ class Autosaver:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             save(scenario, self.path)
-        except OSError as exc:  # a full disk must not stop the app; say so once
+        except OSError as exc:  # a full disk must not stop the app; say so, until it works
+            problem = f"autosave failed: {exc.strerror} ({self.path}); edits are not being saved"
             if self.error is None:
-                self.state.status = f"autosave failed: {exc.strerror} ({self.path})"
+                self.state.status = problem
+            self.state.warn("autosave", problem)
             self.error = str(exc)
             return False
+        if self.error is not None:
+            self.state.warn("autosave", None)
         self.error = None
         self.saved_version = version
         self.last_save = now
@@ -56,3 +66,20 @@ class Autosaver:
             self.poll()
             stop.wait(period)
         self.poll()
+
+
+def resume(path: Path, fallback: Scenario, trial_seconds: float = 0.25) -> tuple[Scenario, str]:
+    """The scenario saved at ``path`` if it loads and runs; else ``fallback``, and the file is
+    renamed aside (``autosave.bad-YYYYmmdd-HHMMSS.toml``). Returns (scenario, what happened)."""
+    try:
+        scenario = load(path)
+        trial = AppState(scenario, resolution=32)
+        trial.advance(trial_seconds, budget=2.0)  # a blow-up pauses; anything else is raised
+        return scenario, f"resuming from {path}"
+    except Exception as exc:  # whatever the cause, the app starts, and the file is kept
+        aside = path.with_name(f"{path.stem}.bad-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
+        path.replace(aside)
+        cause = " ".join(str(exc).split())[:200] or type(exc).__name__
+        return fallback, (
+            f"could not resume ({cause}); the file is kept as {aside}; starting {fallback.name}"
+        )

@@ -20,6 +20,7 @@ import signal
 import socket
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,7 @@ from urllib.parse import urlsplit
 
 import viser
 import websockets.asyncio.server
-from viser._messages import ShareUrlRequest
+from viser._messages import GuiUpdateMessage, ShareUrlRequest
 
 from app.live.autosave import Autosaver
 from app.live.state import AppState
@@ -107,6 +108,91 @@ def origin_checked(refusal: Callable[[object], str | None]) -> Iterator[None]:
         yield
     finally:
         websockets.asyncio.server.serve = original  # type: ignore[misc]
+
+
+MAX_TEXT_INPUT = 65536
+"""Characters a text input may send (a path of 500 waypoints fits; a 40 MB name does not)."""
+
+
+def wrong_type(current, value) -> str | None:
+    """Why ``value`` cannot replace an input's ``current`` value (its type), or None."""
+    if isinstance(current, bool):
+        return None if isinstance(value, bool) else "must be true or false"
+    if isinstance(current, int | float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        return None if ok and abs(value) < float("inf") else "must be a finite number"
+    if isinstance(current, str):
+        if not isinstance(value, str):
+            return "must be text"
+        return None if len(value) <= MAX_TEXT_INPUT else f"at most {MAX_TEXT_INPUT} characters"
+    if isinstance(current, tuple):
+        if not isinstance(value, list | tuple) or len(value) != len(current):
+            return f"must be {len(current)} values"
+        return next(
+            (why for c, v in zip(current, value, strict=True) if (why := wrong_type(c, v))), None
+        )
+    return None
+
+
+class UpdateGuard:
+    """Between viser's websocket and its GUI handler: each client's input updates are checked
+    for type before viser casts them (a string for a number raised inside viser, unseen), and
+    limited to ``rate`` a second (``burst`` at once), so one client cannot crowd out the rest.
+    A refusal is told to that client; a fault in a handler is logged and told.
+    """
+
+    def __init__(self, server: viser.ViserServer, rate: float = 60.0, burst: float = 120.0):
+        self.server, self.rate, self.burst = server, rate, burst
+        self.buckets: dict[int, tuple[float, float]] = {}
+        self.dropped: dict[int, float] = {}
+        gui = server.gui
+        self._inputs = gui._gui_input_handle_from_uuid
+        self._handle = gui._handle_gui_updates
+        ws = server._websock_server
+        ws.unregister_handler(GuiUpdateMessage, self._handle)
+        ws.register_handler(GuiUpdateMessage, self.checked)
+        server.on_client_disconnect(self._forget)
+
+    def _forget(self, client) -> None:
+        self.buckets.pop(client.client_id, None)
+        self.dropped.pop(client.client_id, None)
+
+    def _tell(self, client_id: int, body: str) -> None:
+        client = self.server.get_clients().get(client_id)
+        if client is not None:
+            client.add_notification("Not applied", body[:300], auto_close_seconds=6.0, color="red")
+
+    def _admit(self, client_id: int) -> bool:
+        now = time.monotonic()
+        tokens, last = self.buckets.get(client_id, (self.burst, now))
+        tokens = min(self.burst, tokens + (now - last) * self.rate)
+        if tokens < 1.0:
+            self.buckets[client_id] = (tokens, now)
+            if now - self.dropped.get(client_id, 0.0) > 2.0:  # say so, at most every 2 s
+                self.dropped[client_id] = now
+                self._tell(client_id, f"too many changes at once (over {self.rate:g} a second)")
+            return False
+        self.buckets[client_id] = (tokens - 1.0, now)
+        return True
+
+    async def checked(self, client_id, message: GuiUpdateMessage) -> None:
+        if not self._admit(client_id):
+            return
+        handle = self._inputs.get(message.uuid)
+        if handle is not None:
+            for prop, value in message.updates.items():
+                if not hasattr(handle._impl, prop):
+                    self._tell(client_id, f"{handle.label}: no property {str(prop)[:40]!r}")
+                    return
+                why = wrong_type(getattr(handle._impl, prop), value) if prop == "value" else None
+                if why is not None:
+                    self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
+                    return
+        try:
+            await self._handle(client_id, message)
+        except Exception as exc:
+            log.exception("a GUI update failed")
+            self._tell(client_id, f"internal error: {type(exc).__name__}: {exc}")
 
 
 def disable_share(server: viser.ViserServer) -> None:
@@ -204,6 +290,7 @@ def build(
         server = viser.ViserServer(host=host, port=port, verbose=False)
     if not share:
         disable_share(server)
+    UpdateGuard(server)
     state = AppState(scenario, resolution=resolution)
     viewer = Viewer(server, state, save_dir=save_dir, share=share)
     # what is built so far lives as long as the app: keep the cyclic collector off it, so that

@@ -21,7 +21,7 @@ from dataclasses import fields, replace
 from typing import Any
 
 from app.experiments.basins import BasinError, BasinMap
-from app.live.display import RESOLUTIONS, Display
+from app.live.display import Display
 from app.live.jobs import BasinJob
 from app.live.simulation import BlowUp, Simulation
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
@@ -88,6 +88,8 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self.basin_job: BasinJob | None = None
+        self.warnings: dict[str, str] = {}
+        """Problems that stay in the status line until they are over (e.g. autosave failing)."""
         self.sim = Simulation(scenario, trail_length=trail_length)
         self.load(scenario)
 
@@ -190,12 +192,12 @@ class AppState:
             self._fit()
 
     def set_resolution(self, n) -> None:
-        if isinstance(n, bool) or n not in RESOLUTIONS:
-            raise EditError(
-                f"resolution = {n!r}: must be one of {', '.join(map(str, RESOLUTIONS))}"
-            )
+        """Vertices per side of the mesh: 64, 128, 192 or 256 (a number, or its text)."""
+        if isinstance(n, int) and not isinstance(n, bool):
+            n = str(n)
+        n = int(check("run", "resolution", n))
         with self.lock:
-            self.display.resolution = int(n)
+            self.display.resolution = n
             self._fit()
 
     def reset(self) -> None:
@@ -558,6 +560,14 @@ class AppState:
         if message:
             self.status = message
 
+    def warn(self, key: str, message: str | None) -> None:
+        """Show ``message`` in the status line until it is cleared (``None``)."""
+        with self.lock:
+            if message is None:
+                self.warnings.pop(key, None)
+            else:
+                self.warnings[key] = message
+
     def fault(self, message: str) -> None:
         """Something failed outside the user's edits: pause and say what, in one short line."""
         with self.lock:
@@ -585,7 +595,7 @@ class AppState:
                 V=float(surface.value(x, y)),
                 phase=st.strategy.phases[st.phase].name,
                 playing=self.playing,
-                status=self.status,
+                status="  \n".join([self.status, *(f"⚠ {w}" for w in self.warnings.values())]),
                 trail=sim.trail.rows(),
                 speed_requested=self.speed,
                 speed_actual=sim.actual_speed(),

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -43,15 +44,25 @@ MAX_VEHICLES = 50
 """Entries of ``[[others]]`` and of ``[[movers]]``."""
 MAX_TEXT = 2000
 """Characters of a name or a description."""
+MAX_CURVE_POINTS = 2000
+"""Waypoints of all curve terms together (each costs the live loop's closest-point search)."""
+MAX_BARRIERS = 200
+"""Keep-out barriers in one scenario (each is in every step's V* and the route planner's map)."""
 
 
 class FieldError(ValueError):
     """A value that a field does not allow; the message names the field, the value, the range."""
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple = 3, 4, 6, 6
+_REPR.maxstring, _REPR.maxother = 80, 80
+
+
 def shown(value: Any) -> str:
-    """``repr(value)``, cut to :data:`MAX_MESSAGE` characters so that a message stays short."""
-    text = repr(value)
+    """``value`` as a short repr: nesting, long lists and long strings cut (a message stays one
+    short line whatever the value; a 1000-deep table costs three levels)."""
+    text = _REPR.repr(value)
     return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import viser
 
 from app.live.state import AppState, EditError
-from app.scenario.fields import Field, FieldError
+from app.scenario.fields import MAX_WAYPOINTS, Field, FieldError
 from app.scenario.model import ScenarioError
 
 log = logging.getLogger(__name__)
@@ -72,14 +72,22 @@ class Binding:
         """Run one state edit for a GUI event; on refusal tell that browser and revert the input."""
         if self.syncing():
             return False
+        client = getattr(event, "client", None)
         try:
             fn()
             return True
         except (EditError, ScenarioError, FieldError) as exc:
-            self.notify(getattr(event, "client", None), "Not applied", str(exc))
-            if revert is not None:
-                revert()
-            return False
+            self.notify(client, "Not applied", str(exc))
+        except Exception as exc:  # a fault of ours: logged, told, and the app goes on
+            log.exception("an edit failed")
+            self.notify(
+                client,
+                "Not applied",
+                f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}",
+            )
+        if revert is not None:
+            revert()
+        return False
 
     def number(
         self,
@@ -188,7 +196,12 @@ class Binding:
 
 
 def parse_points(text: str) -> list[tuple[float, ...]]:
-    """``"x,y; x,y"`` as a list of pairs, else :class:`EditError` naming the text."""
+    """``"x,y; x,y"`` as a list of pairs, else :class:`EditError` naming the text.
+
+    Text longer than :data:`MAX_WAYPOINTS` points could be is refused before it is parsed.
+    """
+    if len(text) > 64 * MAX_WAYPOINTS:
+        raise EditError(f"waypoints: {len(text)} characters; at most {MAX_WAYPOINTS} points")
     try:
         pts = [tuple(float(v) for v in p.split(",")) for p in text.split(";") if p.strip()]
     except ValueError:

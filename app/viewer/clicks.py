@@ -42,9 +42,16 @@ class Clicks:
         self.on_select = on_select
 
     def hit_point(self, origin, direction):
-        """Where the ray meets the displayed surface, or None."""
+        """Where the ray meets the displayed surface, or None (also for a ray that is no ray:
+        not finite, or of length zero)."""
+        o = np.asarray(origin, dtype=float).reshape(-1)
+        d = np.asarray(direction, dtype=float).reshape(-1)
+        if o.size != 3 or d.size != 3 or not (np.all(np.isfinite(o)) and np.all(np.isfinite(d))):
+            return None
+        if not np.linalg.norm(d) > 1e-12:
+            return None
         with self.bind.state.lock:
-            return self.bind.state.display.hit_point(np.asarray(origin), np.asarray(direction))
+            return self.bind.state.display.hit_point(o, d)
 
     def on_click(self, event) -> None:
         mode = self.mode()

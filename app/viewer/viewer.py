@@ -63,6 +63,8 @@ class Viewer:
         self._src: MeshSource = state.mesh_source()
         self._camera_grid: Grid | None = None
         self._last_fault = ""
+        self._sync_requested = False
+        self._redraw_all = False
         server.scene.set_up_direction("+z")
         self._build_gui(save_dir or scenarios_folder(), share)
         self._build_scene()
@@ -121,15 +123,16 @@ class Viewer:
     # -- what other parts may ask ------------------------------------------------------------------
     def invalidate(self) -> None:
         """Redraw everything on the next frame (the mesh, the panels, the markers)."""
-        self._seen = None
-        self._markers_key = None
-        self.mesh.key = None
-        self.obstacles_panel.invalidate()
+        self._redraw_all = True
+        self.request_sync()
 
     def request_sync(self) -> None:
-        """After a refused edit: rebuild the inputs from the state (on the render thread)."""
-        self._seen = None
-        self.obstacles_panel.invalidate()
+        """After a refused edit: rebuild the inputs from the state (on the render thread).
+
+        Callbacks run on other threads while a frame renders: the request is a flag that the
+        next frame takes, so none is lost to a frame in progress.
+        """
+        self._sync_requested = True
 
     def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """A view of the whole region from the south, above: (position, look_at)."""
@@ -182,6 +185,14 @@ class Viewer:
         self.files_panel.sync()
 
     def render(self) -> None:
+        if self._sync_requested:  # taken first: a request made during this frame stays set
+            self._sync_requested = False
+            self._seen = None
+            self.obstacles_panel.invalidate()
+            if self._redraw_all:
+                self._redraw_all = False
+                self._markers_key = None
+                self.mesh.key = None
         src = self._mesh_source()
         if self.mesh.redraw(src, self.basins_panel.mode):  # first: what a click waits to see
             self.mesh_handed = time.perf_counter()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import viser
 
+from app.live.state import EditError
 from app.viewer.binding import Binding
 from app.viewer.surface_mesh import COLOUR_MODES
 
@@ -29,9 +30,13 @@ class BasinsPanel:
             )
             self.info = gui.add_markdown(st.basin_status)
 
-        @self.go.on_click
-        def _(event) -> None:
-            bind.edit(event, lambda: st.start_basins(int(self.starts.value), self.t_end.value))
+        def start() -> None:
+            starts = self.starts.value
+            if starts not in STARTS_PER_SIDE:
+                raise EditError(f"starts per side = {str(starts)[:40]!r}: one of 25, 50, 100")
+            st.start_basins(int(starts), self.t_end.value)
+
+        bind.on_click(self.go, start)
 
         bind.on_click(self.cancel, st.cancel_basins)
 

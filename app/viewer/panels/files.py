@@ -63,9 +63,12 @@ class FilesPanel:
                     f"file name {name[:80]!r}: use letters, digits, '_', '-', '.' only (no folders)"
                 )
             scenario = st.scenario
-            self.save_dir.mkdir(parents=True, exist_ok=True)
             path = self.save_dir / f"{name}.toml"
-            save(scenario, path)
+            try:
+                self.save_dir.mkdir(parents=True, exist_ok=True)
+                save(scenario, path)
+            except OSError as exc:
+                raise ScenarioError(f"cannot save {path}: {exc.strerror}") from None
             if event.client is not None:
                 event.client.send_file_download(f"{name}.toml", dumps(scenario).encode())
             bind.notify(event.client, "Saved", str(path), error=False)

@@ -34,7 +34,7 @@ class RunPanel:
             self.resolution = bind.dropdown(
                 FIELDS["resolution"],
                 str(st.display.resolution),
-                lambda v: st.set_resolution(int(v)),
+                st.set_resolution,
             )
             self.fit_button = gui.add_button("Fit view to scenario")
             with gui.add_folder("Draw a path (click mode 'draw path')"):

@@ -134,6 +134,18 @@ def wrong_type(current, value) -> str | None:
     return None
 
 
+def outside(props, value) -> str | None:
+    """Why ``value`` is not among a dropdown's options or within an input's own min and max."""
+    options = getattr(props, "options", None)
+    if options is not None and value not in options:
+        return "not one of the choices"
+    lo, hi = getattr(props, "min", None), getattr(props, "max", None)
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            return f"must be in [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+    return None
+
+
 class UpdateGuard:
     """Between viser's websocket and its GUI handler: each client's input updates are checked
     for type before viser casts them (a string for a number raised inside viser, unseen), and
@@ -185,6 +197,8 @@ class UpdateGuard:
                     self._tell(client_id, f"{handle.label}: no property {str(prop)[:40]!r}")
                     return
                 why = wrong_type(getattr(handle._impl, prop), value) if prop == "value" else None
+                if why is None and prop == "value":
+                    why = outside(handle._impl.props, value)
                 if why is not None:
                     self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
                     return

@@ -1,0 +1,163 @@
+"""Every GUI input driven over a raw websocket with wrong types and junk: no traceback, every
+refusal told to the client that sent it, and another client still served at its rate."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import msgspec.msgpack
+import pytest
+import viser
+import websockets.exceptions
+import websockets.sync.client
+
+from app.live.server import start
+from app.scenario.builtins import BUILTINS
+from tests.conftest import wait_for
+
+JUNK = ["abc", None, [1, 2, 3], {"a": 1}, True, 1e308 * 10, "x" * 200_000, -(2**63)]
+
+
+class Client:
+    """A raw websocket client of the app that reads (and counts) everything it is sent."""
+
+    def __init__(self, app):
+        self.ws = websockets.sync.client.connect(
+            f"ws://127.0.0.1:{app.port}",
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,
+            open_timeout=10,
+        )
+        self.received = 0
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        # viser counts a client as connected once its camera reports in, as a browser's does
+        self.send(
+            msgspec.msgpack.encode(
+                {
+                    "type": "ViewerCameraMessage",
+                    "wxyz": [1.0, 0.0, 0.0, 0.0],
+                    "position": [0.0, -30.0, 20.0],
+                    "fov": 1.0,
+                    "near": 0.01,
+                    "far": 1000.0,
+                    "image_height": 600,
+                    "image_width": 800,
+                    "look_at": [0.0, 0.0, 0.0],
+                    "up_direction": [0.0, 0.0, 1.0],
+                }
+            )
+        )
+
+    def _read(self) -> None:
+        try:
+            for _ in self.ws:
+                self.received += 1
+        except websockets.exceptions.ConnectionClosed:
+            pass
+
+    def send(self, message) -> None:
+        self.ws.send(message)
+
+    def close(self) -> None:
+        self.ws.close()
+        self._reader.join(timeout=5)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def connect(app) -> Client:
+    return Client(app)
+
+
+def send_update(ws, uuid: str, value) -> None:
+    ws.send(
+        msgspec.msgpack.encode(
+            {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}}
+        )
+    )
+
+
+@pytest.fixture
+def app(tmp_path):
+    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path)
+    yield app
+    app.stop()
+
+
+def test_junk_for_every_input_is_refused_told_and_harmless(app, capfd, monkeypatch):
+    told: list[str] = []
+    real = viser.ClientHandle.add_notification
+
+    def spy(self, title, body, *args, **kwargs):  # calls through: the browser is told too
+        told.append(f"{title}: {body}")
+        return real(self, title, body, *args, **kwargs)
+
+    monkeypatch.setattr(viser.ClientHandle, "add_notification", spy)
+    st = app.state
+    with connect(app) as ws:
+        assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
+        labels = sorted(
+            {
+                h.label
+                for h in app.server.gui._gui_input_handle_from_uuid.values()
+                if not h._impl.is_button
+            }
+        )
+        assert len(labels) > 30  # every tab's inputs
+        before = (st.scenario, st.speed, st.display.exaggeration, st.default_alpha)
+        sent = 0
+        for label in labels:
+            for value in JUNK:
+                # a refusal rebuilds the panels: look the input up anew each time
+                handle = next(
+                    (
+                        h
+                        for h in app.server.gui._gui_input_handle_from_uuid.values()
+                        if h.label == label
+                    ),
+                    None,
+                )
+                if handle is None or (isinstance(handle.value, bool) and isinstance(value, bool)):
+                    continue  # gone, or a checkbox's own type (not junk for it)
+                if (
+                    isinstance(handle.value, str)
+                    and value == "abc"
+                    and not hasattr(handle._impl.props, "options")
+                ):
+                    continue  # any short text is a text input's value (a name, say)
+                send_update(ws, handle._impl.uuid, value)
+                sent += 1
+                time.sleep(0.05)  # under the rate limit: each one is judged on its own
+        assert wait_for(lambda: len(told) >= sent, timeout=30), (len(told), sent)
+        assert (st.scenario, st.speed, st.display.exaggeration, st.default_alpha) == before
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err
+    assert app.thread.is_alive() and st.playing
+
+
+def test_a_flood_from_one_client_leaves_another_served(app):
+    speed = next(
+        h
+        for h in app.server.gui._gui_input_handle_from_uuid.values()
+        if h.label.startswith("Speed")
+    )
+    with connect(app) as other:
+        time.sleep(2.0)
+        n0 = other.received
+        time.sleep(2.0)
+        quiet = (other.received - n0) / 2.0
+        with connect(app) as flood:
+            n0, t0 = other.received, time.time()
+            for k in range(10_000):
+                send_update(flood, speed._impl.uuid, 1.0 + (k % 50) / 10)
+            while time.time() - t0 < 3.0:
+                time.sleep(0.05)
+            busy = (other.received - n0) / (time.time() - t0)
+    assert quiet > 10 and busy >= 0.5 * quiet, (quiet, busy)
+    assert app.thread.is_alive()

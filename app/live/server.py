@@ -142,7 +142,8 @@ def outside(props, value) -> str | None:
     lo, hi = getattr(props, "min", None), getattr(props, "max", None)
     if isinstance(value, int | float) and not isinstance(value, bool):
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            return f"must be in [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+            low, high = ("-inf" if lo is None else lo), ("inf" if hi is None else hi)
+            return f"must be in [{low}, {high}]"
     return None
 
 

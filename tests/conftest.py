@@ -7,6 +7,13 @@ import shutil
 import time
 
 import pytest
+from hypothesis import settings
+
+# Property tests are derandomized in CI: the same examples every run, so CI fails only for a
+# reason (a long randomized fuzz is tests/fuzz_scenarios.py, run by hand).
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("dev", deadline=None)
+settings.load_profile("ci" if os.environ.get("CI") == "true" else "dev")
 
 CHROMIUM = shutil.which("chromium") or (
     "/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None

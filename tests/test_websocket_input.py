@@ -161,3 +161,29 @@ def test_a_flood_from_one_client_leaves_another_served(app):
             busy = (other.received - n0) / (time.time() - t0)
     assert quiet > 10 and busy >= 0.5 * quiet, (quiet, busy)
     assert app.thread.is_alive()
+
+
+def test_an_upload_larger_than_a_scenario_file_is_refused_before_it_arrives(app):
+    upload = next(
+        h
+        for h in app.server.gui._gui_input_handle_from_uuid.values()
+        if h.label.startswith("Load file")
+    )
+    with connect(app) as ws:
+        assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
+        ws.send(
+            msgspec.msgpack.encode(
+                {
+                    "type": "FileTransferStartUpload",
+                    "source_component_uuid": upload._impl.uuid,
+                    "transfer_uuid": "t-1",
+                    "filename": "huge.toml",
+                    "mime_type": "text/plain",
+                    "part_count": 200,
+                    "size_bytes": 200_000_000,
+                }
+            )
+        )
+        time.sleep(0.5)
+        assert "t-1" not in app.server.gui._current_file_upload_states
+        assert app.thread.is_alive()

@@ -28,11 +28,12 @@ from urllib.parse import urlsplit
 
 import viser
 import websockets.asyncio.server
-from viser._messages import GuiUpdateMessage, ShareUrlRequest
+from viser._messages import FileTransferStartUpload, GuiUpdateMessage, ShareUrlRequest
 
 from app.live.autosave import Autosaver
 from app.live.state import AppState
 from app.scenario.model import Scenario
+from app.scenario.toml import MAX_BYTES
 from app.viewer.viewer import Viewer
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -150,8 +151,9 @@ def outside(props, value) -> str | None:
 class UpdateGuard:
     """Between viser's websocket and its GUI handler: each client's input updates are checked
     for type before viser casts them (a string for a number raised inside viser, unseen), and
-    limited to ``rate`` a second (``burst`` at once), so one client cannot crowd out the rest.
-    A refusal is told to that client; a fault in a handler is logged and told.
+    limited to ``rate`` a second (``burst`` at once), so one client cannot crowd out the rest;
+    uploads larger than a scenario file are refused before they arrive. A refusal is told to
+    that client; a fault in a handler is logged and told.
     """
 
     def __init__(self, server: viser.ViserServer, rate: float = 60.0, burst: float = 120.0):
@@ -164,6 +166,9 @@ class UpdateGuard:
         ws = server._websock_server
         ws.unregister_handler(GuiUpdateMessage, self._handle)
         ws.register_handler(GuiUpdateMessage, self.checked)
+        self._upload = gui._handle_file_transfer_start
+        ws.unregister_handler(FileTransferStartUpload, self._upload)
+        ws.register_handler(FileTransferStartUpload, self.upload)
         server.on_client_disconnect(self._forget)
 
     def _forget(self, client) -> None:
@@ -187,6 +192,18 @@ class UpdateGuard:
             return False
         self.buckets[client_id] = (tokens - 1.0, now)
         return True
+
+    def upload(self, client_id, message: FileTransferStartUpload) -> None:
+        """An upload larger than a scenario file may be is refused before any of it arrives
+        (its parts, unannounced, are then dropped by viser)."""
+        if not 0 <= message.size_bytes <= MAX_BYTES:
+            self._tell(
+                client_id,
+                f"{message.filename[:80]}: {message.size_bytes} bytes; "
+                f"at most {MAX_BYTES // 1_000_000} MB",
+            )
+            return
+        self._upload(client_id, message)
 
     async def checked(self, client_id, message: GuiUpdateMessage) -> None:
         if not self._admit(client_id):

@@ -31,10 +31,12 @@ class RunPanel:
             self.exaggeration = bind.number(
                 FIELDS["exaggeration"], st.display.exaggeration, st.set_exaggeration
             )
-            self.resolution = bind.dropdown(
+            res, offered = str(st.display.resolution), FIELDS["resolution"].choices
+            self.resolution = bind.dropdown(  # the app's own resolution is always offered
                 FIELDS["resolution"],
-                str(st.display.resolution),
+                res,
                 st.set_resolution,
+                options=offered if res in offered else (res, *offered),
             )
             self.fit_button = gui.add_button("Fit view to scenario")
             with gui.add_folder("Draw a path (click mode 'draw path')"):

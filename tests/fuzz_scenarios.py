@@ -1,0 +1,284 @@
+"""A long randomized fuzz of everything a scenario file reaches (run by hand, not by pytest).
+
+    python tests/fuzz_scenarios.py [--docs 20000] [--jobs 2] [--seed 0]
+
+Each generated document (every strategy and term kind, more vehicles and movers, wrong types at
+every level, numbers at the float limits, degenerate geometry, sizes at and past the caps) goes
+through what a user's file goes through: the loader (from the parsed table, and as TOML text),
+the live state, 20 frames of the real viewer on a real viser server, and a 1 s ``simulate``,
+under a time and a memory budget. It prints its counts: documents refused with the one-line
+error, accepted and run, tracebacks (distinct), hangs and memory errors. What it finds becomes a
+regression test (tests/test_hostile_files.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import multiprocessing
+import random
+import resource
+import sys
+import time
+import traceback
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from app.live.server import build
+from app.scenario import ScenarioError, dumps, from_dict, loads, to_dict
+from app.scenario.builtins import BUILTINS
+from app.scenario.fields import FIELDS
+from dynamics.integrate import BlowUpError
+from dynamics.simulate import simulate, simulate_fixed
+
+LIMITS = [
+    0,
+    -1,
+    1,
+    1e308,
+    -1e308,
+    1.79e308,
+    5e-324,
+    1e-300,
+    -5e-324,
+    1e-8,
+    1e7,
+    1e300,
+    float("nan"),
+    float("inf"),
+    -float("inf"),
+    10**400,
+    -(10**20),
+    2**63,
+]
+WEIRD = [
+    "",
+    "x",
+    "disk",
+    "robot",
+    "curve",
+    True,
+    False,
+    [],
+    {},
+    [[0, 0]],
+    [[0, 0], [0, 0]],
+    [[0, 0], [1, 0], [2, 0]],
+    [[0, 0], [1e-8, 0], [1, 1]],
+    {"kind": "goal"},
+]
+KEYS = sorted({k.split(".")[-1] for k in FIELDS} | {"kind", "surface", "others", "movers"})
+BUDGET_S = 20.0
+MEMORY_BYTES = 3 * 2**30
+
+
+def junk(rng: random.Random, depth: int = 0):
+    r = rng.random()
+    if r < 0.45:
+        return rng.choice(LIMITS)
+    if r < 0.7:
+        return copy.deepcopy(rng.choice(WEIRD))
+    if r < 0.8:
+        return rng.uniform(-1e3, 1e3)
+    if r < 0.85 and depth < 3:
+        return [junk(rng, depth + 1) for _ in range(rng.randint(0, 5))]
+    if r < 0.9 and depth < 3:
+        return {rng.choice(KEYS): junk(rng, depth + 1) for _ in range(rng.randint(0, 4))}
+    if r < 0.93:
+        return [
+            [rng.uniform(-600, 600), rng.uniform(-600, 600)] for _ in range(rng.randint(2, 600))
+        ]
+    if r < 0.96:
+        return "z" * rng.choice([1, 100, 3000])
+    return rng.randint(-(10**6), 10**6)
+
+
+def paths(doc, prefix=()):
+    """Every path into a document: tables' keys and arrays' indices."""
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc[:8]):
+            yield from paths(v, (*prefix, i))
+
+
+def plausible(rng: random.Random, key) -> object:
+    """A value of the right type at the edge of (or inside) its field's range."""
+    spec = next((f for k, f in FIELDS.items() if k.split(".")[-1] == key), None)
+    if spec is None or spec.widget in ("text", "checkbox") or spec.choices:
+        return junk(rng)
+    if spec.widget == "points":
+        n = rng.choice([2, 3, 4, 50, 500])
+        pts = [[rng.uniform(-50, 50), rng.uniform(-50, 50)] for _ in range(n)]
+        if rng.random() < 0.3:  # doubled, collinear or nearly coincident points
+            pts[1] = rng.choice(
+                [list(pts[0]), [pts[0][0] + 2e-3, pts[0][1]], [2 * pts[0][0], 2 * pts[0][1]]]
+            )
+        return pts
+    return rng.choice(
+        [
+            spec.low,
+            spec.high,
+            0.0,
+            rng.uniform(spec.low, spec.high),
+            rng.uniform(spec.low, spec.low + 1e-3 * (spec.high - spec.low)),
+        ]
+    )
+
+
+def mutate(rng: random.Random, doc: dict) -> dict:
+    doc = copy.deepcopy(doc)
+    gentle = rng.random() < 0.6  # values of the right type at the edges of their ranges
+    for _ in range(rng.randint(1, 4)):
+        where = rng.choice(list(paths(doc))[1:] or [()])
+        node = doc
+        for key in where[:-1]:
+            node = node[key]
+        if not where:
+            continue
+        if gentle:
+            if isinstance(where[-1], str) and not isinstance(node[where[-1]], dict | list):
+                node[where[-1]] = plausible(rng, where[-1])
+            elif where[-1] in ("waypoints",):
+                node[where[-1]] = plausible(rng, "waypoints")
+        elif rng.random() < 0.15 and isinstance(node, dict):
+            node[rng.choice(KEYS)] = junk(rng)  # a key that may not belong there
+        else:
+            node[where[-1]] = junk(rng)
+    r = rng.random()
+    if r < 0.05:  # sizes at and past the caps
+        doc["surface"] = [
+            {
+                "kind": "barrier",
+                "x_o": rng.uniform(-50, 50),
+                "y_o": rng.uniform(-50, 50),
+                "radius": 0.5,
+            }
+            for _ in range(rng.choice([150, 201, 5001]))
+        ]
+    elif r < 0.08:
+        wp = [[rng.uniform(-50, 50), rng.uniform(-50, 50)] for _ in range(500)]
+        doc["surface"] = [{"kind": "curve", "waypoints": wp} for _ in range(rng.choice([3, 5]))]
+    elif r < 0.1:  # a keep-out disk around the start
+        doc.setdefault("surface", []).append(
+            {"kind": "barrier", "x_o": 0.0, "y_o": 0.0, "radius": 50.0}
+        )
+    return doc
+
+
+def seeds() -> list[dict]:
+    """Valid documents of every strategy, term and vehicle kind to mutate."""
+    docs = [to_dict(s) for s in BUILTINS.values()]
+    docs += [to_dict(s.with_vehicle_kind("robot")) for s in BUILTINS.values()]
+    return docs
+
+
+_app = None
+
+
+def worker_init() -> None:
+    global _app
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
+    server, state, viewer = build(BUILTINS["line"], port=0, resolution=32)
+    _app = (server, state, viewer)
+
+
+def run_one(args) -> tuple[str, str]:
+    """(outcome, detail) for one document: refused, ran, traceback, memory."""
+    k, seed = args
+    rng = random.Random(seed * 1_000_003 + k)
+    base = rng.choice(seeds())
+    doc = mutate(rng, base) if rng.random() < 0.97 else base
+    _, state, viewer = _app
+    try:
+        try:
+            s = from_dict(doc)
+            if rng.random() < 0.3:
+                s = loads(dumps(s))  # and back through TOML text
+        except ScenarioError as exc:
+            msg = str(exc)
+            if "\n" in msg or len(msg) > 400:
+                return "long message", msg[:200]
+            return "refused", ""
+        try:
+            state.load(s)
+        except ValueError as exc:
+            return ("refused", "") if "\n" not in str(exc) else ("long message", str(exc)[:200])
+        state.set_playing(True)
+        for _ in range(20):
+            state.advance(1 / 50)
+            viewer.render()
+        t_end = min(1.0, s.duration)
+        try:
+            simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, 0.01)
+        except BlowUpError as exc:
+            if "integrator failed" in exc.reason:
+                try:
+                    simulate_fixed(s.vehicle, s.strategy_object(), s.initial_state(), t_end, 0.01)
+                except BlowUpError:
+                    pass
+        return "ran", ""
+    except MemoryError:
+        return "memory", ""
+    except Exception:
+        tb = traceback.format_exc()
+        last = [line for line in tb.strip().splitlines() if line.strip()]
+        where = next((x for x in reversed(last) if x.strip().startswith("File")), "")
+        return "traceback", f"{last[-1][:160]} @ {where.strip()[:160]}"
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--docs", type=int, default=20000)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    counts: Counter = Counter()
+    distinct: Counter = Counter()
+    t0 = time.time()
+    ctx = multiprocessing.get_context("spawn")
+    todo = list(range(args.docs))
+    while todo:
+        pool = ctx.Pool(args.jobs, initializer=worker_init, maxtasksperchild=2000)
+        pending = [(k, pool.apply_async(run_one, ((k, args.seed),))) for k in todo[:2000]]
+        todo = todo[2000:]
+        hung = False
+        for k, res in pending:
+            try:
+                outcome, detail = res.get(timeout=BUDGET_S if not hung else 0.1)
+            except multiprocessing.TimeoutError:
+                outcome, detail = ("hang", f"document {k}") if not hung else ("requeued", "")
+                if not hung:
+                    hung = True
+                else:
+                    todo.append(k)
+                    continue
+            counts[outcome] += 1
+            if detail:
+                distinct[(outcome, detail)] += 1
+        pool.terminate()
+        pool.join()
+        done = sum(v for key, v in counts.items() if key != "requeued")
+        print(
+            f"{done} documents, {time.time() - t0:.0f} s: "
+            + ", ".join(f"{key} {v}" for key, v in sorted(counts.items())),
+            flush=True,
+        )
+    print("\ndistinct findings:")
+    for (outcome, detail), n in distinct.most_common(40):
+        print(f"  {n:5d} {outcome}: {detail}")
+    bad = sum(counts[k] for k in ("traceback", "hang", "memory", "long message"))
+    print(
+        f"\n{args.docs} documents: refused {counts['refused']}, ran {counts['ran']}, "
+        f"tracebacks {counts['traceback']}, hangs {counts['hang']}, memory {counts['memory']}, "
+        f"long messages {counts['long message']}"
+    )
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -11,6 +11,7 @@ import itertools
 import math
 
 import numpy as np
+import scipy.ndimage
 from numpy.typing import NDArray
 
 
@@ -51,12 +52,18 @@ def plan_route(
     return None
 
 
+MAX_CELLS_PER_SIDE = 300
+"""The search grid's cells are made coarser than ``cell`` where the region would need more:
+the search costs at most this squared, whatever the spread of the disks."""
+
+
 def _astar(start, goal, disks, margin, cell, pad):
     lo = np.minimum(start, goal) - pad
     hi = np.maximum(start, goal) + pad
     for x, y, r in disks:
         lo = np.minimum(lo, [x - r - pad, y - r - pad])
         hi = np.maximum(hi, [x + r + pad, y + r + pad])
+    cell = max(cell, float(np.max(hi - lo)) / MAX_CELLS_PER_SIDE)
     nx, ny = math.ceil((hi[0] - lo[0]) / cell) + 1, math.ceil((hi[1] - lo[1]) / cell) + 1
     xs, ys = lo[0] + cell * np.arange(nx), lo[1] + cell * np.arange(ny)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
@@ -67,6 +74,9 @@ def _astar(start, goal, disks, margin, cell, pad):
 
     s, g = idx(start), idx(goal)
     blocked[s] = blocked[g] = False  # the ends themselves are given
+    regions, _ = scipy.ndimage.label(~blocked, structure=np.ones((3, 3), dtype=int))
+    if regions[s] != regions[g]:  # walled off: no search needed to know it
+        return None
     steps = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
     best = {s: 0.0}
     came: dict = {}

@@ -18,6 +18,7 @@ import copy
 import multiprocessing
 import random
 import resource
+import signal
 import sys
 import time
 import traceback
@@ -71,6 +72,7 @@ WEIRD = [
 ]
 KEYS = sorted({k.split(".")[-1] for k in FIELDS} | {"kind", "surface", "others", "movers"})
 BUDGET_S = 20.0
+"""Seconds one document may take (load, 20 frames, 1 s simulate): more is a hang."""
 MEMORY_BYTES = 3 * 2**30
 
 
@@ -163,7 +165,7 @@ def mutate(rng: random.Random, doc: dict) -> dict:
     elif r < 0.08:
         wp = [[rng.uniform(-50, 50), rng.uniform(-50, 50)] for _ in range(500)]
         doc["surface"] = [{"kind": "curve", "waypoints": wp} for _ in range(rng.choice([3, 5]))]
-    elif r < 0.1:  # a keep-out disk around the start
+    elif r < 0.1 and isinstance(doc.get("surface", []), list):  # a keep-out disk around the start
         doc.setdefault("surface", []).append(
             {"kind": "barrier", "x_o": 0.0, "y_o": 0.0, "radius": 50.0}
         )
@@ -187,8 +189,29 @@ def worker_init() -> None:
     _app = (server, state, viewer)
 
 
+class Hang(Exception):
+    """The budget of one document ran out (raised by SIGALRM where the work was)."""
+
+
+def on_alarm(signum, frame):
+    raise Hang
+
+
 def run_one(args) -> tuple[str, str]:
-    """(outcome, detail) for one document: refused, ran, traceback, memory."""
+    """(outcome, detail) for one document: refused, ran, traceback, memory, hang."""
+    signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(int(BUDGET_S))
+    try:
+        return _run_one(args)
+    except Hang:
+        tb = traceback.format_exc().strip().splitlines()
+        where = [x.strip() for x in tb if x.strip().startswith("File")][-3:]
+        return "hang", f"document {args[0]} in " + " < ".join(reversed(where))[:400]
+    finally:
+        signal.alarm(0)
+
+
+def _run_one(args) -> tuple[str, str]:
     k, seed = args
     rng = random.Random(seed * 1_000_003 + k)
     base = rng.choice(seeds())
@@ -224,6 +247,8 @@ def run_one(args) -> tuple[str, str]:
         return "ran", ""
     except MemoryError:
         return "memory", ""
+    except Hang:
+        raise
     except Exception:
         tb = traceback.format_exc()
         last = [line for line in tb.strip().splitlines() if line.strip()]
@@ -249,7 +274,7 @@ def main() -> int:
         hung = False
         for k, res in pending:
             try:
-                outcome, detail = res.get(timeout=BUDGET_S if not hung else 0.1)
+                outcome, detail = res.get(timeout=2 * BUDGET_S if not hung else 0.1)
             except multiprocessing.TimeoutError:
                 outcome, detail = ("hang", f"document {k}") if not hung else ("requeued", "")
                 if not hung:

@@ -14,8 +14,8 @@ import pytest
 
 from app.live.autosave import Autosaver
 from app.live.state import AppState
-from app.scenario import ScenarioError, load
-from app.scenario.builtins import BUILTINS
+from app.scenario import ScenarioError, dumps, load
+from app.scenario.builtins import BUILTINS, DEFAULT
 
 
 def test_autosave_writes_each_change_within_a_second(tmp_path):
@@ -40,6 +40,34 @@ def test_autosave_failure_is_reported_not_fatal(tmp_path):
     saver = Autosaver(st, blocker / "auto.toml")  # a folder that cannot exist
     assert not saver.poll()
     assert st.status.startswith("autosave failed")
+
+
+def test_an_autosave_warning_stays_until_saving_works_again(tmp_path):
+    blocker = tmp_path / "state"
+    blocker.write_text("x")  # the folder cannot be made while this file is there
+    st = AppState(BUILTINS["line"], resolution=32)
+    saver = Autosaver(st, blocker / "auto.toml", interval=0.0)
+    assert not saver.poll()
+    st.add_obstacle(1.0, 1.0)  # a later message takes the status line ...
+    st.add_obstacle(2.0, 1.0)
+    assert not saver.poll()
+    assert "autosave failed" in st.snapshot().status  # ... but the warning stays
+    blocker.unlink()
+    assert saver.poll()
+    assert "autosave failed" not in st.snapshot().status and not st.warnings
+
+
+def test_resume_of_a_file_that_cannot_run_starts_the_default_and_keeps_it(tmp_path):
+    from app.live.autosave import resume
+
+    path = tmp_path / "autosave.toml"
+    path.write_text("[vehicle]\nkind = 'disk'\nm = 'heavy'\n")
+    scenario, said = resume(path, BUILTINS[DEFAULT])
+    assert scenario == BUILTINS[DEFAULT] and "could not resume" in said and "\n" not in said
+    kept = list(tmp_path.glob("autosave.bad-*.toml"))
+    assert len(kept) == 1 and "heavy" in kept[0].read_text() and not path.exists()
+    path.write_text(dumps(BUILTINS["park"]))
+    assert resume(path, BUILTINS[DEFAULT]) == (BUILTINS["park"], f"resuming from {path}")
 
 
 def start_app(tmp_path, *args):

@@ -82,3 +82,12 @@ def test_keep_out_builtin_reaches_its_goal_and_the_app_can_select_navigate():
     assert st.scenario.strategy.kind == "navigate"
     st.set_goal_pose(10.0, 1.0, 0.0)
     assert (st.scenario.strategy.x_f, st.scenario.strategy.y_f) == (10.0, 1.0)
+
+
+def test_a_route_across_the_whole_region_and_a_walled_off_goal_are_found_quickly():
+    """Found by the fuzz: a goal 1000 m from a barrier once made a 16-million-cell search."""
+    disks = [(-400.0, 400.0, 1.0), (0.0, 0.0, 2.0)]
+    route = plan_route((-450.0, 450.0), (480.0, -480.0), disks)
+    assert route is not None and np.allclose(route[-1], (480.0, -480.0))
+    ring = [(10 * np.cos(a), 10 * np.sin(a), 1.2) for a in np.linspace(0, 2 * np.pi, 60)]
+    assert plan_route((0.0, 0.0), (400.0, 0.0), ring) is None  # walled in: no way out

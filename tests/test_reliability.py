@@ -14,6 +14,7 @@ import viser
 from app.live.server import start
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, DEFAULT
+from tests.conftest import wait_for
 
 CORNERS = [
     {"gain": ("K_star", 50.0), "vehicle": ("J_spin", 0.001)},
@@ -164,5 +165,49 @@ def test_a_fault_in_a_step_pauses_the_run_and_the_server_keeps_serving(tmp_path,
         t1 = st.stepper.t
         time.sleep(0.5)
         assert st.stepper.t > t1 and app.thread.is_alive()
+    finally:
+        app.stop()
+
+
+def test_a_save_that_fails_is_told_not_raised(tmp_path):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    told: list[str] = []
+    app = start(BUILTINS["line"], port=0, resolution=64, save_dir=blocker / "saved")
+    try:
+        app.viewer.bind.notify = lambda client, title, body, error=True: told.append(body)
+        app.viewer.files_panel.save_name.value = "run"
+        press(app.viewer.files_panel.save_button)
+        assert told and told[-1].startswith("cannot save") and "\n" not in told[-1]
+        assert app.thread.is_alive()
+    finally:
+        app.stop()
+
+
+def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
+    app = start(BUILTINS["demo"], port=0, resolution=64)
+    try:
+        v, st = app.viewer, app.state
+        panel = v.obstacles_panel
+        assert wait_for(lambda: panel._selected_widgets)
+        oid = panel.selected
+        alpha = next(
+            h
+            for h in app.server.gui._gui_input_handle_from_uuid.values()
+            if h.label == "alpha" and h.value == dict(st.obstacles())[oid].alpha
+        )
+        alpha.value = 555.0  # what a browser sends: refused, and the input must show 8 again
+        assert dict(st.obstacles())[oid].alpha == 8.0
+        assert wait_for(
+            lambda: any(
+                h.label == "alpha" and h.value == 8.0 and not h._impl.removed
+                for h in app.server.gui._gui_input_handle_from_uuid.values()
+            )
+        )
+        assert not any(
+            h.value == 555.0
+            for h in app.server.gui._gui_input_handle_from_uuid.values()
+            if h.label == "alpha" and not h._impl.removed
+        )
     finally:
         app.stop()

@@ -177,9 +177,10 @@ def _build(cls: type, kwargs: dict, path: str):
         raise ScenarioError(f"{path}: {exc}") from None
 
 
-def _check_cost(terms: list) -> None:
+def _check_cost(terms: list, others: tuple = ()) -> None:
     """Refuse what would make a simulated second cost without bound (curves, barriers)."""
     points = sum(len(t.waypoints) for t in terms if t.kind in ("curve", "curve_drive"))
+    points += sum(len(o.waypoints) for o in others)
     if points > MAX_CURVE_POINTS:
         raise ScenarioError(
             f"surface: {points} curve waypoints in all; at most {MAX_CURVE_POINTS} allowed"
@@ -268,7 +269,6 @@ def from_dict(doc: Any) -> Scenario:
         term_cls = TERMS[term_kind]
         kw = _record(raw, term_cls, term_kind, path, extra_keys={"kind"})
         terms.append(_build(term_cls, kw, path))
-    _check_cost(terms)
     _check_start(start, terms)
     strategy = _read_strategy(doc, tuple(terms))
 
@@ -279,6 +279,7 @@ def from_dict(doc: Any) -> Scenario:
         _build(Mover, _record(t, Mover, "movers", f"movers[{i}]"), f"movers[{i}]")
         for i, t in enumerate(_array(doc, "movers", MAX_VEHICLES))
     )
+    _check_cost(terms, others)
     sep = _table(doc, "separation", "", {})
     separation = _build(
         Separation, _record(sep, Separation, "separation", "separation"), "separation"

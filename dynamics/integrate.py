@@ -98,6 +98,12 @@ DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-12
 
 
+EVALUATIONS_BASE = 10_000
+EVALUATIONS_PER_SECOND = 5_000
+"""The adaptive integrator's budget of right-hand sides: a step of DOP853 costs 12, so this is
+about 400 steps a simulated second (steps of 2.5 ms), far more than any smooth run here needs."""
+
+
 def solve(
     f: Rhs,
     t_span: tuple[float, float],
@@ -109,15 +115,20 @@ def solve(
     atol: float = DEFAULT_ATOL,
     method: str = "DOP853",
     max_abs: float = MAX_ABS,
-    max_evaluations: int = 200_000,
+    max_evaluations: int | None = None,
 ) -> Solution:
     """Integrate with scipy's adaptive ``solve_ivp``; events locate switching times.
 
     The right-hand side is guarded: a non-finite derivative or a state past ``max_abs`` raises
     :class:`BlowUpError` at the time it happens, and so does an integration that crawls (more
-    than ``max_evaluations`` right-hand sides, as at a discontinuity it keeps straddling).
+    than ``max_evaluations`` right-hand sides, as at a discontinuity it keeps straddling, or on a
+    system too stiff for an explicit method). By default the budget grows with the simulated
+    time (:data:`EVALUATIONS_BASE` + :data:`EVALUATIONS_PER_SECOND` per second), so the cost of
+    a simulated second is bounded whatever the system.
     """
-
+    if max_evaluations is None:
+        span = abs(float(t_span[1]) - float(t_span[0]))
+        max_evaluations = int(EVALUATIONS_BASE + EVALUATIONS_PER_SECOND * span)
     count = [0]
 
     def guarded(t, y):

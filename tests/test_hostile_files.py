@@ -140,3 +140,19 @@ def test_simulate_on_a_fifo_does_not_hang(tmp_path):
     os.mkfifo(fifo)
     out = cli("simulate", str(fifo), timeout=30)
     assert out.returncode == 2 and "not a regular file" in out.stderr
+
+
+def test_a_stiff_system_costs_a_bounded_number_of_evaluations():
+    """Found by the fuzz: the figure eight with J_spin = 0.001 and b = 48.8 made the adaptive
+    integrator crawl for minutes of evaluations; the budget grows with the simulated time."""
+    from dataclasses import replace
+
+    from dynamics.integrate import EVALUATIONS_BASE, EVALUATIONS_PER_SECOND, BlowUpError
+    from dynamics.simulate import simulate
+
+    s = BUILTINS["figure-eight"]
+    s = replace(s, vehicle=replace(s.vehicle, J_spin=0.001), strategy=replace(s.strategy, b=48.76))
+    with pytest.raises(BlowUpError) as err:
+        simulate(s.vehicle, s.strategy_object(), s.initial_state(), 1.0, 0.01)
+    budget = EVALUATIONS_BASE + EVALUATIONS_PER_SECOND * 1.0
+    assert f"more than {int(budget)} evaluations" in err.value.reason

@@ -180,6 +180,11 @@ class UpdateGuard:
         if client is not None:
             client.add_notification("Not applied", body[:300], auto_close_seconds=6.0, color="red")
 
+    def _restore(self, handle) -> None:
+        """Send the input's own value to every client: the sender's input shows the refused one."""
+        update = GuiUpdateMessage(handle._impl.uuid, {"value": handle._impl.value})
+        self.server.gui._websock_interface.queue_message(update)
+
     def _admit(self, client_id: int) -> bool:
         now = time.monotonic()
         tokens, last = self.buckets.get(client_id, (self.burst, now))
@@ -219,6 +224,7 @@ class UpdateGuard:
                     why = outside(handle._impl.props, value)
                 if why is not None:
                     self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
+                    self._restore(handle)
                     return
         try:
             await self._handle(client_id, message)

@@ -47,6 +47,8 @@ class Snapshot:
     """The states of the other vehicles of a fleet."""
     movers: NDArray | None = None
     """The movers' centres now, shape (k, 2)."""
+    switches: int = 0
+    """Phase switches so far (each has a marker)."""
 
 
 class RingBuffer:
@@ -73,6 +75,10 @@ class RingBuffer:
         return np.concatenate([self.data[self.head :], self.data[: self.head]])
 
 
+MAX_HEIGHT = 1e6
+"""The highest (and lowest) point drawn, in scene units."""
+
+
 @dataclass(frozen=True)
 class MeshSource:
     """What the surface mesh is built from, copied out under the state's lock."""
@@ -89,7 +95,12 @@ class MeshSource:
 
     def height(self, x, y) -> NDArray:
         """The mesh's height at (x, y): what a marker or a vehicle drawn on it sits on."""
-        return self.z_scale * (bilinear(self.grid, self.V, x, y) - self.v_ref)
+        return self.clip(self.z_scale * (bilinear(self.grid, self.V, x, y) - self.v_ref))
+
+    @staticmethod
+    def clip(z):
+        """Heights the scene can hold (float32): a barrier's near-infinite V* stays finite."""
+        return np.clip(np.nan_to_num(z, nan=0.0), -MAX_HEIGHT, MAX_HEIGHT)
 
 
 @dataclass(frozen=True)

@@ -112,6 +112,21 @@ class AppState:
             self.structure_version, self.obstacle_version, self.surface_version, self.edit_version
         )
 
+    @property
+    def trail_length(self) -> int:
+        """Points the trail holds (a fixed window)."""
+        return self.sim.trail.size
+
+    def history(self):
+        """The plotted history, rows of :data:`app.live.simulation.PLOT_COLUMNS` (a copy)."""
+        with self.lock:
+            return self.sim.history.rows()
+
+    def hit_point(self, origin, direction):
+        """Where a ray meets the displayed surface (x, y, z), or None."""
+        with self.lock:
+            return self.display.hit_point(origin, direction)
+
     def mesh_source(self) -> MeshSource:
         """The height field and its display scale now (new arrays: safe after the lock)."""
         with self.lock:
@@ -602,6 +617,7 @@ class AppState:
                 versions=self.versions,
                 others=tuple(o.y[:n].copy() for o in fleet.steppers[1:]) if fleet else (),
                 movers=fleet.mover_centres() if fleet else None,
+                switches=len(st.switch_points),
             )
 
 

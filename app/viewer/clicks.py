@@ -50,8 +50,7 @@ class Clicks:
             return None
         if not np.linalg.norm(d) > 1e-12:
             return None
-        with self.bind.state.lock:
-            return self.bind.state.display.hit_point(o, d)
+        return self.bind.state.hit_point(o, d)
 
     def on_click(self, event) -> None:
         mode = self.mode()

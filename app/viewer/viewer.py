@@ -110,7 +110,7 @@ class Viewer:
         self.mesh = SurfaceMesh(s, self._src, self.basins_panel.mode)
         self._aim_cameras(move_clients=False)
         self.vehicle = vehicle_model(s, "/vehicle", self.state.scenario.vehicle)
-        n = self.state.sim.trail.size
+        n = self.state.trail_length
         fade = np.linspace(0.15, 1.0, n - 1)[:, None] * TRAIL_COLOUR
         colours = np.repeat(fade[:, None, :], 2, axis=1).astype(np.uint8)
         self.trail = s.add_line_segments(
@@ -207,7 +207,7 @@ class Viewer:
         marks_key = (
             v.edit,
             src.version,
-            len(self.state.stepper.switch_points),
+            snap.switches,
             self.obstacles_panel.selected,
         )
         if marks_key != self._markers_key:
@@ -232,11 +232,11 @@ class Viewer:
     def _draw_vehicle(self, snap: Snapshot, src: MeshSource) -> None:
         n = self.vehicle.vehicle.n
         q = snap.y[:n]
-        zc = src.z_scale * (snap.V - src.v_ref)
+        zc = float(src.clip(src.z_scale * (snap.V - src.v_ref)))
         self.vehicle.update(q, zc)
         # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
         # and every message goes to every browser
-        m = self.state.sim.trail.size
+        m = self.state.trail_length
         if len(snap.trail) >= 2 and self._frame % 2 == 0:
             z = src.height(snap.trail[:, 0], snap.trail[:, 1]) + 0.05
             P = np.column_stack([snap.trail, z]).astype(np.float32)

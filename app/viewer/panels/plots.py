@@ -79,7 +79,7 @@ class PlotsPanel:
         self.vehicle = v
 
     def draw(self) -> None:
-        rows = self.bind.state.sim.history.rows()
+        rows = self.bind.state.history()
         if len(rows) < 2:
             return
         t = rows[:, 0]

@@ -87,6 +87,12 @@ class StrategySpec:
         """This kind of strategy for ``scenario`` when the user switches to it (same goal)."""
         raise NotImplementedError
 
+    @staticmethod
+    def pose_of(scenario: Scenario) -> tuple[float, float, float]:
+        """(x_f, y_f, θ_f) the scenario aims at now: its goal (else the origin), its heading."""
+        x_f, y_f = scenario.goal() or (0.0, 0.0)
+        return x_f, y_f, getattr(scenario.strategy, "theta_f", 0.0)
+
     def build(self, scenario: Scenario) -> Strategy:
         """The :mod:`dynamics` strategy on the scenario's surface terms."""
         raise NotImplementedError
@@ -130,8 +136,7 @@ class OrientSettleSpec(StrategySpec):
 
     @classmethod
     def default_for(cls, scenario: Scenario) -> OrientSettleSpec:
-        x_f, y_f = scenario.goal() or (0.0, 0.0)
-        return cls(x_f, y_f, getattr(scenario.strategy, "theta_f", 0.0), 0.05)
+        return cls(*cls.pose_of(scenario), 0.05)
 
     def build(self, scenario: Scenario) -> Strategy:
         return build.orient_settle(
@@ -165,8 +170,7 @@ class ParkSpec(StrategySpec):
 
     @classmethod
     def default_for(cls, scenario: Scenario) -> ParkSpec:
-        x_f, y_f = scenario.goal() or (0.0, 0.0)
-        return cls(x_f, y_f, getattr(scenario.strategy, "theta_f", 0.0))
+        return cls(*cls.pose_of(scenario))
 
     def build(self, scenario: Scenario) -> Strategy:
         return build.park(
@@ -232,8 +236,7 @@ class NavigateSpec(StrategySpec):
 
     @classmethod
     def default_for(cls, scenario: Scenario) -> NavigateSpec:
-        x_f, y_f = scenario.goal() or (0.0, 0.0)
-        return cls(x_f, y_f)
+        return cls(*cls.pose_of(scenario)[:2])
 
     def build(self, scenario: Scenario) -> Strategy:
         return build.navigate(

@@ -67,23 +67,22 @@ def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
 class Simulation:
     """One run of a scenario: stepped, recorded, paced against the wall clock."""
 
-    def __init__(self, scenario: Scenario, *, trail_length: int = 600, history_length: int = 1200):
+    def __init__(self, *, trail_length: int = 600, history_length: int = 1200):
+        """Empty until :meth:`start` gives it a scenario."""
         self.trail = RingBuffer(2, trail_length)
         self.history = RingBuffer(len(PLOT_COLUMNS), history_length)
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
         self._still_since: float | None = None
         self.stuck = False
-        self.start(scenario)
+        self.scenario: Scenario
+        self.stepper: Stepper
+        self.fleet: Fleet | None = None
 
     # -- replacing the run ---------------------------------------------------------------------
     def start(self, scenario: Scenario) -> None:
-        """From the scenario's start state, with fresh buffers."""
-        self.scenario = scenario
-        self.stepper, self.fleet = run_for(
-            scenario, scenario.strategy_object(), scenario.initial_state()
-        )
-        self.clear()
+        """From the scenario's start state, with fresh buffers (nothing changes if it fails)."""
+        self.restart(scenario, scenario.strategy_object())
 
     def carry_on(self, scenario: Scenario, strategy: Strategy, y: NDArray) -> None:
         """On an edited ``scenario``, from state ``y``: phase, switches and others roll on."""

@@ -90,7 +90,7 @@ class AppState:
         self.basin_job: BasinJob | None = None
         self.warnings: dict[str, str] = {}
         """Problems that stay in the status line until they are over (e.g. autosave failing)."""
-        self.sim = Simulation(scenario, trail_length=trail_length)
+        self.sim = Simulation(trail_length=trail_length)
         self.load(scenario)
 
     # -- read-only views -----------------------------------------------------------------------

@@ -211,3 +211,27 @@ def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
         )
     finally:
         app.stop()
+
+
+def test_markers_far_out_and_high_up_are_drawn_in_float32(tmp_path):
+    """Found by the fuzz: a start at y = 233 put obstacle markers past float16 (viser's default
+    for point clouds), which overflowed; at 500 float16 would also misplace them by 0.25."""
+    import warnings
+    from dataclasses import replace
+
+    import numpy as np
+
+    from app.live.server import build
+
+    s = BUILTINS["obstacles"]
+    s = replace(s, start=tuple((k, 232.84 if k == "y" else v) for k, v in s.start))
+    server, state, viewer = build(s, port=0, resolution=64, save_dir=tmp_path)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            viewer.render()
+        points = np.asarray(viewer.markers.obstacles.points)
+        assert points.dtype == np.float32
+        assert np.allclose(points[:, :2], [(o.x_o, o.y_o) for _, o in state.obstacles()])
+    finally:
+        server.stop()

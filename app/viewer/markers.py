@@ -17,7 +17,11 @@ SELECTED = (255, 160, 0)
 
 
 class Markers:
-    """The marker nodes of the scene, drawn from :class:`Marks` on the mesh's heights."""
+    """The marker nodes of the scene, drawn from :class:`Marks` on the mesh's heights.
+
+    Point clouds are float32: viser's default float16 holds coordinates only to 0.25 at 500 and
+    overflows past 65,504.
+    """
 
     def __init__(self, scene, on_goal_drag: Callable):
         s = scene
@@ -25,6 +29,7 @@ class Markers:
         self.obstacles = s.add_point_cloud(
             "/obstacles",
             np.zeros((1, 3), np.float32),
+            precision="float32",
             colors=OBSTACLE,
             point_size=0.3,
             point_shape="circle",
@@ -33,6 +38,7 @@ class Markers:
         self.switches = s.add_point_cloud(
             "/switches",
             np.zeros((1, 3), np.float32),
+            precision="float32",
             colors=(255, 140, 0),
             point_size=0.45,
             point_shape="diamond",
@@ -41,6 +47,7 @@ class Markers:
         self.drawn = s.add_point_cloud(
             "/drawn",
             np.zeros((1, 3), np.float32),
+            precision="float32",
             colors=(20, 200, 255),
             point_size=0.35,
             point_shape="circle",

@@ -6,6 +6,10 @@ a websocket handshake whose ``Origin`` is not the page's own (the ``Host`` it co
 on a loopback bind, one addressed to any name but a loopback one (DNS rebinding);
 ``allow_origins`` widens it. viser's share tunnel, which any client may ask for and which would
 publish the app on a public URL, is switched off unless the user asks for it (``--share``).
+
+The file is long because it holds, beside the server's start and stop, the three guards viser
+lacks (origin, share, input updates): they reach into viser's internals, which only this file of
+``app/live`` may import.
 """
 
 from __future__ import annotations

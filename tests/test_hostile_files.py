@@ -156,3 +156,17 @@ def test_a_stiff_system_costs_a_bounded_number_of_evaluations():
         simulate(s.vehicle, s.strategy_object(), s.initial_state(), 1.0, 0.01)
     budget = EVALUATIONS_BASE + EVALUATIONS_PER_SECOND * 1.0
     assert f"more than {int(budget)} evaluations" in err.value.reason
+
+
+def test_the_gui_keeps_the_caps_a_file_has():
+    """What the GUI may make, a file may hold: else --resume of its autosave would fail."""
+    from app.scenario.fields import MAX_BARRIERS
+
+    st = AppState(BUILTINS["line"], resolution=32)
+    for k in range(MAX_BARRIERS):
+        st.add_term("barrier", x_o=-400.0 + 3 * (k % 100), y_o=-400.0 + 3 * (k // 100), radius=0.5)
+    with pytest.raises(EditError, match="keep-out barriers; at most"):
+        st.add_term("barrier", x_o=300.0, y_o=300.0, radius=0.5)
+    assert loads(dumps(st.scenario)) == st.scenario  # what the GUI made loads back
+    with pytest.raises(EditError, match="inside the keep-out disk"):
+        st.set_start(x=-400.0, y=-400.0)

@@ -32,6 +32,8 @@ from app.scenario.fields import (
     TERMS,
     VEHICLE_KINDS,
     FieldError,
+    check_cost,
+    check_start,
     choices,
     field,
     start_field,
@@ -233,6 +235,8 @@ class AppState:
     ) -> None:
         """Swap in an edited scenario; the running motion continues on the new surface."""
         try:
+            check_cost(scenario.terms, scenario.others)  # the caps and checks a file has
+            check_start(scenario.start, scenario.terms)
             strategy = scenario.strategy_object()
             if restart:
                 self.sim.restart(scenario, strategy)

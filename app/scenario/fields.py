@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import re
 import reprlib
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -28,6 +28,7 @@ from app.scenario.model import (
     NavigateSpec,
     OrientSettleSpec,
     ParkSpec,
+    ScenarioError,
     StrategySpec,
 )
 from dynamics.control import SATURATIONS
@@ -319,6 +320,32 @@ def field(owner: str, name: str) -> Field:
 def start_field(coordinate: str) -> Field:
     """The start coordinate's field, or a base rate's (``thetadot``, ``psi_Rdot``, ...)."""
     return FIELDS.get(f"start.{coordinate}") or FIELDS["start.rate"]
+
+
+def check_cost(terms: Sequence, others: Sequence = ()) -> None:
+    """Refuse what would make a simulated second cost without bound (curves, barriers)."""
+    points = sum(len(t.waypoints) for t in terms if t.kind in ("curve", "curve_drive"))
+    points += sum(len(o.waypoints) for o in others)
+    if points > MAX_CURVE_POINTS:
+        raise ScenarioError(
+            f"surface: {points} curve waypoints in all; at most {MAX_CURVE_POINTS} allowed"
+        )
+    barriers = sum(t.kind == "barrier" for t in terms)
+    if barriers > MAX_BARRIERS:
+        raise ScenarioError(
+            f"surface: {barriers} keep-out barriers; at most {MAX_BARRIERS} allowed"
+        )
+
+
+def check_start(start: Sequence, terms: Sequence) -> None:
+    """The start must lie outside every keep-out disk (V* is infinite inside)."""
+    x, y = dict(start).get("x", 0.0), dict(start).get("y", 0.0)
+    for i, t in enumerate(terms):
+        if t.kind == "barrier" and (x - t.x_o) ** 2 + (y - t.y_o) ** 2 <= t.radius**2:
+            raise ScenarioError(
+                f"start ({x:g}, {y:g}) is inside the keep-out disk of "
+                f"surface[{i}] (radius {t.radius:g}): start outside it"
+            )
 
 
 def choices(names: Iterable[str]) -> str:

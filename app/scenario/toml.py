@@ -59,13 +59,13 @@ from pathlib import Path
 from typing import Any
 
 from app.scenario.fields import (
-    MAX_BARRIERS,
-    MAX_CURVE_POINTS,
     MAX_TERMS,
     MAX_VEHICLES,
     STRATEGIES,
     TERMS,
     VEHICLE_KINDS,
+    check_cost,
+    check_start,
     choices,
     field,
     shown,
@@ -177,32 +177,6 @@ def _build(cls: type, kwargs: dict, path: str):
         raise ScenarioError(f"{path}: {exc}") from None
 
 
-def _check_cost(terms: list, others: tuple = ()) -> None:
-    """Refuse what would make a simulated second cost without bound (curves, barriers)."""
-    points = sum(len(t.waypoints) for t in terms if t.kind in ("curve", "curve_drive"))
-    points += sum(len(o.waypoints) for o in others)
-    if points > MAX_CURVE_POINTS:
-        raise ScenarioError(
-            f"surface: {points} curve waypoints in all; at most {MAX_CURVE_POINTS} allowed"
-        )
-    barriers = sum(t.kind == "barrier" for t in terms)
-    if barriers > MAX_BARRIERS:
-        raise ScenarioError(
-            f"surface: {barriers} keep-out barriers; at most {MAX_BARRIERS} allowed"
-        )
-
-
-def _check_start(start: tuple, terms: list) -> None:
-    """The start must lie outside every keep-out disk (V* is infinite inside)."""
-    x, y = dict(start).get("x", 0.0), dict(start).get("y", 0.0)
-    for i, t in enumerate(terms):
-        if t.kind == "barrier" and (x - t.x_o) ** 2 + (y - t.y_o) ** 2 <= t.radius**2:
-            raise ScenarioError(
-                f"start ({x:g}, {y:g}) is inside the keep-out disk of "
-                f"surface[{i}] (radius {t.radius:g}): start outside it"
-            )
-
-
 def _read_strategy(doc: dict, terms: tuple) -> StrategySpec:
     table = _table(doc, "strategy", "", {"kind": "descent"})
     kind = _kind(table, "strategy", tuple(STRATEGIES), "descent")
@@ -269,7 +243,7 @@ def from_dict(doc: Any) -> Scenario:
         term_cls = TERMS[term_kind]
         kw = _record(raw, term_cls, term_kind, path, extra_keys={"kind"})
         terms.append(_build(term_cls, kw, path))
-    _check_start(start, terms)
+    check_start(start, terms)
     strategy = _read_strategy(doc, tuple(terms))
 
     others = tuple(
@@ -279,7 +253,7 @@ def from_dict(doc: Any) -> Scenario:
         _build(Mover, _record(t, Mover, "movers", f"movers[{i}]"), f"movers[{i}]")
         for i, t in enumerate(_array(doc, "movers", MAX_VEHICLES))
     )
-    _check_cost(terms, others)
+    check_cost(terms, others)
     sep = _table(doc, "separation", "", {})
     separation = _build(
         Separation, _record(sep, Separation, "separation", "separation"), "separation"

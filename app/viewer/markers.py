@@ -16,6 +16,19 @@ OBSTACLE = (220, 30, 30)
 SELECTED = (255, 160, 0)
 
 
+def points(scene, name: str, colour, size: float, shape: str, visible: bool = True):
+    """An (updatable) point cloud of markers, one colour, in float32."""
+    return scene.add_point_cloud(
+        name,
+        np.zeros((1, 3), np.float32),
+        precision="float32",
+        colors=colour,
+        point_size=size,
+        point_shape=shape,
+        visible=visible,
+    )
+
+
 class Markers:
     """The marker nodes of the scene, drawn from :class:`Marks` on the mesh's heights.
 
@@ -26,33 +39,10 @@ class Markers:
     def __init__(self, scene, on_goal_drag: Callable):
         s = scene
         self.goal = s.add_icosphere("/goal", radius=0.35, color=(250, 200, 20))
-        self.obstacles = s.add_point_cloud(
-            "/obstacles",
-            np.zeros((1, 3), np.float32),
-            precision="float32",
-            colors=OBSTACLE,
-            point_size=0.3,
-            point_shape="circle",
-        )
+        self.obstacles = points(s, "/obstacles", OBSTACLE, 0.3, "circle")
         self.start = s.add_icosphere("/start", radius=0.2, color=(40, 110, 220))
-        self.switches = s.add_point_cloud(
-            "/switches",
-            np.zeros((1, 3), np.float32),
-            precision="float32",
-            colors=(255, 140, 0),
-            point_size=0.45,
-            point_shape="diamond",
-            visible=False,
-        )
-        self.drawn = s.add_point_cloud(
-            "/drawn",
-            np.zeros((1, 3), np.float32),
-            precision="float32",
-            colors=(20, 200, 255),
-            point_size=0.35,
-            point_shape="circle",
-            visible=False,
-        )
+        self.switches = points(s, "/switches", (255, 140, 0), 0.45, "diamond", visible=False)
+        self.drawn = points(s, "/drawn", (20, 200, 255), 0.35, "circle", visible=False)
         self.goal_pose = s.add_transform_controls(
             "/goal_pose", scale=2.5, disable_sliders=True, visible=False
         )

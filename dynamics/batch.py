@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.control import HeadingPotential, SurfaceLike
+from dynamics.control import HeadingPotential, SurfaceLike, fade_factor
 from dynamics.vehicles import RollingDisk
 
 X, Y, TH, PHI, THD, PHD, C, S = range(8)
@@ -61,6 +61,7 @@ class _PhaseLaw:
     a: float
     norm: bool
     heading: Any
+    fade: float = 0.0
 
     def tau_star(self, b: NDArray, Vx: NDArray, Vy: NDArray, rho: float) -> NDArray:
         h = self.heading
@@ -71,7 +72,8 @@ class _PhaseLaw:
                 sx, sy = Vx * k, Vy * k
             else:
                 sx, sy = Vx / np.sqrt(Vx * Vx + 1.0), Vy / np.sqrt(Vy * Vy + 1.0)
-            return self.K_star * (s * sx - c * sy)
+            tau = self.K_star * (s * sx - c * sy)
+            return tau if self.fade == 0.0 else tau * fade_factor(Vx, Vy, self.fade)
         if isinstance(h, HeadingPotential):  # −K_θ sin(θ − θ_f), by the angle difference
             cf, sf = math.cos(h.theta_f), math.sin(h.theta_f)
             return -h.K_theta * (s * cf - c * sf)
@@ -110,7 +112,14 @@ class DiskBatch:
         self._inv_J = 1.0 / disk.J_spin
         self._inv_M = 1.0 / disk.rolling_inertia()
         self._laws = [
-            _PhaseLaw(p.surface, p.gains.K_star, p.gains.a, p.gains.saturation == "norm", p.heading)
+            _PhaseLaw(
+                p.surface,
+                p.gains.K_star,
+                p.gains.a,
+                p.gains.saturation == "norm",
+                p.heading,
+                p.gains.fade,
+            )
             for p in strategy.phases
         ]
         self._switch = [strategy.switch_function(k) for k in range(len(self._laws))]

@@ -40,13 +40,28 @@ class SurfaceLike(Protocol):
 SATURATIONS = ("componentwise", "norm")
 
 
-def heading_torque(theta, V_x, V_y, K_star: float, saturation: str = "componentwise"):
+def fade_factor(V_x, V_y, fade: float):
+    """|∇V*|² / (|∇V*|² + fade²): 1 on a slope, → 0 where ∇V* vanishes (at a goal).
+
+    Downhill is undefined where ∇V* = 0, and near such a point it turns as fast as the vehicle
+    moves: τ* would keep the heading chasing it round the goal. Scaled by this factor, τ* lets
+    go there and the Rayleigh term −aθ̇ stops the turning. ``fade = 0`` gives 1 everywhere
+    (the report's law as stated).
+    """
+    g2 = V_x * V_x + V_y * V_y
+    return g2 / (g2 + fade * fade)
+
+
+def heading_torque(
+    theta, V_x, V_y, K_star: float, saturation: str = "componentwise", fade: float = 0.0
+):
     """τ* of eq. (6.4.2): a virtual torque that turns the heading toward downhill.
 
     ``componentwise`` is the report's: each gradient component saturated on its own,
     τ* = −K*(−sin θ · V_x/√(V_x²+1) + cos θ · V_y/√(V_y²+1)).
     ``norm`` saturates the whole gradient, ∇V/√(|∇V|²+1), which keeps the downhill direction
-    (the componentwise form bends it on slanted slopes).
+    (the componentwise form bends it on slanted slopes). ``fade`` > 0 multiplies τ* by
+    :func:`fade_factor` (the app's built-ins; 0 is the report's).
     """
     if saturation == "componentwise":
         sx = V_x / np.sqrt(V_x * V_x + 1.0)
@@ -56,7 +71,8 @@ def heading_torque(theta, V_x, V_y, K_star: float, saturation: str = "componentw
         sx, sy = V_x * k, V_y * k
     else:
         raise ValueError(f"saturation = {saturation!r}: must be one of {SATURATIONS}")
-    return -K_star * (-np.sin(theta) * sx + np.cos(theta) * sy)
+    tau = -K_star * (-np.sin(theta) * sx + np.cos(theta) * sy)
+    return tau if fade == 0.0 else tau * fade_factor(V_x, V_y, fade)
 
 
 def disk_torques(
@@ -69,6 +85,7 @@ def disk_torques(
     a: float,
     saturation="componentwise",
     heading: HeadingLaw | None = None,
+    fade: float = 0.0,
 ):
     """(τ_θ, τ_φ) of eqs. (6.3.1)-(6.3.2) with F_d = a(θ̇ dθ + φ̇ dφ) and τ* of (6.4.2).
 
@@ -77,7 +94,7 @@ def disk_torques(
     """
     th = q[..., 2]
     if heading is None:
-        tau_star = heading_torque(th, V_x, V_y, K_star, saturation)
+        tau_star = heading_torque(th, V_x, V_y, K_star, saturation, fade)
     else:
         tau_star = heading.torque(q, qdot)
     tau_theta = -a * qdot[..., 2] + tau_star
@@ -95,6 +112,7 @@ def virtual_force(
     a: float,
     saturation="componentwise",
     heading: HeadingLaw | None = None,
+    fade: float = 0.0,
 ):
     """The virtual covector −dV* + F_d + F* on Q at one state (n,).
 
@@ -106,7 +124,7 @@ def virtual_force(
     for i in vehicle.actuated:
         F[i] -= a * qdot[i]
     F[2] += (
-        heading_torque(q[2], V_x, V_y, K_star, saturation)
+        heading_torque(q[2], V_x, V_y, K_star, saturation, fade)
         if heading is None
         else heading.torque(q, qdot)
     )
@@ -220,13 +238,20 @@ class PathHeading:
 
 @dataclass(frozen=True)
 class Gains:
-    """Controller gains: K* of (6.4.2) and the Rayleigh dissipation gain a (section 6.2)."""
+    """Controller gains: K* of (6.4.2) and the Rayleigh dissipation gain a (section 6.2).
+
+    ``fade`` > 0 lets τ* go where |∇V*| is below about ``fade`` (:func:`fade_factor`), so that a
+    vehicle at its goal stops turning; 0, the default, is the report's law as stated.
+    """
 
     K_star: float = 1.0
     a: float = 1.0
     saturation: str = "componentwise"
+    fade: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.fade, int | float) and 0 <= self.fade < math.inf):
+            raise ValueError(f"Gains.fade = {self.fade!r}: must be a finite number >= 0")
         for name in ("K_star", "a"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and np.isfinite(v)):
@@ -263,11 +288,11 @@ class VirtualSurfaceController:
         g = self.gains
         if self.resolved_method == "closed":
             return disk_torques(
-                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading
+                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading, g.fade
             )
         if q.ndim == 1:
             F = virtual_force(
-                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading
+                self.vehicle, q, qdot, V_x, V_y, g.K_star, g.a, g.saturation, self.heading, g.fade
             )
             return matched_torques(self.vehicle, q, F)
         flat_q, flat_qd = q.reshape(-1, q.shape[-1]), qdot.reshape(-1, q.shape[-1])
@@ -276,7 +301,7 @@ class VirtualSurfaceController:
                 self.vehicle,
                 qi,
                 virtual_force(
-                    self.vehicle, qi, qdi, gx, gy, g.K_star, g.a, g.saturation, self.heading
+                    self.vehicle, qi, qdi, gx, gy, g.K_star, g.a, g.saturation, self.heading, g.fade
                 ),
             )
             for qi, qdi, gx, gy in zip(flat_q, flat_qd, V_x.ravel(), V_y.ravel(), strict=True)

@@ -37,6 +37,7 @@ class DiskLoop:
         self.K = gains.K_star
         self.a = gains.a
         self.norm_saturation = gains.saturation == "norm"
+        self.fade2 = gains.fade * gains.fade
         self.heading = heading
 
     def torques(self, y) -> tuple[float, float]:
@@ -54,7 +55,11 @@ class DiskLoop:
             sx, sy = Vx * k, Vy * k
         else:
             sx, sy = Vx / math.sqrt(Vx * Vx + 1.0), Vy / math.sqrt(Vy * Vy + 1.0)
-        return -self.a * thd + self.K * (s * sx - c * sy), tau_phi
+        tau_star = self.K * (s * sx - c * sy)
+        if self.fade2:
+            g2 = Vx * Vx + Vy * Vy
+            tau_star *= g2 / (g2 + self.fade2)
+        return -self.a * thd + tau_star, tau_phi
 
     def rates(self, x: float, y: float, th: float, thd: float, phd: float):
         """(ẋ, ẏ, θ̈, φ̈) on D: ẋ = ρ cos θ φ̇, ẏ = ρ sin θ φ̇ (5.4.3), θ̈, φ̈ of (5.4.6)."""

@@ -193,20 +193,23 @@ class Curve:
         """(c_x, c_y, t_x, t_y, arc_gradient_scale) for one point, in plain floats."""
         return self._closest_scalar(px, py, 6)[1:6]
 
+    def arc_at(self, px: float, py: float) -> float:
+        """Arc length s of the closest point to one point (as :meth:`closest`'s ``s``)."""
+        u = self._closest_scalar(px, py, 6)[0]
+        return float(self._arc(np.array([u]), np.array([[px, py]]))[0])
+
     def frame_at(self, px: float, py: float) -> tuple[float, float, float, float, bool]:
         """(t_x, t_y, curvature, signed offset, directed) at the closest point to (px, py).
 
         The offset is positive to the left of the direction of travel (the normal (−t_y, t_x)).
-        Past the far end of an open curve the tangent points at the end point instead, and
-        ``directed`` is False: the end point may be reached going either way.
+        Past the far end of an open curve the frame is the end's: its tangent, no curvature, the
+        offset from the line along it; ``directed`` is False there (the end may be reached going
+        either way). The frame is continuous across the end: no direction jumps there (aiming
+        at the end point would turn the heading half a turn as the vehicle rolls over it).
         """
         r = self._closest_scalar(px, py, 6)
         if not self.closed and r[0] >= self.u_end:
-            # past the far end the path is the end point: aim at it (curvature and offset 0)
-            ex, ey = r[1] - px, r[2] - py
-            d = math.hypot(ex, ey)
-            if d > 1e-9:
-                return ex / d, ey / d, 0.0, 0.0, False
+            return r[3], r[4], 0.0, r[7], False
         return r[3], r[4], r[6], r[7], True
 
     def _closest_u(self, p: NDArray, newton_steps: int, key=None) -> NDArray:
@@ -248,13 +251,9 @@ class Curve:
         kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**3
         offset = (x - c[:, 0]) * -ty + (y - c[:, 1]) * tx
         directed = np.ones(len(x), dtype=bool)
-        if not self.closed:  # past the far end: aim at the end point, either way round
-            ex, ey = c[:, 0] - x, c[:, 1] - y
-            d = np.hypot(ex, ey)
-            end = (u >= self.u_end) & (d > 1e-9)
-            safe = np.where(end, d, 1.0)
-            tx, ty = np.where(end, ex / safe, tx), np.where(end, ey / safe, ty)
-            kappa, offset = np.where(end, 0.0, kappa), np.where(end, 0.0, offset)
+        if not self.closed:  # past the far end: the end's tangent, no curvature, either way
+            end = u >= self.u_end
+            kappa = np.where(end, 0.0, kappa)
             directed = ~end
         return tx, ty, kappa, offset, directed
 

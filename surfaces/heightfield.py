@@ -16,6 +16,7 @@ both rules leave out at most ``TRUNCATION_TOL`` per obstacle.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -280,8 +281,11 @@ class HeightField:
         direction: NDArray,
         z_scale: float = 1.0,
         z_offset: float = 0.0,
+        heights: Callable[[NDArray], NDArray] | None = None,
     ) -> NDArray | None:
-        """First point where a ray meets the displayed surface z = z_scale·V + z_offset.
+        """First point where a ray meets the displayed surface z = z_scale·V + z_offset, or,
+        given ``heights`` (V ↦ z, increasing), the bilinear surface through heights(V) at the
+        grid's nodes (a mesh drawn with a nonlinear height).
 
         Marches along the ray inside the box that holds the surface in steps of half a cell and
         refines the first crossing by bisection on the bilinear surface. Returns (x, y, z), or
@@ -293,10 +297,8 @@ class HeightField:
         g = self.grid
         # Clip the ray to the box that holds the surface (slab method).
         t0, t1 = 0.0, np.inf
-        V = self.V
-        v_lo, v_hi = float(V.min()), float(V.max())
-        z_lo, z_hi = sorted((z_scale * v_lo + z_offset, z_scale * v_hi + z_offset))
-        z_lo, z_hi = z_lo - 1e-9, z_hi + 1e-9
+        Z = heights(self.V) if heights is not None else z_scale * self.V + z_offset
+        z_lo, z_hi = float(Z.min()) - 1e-9, float(Z.max()) + 1e-9
         for k, (lo, hi) in enumerate(((g.x_min, g.x_max), (g.y_min, g.y_max), (z_lo, z_hi))):
             if abs(d[k]) < 1e-15:
                 if not lo <= o[k] <= hi:
@@ -310,7 +312,7 @@ class HeightField:
         n = int(np.ceil((t1 - t0) / step)) + 1
         ts = np.linspace(t0, t1, max(n, 2))
         P = o + ts[:, None] * d
-        f = P[:, 2] - (z_scale * self.sample(P[:, 0], P[:, 1], V) + z_offset)
+        f = P[:, 2] - self.sample(P[:, 0], P[:, 1], Z)
         if f[0] == 0:
             return P[0]
         # first crossing, from above (the usual case) or from below (seen through the underside)
@@ -323,7 +325,7 @@ class HeightField:
         for _ in range(40):  # 2^-40 of a half-cell step: far below anything drawn
             mid = 0.5 * (lo + hi)
             p = o + mid * d
-            if (p[2] - (z_scale * self.sample(p[0], p[1], V) + z_offset) > 0) == above:
+            if (p[2] - self.sample(p[0], p[1], Z) > 0) == above:
                 lo = mid
             else:
                 hi = mid

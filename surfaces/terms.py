@@ -439,32 +439,66 @@ class CurveTrough(_CurveTerm):
 
 @dataclass(frozen=True)
 class CurveDrive(_CurveTerm):
-    """−c · s(p), s the arc length of the closest point: a drive along the path's tangent.
+    """−c · F(s(p)), s the arc length of the closest point: a drive along the path's tangent.
 
     The report's footnote 5 ("a plane with slope in the direction of the path"). Its gradient is
-    −c ∇s with ∇s = t / (1 − κ d) (t the unit tangent, κ d the curvature times the signed offset);
-    the factor is capped at 2 so that the force stays bounded near centres of curvature. On a
-    closed loop s jumps by the loop length at the seam: there the drive is a force, not the
-    gradient of a single-valued potential.
+    −c f(s) ∇s with ∇s = t / (1 − κ d) (t the unit tangent, κ d the curvature times the signed
+    offset); the factor is capped at 2 so that the force stays bounded near centres of
+    curvature. On an open path the drive eases off over the last ``ease`` of arc length,
+    f(s) = 1 − u² with u = (s − (L − ease))/ease, so that F(s) = ∫ f is C¹ and the force falls
+    to zero at the end linearly, as a bowl's would (stiffness 2c/ease): the vehicle settles
+    there, exponentially, instead of being pushed past a kink
+    (``ease = 0`` stops the drive abruptly at the end). On a closed loop s jumps by the loop
+    length at the seam, and on any path where two parts are equally near: there the drive is a
+    force, not the gradient of a single-valued potential.
     """
 
     c: float = 1.0
+    ease: float = 3.0
 
     kind: ClassVar[str] = "curve_drive"
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (self.ease >= 0 and math.isfinite(self.ease)):
+            raise ValueError(f"CurveDrive.ease = {self.ease!r}: must be a finite number >= 0")
+
+    @property
+    def ease_length(self) -> float:
+        """The arc length over which the drive eases off (0 on a closed loop); ≤ L/2."""
+        return 0.0 if self.closed else min(self.ease, 0.5 * self.curve.length)
+
+    def _fade(self, s):
+        """(F(s), f(s)): the eased arc length and its slope (see the class docstring)."""
+        ell, L = self.ease_length, self.curve.length
+        if ell == 0.0:
+            return s, np.ones_like(s)
+        u = np.clip((s - (L - ell)) / ell, 0.0, 1.0)
+        F = np.where(s < L - ell, s, (L - ell) + ell * (u - u**3 / 3.0))
+        return F, 1.0 - u * u
+
     def value(self, x, y):
         x, y = as_xy(x, y)
-        return -self.weight * self.c * self.curve.closest(x, y).s
+        F, _ = self._fade(self.curve.closest(x, y).s)
+        return -self.weight * self.c * F
 
     def gradient(self, x, y):
         x, y = as_xy(x, y)
         cp = self.curve.closest(x, y)
-        k = -self.weight * self.c * cp.arc_gradient_scale
+        _, f = self._fade(cp.s)
+        k = -self.weight * self.c * cp.arc_gradient_scale * f
         return k * cp.tx, k * cp.ty
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         _, _, tx, ty, scale = self.curve.closest_at(x, y)
         k = -self.weight * self.c * scale
+        ell = self.ease_length
+        if ell > 0.0:
+            L = self.curve.length
+            u = (self.curve.arc_at(x, y) - (L - ell)) / ell
+            if u > 0.0:
+                u = min(u, 1.0)
+                k *= 1.0 - u * u
         return k * tx, k * ty
 
 

@@ -86,7 +86,7 @@ def main() -> int:
 
     collect = Collect()
     logging.getLogger().addHandler(collect)
-    app = start(BUILTINS[DEFAULT], port=0, resolution=64, fps=args.fps)
+    app = start(BUILTINS[DEFAULT], port=0, resolution=64, fps=args.fps, wait_for_browser=False)
     url = f"http://127.0.0.1:{app.port}/"
     ok = True
     try:
@@ -120,7 +120,7 @@ def main() -> int:
 
             g = app.state.display.grid
             cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
-            cz = float(app.state.display.display_z(app.state.display_surface().value(cx, cy)))
+            cz = float(app.state.display.on_mesh(cx, cy))
             targets = []
             for j, pg in enumerate(pages[: args.placers]):
                 cam = app.server.get_clients()[clients[j]].camera

@@ -27,7 +27,7 @@ def main() -> int:
     ap.add_argument("--sim-seconds", type=float, default=3600.0)
     ap.add_argument("--scenario", default="line")
     args = ap.parse_args()
-    app = start(BUILTINS[args.scenario], port=0, resolution=128)
+    app = start(BUILTINS[args.scenario], port=0, resolution=128, wait_for_browser=False)
     app.state.set_speed(10.0)
     samples = []
     try:

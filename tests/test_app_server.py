@@ -37,8 +37,11 @@ def test_server_binds_loopback_on_a_real_port(app):
 
 
 def test_the_loop_runs_the_simulation_and_renders(app):
-    t0 = app.state.stepper.t
-    assert wait_for(lambda: app.state.stepper.t > t0 + 0.3)
+    # it waits at t = 0 for the first browser (test_browser holds that a page starts it)
+    time.sleep(0.3)
+    assert app.state.stepper.t == 0.0 and app.state.waiting
+    app.state.viewer_connected()  # what the viewer's connect hook does
+    assert wait_for(lambda: app.state.stepper.t > 0.3)
     assert wait_for(lambda: len(app.viewer.frame_intervals.rows()) > 10)
     assert "t = " in app.viewer.status.content
 
@@ -73,7 +76,7 @@ def click_event(app, origin, direction):
 def test_a_click_places_an_obstacle_under_the_cursor_on_the_surface(app):
     st = app.state
     x, y = 3.0, 1.0
-    z = float(st.display.display_z(st.scenario.surface().value(x, y)))
+    z = float(st.display.on_mesh(x, y))
     target = np.array([x, y, z])
     origin = target + np.array([-10.0, -25.0, 30.0])  # oblique: a flat-plane hit would miss by far
     n0 = len(st.obstacles())
@@ -90,7 +93,7 @@ def test_click_modes_remove_and_set_start(app):
     st = app.state
     v = app.viewer
     oid, o = st.obstacles()[0]
-    z = float(st.display.display_z(st.scenario.surface().value(o.x_o, o.y_o)))
+    z = float(st.display.on_mesh(o.x_o, o.y_o))
     down = (0.0, 0.0, -1.0)
     v.run_panel.click_mode.value = "remove obstacle"
     v.clicks.on_click(click_event(app, (o.x_o + 0.1, o.y_o, z + 50), down))
@@ -189,7 +192,7 @@ def test_drawing_a_path_by_clicks(app):
     v, st = app.viewer, app.state
     v.run_panel.click_mode.value = "draw path"
     for x, y in ((-10.0, -2.0), (-3.0, 2.0), (4.0, -2.0), (11.0, 1.0)):
-        z = float(st.display.display_z(st.display_surface().value(x, y)))
+        z = float(st.display.on_mesh(x, y))
         v.clicks.on_click(click_event(app, (x, y, z + 40.0), (0.0, 0.0, -1.0)))
     assert len(v.run_panel.drawing) == 4
     from tests.test_reliability import press

@@ -130,7 +130,10 @@ def test_blow_up_pauses_with_a_message_and_reset_recovers(state):
             break
     assert not state.playing
     assert state.status.startswith("paused: the simulation blew up at t =")
-    assert "likely cause: a = 50 is large for the spin inertia 0.001" in state.status
+    assert (
+        "likely cause: the heading's time constant J_spin/a = 2e-05 s is shorter than"
+        in state.status
+    )
     assert np.all(np.isfinite(state.stepper.y))  # the last good state is kept
     state.set_vehicle_param("J_spin", 1.0)
     state.reset()
@@ -150,8 +153,39 @@ def test_memory_is_bounded_by_ring_buffers(state):
     state.set_speed(10.0)
     for _ in range(3000):
         state.advance(1 / 40)
-    assert len(state.sim.trail.rows()) == state.sim.trail.size
-    assert len(state.sim.history.rows()) == state.sim.history.size
+    assert len(state.sim.trail.rows()) <= state.sim.trail.size
+    assert state.ended and state.stepper.t == pytest.approx(state.scenario.duration)
+
+
+def test_the_run_stops_at_its_duration_or_loops(state):
+    state.set_speed(10.0)
+    duration = state.scenario.duration
+    while not state.ended:
+        state.advance(0.25)
+    assert not state.playing and state.stepper.t == pytest.approx(duration, abs=1e-9)
+    assert state.status.startswith(f"ended at t = {duration:.1f} s")
+    state.set_playing(True)  # play after the end starts again
+    assert state.stepper.t == 0.0 and state.playing and not state.ended
+    state.set_loop(True)
+    for _ in range(int(duration / 2.5) + 20):
+        state.advance(0.25)
+    assert state.playing and 0 < state.stepper.t < duration and "looped" in state.status
+    with pytest.raises(EditError, match="loop"):
+        state.set_loop("yes")
+
+
+def test_the_run_record_keeps_the_whole_run_in_bounded_memory():
+    from app.live.record import RunRecord
+
+    rec = RunRecord(3, capacity=100, sample_dt=0.01)
+    for k in range(100_000):  # 1000 s at a 0.01 s step
+        rec.append([k * 0.01, k, -k])
+    rows = rec.rows()
+    assert 50 <= len(rows) <= 100
+    assert rows[0, 0] == 0.0 and rows[-1, 0] > 990.0  # the start and the end both kept
+    gaps = np.diff(rows[:, 0])
+    assert np.allclose(gaps, gaps[0])  # evenly spread
+    assert len(rec.decimated(20)) <= 20 and rec.decimated(20)[-1, 0] == rows[-1, 0]
 
 
 def test_concurrent_edits_are_never_lost_or_torn(state):
@@ -213,15 +247,66 @@ def test_fit_region_contains_start_goal_and_obstacles():
     assert x0 < -14 < x1 and x0 < 16 < x1
 
 
-def test_display_height_and_ray_hit_agree(state):
-    zs = state.display.z_scale
-    x, y = 1.5, 0.7
-    z = float(state.display.display_z(state.scenario.surface().value(x, y)))
-    hit = state.display.heightfield.intersect_ray(
-        np.array([x, y, z + 20]), np.array([0, 0, -1.0]), zs, -zs * state.display.v_ref
-    )
-    assert np.hypot(hit[0] - x, hit[1] - y) < 1e-9
-    assert abs(hit[2] - z) < 0.05 * max(1.0, abs(z))
+@pytest.mark.parametrize("mode", ["compress", "clip", "linear"])
+def test_display_height_and_ray_hit_agree(state, mode):
+    state.set_height_mode(mode)
+    src = state.mesh_source()
+    for x, y in [(1.5, 0.7), (-10.0, 4.0), (15.0, -3.0)]:
+        z = float(src.height(x, y))
+        hit = state.hit_point(np.array([x, y, z + 20]), np.array([0, 0, -1.0]))
+        assert np.hypot(hit[0] - x, hit[1] - y) < 1e-9
+        assert abs(hit[2] - z) < 1e-6 * max(1.0, abs(z))
+        # an oblique ray from a camera above and to the south lands on the mesh, at or before
+        # the point aimed at (a ridge in front may hide it)
+        origin = np.array([x, y - 30.0, z + 30.0])
+        hit = state.hit_point(origin, np.array([x, y, z]) - origin)
+        assert abs(hit[2] - float(src.height(hit[0], hit[1]))) < 1e-6 * max(1.0, abs(z))
+        assert np.linalg.norm(hit - origin) <= np.linalg.norm([0, 30.0, 30.0]) + 1e-6
+
+
+@pytest.mark.parametrize("name", list(BUILTINS))
+def test_a_default_click_raises_a_bump_a_teacher_can_see(name):
+    """The displayed height at a new default bump's apex rises by at least 5 % of the displayed
+    height range, for clicks near the start, the goal, the paths and the obstacles (not inside
+    a keep-out disk, where V* is unbounded)."""
+    from app.live.display import key_points
+
+    st = AppState(BUILTINS[name], resolution=128)
+    src = st.mesh_source()
+    span = float(src.Z.max() - src.Z.min())
+    barriers = [t for t in st.scenario.terms if t.kind == "barrier"]
+    g = src.grid
+    centre = ((g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2)
+    P = np.vstack([key_points(st.scenario), [centre]]) + 0.5
+    P = [
+        p for p in P if all(np.hypot(*(p - (b.x_o, b.y_o))) > b.radius + b.width for b in barriers)
+    ]
+    assert len(P) >= 2
+    for x, y in P[:: max(1, len(P) // 8)]:
+        before = float(src.height(x, y))
+        st.add_obstacle(float(x), float(y))
+        rise = float(st.mesh_source().height(x, y)) - before
+        assert rise >= 0.05 * span, (name, x, y, rise / span)
+        st.remove_obstacle(st.obstacles()[-1][0])
+
+
+def test_height_shapes_are_increasing_and_smooth_at_the_knees():
+    from app.live.display import HeightShape
+
+    V = np.linspace(-50, 80, 20001)
+    for mode in ("compress", "clip", "linear"):
+        sh = HeightShape(mode, -2.0, 6.0, 1.5)
+        z = sh.z(V)
+        assert np.all(np.diff(z) >= 0)
+        away = (np.abs(V + 2.0) > 0.02) & (np.abs(V - 6.0) > 0.02)  # clip has kinks there
+        away[[0, -1]] = False
+        np.testing.assert_allclose(np.gradient(z, V)[away], sh.slope(V)[away], atol=2e-2)
+        inside = (V > -2) & (V < 6)
+        np.testing.assert_allclose(z[inside], 1.5 * (V[inside] + 2.0))  # V* as it is there
+        assert sh.colour(-10.0) == 0.0 and sh.colour(100.0) == 1.0
+    compress = HeightShape("compress", -2.0, 6.0, 1.5)
+    assert compress.z(1e300) < 1e6 and np.isfinite(compress.z(np.inf))  # walls stay in view
+    assert compress.z(80.0) < 0.25 * HeightShape("linear", -2.0, 6.0, 1.5).z(80.0)
 
 
 def test_the_mesh_follows_the_phase_in_force():
@@ -288,6 +373,7 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
         start,
         DescentSpec(Gains(6.0, 2.0)),
         (GoalBowl(8.0, 0.0, 1.0, max_slope=1.0), BarrierObstacle(0.0, 0.0, 1.0)),
+        600.0,
     )
     st = AppState(s, resolution=32)
     st.set_speed(10.0)

@@ -14,7 +14,7 @@ from tests.conftest import wait_for as _wait_for
 
 @pytest.fixture
 def app(tmp_path):
-    a = start(BUILTINS["line"], port=0, resolution=64, save_dir=tmp_path)
+    a = start(BUILTINS["line"], port=0, resolution=64, save_dir=tmp_path, wait_for_browser=False)
     yield a
     a.stop()
 

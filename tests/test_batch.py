@@ -20,15 +20,17 @@ def test_pack_and_unpack_are_inverse_on_D():
     np.testing.assert_allclose(unpack(pack(y), disk.rho), y, atol=1e-15)
 
 
-@pytest.mark.parametrize("saturation", ["componentwise", "norm"])
-def test_batch_derivative_is_the_closed_loop(saturation):
+@pytest.mark.parametrize(
+    ("saturation", "fade"), [("componentwise", 0.0), ("norm", 0.0), ("norm", 0.5)]
+)
+def test_batch_derivative_is_the_closed_loop(saturation, fade):
     """Each column's rates are those of the vectorized closed loop (held to the engine elsewhere)."""
     from dynamics.control import VirtualSurfaceController
     from dynamics.integrate import vehicle_rhs
 
     disk = RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3)
     surface = Surface((GoalBowl(1.0, -2.0), GaussianObstacle(0.5, 0.5, 3.0, 0.8)))
-    gains = Gains(4.0, 1.5, saturation)
+    gains = Gains(4.0, 1.5, saturation, fade)
     rng = np.random.default_rng(1)
     y = rng.uniform(-3, 3, size=(50, 8))
     y[:, 4], y[:, 5] = disk.rho * np.cos(y[:, 2]) * y[:, 7], disk.rho * np.sin(y[:, 2]) * y[:, 7]

@@ -86,14 +86,16 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     assert wait_for(lambda: len(live.server.get_clients()) > 0)
     clients = live.server.get_clients()
     client = clients[max(clients)]  # this page's (the newest) connection
-    # wait until the browser has reported its camera
+    # wait until the browser has reported its camera, and the app's fitted view has arrived
     assert wait_for(lambda: client.camera.fov > 0 and client.camera.aspect > 0)
-    time.sleep(1.0)
+    fitted = np.array(v.camera_pose(client)[0])
+    assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
+    time.sleep(0.5)
     # look closely at a point of the surface so that a pixel is a few hundredths of a unit
     x0, y0 = -4.0, -1.0
-    z0 = float(st.display.display_z(st.scenario.surface().value(x0, y0)))
+    z0 = float(st.display.on_mesh(x0, y0))
+    client.camera.position = (x0, y0 - 5.0, z0 + 5.0)  # first: it carries the look-at along
     client.camera.look_at = (x0, y0, z0)
-    client.camera.position = (x0, y0 - 5.0, z0 + 5.0)
     assert wait_for(
         lambda: np.linalg.norm(client.camera.position - np.array([x0, y0 - 5, z0 + 5])) < 1e-3
     )

@@ -58,6 +58,34 @@ def test_norm_saturation_keeps_the_downhill_direction_on_slanted_slopes():
     assert abs(heading_torque(downhill, *g, 1.0, "componentwise")) > 1e-3
 
 
+def test_fade_lets_tau_star_go_only_where_the_slope_vanishes():
+    from dynamics.control import fade_factor
+
+    theta, K = 0.3, 6.0
+    for saturation in ("componentwise", "norm"):
+        # on a slope (|grad V*| = 2 >> fade) tau* is the report's to 1 %
+        plain = heading_torque(theta, 0.0, 2.0, K, saturation)
+        assert heading_torque(theta, 0.0, 2.0, K, saturation, 0.2) == pytest.approx(plain, rel=0.01)
+        # at a goal (|grad V*| = 1e-3) it is 4e-5 of the report's: the heading is let go
+        tiny = heading_torque(theta, 1e-3, 0.0, K, saturation)
+        faded = heading_torque(theta, 1e-3, 0.0, K, saturation, 0.2)
+        assert abs(faded) < 5e-5 * abs(tiny) and abs(tiny) > 1e-4
+    assert fade_factor(0.6, 0.8, 0.0) == 1.0 and fade_factor(0.0, 0.0, 0.1) == 0.0
+    assert fade_factor(0.06, 0.08, 0.1) == pytest.approx(0.5)  # |grad| = fade: halved
+    with pytest.raises(ValueError, match="fade"):
+        Gains(fade=-1.0)
+
+
+@given(vehicle_states(disks), grad, grad, gain, gain, st.floats(0.0, 2.0))
+def test_matching_with_fade_reproduces_the_closed_form(state, Vx, Vy, K, a, fade):
+    disk, q, qd, _ = state
+    F = virtual_force(disk, q, qd, Vx, Vy, K, a, fade=fade)
+    closed = disk_torques(disk, q, qd, Vx, Vy, K, a, fade=fade)
+    np.testing.assert_allclose(
+        matched_torques(disk, q, F), closed, rtol=1e-10, atol=1e-10 * (1 + np.abs(closed).max())
+    )
+
+
 @given(vehicle_states(disks), grad, grad, gain, gain)
 def test_projection_matching_reproduces_the_disk_closed_form(state, Vx, Vy, K, a):
     """(6.2.7) solved numerically gives exactly (6.3.1)-(6.3.2) for the disk."""

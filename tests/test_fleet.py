@@ -146,7 +146,7 @@ def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
     from app.scenario.builtins import BUILTINS
 
     scenario = BUILTINS["crossing"].with_vehicle_kind(kind)
-    app = start(scenario, port=0, resolution=64, save_dir=tmp_path)
+    app = start(scenario, port=0, resolution=64, save_dir=tmp_path, wait_for_browser=False)
     try:
         t0 = time.time()
         while time.time() - t0 < 10 and len(app.viewer.fleet.others) < 4:

@@ -43,10 +43,12 @@ def test_corners_of_the_ranges_run_or_pause_with_a_message(corner):
         if not st.playing:
             break
     assert np.all(np.isfinite(st.stepper.y))
-    if not st.playing:
+    if not st.playing and not st.ended:
         assert (
             st.status.startswith("paused: the simulation blew up") and "likely cause" in st.status
         )
+    if st.ended:  # ran to its duration, and said how it ended
+        assert st.status.startswith("ended at t = 40.0 s")
     st.reset()
     assert st.stepper.t == 0.0 and np.all(np.isfinite(st.stepper.y))
 
@@ -59,7 +61,7 @@ def press(button):
 
 def test_gui_save_writes_only_inside_its_folder(tmp_path):
     folder = tmp_path / "saved"
-    app = start(BUILTINS[DEFAULT], port=0, resolution=64, save_dir=folder)
+    app = start(BUILTINS[DEFAULT], port=0, resolution=64, save_dir=folder, wait_for_browser=False)
     try:
         v = app.viewer
         for bad in ("../escape", "/etc/passwd", "a/b", "..", "", "x" * 200):
@@ -144,7 +146,7 @@ def test_a_fault_in_a_step_pauses_the_run_and_the_server_keeps_serving(tmp_path,
     """The edit that stopped the server (issue 13): a closed curve through collinear points."""
     import urllib.request
 
-    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path)
+    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path, wait_for_browser=False)
     try:
         st = app.state
         curve = next(i for i, t in st.terms() if t.kind == "curve")
@@ -173,7 +175,9 @@ def test_a_save_that_fails_is_told_not_raised(tmp_path):
     blocker = tmp_path / "not-a-folder"
     blocker.write_text("x")
     told: list[str] = []
-    app = start(BUILTINS["line"], port=0, resolution=64, save_dir=blocker / "saved")
+    app = start(
+        BUILTINS["line"], port=0, resolution=64, save_dir=blocker / "saved", wait_for_browser=False
+    )
     try:
         app.viewer.bind.notify = lambda client, title, body, error=True: told.append(body)
         app.viewer.files_panel.save_name.value = "run"
@@ -185,7 +189,7 @@ def test_a_save_that_fails_is_told_not_raised(tmp_path):
 
 
 def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
-    app = start(BUILTINS["demo"], port=0, resolution=64)
+    app = start(BUILTINS["demo"], port=0, resolution=64, wait_for_browser=False)
     try:
         v, st = app.viewer, app.state
         panel = v.obstacles_panel

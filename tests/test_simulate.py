@@ -110,8 +110,10 @@ def test_the_two_wheeled_robot_follows_the_line_by_torque_matching():
     assert np.ptp(s.vehicle.heading_invariant(tr.q)) < 1e-8
 
 
-@pytest.mark.parametrize("saturation", ["componentwise", "norm"])
-def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation):
+@pytest.mark.parametrize(
+    ("saturation", "fade"), [("componentwise", 0.0), ("norm", 0.0), ("componentwise", 0.3)]
+)
+def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation, fade):
     """Its rates are the vectorized closed loop's (and so the engine's); its step is RK4 of them."""
     from dynamics import engine
     from dynamics.control import Gains, VirtualSurfaceController
@@ -125,7 +127,7 @@ def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation):
         (PathTrough("sine"), CurveTrough(wp), CurveDrive(wp), GaussianObstacle(1, 1, 4, 0.7))
     )
     disk = RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3)
-    gains = Gains(5.0, 1.5, saturation)
+    gains = Gains(5.0, 1.5, saturation, fade)
     fast = DiskLoop(disk, surface.gradient_at, gains)
     f = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))
 

@@ -179,11 +179,42 @@ def test_curve_drive_gradient_matches_differences_near_the_path():
         gx, gy = drive.gradient(x, y)
         fx, fy = central_gradient(drive.value, x, y, h=1e-6)
         assert abs(gx - fx) < 1e-4 and abs(gy - fy) < 1e-4
-    # on the path the drive pushes along the tangent with slope c
+    # on the path, before its last `ease` of arc length, the drive pushes along the tangent
+    # with slope c
     cp = drive.curve.closest(c[:, 0], c[:, 1])
+    full = cp.s < drive.curve.length - drive.ease_length
+    assert full.sum() > 20
     gx, gy = drive.gradient(c[:, 0], c[:, 1])
-    np.testing.assert_allclose(np.hypot(gx, gy), 1.5, rtol=1e-6)
-    np.testing.assert_allclose(gx * cp.tx + gy * cp.ty, -1.5, rtol=1e-6)
+    np.testing.assert_allclose(np.hypot(gx, gy)[full], 1.5, rtol=1e-6)
+    np.testing.assert_allclose((gx * cp.tx + gy * cp.ty)[full], -1.5, rtol=1e-6)
+
+
+def test_curve_drive_eases_off_to_zero_at_an_open_end_with_no_kink():
+    drive = CurveDrive(S_CURVE, closed=False, c=1.5, ease=2.0)
+    curve = drive.curve
+    L = curve.length
+    # points on the path through the easing stretch and past the end, slightly off it
+    s = np.linspace(L - 3.0, L - 1e-6, 60)
+    p = np.array([curve.point_at_arc(v) for v in s]) + 0.05
+    for x, y in p:
+        gx, gy = drive.gradient(x, y)
+        fx, fy = central_gradient(drive.value, x, y, h=1e-6)
+        assert abs(gx - fx) < 1e-4 and abs(gy - fy) < 1e-4
+        assert np.allclose(drive.gradient_at(x, y), (gx, gy), atol=1e-12)
+    ex, ey = S_CURVE[-1]
+    assert np.hypot(*drive.gradient(ex - 1e-9, ey)) < 1e-6  # zero force at the end...
+    assert np.hypot(*drive.gradient(ex + 0.5, ey + 0.5)) == 0.0  # ...and beyond it
+    # the slope falls monotonically from c to 0 along the last `ease`
+    on = np.array([curve.point_at_arc(v) for v in np.linspace(L - 2.0, L, 40)])
+    slope = np.hypot(*drive.gradient(on[:, 0], on[:, 1]))
+    assert slope[0] == pytest.approx(1.5, rel=1e-3) and slope[-1] < 1e-6
+    assert np.all(np.diff(slope) <= 1e-9)
+    # ease = 0 is the abrupt end it replaced
+    abrupt = CurveDrive(S_CURVE, closed=False, c=1.5, ease=0.0)
+    x, y = curve.point_at_arc(L - 0.01)
+    assert np.hypot(*abrupt.gradient(x, y)) == pytest.approx(1.5, rel=1e-2)
+    with pytest.raises(ValueError, match="ease"):
+        CurveDrive(S_CURVE, ease=-1.0)
 
 
 def test_curve_rejects_too_few_or_repeated_waypoints():

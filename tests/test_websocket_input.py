@@ -85,7 +85,7 @@ def send_update(ws, uuid: str, value) -> None:
 
 @pytest.fixture
 def app(tmp_path):
-    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path)
+    app = start(BUILTINS["demo"], port=0, resolution=64, save_dir=tmp_path, wait_for_browser=False)
     yield app
     app.stop()
 

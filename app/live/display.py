@@ -1,45 +1,118 @@
 """What the viewer draws V* on: the region, the height field on its grid, and the display scale.
 
-The mesh is z = z_scale (V − v_ref): the surface's spread over the region (2nd to 98th
-percentile) is shown as 30 % of the region's size, times the user's vertical exaggeration.
+The mesh's height is a :class:`~app.live.snapshot.HeightShape` of V*: linear over the range of
+V* that matters, compressed or clipped beyond it (see :class:`Display`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from app.scenario.fields import FIELDS
 from app.scenario.model import Scenario
 from surfaces import Grid, HeightField, Surface
+
+MAX_HEIGHT = 1e6
+"""The highest (and lowest) point drawn, in scene units."""
+
+HEIGHT_MODES = FIELDS["height_mode"].choices
+"""How V* becomes the mesh's height: ``compress`` is linear over the range that matters and
+grows as asinh beyond it (C¹), ``clip`` is flat beyond it, ``linear`` is V* as it is."""
+
+
+@dataclass(frozen=True)
+class HeightShape:
+    """The map from V* to the mesh's height z, and from V* to the colour map's [0, 1].
+
+    [v_lo, v_hi] is the range of V* over the region that matters (around the start, goal,
+    obstacles and paths; the whole grid for ``linear``); z_scale the height per unit of V* there.
+    """
+
+    mode: str
+    v_lo: float
+    v_hi: float
+    z_scale: float
+
+    @property
+    def knee(self) -> float:
+        """The asinh scale of ``compress`` beyond the range: a twentieth of its span."""
+        return 0.05 * (self.v_hi - self.v_lo)
+
+    def z(self, V) -> NDArray:
+        """Scene heights of V* values (finite: a barrier's near-infinite V* stays drawable)."""
+        V = np.asarray(V, dtype=float)
+        lo, hi = self.v_lo, self.v_hi
+        if self.mode == "clip":
+            h = np.clip(V, lo, hi) - lo
+        elif self.mode == "compress":
+            k = self.knee
+            with np.errstate(over="ignore", invalid="ignore"):
+                h = np.where(
+                    V > hi,
+                    (hi - lo) + k * np.arcsinh((V - hi) / k),
+                    np.where(V < lo, -k * np.arcsinh((lo - V) / k), V - lo),
+                )
+        else:
+            h = V - lo
+        z = np.nan_to_num(self.z_scale * h, nan=0.0, posinf=MAX_HEIGHT, neginf=-MAX_HEIGHT)
+        return np.clip(z, -MAX_HEIGHT, MAX_HEIGHT)
+
+    def slope(self, V) -> NDArray:
+        """dz/dV* (for the mesh's normals)."""
+        V = np.asarray(V, dtype=float)
+        lo, hi = self.v_lo, self.v_hi
+        if self.mode == "clip":
+            return np.where((V >= lo) & (V <= hi), self.z_scale, 0.0)
+        if self.mode == "compress":
+            k = self.knee
+            with np.errstate(over="ignore", invalid="ignore"):
+                u = np.where(V > hi, (V - hi) / k, np.where(V < lo, (lo - V) / k, 0.0))
+                return np.nan_to_num(self.z_scale / np.sqrt(1.0 + u * u))
+        return np.full_like(V, self.z_scale)
+
+    def colour(self, V) -> NDArray:
+        """V* on the colour map's [0, 1]: the range that matters, saturated beyond it."""
+        span = self.v_hi - self.v_lo
+        return np.clip((np.nan_to_num(np.asarray(V, dtype=float)) - self.v_lo) / span, 0.0, 1.0)
+
 
 RESOLUTIONS = (64, 128, 192, 256)
 """Vertices per side of the surface mesh that the GUI offers."""
 
 
-def fit_region(s: Scenario, pad: float = 5.0) -> tuple[float, float, float, float]:
-    """A rectangle that shows the scenario: start, goal, obstacles, paths, and room to drive."""
+def key_points(s: Scenario) -> NDArray:
+    """The points a view of ``s`` must show: start, goal, obstacles, paths, other vehicles."""
     sx, sy = s.start_xy
-    xs, ys = [sx], [sy]
+    pts = [(sx, sy)]
     goal = s.goal()
     if goal is not None:
-        xs.append(goal[0])
-        ys.append(goal[1])
-    drive = None
+        pts.append(goal)
     for t in s.terms:
-        if t.kind == "obstacle":
-            xs.append(t.x_o)
-            ys.append(t.y_o)
+        if t.kind in ("obstacle", "barrier"):
+            pts.append((t.x_o, t.y_o))
         elif t.kind in ("curve", "curve_drive"):
-            pts = np.array(t.waypoints)
-            xs += pts[:, 0].tolist()
-            ys += pts[:, 1].tolist()
-        elif t.kind == "drive":
-            drive = (math.cos(t.gamma) * np.sign(t.c), math.sin(t.gamma) * np.sign(t.c))
-    if drive is not None and goal is None:  # leave room to roll along the drive for a while
-        xs.append(xs[0] + 30.0 * drive[0])
-        ys.append(ys[0] + 30.0 * drive[1])
+            pts += [(float(a), float(b)) for a, b in t.curve.points(max(20, 4 * len(t.waypoints)))]
+    for o in s.others:
+        pts += [(o.x, o.y), o.goal]
+    for m in s.movers:
+        pts += [(float(p[0]), float(p[1])) for p in m.waypoints]
+    if goal is None:  # room to roll along a drive for a while
+        for t in s.terms:
+            if t.kind == "drive" and t.c != 0:
+                d = np.sign(t.c) * np.array([math.cos(t.gamma), math.sin(t.gamma)])
+                pts += [(sx + k * d[0], sy + k * d[1]) for k in (10.0, 20.0, 30.0)]
+                break
+    return np.array(pts, dtype=float)
+
+
+def fit_region(s: Scenario, pad: float = 5.0) -> tuple[float, float, float, float]:
+    """A rectangle that shows the scenario: start, goal, obstacles, paths, and room to drive."""
+    P = key_points(s)
+    xs, ys = P[:, 0].tolist(), P[:, 1].tolist()
     x0, x1 = min(xs) - pad, max(xs) + pad
     y0, y1 = min(ys) - pad, max(ys) + pad
     # not too thin: at least half as tall as wide and vice versa
@@ -53,53 +126,128 @@ def fit_region(s: Scenario, pad: float = 5.0) -> tuple[float, float, float, floa
     return x0, x1, y0, y1
 
 
+def centre_lines(terms, grid: Grid) -> list[NDArray]:
+    """The centre lines of the path terms among ``terms`` as polylines (K, 2) within ``grid``:
+    curve paths (once per path: its trough and drive share it), PT-1/PT-2 centre lines and line
+    troughs (Orient-Settle's and Park's lines)."""
+    out, seen = [], set()
+    xs = np.linspace(grid.x_min, grid.x_max, 240)
+    size = max(grid.x_max - grid.x_min, grid.y_max - grid.y_min)
+    for t in terms:
+        if t.kind in ("curve", "curve_drive"):
+            key = (t.waypoints, t.closed)
+            if key not in seen:
+                seen.add(key)
+                out.append(t.curve.points(max(60, 8 * len(t.waypoints))))
+        elif t.kind == "path":
+            out.append(np.column_stack([xs, t.centre_line(xs)[0]]))
+        elif t.kind == "line":
+            u = np.linspace(-size, size, 2)
+            out.append(
+                np.column_stack([t.x_f + u * math.cos(t.beta), t.y_f + u * math.sin(t.beta)])
+            )
+    inside = []
+    for P in out:  # the part within the region (lines run on past it)
+        keep = (
+            (P[:, 0] >= grid.x_min)
+            & (P[:, 0] <= grid.x_max)
+            & (P[:, 1] >= grid.y_min)
+            & (P[:, 1] <= grid.y_max)
+        )
+        if len(P) == 2:  # a straight line: clip it by sampling
+            P = np.linspace(P[0], P[1], 400)
+            keep = (
+                (P[:, 0] >= grid.x_min)
+                & (P[:, 0] <= grid.x_max)
+                & (P[:, 1] >= grid.y_min)
+                & (P[:, 1] <= grid.y_max)
+            )
+        if keep.sum() >= 2:
+            inside.append(P[keep])
+    return inside
+
+
+def region_that_matters(s: Scenario, grid: Grid, radius: float) -> NDArray:
+    """A mask of the grid's cells within ``radius`` of the scenario's key points (start, goal,
+    obstacles, paths, others), outside every keep-out disk and its barrier's rim."""
+    X, Y = np.meshgrid(grid.xs, grid.ys)
+    mask = np.zeros(X.shape, dtype=bool)
+    for x, y in key_points(s):
+        mask |= (X - x) ** 2 + (Y - y) ** 2 <= radius * radius
+    for t in s.terms:
+        if t.kind == "barrier":
+            mask &= (X - t.x_o) ** 2 + (Y - t.y_o) ** 2 > (t.radius + 0.5 * t.width) ** 2
+    return mask
+
+
+def value_range(V: NDArray, mask: NDArray | None = None) -> tuple[float, float]:
+    """The 5th to 95th percentile of the finite V* over ``mask`` (the whole grid if too few)."""
+    vals = V[mask] if mask is not None and mask.sum() >= 16 else V.ravel()
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return 0.0, 1.0
+    lo, hi = (float(v) for v in np.percentile(vals, [5, 95]))
+    if not hi - lo > 1e-9 * max(1.0, abs(lo)):
+        lo, hi = lo - 0.5, hi + 0.5
+    pad = 0.05 * (hi - lo)
+    return lo - pad, hi + pad
+
+
 class Display:
-    """The displayed surface sampled on the region's grid, and how high it is drawn."""
+    """The displayed surface sampled on the region's grid, and how high it is drawn.
+
+    The height is V* over the range that matters (the 1st to 99th percentile of V* within a few
+    metres of the start, goal, obstacles and paths) drawn as 30 % of the region's size, times
+    the vertical exaggeration; beyond that range it is compressed (asinh), clipped, or, in
+    ``linear`` mode, drawn as it is (its range then taken over the whole grid).
+    """
 
     def __init__(self, resolution: int = 128):
         self.resolution = resolution
         self.exaggeration = 1.0
+        self.mode = HEIGHT_MODES[0]
         self.grid: Grid
         self.heightfield: HeightField
-        self.z_scale_base = 1.0
-        self.v_ref = 0.0
-        self.v_range = (0.0, 1.0)
+        self.local_range = (0.0, 1.0)
+        self.full_range = (0.0, 1.0)
+        self._mask: NDArray | None = None
 
     def fit(self, scenario: Scenario, surface: Surface) -> None:
-        """Fit the region to ``scenario`` and the scale to ``surface`` on it."""
+        """Fit the region to ``scenario`` and the height's range to ``surface`` on it."""
         x0, x1, y0, y1 = fit_region(scenario)
         n = self.resolution
-        self.grid = Grid(x0, x1, y0, y1, n, n)
+        self.grid = g = Grid(x0, x1, y0, y1, n, n)
         self.heightfield = HeightField(surface, self.grid)
+        self._mask = region_that_matters(scenario, g, 2.0)
+        self._fit_range()
+
+    def _fit_range(self) -> None:
         V = self.heightfield.V
-        lo, hi = (float(v) for v in np.percentile(V, [2, 98]))
-        spread = max(hi - lo, 1e-9)
-        g = self.grid
-        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
-        self.z_scale_base = 0.3 * size / spread
-        self.v_ref = lo
-        self.v_range = (lo, hi)
+        self.local_range = value_range(V, self._mask)
+        self.full_range = value_range(V)
 
     def sync(self, surface: Surface) -> bool:
-        """Bring the height field up to ``surface`` (only what changed); True if it changed."""
+        """Bring the height field up to ``surface`` (only what changed); True if it changed.
+
+        The height's range stays as fitted (a click's bump must not rescale the whole mesh);
+        :meth:`fit` refits it.
+        """
         before = self.heightfield.version
         self.heightfield.sync(surface)
         return self.heightfield.version != before
 
     @property
-    def z_scale(self) -> float:
-        """Display height per unit of V*: the fitted scale times the vertical exaggeration."""
-        return self.z_scale_base * self.exaggeration
+    def shape(self) -> HeightShape:
+        """The map from V* to the mesh's height and colours, as set now."""
+        lo, hi = self.full_range if self.mode == "linear" else self.local_range
+        g = self.grid
+        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
+        return HeightShape(self.mode, lo, hi, 0.3 * size / (hi - lo) * self.exaggeration)
 
-    def display_z(self, V) -> NDArray:
-        """Height in the scene of a surface value (the mesh is z = z_scale (V − v_ref))."""
-        return self.z_scale * (np.asarray(V) - self.v_ref)
-
-    def on_mesh(self, x, y, V: NDArray | None = None) -> NDArray:
-        """The mesh's own height at (x, y): what a marker sits on (``V``: the grid's, if known)."""
-        return self.display_z(self.heightfield.sample(x, y, V))
+    def on_mesh(self, x, y) -> NDArray:
+        """The mesh's own height at (x, y): what a marker sits on."""
+        return self.shape.z(self.heightfield.sample(x, y))
 
     def hit_point(self, origin: NDArray, direction: NDArray) -> NDArray | None:
         """Where a click's ray meets the displayed surface, or None (sky, or past its edge)."""
-        zs = self.z_scale
-        return self.heightfield.intersect_ray(origin, direction, zs, -zs * self.v_ref)
+        return self.heightfield.intersect_ray(origin, direction, heights=self.shape.z)

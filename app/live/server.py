@@ -322,8 +322,12 @@ def build(
     save_dir=None,
     allow_origins: Sequence[str] = (),
     share: bool = False,
+    wait_for_browser: bool = True,
 ):
-    """The viser server, the state and the viewer, with no loop running yet."""
+    """The viser server, the state and the viewer, with no loop running yet.
+
+    With ``wait_for_browser`` the run holds at t = 0 until the first browser connects.
+    """
     check_host(host)
     check_port_free(host, port)
     loopback = is_loopback(host)
@@ -334,6 +338,8 @@ def build(
         disable_share(server)
     UpdateGuard(server)
     state = AppState(scenario, resolution=resolution)
+    if wait_for_browser:
+        state.wait_for_viewer()
     viewer = Viewer(server, state, save_dir=save_dir, share=share)
     # what is built so far lives as long as the app: keep the cyclic collector off it, so that
     # its full passes (which would walk all of it) do not pause the animation
@@ -352,6 +358,7 @@ def start(
     autosave: Path | None = None,
     allow_origins: Sequence[str] = (),
     share: bool = False,
+    wait_for_browser: bool = True,
 ) -> App:
     """Start the server and the render loop in a thread; return the running :class:`App`."""
     server, state, viewer = build(
@@ -362,6 +369,7 @@ def start(
         save_dir=save_dir,
         allow_origins=allow_origins,
         share=share,
+        wait_for_browser=wait_for_browser,
     )
     stop_event = threading.Event()
     thread = threading.Thread(

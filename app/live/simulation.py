@@ -15,6 +15,7 @@ from collections import deque
 
 from numpy.typing import NDArray
 
+from app.live.record import RunRecord
 from app.live.snapshot import RingBuffer
 from app.scenario.model import Scenario
 from dynamics.control import rolling_energy, total_energy
@@ -27,11 +28,24 @@ from surfaces.moving import MovingBarriers
 
 DT = LIVE_DT
 """The live integrator's step in seconds (RK4; within 1e-6 of a tight adaptive run)."""
-PLOT_COLUMNS = ("t", "x", "y", "theta", "q4", "tau_1", "tau_2", "E", "W")
-"""The history's columns: time, x, y, θ, the fourth coordinate (φ or ψ_R), both torques, the
-total energy V* + kinetic and the disk's rolling energy W (NaN for other vehicles)."""
+ENERGIES = ("E", "W")
+"""After t, the state y = (q, q̇) and the torques, each record row ends with the total energy
+V* + kinetic and the disk's rolling energy W (NaN for other vehicles)."""
 STUCK_SPEED = 1e-3
 STUCK_TIME = 2.0
+GOAL_TOLERANCE = 0.05
+"""A vehicle within this distance of its goal (in its last phase) has reached it."""
+SPIN_TIME = 5.0
+SPIN_TURNS = 2.0
+SPIN_DISTANCE = 2.0
+"""More than SPIN_TURNS whole turns of the heading in SPIN_TIME seconds while moving less than
+SPIN_DISTANCE metres is spinning in place."""
+
+
+def wrapped(angle: float) -> float:
+    """``angle`` wrapped to (−π, π]."""
+    w = math.remainder(angle, 2 * math.pi)
+    return math.pi if w == -math.pi else w
 
 
 def run_for(
@@ -48,11 +62,34 @@ def run_for(
 
 
 def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
-    """What in the scenario most likely made the integration blow up, in words."""
+    """What in the scenario most likely made the integration blow up, in words.
+
+    The heading obeys J θ̈ = −a θ̇ + τ*(θ): RK4 at the live step dt is unstable once a·dt/J or
+    √(K/J)·dt passes about 2.8 (K the heading's stiffness, K* or K_θ), so those come first.
+    """
     causes = []
     v = scenario.vehicle
     spin = getattr(v, "J_spin", getattr(v, "I_body", 1.0))
-    for g in (p.gains for p in strategy.phases):
+    name = "J_spin" if hasattr(v, "J_spin") else "I_body"
+    for p in strategy.phases:
+        g = p.gains
+        damping = max(g.a, getattr(p.heading, "b", 0.0))
+        stiffness = max(abs(g.K_star), getattr(p.heading, "K_theta", 0.0))
+        if damping * DT / spin > 2.5:
+            causes.append(
+                f"the heading's time constant {name}/a = {spin / damping:.2g} s is shorter than "
+                f"the step {DT:g} s ({name} = {spin:g} is small for a = {damping:g})"
+            )
+        elif math.sqrt(stiffness / spin) * DT > 2.5:
+            causes.append(
+                f"the heading's period 2π√({name}/K) = "
+                f"{2 * math.pi * math.sqrt(spin / stiffness):.2g} s is too short for the step "
+                f"{DT:g} s ({name} = {spin:g}, K = {stiffness:g})"
+            )
+        if causes:
+            break
+    for p in strategy.phases if not causes else ():
+        g = p.gains
         if abs(g.K_star) / max(spin, 1e-12) > 1e4:
             causes.append(f"K* = {g.K_star:g} is large for the spin inertia {spin:g}")
         if g.a / max(spin, 1e-12) > 1e4:
@@ -61,20 +98,26 @@ def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
         if abs(o.alpha) / o.beta > 1e3:
             causes.append(f"an obstacle with alpha = {o.alpha:g}, beta = {o.beta:g} is very steep")
             break
-    return "; ".join(causes) or "a gain or a surface too steep for the step"
+    return "; ".join(dict.fromkeys(causes)) or "a gain or a surface too steep for the step"
 
 
 class Simulation:
     """One run of a scenario: stepped, recorded, paced against the wall clock."""
 
-    def __init__(self, *, trail_length: int = 600, history_length: int = 1200):
+    def __init__(self, *, trail_length: int = 600, record_capacity: int = 50_000):
         """Empty until :meth:`start` gives it a scenario."""
         self.trail = RingBuffer(2, trail_length)
-        self.history = RingBuffer(len(PLOT_COLUMNS), history_length)
+        self.record_capacity = record_capacity
+        self.run_record: RunRecord = RunRecord(1, record_capacity)
+        """The whole run: rows of :meth:`columns`."""
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
         self._still_since: float | None = None
         self.stuck = False
+        self.reached: tuple[float, float] | None = None
+        """(t, distance) when the vehicle first came within GOAL_TOLERANCE of its goal."""
+        self._spin_window: deque = deque()
+        self.spinning = False
         self.scenario: Scenario
         self.stepper: Stepper
         self.fleet: Fleet | None = None
@@ -102,11 +145,29 @@ class Simulation:
         self.scenario = scenario
         self.clear()
 
+    def columns(self) -> list[str]:
+        """The record's columns: t, the coordinates, their rates, the torques, E, W."""
+        v = self.scenario.vehicle
+        names = list(v.coordinates)
+        return ["t", *names, *(f"{c}dot" for c in names), *v.torques, *ENERGIES]
+
+    def csv(self) -> str:
+        """The run so far with the columns of ``virtual-surfaces simulate``."""
+        header = self.columns()[: -len(ENERGIES)]
+        return self.run_record.csv(header, slice(0, len(header)))
+
     def clear(self) -> None:
         self.trail.clear()
-        self.history.clear()
+        width = len(self.columns())
+        if self.run_record.width != width:
+            self.run_record = RunRecord(width, self.record_capacity)
+        self.run_record.clear()
         self._carry = 0.0
         self._speed_window.clear()
+        self.reached = None
+        self._spin_window.clear()
+        self.spinning = False
+        self._still_since, self.stuck = None, False
 
     # -- stepping ------------------------------------------------------------------------------
     @property
@@ -132,6 +193,7 @@ class Simulation:
                 if self.stepper.phase != phase:
                     t, name = self.stepper.switches[-1]
                     message = f"switched to {name} at t = {t:.3f} s"
+                    self.run_record.mark(t, name)
                     phase = self.stepper.phase
         except BlowUpError as exc:
             cause = likely_cause(self.scenario, self.stepper.strategy)
@@ -141,14 +203,20 @@ class Simulation:
             ) from exc
         return done, message
 
-    def advance(self, wall_dt: float, speed: float, budget: float = 0.02) -> str | None:
-        """Advance by wall_dt × speed of simulated time (at most ``budget`` s of compute).
+    def advance(
+        self, wall_dt: float, speed: float, budget: float = 0.02, until: float = math.inf
+    ) -> str | None:
+        """Advance by wall_dt × speed of simulated time (at most ``budget`` s of compute), never
+        past ``until``.
 
-        Behind the clock, the backlog is dropped, not piled up. Returns a message (a switch, or
-        a stuck vehicle) or None; raises :class:`BlowUp`.
+        Behind the clock, the backlog is dropped, not piled up. Returns a message (a switch, the
+        goal reached, or a stuck vehicle) or None; raises :class:`BlowUp`.
         """
         self._carry += wall_dt * speed
         n = int(self._carry / DT)
+        left = until - self.stepper.t
+        if left < n * DT:
+            n = max(0, round(left / DT))
         t0 = time.perf_counter()
         done, message = 0, None
         try:
@@ -160,7 +228,66 @@ class Simulation:
             self._carry = 0.0 if done < n else self._carry - done * DT
             self._speed_window.append((wall_dt, done * DT))
             self.record()
-        return self.check_stuck() or message
+        return self.check_goal() or self.check_stuck() or message
+
+    @property
+    def distance_to_goal(self) -> float | None:
+        goal = self.scenario.goal()
+        if goal is None:
+            return None
+        y = self.stepper.y
+        return math.hypot(y[0] - goal[0], y[1] - goal[1])
+
+    def check_goal(self) -> str | None:
+        """A message the first time the vehicle is within GOAL_TOLERANCE of its goal."""
+        st = self.stepper
+        d = self.distance_to_goal
+        if self.reached is not None or d is None or d >= GOAL_TOLERANCE:
+            return None
+        if st.phase != len(st.strategy.phases) - 1:
+            return None
+        self.reached = (st.t, d)
+        return f"reached the goal at t = {st.t:.1f} s, error {d:.3f}"
+
+    def check_spin(self) -> str | None:
+        """A warning while the vehicle spins in place: over the last SPIN_TIME seconds its
+        heading turned more than SPIN_TURNS whole turns while it moved less than SPIN_DISTANCE."""
+        st = self.stepper
+        w = self._spin_window
+        if len(w) < 2 or w[-1][0] - w[0][0] < 0.9 * SPIN_TIME:
+            return None
+        _, th0, x0, y0 = w[0]
+        _, th1, x1, y1 = w[-1]
+        turns = abs(th1 - th0) / (2 * math.pi)
+        moved = math.hypot(x1 - x0, y1 - y0)
+        if turns < SPIN_TURNS or moved > SPIN_DISTANCE:
+            self.spinning = False
+            return None
+        self.spinning = True
+        gains = st.strategy.phases[st.phase].gains
+        v = self.scenario.vehicle
+        spin = getattr(v, "J_spin", getattr(v, "I_body", 1.0))
+        return (
+            f"spinning in place: {turns:.0f} turns in the last {SPIN_TIME:g} s while moving "
+            f"{moved:.2f} m; K* = {gains.K_star:g} is strong against a = {gains.a:g} and the spin "
+            f"inertia {spin:g}: lower K* or raise a"
+        )
+
+    def end_message(self, caveat: str = "") -> str:
+        """What happened, in one line, at the end of the run."""
+        st = self.stepper
+        head = f"ended at t = {st.t:.1f} s"
+        d = self.distance_to_goal
+        if d is None:
+            text = f"{head} at ({st.y[0]:.2f}, {st.y[1]:.2f}) (no goal)"
+        elif self.reached is not None:
+            t_r, e = self.reached
+            text = (
+                f"{head}: reached the goal at t = {t_r:.1f} s (error {e:.3f}), now {d:.3f} from it"
+            )
+        else:
+            text = f"{head}, {d:.2f} from the goal (never within {GOAL_TOLERANCE:g})"
+        return f"{text}. {caveat}" if caveat else text
 
     def actual_speed(self) -> float:
         w = sum(a for a, _ in self._speed_window)
@@ -171,12 +298,16 @@ class Simulation:
 
     # -- records -------------------------------------------------------------------------------
     def record(self) -> None:
-        """Append the state now to the trail and the history."""
+        """Append the state now to the trail and (when due) to the record."""
         st = self.stepper
         vehicle = self.scenario.vehicle
         n = vehicle.n
         q, qd = st.y[:n], st.y[n:]
         self.trail.append(q[:2])
+        w = self._spin_window
+        w.append((st.t, float(q[2]), float(q[0]), float(q[1])))
+        while w[-1][0] - w[0][0] > SPIN_TIME:
+            w.popleft()
         surface = st.controller.surface
         tau = st.torques()
         E = float(total_energy(vehicle, surface, q, qd))
@@ -184,7 +315,7 @@ class Simulation:
             W = float(rolling_energy(vehicle, surface, q, qd))
         else:
             W = float("nan")
-        self.history.append([st.t, q[0], q[1], q[2], q[3], tau[0], tau[1], E, W])
+        self.run_record.append([st.t, *st.y, *tau, E, W])
 
     def check_stuck(self) -> str | None:
         """A message once the vehicle has stopped away from its goal (a minimum or saddle)."""

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from app.experiments.basins import BasinMap
+from app.live.display import HeightShape
 from surfaces import Grid
 from surfaces.heightfield import bilinear
 
@@ -75,10 +77,6 @@ class RingBuffer:
         return np.concatenate([self.data[self.head :], self.data[: self.head]])
 
 
-MAX_HEIGHT = 1e6
-"""The highest (and lowest) point drawn, in scene units."""
-
-
 @dataclass(frozen=True)
 class MeshSource:
     """What the surface mesh is built from, copied out under the state's lock."""
@@ -86,21 +84,19 @@ class MeshSource:
     grid: Grid
     V: NDArray
     gradient: tuple[NDArray, NDArray]
-    z_scale: float
-    v_ref: float
-    v_range: tuple[float, float]
+    shape: HeightShape
     basin: BasinMap | None
     version: int
     """The state's surface version this is of."""
 
+    @functools.cached_property
+    def Z(self) -> NDArray:
+        """The mesh's heights on the grid."""
+        return self.shape.z(self.V)
+
     def height(self, x, y) -> NDArray:
         """The mesh's height at (x, y): what a marker or a vehicle drawn on it sits on."""
-        return self.clip(self.z_scale * (bilinear(self.grid, self.V, x, y) - self.v_ref))
-
-    @staticmethod
-    def clip(z):
-        """Heights the scene can hold (float32): a barrier's near-infinite V* stays finite."""
-        return np.clip(np.nan_to_num(z, nan=0.0), -MAX_HEIGHT, MAX_HEIGHT)
+        return bilinear(self.grid, self.Z, x, y)
 
 
 @dataclass(frozen=True)
@@ -114,3 +110,7 @@ class Marks:
     pose: tuple[float, float, float] | None
     """(x_f, y_f, θ_f) of a strategy with a goal pose (the gizmo), else None."""
     switch_points: tuple[tuple[float, float], ...]
+    paths: tuple[NDArray, ...] = ()
+    """Centre lines of the paths on the surface now, polylines (K, 2)."""
+    rings: tuple[tuple[float, float, float], ...] = ()
+    """(x, y, R) of every keep-out disk."""

@@ -14,17 +14,17 @@ values and swapping in the new scenario under the one lock; split, the lock woul
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 import threading
 from dataclasses import fields, replace
 from typing import Any
 
 from app.experiments.basins import BasinError, BasinMap
-from app.live.display import Display
+from app.live.display import Display, centre_lines
 from app.live.jobs import BasinJob
 from app.live.simulation import BlowUp, Simulation
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
+from app.scenario import guide
 from app.scenario.fields import (
     FIELDS,
     MAX_TERMS,
@@ -70,17 +70,26 @@ def check(owner: str, name: str, value: Any, label: str | None = None) -> Any:
     return field(owner, name).parse(value, label or name, EditError)
 
 
+MAX_UNDO = 50
+"""Edits that undo can take back."""
+
+
 class AppState:
     """The scenario being edited and the simulation running on it."""
 
     def __init__(self, scenario: Scenario, *, resolution: int = 128, trail_length: int = 600):
         self.lock = threading.RLock()
         self.display = Display(resolution)
-        self._ids = itertools.count(1)
-        self.default_alpha = 6.0
+        self._next_id = 1
+        self.default_alpha = 10.0
         self.default_beta = 1.0
         self.speed = 1.0
         self.playing = True
+        self.loop = False
+        """At the scenario's duration, start again (for lectures) instead of stopping."""
+        self.ended = False
+        self.waiting = False
+        """Paused until the first browser connects (then t = 0 and it plays)."""
         self.status = ""
         self.structure_version = 0  # terms added/removed, scenario or strategy replaced
         self.obstacle_version = 0  # obstacle set or parameters changed
@@ -90,6 +99,8 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self.basin_job: BasinJob | None = None
+        self._undo: list[tuple[Scenario, tuple[int, ...], str]] = []
+        self._redo: list[tuple[Scenario, tuple[int, ...], str]] = []
         self.warnings: dict[str, str] = {}
         """Problems that stay in the status line until they are over (e.g. autosave failing)."""
         self.sim = Simulation(trail_length=trail_length)
@@ -119,10 +130,20 @@ class AppState:
         """Points the trail holds (a fixed window)."""
         return self.sim.trail.size
 
-    def history(self):
-        """The plotted history, rows of :data:`app.live.simulation.PLOT_COLUMNS` (a copy)."""
+    def history(self, n: int = 2000):
+        """The run so far, at most about ``n`` rows spread over all of it (a copy): columns
+        :meth:`columns`; and the (t, what) marks of phase switches and edits."""
         with self.lock:
-            return self.sim.history.rows()
+            return self.sim.run_record.decimated(n), list(self.sim.run_record.marks)
+
+    def columns(self) -> list[str]:
+        with self.lock:
+            return self.sim.columns()
+
+    def csv(self) -> str:
+        """The run so far as CSV, with the columns of ``virtual-surfaces simulate``."""
+        with self.lock:
+            return self.sim.csv()
 
     def hit_point(self, origin, direction):
         """Where a ray meets the displayed surface (x, y, z), or None."""
@@ -130,20 +151,11 @@ class AppState:
             return self.display.hit_point(origin, direction)
 
     def mesh_source(self) -> MeshSource:
-        """The height field and its display scale now (new arrays: safe after the lock)."""
+        """The height field and its display shape now (new arrays: safe after the lock)."""
         with self.lock:
             d = self.display
             hf = d.heightfield
-            return MeshSource(
-                d.grid,
-                hf.V,
-                hf.gradient,
-                d.z_scale,
-                d.v_ref,
-                d.v_range,
-                self.basin,
-                self.surface_version,
-            )
+            return MeshSource(d.grid, hf.V, hf.gradient, d.shape, self.basin, self.surface_version)
 
     def marks(self) -> Marks:
         """Where the obstacles, the goal, the start, the goal pose and the switches are."""
@@ -159,6 +171,8 @@ class AppState:
                 start=s.start_xy,
                 pose=pose,
                 switch_points=tuple(map(tuple, self.stepper.switch_points)),
+                paths=tuple(centre_lines(self.display_surface().terms, self.display.grid)),
+                rings=tuple((t.x_o, t.y_o, t.radius) for t in s.terms if t.kind == "barrier"),
             )
 
     def display_surface(self) -> Surface:
@@ -179,11 +193,16 @@ class AppState:
                 raise EditError(
                     f"{scenario.name}: {len(scenario.terms)} terms; at most {MAX_TERMS} allowed"
                 )
+            before = getattr(self.sim, "scenario", None), getattr(self, "term_ids", ())
             try:
                 self.sim.start(scenario)
             except ValueError as exc:
                 raise EditError(f"{scenario.name}: {exc}") from None
-            self.term_ids = tuple(next(self._ids) for _ in scenario.terms)
+            if before[0] is not None:
+                self._remember(before[0], before[1], f"load {scenario.name}")
+            self._next_id = 1  # ids count from 1 in every scenario
+            self.term_ids = tuple(self._new_id() for _ in scenario.terms)
+            self.ended = False
             self._fit()
             self.status = f"loaded {scenario.name}"
             self.structure_version += 1
@@ -196,6 +215,12 @@ class AppState:
 
     def _sync_display(self) -> None:
         if self.display.sync(self.display_surface()):
+            self.surface_version += 1
+
+    def set_height_mode(self, mode: str) -> None:
+        """How V* becomes the mesh's height: compress, clip or linear (HEIGHT_MODES)."""
+        with self.lock:
+            self.display.mode = check("run", "height_mode", mode, "height")
             self.surface_version += 1
 
     def set_exaggeration(self, value) -> None:
@@ -220,6 +245,7 @@ class AppState:
     def reset(self) -> None:
         """Back to the scenario's start state (keeps every edit)."""
         with self.lock:
+            self.ended = False
             self.sim.start(self.scenario)
             self._sync_display()
             self.status = "reset to the start"
@@ -232,8 +258,13 @@ class AppState:
         structure=False,
         obstacles=False,
         restart=False,
+        what: str | None = "edit",
     ) -> None:
-        """Swap in an edited scenario; the running motion continues on the new surface."""
+        """Swap in an edited scenario; the running motion continues on the new surface.
+
+        The scenario it replaces goes on the undo stack (an undo or redo passes ``what=None``).
+        """
+        previous, previous_ids = self.scenario, self.term_ids
         try:
             check_cost(scenario.terms, scenario.others)  # the caps and checks a file has
             check_start(scenario.start, scenario.terms)
@@ -250,12 +281,63 @@ class AppState:
             raise EditError(str(exc)) from None
         if ids is not None:
             self.term_ids = ids
+        if what is not None:
+            self._remember(previous, previous_ids, what)
+        self.sim.run_record.mark(self.sim.stepper.t, what or "undo")
         self.edit_version += 1
         self._sync_display()
         if obstacles:
             self.obstacle_version += 1
         if structure:
             self.structure_version += 1
+
+    def _new_id(self) -> int:
+        self._next_id += 1
+        return self._next_id - 1
+
+    # -- undo and redo -----------------------------------------------------------------------------
+    def _remember(self, scenario: Scenario, ids: tuple[int, ...], what: str) -> None:
+        self._undo.append((scenario, ids, what))
+        del self._undo[:-MAX_UNDO]
+        self._redo.clear()
+
+    @property
+    def can_undo(self) -> int:
+        return len(self._undo)
+
+    @property
+    def can_redo(self) -> int:
+        return len(self._redo)
+
+    def undo(self) -> None:
+        """Put back the scenario as it was before the last edit (up to MAX_UNDO edits)."""
+        with self.lock:
+            if not self._undo:
+                raise EditError("undo: nothing to undo")
+            self._step_history(self._undo, self._redo, "undid")
+
+    def redo(self) -> None:
+        """Make again the last edit undone."""
+        with self.lock:
+            if not self._redo:
+                raise EditError("redo: nothing to redo")
+            self._step_history(self._redo, self._undo, "redid")
+
+    def _step_history(self, source: list, target: list, verb: str) -> None:
+        scenario, ids, what = source[-1]
+        now = (self.scenario, self.term_ids, what)
+        restart = (
+            scenario.vehicle_kind != self.scenario.vehicle_kind
+            or scenario.strategy.kind != self.scenario.strategy.kind
+            or scenario.name != self.scenario.name
+        )
+        self._apply(scenario, ids, structure=True, obstacles=True, restart=restart, what=None)
+        self._next_id = max(self._next_id, max(ids, default=0) + 1)
+        source.pop()
+        target.append(now)
+        if scenario.name != now[0].name:
+            self._fit()
+        self.status = f"{verb} {what}"
 
     # -- vehicle, gains, strategy, start -----------------------------------------------------------
     def set_vehicle_kind(self, kind: str) -> None:
@@ -356,7 +438,7 @@ class AppState:
                 for i, t in self.terms()
                 if t.kind not in ("curve", "curve_drive", "path", "drive")
             ]
-            ids = (*(i for i, _ in keep), next(self._ids), next(self._ids))
+            ids = (*(i for i, _ in keep), self._new_id(), self._new_id())
             self._apply(
                 self.scenario.with_terms((*(t for _, t in keep), *new)), ids, structure=True
             )
@@ -391,7 +473,7 @@ class AppState:
             if len(self.term_ids) >= MAX_TERMS:
                 raise EditError(f"surface: {MAX_TERMS} terms already; at most {MAX_TERMS}")
             term = self._validated(self._default_term(kind), params)
-            new_id = next(self._ids)
+            new_id = self._new_id()
             self._apply(
                 self.scenario.with_terms((*self.scenario.terms, term)),
                 (*self.term_ids, new_id),
@@ -540,10 +622,47 @@ class AppState:
 
     # -- running -------------------------------------------------------------------------------
     def set_playing(self, playing: bool) -> None:
+        """Play or pause; play after the run ended starts it again from the start."""
         with self.lock:
+            if playing and self.ended:
+                self.reset()
             self.playing = bool(playing)
+            self.waiting = False
             if playing:
                 self.sim.reset_clock()
+
+    def set_loop(self, loop: bool) -> None:
+        with self.lock:
+            self.loop = check("run", "loop", loop)
+
+    def wait_for_viewer(self) -> None:
+        """Hold the run at t = 0 until :meth:`viewer_connected` (the first browser)."""
+        with self.lock:
+            self.playing, self.waiting = False, True
+            self.status = "waiting for a browser: the run starts when the first one connects"
+
+    def viewer_connected(self) -> None:
+        """A browser connected: the first one starts the run from t = 0."""
+        with self.lock:
+            if not self.waiting:
+                return
+            self.waiting = False
+            self.sim.start(self.scenario)
+            self._sync_display()
+            self.playing = True
+            self.status = f"{self.scenario.name}: started at t = 0 when this page connected"
+
+    def _end(self) -> None:
+        """At the duration: loop, or pause and say what happened."""
+        caveat = guide.caveat(self.scenario.name)
+        if self.loop:
+            said = self.sim.end_message()
+            self.sim.start(self.scenario)
+            self._sync_display()
+            self.status = f"looped ({said})"
+            return
+        self.playing, self.ended = False, True
+        self.status = self.sim.end_message(caveat)
 
     def set_speed(self, speed) -> None:
         with self.lock:
@@ -560,8 +679,13 @@ class AppState:
     def advance(self, wall_dt: float, budget: float = 0.02) -> None:
         """Advance by wall_dt × speed of simulated time (at most ``budget`` s of compute)."""
         with self.lock:
-            if self.playing:
-                self._guarded(lambda: self.sim.advance(wall_dt, self.speed, budget))
+            if not self.playing:
+                return
+            until = self.scenario.duration
+            self._guarded(lambda: self.sim.advance(wall_dt, self.speed, budget, until))
+            self.warn("spin", self.sim.check_spin())
+            if self.playing and self.sim.stepper.t >= until - 1e-9:
+                self._end()
 
     def _guarded(self, run) -> None:
         """Run steps; say what happened; on a blow-up pause with its message."""

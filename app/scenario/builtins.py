@@ -92,19 +92,22 @@ BUILTINS: dict[str, Scenario] = {
 }
 
 
+CALM = 0.2
+"""The app's built-ins let τ* go where |∇V*| < ~0.2 (Gains.fade): at the goal they stop turning."""
+
 DEMO_PATH = ((-14.0, 0.0), (-4.0, 2.0), (6.0, -2.0), (16.0, 0.0))
 
 DEMO = Scenario(
     "demo",
     "Follow a curved path to the goal at its end, around three bumps that sit in the way "
-    "(alpha = 8, beta = 1.5: steepest slope 2.8 > the drive's 1)",
+    "(alpha = 8, beta = 1.5: steepest slope 2.8 > the drive's 1 and the goal's pull of 1)",
     RollingDisk(),
     (("x", -14.0), ("y", 3.0), ("theta", 0.0), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
-    DescentSpec(Gains(K_star=6.0, a=2.0)),
+    DescentSpec(Gains(K_star=6.0, a=2.0, fade=CALM)),
     (
         CurveTrough(DEMO_PATH),
         CurveDrive(DEMO_PATH, c=1.0),
-        GoalBowl(16.0, 0.0, weight=0.2),
+        GoalBowl(16.0, 0.0, weight=0.2, max_slope=1.5),
         GaussianObstacle(-8.0, 1.6, alpha=8.0, beta=1.5),
         GaussianObstacle(1.0, -0.4, alpha=8.0, beta=1.5),
         GaussianObstacle(10.0, -1.9, alpha=8.0, beta=1.5),
@@ -203,7 +206,7 @@ def _crossing() -> Scenario:
         "barriers (radius 2.5), and a mover going to and fro between them",
         RollingDisk(),
         (("x", x), ("y", y), ("theta", th), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
-        DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm")),
+        DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm", fade=CALM)),
         (GoalBowl(x_f, y_f, 1.0, 2.0),),
         120.0,
         others,

@@ -217,6 +217,15 @@ FIELDS: dict[str, Field] = {
         widget="dropdown",
         choices=SATURATIONS,
     ),
+    "fade": Field(
+        "fade",
+        0.0,
+        10.0,
+        "",
+        "tau* (6.4.2) lets go where |grad V*| is below about this, so the heading stops "
+        "turning at the goal (0 = the report's law as stated)",
+        step=0.01,
+    ),
     # -- strategies' goal poses and parameters --
     "x_f": Field("goal x_f", -XY, XY, "m", "goal x"),
     "y_f": Field("goal y_f", -XY, XY, "m", "goal y"),
@@ -261,6 +270,13 @@ FIELDS: dict[str, Field] = {
     "waypoints": Field(
         "waypoints", -XY, XY, "m", "points the curve passes through", widget="points"
     ),
+    "ease": Field(
+        "ease",
+        0.0,
+        100.0,
+        "m",
+        "the drive eases off to 0 over this arc length before an open path's end",
+    ),
     "closed": Field("closed loop", hint="join the last point to the first", widget="checkbox"),
     # -- more vehicles and movers --
     "others.x": Field("x", -XY, XY, "m", "start x"),
@@ -290,6 +306,16 @@ FIELDS: dict[str, Field] = {
     # -- run and view (the app) --
     "speed": Field(
         "Speed (x real time)", 0.1, 10.0, "", "simulated seconds per second", "slider", 0.1
+    ),
+    "height_mode": Field(
+        "Height",
+        hint="compress: V* as it is near the start, goal, path and obstacles, and asinh-"
+        "compressed beyond (tall walls stay in view); clip: flat beyond; linear: V* as it is",
+        widget="dropdown",
+        choices=("compress", "clip", "linear"),
+    ),
+    "loop": Field(
+        "Loop", hint="at the scenario's duration, start again (for lectures)", widget="checkbox"
     ),
     "exaggeration": Field(
         "Vertical exaggeration", 0.05, 5.0, "", "height scale of the mesh", "slider", 0.05

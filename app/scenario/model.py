@@ -377,13 +377,18 @@ class Scenario:
         return out
 
     def goal(self) -> Goal | None:
-        """The point the surface is designed to reach, when there is one."""
+        """The point the surface is designed to reach, when there is one: the strategy's goal,
+        a goal bowl's centre, or the end of an open path with a drive along it (the drive eases
+        off there and the trough holds the vehicle at the end)."""
         goal = self.strategy.goal
         if goal is not None:
             return goal
         for t in self.terms:
             if t.kind == "goal":
                 return (t.x_f, t.y_f)
+        for t in self.terms:
+            if t.kind == "curve_drive" and not t.closed and t.c > 0:
+                return t.waypoints[-1]
         return None
 
     def with_terms(self, terms) -> Scenario:

@@ -3,6 +3,7 @@ the goal-pose gizmo (drag to move the goal, turn about z to set θ_f)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 
@@ -14,6 +15,36 @@ from app.viewer.vehicle_model import yaw
 
 OBSTACLE = (220, 30, 30)
 SELECTED = (255, 160, 0)
+GOAL = (250, 200, 20)
+START = (40, 110, 220)
+SWITCH = (255, 140, 0)
+DRAWN = (20, 200, 255)
+PATH = (20, 20, 20)
+RING = (200, 40, 140)
+TRAIL = (230, 80, 30)
+FORCE = (200, 30, 200)
+HEADING = (30, 120, 250)
+
+
+def _hex(c) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*c)
+
+
+LEGEND = (
+    ("●", _hex(START), "start (click mode 'set start' moves it)"),
+    ("●", _hex(GOAL), "goal (click mode 'set goal' moves it)"),
+    ("●", _hex(OBSTACLE), "Gaussian obstacle; orange when selected"),
+    ("◆", _hex(SWITCH), "where a phase switched (Orient-Settle, Park)"),
+    ("✥", _hex(GOAL), "goal pose: drag the gizmo, turn its ring to set θ_f"),
+    ("━", _hex(PATH), "a path's centre line (the trough's minimum)"),
+    ("●", _hex(DRAWN), "points of a path being drawn, joined"),
+    ("◯", _hex(RING), "keep-out disk: V* grows without bound at its radius"),
+    ("━", _hex(TRAIL), "trail of the vehicle"),
+    ("➜", _hex(FORCE), "virtual force −∇V* at the vehicle"),
+    ("➜", _hex(HEADING), "heading θ of the vehicle"),
+    ("━", "#19192a", "contours of V* at round levels"),
+)
+"""Every marker the scene draws: (symbol, colour, what it is), for the Run tab's legend."""
 
 
 def points(scene, name: str, colour, size: float, shape: str, visible: bool = True):
@@ -29,6 +60,33 @@ def points(scene, name: str, colour, size: float, shape: str, visible: bool = Tr
     )
 
 
+def segments(scene, name: str, colour, thickness: float):
+    """An (updatable, first hidden) set of line segments in one colour, ``thickness`` px wide."""
+    return scene.add_line_segments(
+        name,
+        np.zeros((1, 2, 3), np.float32),
+        colour,
+        thickness=thickness,
+        thickness_units="screen",
+        visible=False,
+    )
+
+
+def on_mesh(polylines, heights, lift: float) -> np.ndarray:
+    """Segments (N, 2, 3) of polylines (K, 2) laid on the mesh ``lift`` above it."""
+    out = []
+    for P in polylines:
+        P = np.asarray(P, dtype=float)
+        Q = np.column_stack([P, heights(P[:, 0], P[:, 1]) + lift])
+        out.append(np.stack([Q[:-1], Q[1:]], axis=1))
+    return np.concatenate(out).astype(np.float32) if out else np.zeros((1, 2, 3), np.float32)
+
+
+def circle(x: float, y: float, r: float, n: int = 64) -> np.ndarray:
+    a = np.linspace(0, 2 * math.pi, n + 1)
+    return np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
+
+
 class Markers:
     """The marker nodes of the scene, drawn from :class:`Marks` on the mesh's heights.
 
@@ -38,11 +96,14 @@ class Markers:
 
     def __init__(self, scene, on_goal_drag: Callable):
         s = scene
-        self.goal = s.add_icosphere("/goal", radius=0.35, color=(250, 200, 20))
+        self.goal = s.add_icosphere("/goal", radius=0.35, color=GOAL)
         self.obstacles = points(s, "/obstacles", OBSTACLE, 0.3, "circle")
-        self.start = s.add_icosphere("/start", radius=0.2, color=(40, 110, 220))
-        self.switches = points(s, "/switches", (255, 140, 0), 0.45, "diamond", visible=False)
-        self.drawn = points(s, "/drawn", (20, 200, 255), 0.35, "circle", visible=False)
+        self.start = s.add_icosphere("/start", radius=0.2, color=START)
+        self.switches = points(s, "/switches", SWITCH, 0.45, "diamond", visible=False)
+        self.drawn = points(s, "/drawn", DRAWN, 0.35, "circle", visible=False)
+        self.drawn_line = segments(s, "/drawn_line", DRAWN, 3.0)
+        self.paths = segments(s, "/paths", PATH, 2.5)
+        self.rings = segments(s, "/rings", RING, 3.0)
         self.goal_pose = s.add_transform_controls(
             "/goal_pose", scale=2.5, disable_sliders=True, visible=False
         )
@@ -86,6 +147,16 @@ class Markers:
             z = src.height(P[:, 0], P[:, 1]) + 0.4
             self.switches.points = np.column_stack([P, z]).astype(np.float32)
         self.switches.visible = bool(m.switch_points)
+        g = src.grid
+        lift = 0.006 * max(g.x_max - g.x_min, g.y_max - g.y_min)
+        if m.paths:
+            self.paths.points = on_mesh(m.paths, src.height, lift)
+        self.paths.visible = bool(m.paths)
+        if m.rings:
+            # drawn at the rim's height seen from outside (inside, V* is unbounded)
+            rims = [circle(x, y, r * 1.02) for x, y, r in m.rings]
+            self.rings.points = on_mesh(rims, src.height, lift)
+        self.rings.visible = bool(m.rings)
 
     def draw_waypoints(self, points: list[tuple[float, float]], heights) -> None:
         """The waypoints of a path being drawn (click mode 'draw path')."""
@@ -93,7 +164,13 @@ class Markers:
             P = np.array(points)
             z = heights(P[:, 0], P[:, 1]) + 0.3
             self.drawn.points = np.column_stack([P, z]).astype(np.float32)
+        if len(points) >= 2:  # the polyline as drawn so far (finishing makes it smooth)
+            dense = np.concatenate(
+                [np.linspace(a, b, 12, endpoint=False) for a, b in itertools.pairwise(P)] + [P[-1:]]
+            )
+            self.drawn_line.points = on_mesh([dense], heights, 0.25)
         self.drawn.visible = bool(points)
+        self.drawn_line.visible = len(points) >= 2
 
     def pose(self) -> tuple[float, float, float]:
         """(x, y, θ) of the gizmo: its position and where its x axis points on the plane."""

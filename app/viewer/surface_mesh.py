@@ -1,7 +1,8 @@
 """The surface V* as a shaded, colour-mapped mesh (a lean GLB), and the ground grid under it.
 
-The mesh is z = z_scale (V − v_ref) on the display grid, with normals from the analytic
-gradient, coloured by V* through a colour map, or by a basin map's outcome once there is one.
+The mesh is z = h(V*) on the display grid (h the display's :class:`HeightShape`), with normals
+from the analytic gradient, coloured by V* over the same range through a colour map (or by a
+basin map's outcome once there is one), with contour lines of V* at round levels.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import functools
 import math
 from typing import Any
 
+import contourpy
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import RegularGridInterpolator
@@ -18,6 +20,7 @@ from app.live.snapshot import MeshSource
 from app.viewer.glb import mesh_glb, srgb_to_linear
 from surfaces import Grid
 from surfaces.colormap import colormap, lut, lut_index
+from surfaces.heightfield import bilinear
 
 COLOUR_MODES = ("V*", "basin: final distance", "basin: time to reach")
 """What the surface's colours show (the basin modes after a basin map is computed)."""
@@ -50,13 +53,30 @@ def face_bytes(nx: int, ny: int) -> bytes:
     )
 
 
+REACHED = (40, 170, 90)
+"""The colour of starts that ended within the tolerance (the distance map)."""
+
+
+def basin_scale(basin, mode: str) -> tuple[float, float, str]:
+    """(lo, hi, colour map) of a basin map's colours: log10 of the final distance from the
+    tolerance up to the largest (reached starts drawn in REACHED), or the time to reach from
+    the 2nd to the 98th percentile of the reached starts' times (so its spread shows)."""
+    if mode == COLOUR_MODES[1]:
+        lo = math.log10(basin.tol)
+        d_max = float(np.max(basin.distance[0]))
+        return lo, max(math.log10(max(d_max, 1e-12)), lo + 1.0), "magma"
+    times = basin.time[0][basin.reached[0]]
+    if times.size == 0:
+        return 0.0, basin.t_end, "viridis"
+    lo, hi = (float(v) for v in np.percentile(times, [2, 98]))
+    return lo, max(hi, lo + 1e-3), "viridis"
+
+
 def surface_colours(src: MeshSource, mode: str) -> NDArray:
     """Per-vertex linear colours (glTF's): V* through the colour map, or a basin map."""
     basin, g, V = src.basin, src.grid, src.V
     if mode == COLOUR_MODES[0] or basin is None:
-        lo, hi = src.v_range
-        t = (V - lo) * (1.0 / (hi - lo)) if hi > lo else np.zeros_like(V)
-        return linear_lut("viridis")[lut_index(t.ravel())]
+        return linear_lut("viridis")[lut_index(src.shape.colour(V).ravel())]
     X, Y = np.meshgrid(np.linspace(g.x_min, g.x_max, g.nx), np.linspace(g.y_min, g.y_max, g.ny))
     pts = np.column_stack([Y.ravel(), X.ravel()])
 
@@ -66,33 +86,110 @@ def surface_colours(src: MeshSource, mode: str) -> NDArray:
         )
         return f(pts)
 
+    lo, hi, cmap = basin_scale(basin, mode)
     if mode == COLOUR_MODES[1]:
-        d = np.log10(np.maximum(basin.distance[0], 1e-6))
-        lo_d = math.log10(basin.tol) - 1.0
-        hi_d = max(float(d.max()), lo_d + 1.0)
-        colors = colormap(np.clip((on_mesh(d, "linear") - lo_d) / (hi_d - lo_d), 0, 1))
+        d = np.log10(np.maximum(basin.distance[0], 1e-12))
+        colors = colormap(np.clip((on_mesh(d, "linear") - lo) / (hi - lo), 0, 1), cmap)
+        near = on_mesh(basin.distance[0], "linear") <= basin.tol
+        colors[near] = REACHED
     else:
         reached = on_mesh(basin.reached[0].astype(float), "nearest") > 0.5
-        t = np.where(basin.reached[0], basin.time[0], 0.0) / basin.t_end
-        colors = colormap(np.clip(on_mesh(t, "linear"), 0, 1), "coolwarm")
+        t = np.where(basin.reached[0], basin.time[0], hi)
+        colors = colormap(np.clip((on_mesh(t, "linear") - lo) / (hi - lo), 0, 1), cmap)
         colors[~reached] = (150, 150, 150)
     colors[on_mesh(basin.stuck[0].astype(float), "nearest") > 0.5] = (220, 30, 30)
     return srgb_to_linear(colors)
 
 
+MAX_LEVELS = 30
+
+
+def contour_levels(src: MeshSource, count: int = 16) -> NDArray:
+    """Round levels of V* across the range that matters (about ``count``), continued at the same
+    spacing for four more levels each way where the heights are compressed."""
+    from matplotlib.ticker import MaxNLocator
+
+    sh = src.shape
+    inner = MaxNLocator(count).tick_values(sh.v_lo, sh.v_hi)
+    step = float(inner[1] - inner[0]) if len(inner) > 1 else 1.0
+    finite = src.V[np.isfinite(src.V)]
+    v_min, v_max = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
+    levels = list(inner)
+    if sh.mode != "clip":
+        k = 1
+        while (
+            k <= 4
+            and len(levels) < MAX_LEVELS
+            and (inner[0] - k * step > v_min or inner[-1] + k * step < v_max)
+        ):
+            if inner[-1] + k * step < v_max:
+                levels.append(inner[-1] + k * step)
+            if inner[0] - k * step > v_min:
+                levels.append(inner[0] - k * step)
+            k += 1
+    out = np.array(sorted(levels))
+    return out[(out > v_min) & (out < v_max)]
+
+
+def contour_segments(src: MeshSource, levels: NDArray, lift: float) -> NDArray:
+    """Line segments (N, 2, 3) of the contours of V* at ``levels``, ``lift`` above the mesh."""
+    g = src.grid
+    V = np.where(np.isfinite(src.V), src.V, np.nan)
+    gen = contourpy.contour_generator(
+        np.linspace(g.x_min, g.x_max, g.nx), np.linspace(g.y_min, g.y_max, g.ny), V
+    )
+    out = []
+    for level, z in zip(levels, src.shape.z(levels) + lift, strict=True):
+        for line in gen.lines(float(level)):
+            line = np.asarray(line)
+            if len(line) < 2:
+                continue
+            P = np.column_stack([line, np.full(len(line), z)])
+            out.append(np.stack([P[:-1], P[1:]], axis=1))
+    if not out:
+        return np.zeros((1, 2, 3), np.float32)
+    return np.concatenate(out).astype(np.float32)
+
+
+def gradient_arrows(src: MeshSource, lift: float, per_side: int = 16) -> NDArray:
+    """Arrows of −∇V* on a coarse grid, on the mesh: length grows with the slope (capped)."""
+    g = src.grid
+    size = max(g.x_max - g.x_min, g.y_max - g.y_min)
+    xs = np.linspace(g.x_min, g.x_max, per_side + 2)[1:-1]
+    ys = np.linspace(g.y_min, g.y_max, per_side + 2)[1:-1]
+    X, Y = (a.ravel() for a in np.meshgrid(xs, ys))
+    gx, gy = bilinear(g, src.gradient[0], X, Y), bilinear(g, src.gradient[1], X, Y)
+    norm = np.hypot(gx, gy)
+    ok = np.isfinite(norm) & (norm > 1e-9)
+    X, Y, gx, gy, norm = X[ok], Y[ok], gx[ok], gy[ok], norm[ok]
+    cell = size / per_side
+    length = 0.8 * cell * np.minimum(norm / max(float(np.median(norm)), 1e-9), 1.0)
+    ux, uy = -gx / norm * length, -gy / norm * length
+    z = src.height(X, Y) + lift
+    z2 = src.height(X + ux, Y + uy) + lift
+    if len(X) == 0:
+        return np.zeros((1, 2, 3), np.float32)
+    return np.stack(
+        [np.column_stack([X, Y, z]), np.column_stack([X + ux, Y + uy, z2])], axis=1
+    ).astype(np.float32)
+
+
 def surface_glb(src: MeshSource, mode: str = COLOUR_MODES[0]) -> bytes:
     """GLB bytes of the surface mesh: vertices, analytic normals, colours, the cached faces."""
-    g, zs = src.grid, src.z_scale
+    g = src.grid
     gx, gy = src.gradient
     verts = vertex_template(g).copy()
-    z = src.clip(zs * (src.V - src.v_ref))
+    z = src.Z
     verts[..., 2] = z
-    # unit normals of z = zs V: (−zs V_x, −zs V_y, 1) / |…|
+    # unit normals of z = h(V): (−h' V_x, −h' V_y, 1) / |…|
+    zs = src.shape.slope(src.V)
+    with np.errstate(over="ignore", invalid="ignore"):
+        sx, sy = np.nan_to_num(zs * gx), np.nan_to_num(zs * gy)
+        k = 1.0 / np.sqrt(1.0 + sx * sx + sy * sy)
     normals = np.empty_like(verts)
-    k = 1.0 / np.sqrt(1.0 + (zs * zs) * (gx * gx + gy * gy))
     normals[..., 2] = k
-    normals[..., 0] = (-zs) * gx * k
-    normals[..., 1] = (-zs) * gy * k
+    normals[..., 0] = -sx * k
+    normals[..., 1] = -sy * k
     colors = surface_colours(src, mode)
     bounds = ([g.x_min, g.y_min, float(z.min())], [g.x_max, g.y_max, float(z.max())])
     return mesh_glb(
@@ -105,32 +202,67 @@ def surface_glb(src: MeshSource, mode: str = COLOUR_MODES[0]) -> bytes:
     )
 
 
+CONTOUR_COLOUR = (25, 25, 35)
+ARROW_COLOUR = (200, 30, 200)
+
+
 class SurfaceMesh:
-    """The mesh node and the ground grid under it, redrawn when the surface or colours change."""
+    """The mesh node, its contour lines, the −∇V* arrows and the ground grid under it, redrawn
+    when the surface or the colours change."""
 
     def __init__(self, scene, src: MeshSource, mode: str = COLOUR_MODES[0]):
         self.scene = scene
         self.mode = mode
+        self.show_contours = True
+        self.show_arrows = False
         self.handle = scene.add_glb("/surface", surface_glb(src, mode))
-        self.key: tuple[int, str] | None = (src.version, mode)
+        self.contours = scene.add_line_segments(
+            "/contours",
+            np.zeros((1, 2, 3), np.float32),
+            CONTOUR_COLOUR,
+            thickness=1.2,
+            thickness_units="screen",
+        )
+        self.arrows = scene.add_arrows(
+            "/gradient_arrows",
+            np.zeros((1, 2, 3), np.float32),
+            ARROW_COLOUR,
+            shaft_radius=0.03,
+            head_radius=0.09,
+            head_length=0.2,
+            visible=False,
+        )
+        self.levels: NDArray = np.zeros(0)
+        self.key: tuple | None = None
         self.ground: Any = None
         self._ground_key: tuple | None = None
-        self.place_ground(src)
+        self.redraw(src, mode)
 
     def redraw(self, src: MeshSource, mode: str) -> bool:
-        """Hand viser a new mesh if the surface or the colour mode changed; True if it did."""
-        key = (src.version, mode)
+        """Hand viser a new mesh if the surface, the colour mode or the overlays changed; True
+        if the mesh itself was sent."""
+        key = (src.version, mode, self.show_contours, self.show_arrows)
         if key == self.key:
             return False
-        self.handle.glb_data = surface_glb(src, mode)
+        if self.key is None or self.key[:2] != key[:2]:
+            self.handle.glb_data = surface_glb(src, mode)
         self.key, self.mode = key, mode
+        g = src.grid
+        lift = 0.004 * max(g.x_max - g.x_min, g.y_max - g.y_min)
+        if self.show_contours:
+            self.levels = contour_levels(src)
+            self.contours.points = contour_segments(src, self.levels, lift)
+        self.contours.visible = self.show_contours
+        if self.show_arrows:
+            self.arrows.points = gradient_arrows(src, 2 * lift)
+        self.arrows.visible = self.show_arrows
         self.place_ground(src)
         return True
 
     def place_ground(self, src: MeshSource) -> None:
         """A grid of 1 m cells just under the surface's lowest point."""
         g = src.grid
-        z0 = float(src.z_scale * (src.V.min() - src.v_ref)) - 0.05
+        z0 = float(src.Z.min()) - 0.05
         key = (g, round(z0, 6))
         if self.ground is not None and key == self._ground_key:
             return  # the same ground: nothing to send

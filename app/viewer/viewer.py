@@ -9,6 +9,7 @@ the loop: advance the simulation, render, sleep to the frame period.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from pathlib import Path
@@ -16,10 +17,12 @@ from pathlib import Path
 import numpy as np
 import viser
 
+from app.live.simulation import wrapped
 from app.live.snapshot import MeshSource, RingBuffer, Snapshot, Versions
 from app.live.state import AppState
 from app.paths import scenarios_folder
 from app.viewer.binding import Binding
+from app.viewer.camera import TOP, fit_view
 from app.viewer.clicks import Clicks
 from app.viewer.fleet import FleetView
 from app.viewer.markers import Markers
@@ -30,13 +33,15 @@ from app.viewer.panels.plots import PlotsPanel
 from app.viewer.panels.run import RunPanel
 from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
-from app.viewer.surface_mesh import SurfaceMesh
+from app.viewer.surface_mesh import COLOUR_MODES, SurfaceMesh
 from app.viewer.vehicle_model import Overlays, vehicle_model
 from surfaces import Grid
 
 log = logging.getLogger(__name__)
 
 TRAIL_COLOUR = np.array([230, 80, 30])
+ELEVATION = math.radians(55.0)
+"""The default view looks down at this angle, from the south."""
 
 
 class Viewer:
@@ -65,6 +70,9 @@ class Viewer:
         self._last_fault = ""
         self._sync_requested = False
         self._redraw_all = False
+        self.top_view = False
+        self._camera_known: set[int] = set()
+        """Clients whose camera has reported its canvas (so that a view can be fitted)."""
         server.scene.set_up_direction("+z")
         self._build_gui(save_dir or scenarios_folder(), share)
         self._build_scene()
@@ -76,6 +84,8 @@ class Viewer:
             on_select=self._select,
         )
         server.scene.on_click()(self.clicks.on_click)
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(lambda client: self._camera_known.discard(client.client_id))
         self.render_structure()
         self._seen = state.versions
 
@@ -97,7 +107,12 @@ class Viewer:
                 ("Basins", viser.Icon.MAP),
             )
         }
-        self.run_panel = RunPanel(bind, tab["Run"], self._draw_waypoints)
+        self.run_panel = RunPanel(
+            bind,
+            tab["Run"],
+            self._draw_waypoints,
+            {"top": self.set_top_view, "overlays": self._overlays_changed},
+        )
         self.vehicle_panel = VehiclePanel(bind, tab["Vehicle"])
         self.surface_panel = SurfacePanel(bind, tab["Surface"])
         self.obstacles_panel = ObstaclesPanel(bind, tab["Obstacles"])
@@ -134,12 +149,20 @@ class Viewer:
         """
         self._sync_requested = True
 
-    def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """A view of the whole region from the south, above: (position, look_at)."""
-        g = self._src.grid
-        cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
-        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
-        return (cx, cy - 0.85 * size, 0.75 * size), (cx, cy, 0.0)
+    def camera_pose(self, client=None) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        """A view of the whole region from the south, above (or from the top), fitted to the
+        part of ``client``'s canvas left of the panel: (position, look_at)."""
+        src = self._src
+        g = src.grid
+        box = (g.x_min, g.x_max, g.y_min, g.y_max, float(src.Z.min()), float(src.Z.max()))
+        kwargs = {}
+        if client is not None:
+            cam = client.camera
+            if cam.image_width > 0 and cam.fov > 0:
+                kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
+        elevation = TOP if self.top_view else ELEVATION
+        view = fit_view(box, elevation=elevation, **kwargs)
+        return view.position, view.look_at
 
     def hit_point(self, origin, direction):
         return self.clicks.hit_point(origin, direction)
@@ -165,9 +188,40 @@ class Viewer:
         self.server.initial_camera.look_at = look_at
         if move_clients:
             for client in self.server.get_clients().values():
-                client.camera.position = position
-                client.camera.look_at = look_at
+                self.aim(client)
         self._camera_grid = self._src.grid
+
+    def aim(self, client) -> None:
+        """Fit ``client``'s camera to the region (once its camera has reported its canvas)."""
+        if client.client_id not in self._camera_known:
+            return  # the first camera report will aim it
+        position, look_at = self.camera_pose(client)
+        with client.atomic():  # position first: setting it carries the look-at along
+            client.camera.position = position
+            client.camera.look_at = look_at
+
+    def _on_connect(self, client) -> None:
+        """The first browser starts the run; every browser's view is fitted to its canvas."""
+        self.state.viewer_connected()
+
+        def first_report(camera) -> None:
+            if client.client_id in self._camera_known:
+                return
+            self._camera_known.add(client.client_id)
+            self.aim(client)
+
+        client.camera.on_update(first_report)
+
+    def _overlays_changed(self) -> None:
+        self.mesh.show_contours = self.run_panel.show_contours.value
+        self.mesh.show_arrows = self.run_panel.show_arrows.value
+
+    def set_top_view(self, top: bool) -> None:
+        """Look straight down (contours, paths and obstacles read as a map), or the 3D view."""
+        self.top_view = top
+        self._src = self.state.mesh_source()
+        for client in self.server.get_clients().values():
+            self.aim(client)
 
     # -- rendering ---------------------------------------------------------------------------------
     def _mesh_source(self) -> MeshSource:
@@ -196,6 +250,8 @@ class Viewer:
         src = self._mesh_source()
         if self.mesh.redraw(src, self.basins_panel.mode):  # first: what a click waits to see
             self.mesh_handed = time.perf_counter()
+        basin_mode = self.basins_panel.mode
+        self.run_panel.draw_colour_bar(src, None if basin_mode == COLOUR_MODES[0] else basin_mode)
         snap = self.state.snapshot()
         v, seen = snap.versions, self._seen
         if seen is None or v.structure != seen.structure:
@@ -232,7 +288,7 @@ class Viewer:
     def _draw_vehicle(self, snap: Snapshot, src: MeshSource) -> None:
         n = self.vehicle.vehicle.n
         q = snap.y[:n]
-        zc = float(src.clip(src.z_scale * (snap.V - src.v_ref)))
+        zc = float(src.height(q[0], q[1]))
         self.vehicle.update(q, zc)
         # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
         # and every message goes to every browser
@@ -255,9 +311,10 @@ class Viewer:
             if snap.playing
             else "paused"
         )
+        duration = self.state.scenario.duration
         text = (
-            f"**t = {snap.t:.2f} s** · phase *{snap.phase}* · {speed}  \n"
-            f"x = {q[0]:.3f}, y = {q[1]:.3f}, theta = {q[2]:.3f}  \n{snap.status}"
+            f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}  \n"
+            f"x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n{snap.status}"
         )
         if self.status.content != text:
             self.status.content = text

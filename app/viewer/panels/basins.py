@@ -7,7 +7,8 @@ import viser
 
 from app.live.state import EditError
 from app.viewer.binding import Binding
-from app.viewer.surface_mesh import COLOUR_MODES
+from app.viewer.colour_bar import colour_bar
+from app.viewer.surface_mesh import COLOUR_MODES, basin_scale
 
 STARTS_PER_SIDE = ("25", "50", "100")
 
@@ -29,6 +30,11 @@ class BasinsPanel:
                 "Colour the surface by", COLOUR_MODES, initial_value=COLOUR_MODES[0]
             )
             self.info = gui.add_markdown(st.basin_status)
+            self.bar = gui.add_image(
+                colour_bar(0.0, 1.0, "basin"), label="colours of the basin map", visible=False
+            )
+            self.bar_note = gui.add_markdown("")
+        self._bar_key: tuple | None = None
 
         def start() -> None:
             starts = self.starts.value
@@ -52,3 +58,31 @@ class BasinsPanel:
         text = st.basin_status + ("  \n*(the scenario changed since this map)*" if stale else "")
         if self.info.content != text:
             self.info.content = text
+        basin, mode = st.basin, self.mode
+        key = (id(basin), mode)
+        if key == self._bar_key:
+            return
+        self._bar_key = key
+        self.bar.visible = basin is not None and mode != COLOUR_MODES[0]
+        if basin is None or mode == COLOUR_MODES[0]:
+            self.bar_note.content = ""
+            return
+        lo, hi, cmap = basin_scale(basin, mode)
+        if mode == COLOUR_MODES[1]:
+            self.bar.image = colour_bar(
+                lo,
+                hi,
+                "final distance [m] (log scale)",
+                cmap,
+                log=True,
+                marks=((lo, f"tolerance {basin.tol:g}"),),
+            )
+            self.bar_note.content = (
+                "Green: ended within the tolerance. Red cells: stuck (stopped away from the goal)."
+            )
+        else:
+            self.bar.image = colour_bar(lo, hi, "time to reach [s]", cmap)
+            self.bar_note.content = (
+                "The 2nd to 98th percentile of the times of the starts that reached the goal; "
+                "grey: never reached; red: stuck."
+            )

@@ -1,12 +1,16 @@
-"""The Plots tab: the configuration, the torques and the energies over the recent run.
+"""The Plots tab: the configuration, the torques and the energies over the whole run so far.
 
 Series are named after the vehicle's own coordinates and torques (the robot's read ψ_R, τ_R,
-τ_L), so the tab is rebuilt when the vehicle changes.
+τ_L), with units; the x axis is t in seconds (uPlot's default would read it as a date). The
+whole run is kept (:class:`app.live.record.RunRecord`) and drawn decimated to about 1,500
+points; drag on a plot to zoom, double-click to zoom out. Phase switches are marked on the
+torque plot. "Download CSV" sends the run so far with the columns of ``simulate``.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import viser
 import viser.uplot
 
 from app.viewer.binding import Binding
@@ -22,17 +26,45 @@ SYMBOLS = {
     "tau_R": "τ_R",
     "tau_L": "τ_L",
 }
+UNITS = {"x": "m", "y": "m"}
 COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
+POINTS = 1500
+"""Points per series drawn (the whole run, decimated)."""
+
+
+def symbol(name: str) -> str:
+    return SYMBOLS.get(name, name)
+
+
+def labelled(name: str) -> str:
+    """'x [m]', 'θ [rad]', 'τ_R [N m]'."""
+    unit = UNITS.get(name) or ("N m" if name.startswith("tau") else "rad")
+    return f"{symbol(name)} [{unit}]"
 
 
 def _series(labels, colours) -> tuple:
     return (
-        viser.uplot.Series(label="t"),
+        viser.uplot.Series(label="t [s]"),
         *(
             viser.uplot.Series(label=lb, stroke=c, width=2)
             for lb, c in zip(labels, colours, strict=False)
         ),
     )
+
+
+def _axes(y_label: str) -> tuple:
+    return (
+        viser.uplot.Axis(label="t [s]", size=36),
+        viser.uplot.Axis(label=y_label, size=56),
+    )
+
+
+SWITCH = viser.uplot.Series(
+    label="phase switch",
+    stroke="#ff8c00",
+    width=0,
+    points=viser.uplot.Series_Points(show=True, size=9, fill="#ff8c00", stroke="#ff8c00"),
+)
 
 
 class PlotsPanel:
@@ -41,6 +73,23 @@ class PlotsPanel:
         self.tab = tab
         self.handles: list = []
         self.vehicle: Vehicle | None = None
+        with tab:
+            self.info = bind.server.gui.add_markdown("")
+            self.download = bind.server.gui.add_button(
+                "Download CSV",
+                icon=viser.Icon.DOWNLOAD,
+                hint="the run so far, as `simulate` writes it",
+            )
+
+        @self.download.on_click
+        def _(event) -> None:
+            if event.client is None:
+                return
+            st = bind.state
+            name = st.scenario.name
+            event.client.send_file_download(
+                f"{name}-run.csv", st.csv().encode(), save_immediately=True
+            )
 
     def build(self) -> None:
         """(Re)build the plots for the scenario's vehicle, if it changed."""
@@ -50,40 +99,62 @@ class PlotsPanel:
         for h in self.handles:
             h.remove()
         gui = self.bind.server.gui
-        q = [SYMBOLS.get(c, c) for c in v.coordinates[:4]]
-        tau = [SYMBOLS.get(c, c) for c in v.torques]
-        energies = ["V* + kinetic"]
+        self.q_names = list(v.coordinates[:4])
+        self.tau_names = list(v.torques)
+        energies = ["V* + kinetic [J]"]
         if hasattr(v, "J_spin"):  # the disk: its rolling energy W never increases
-            energies.append("W = V* + (m rho^2 + J_roll) phidot^2 / 2")
+            energies.append("W = V* + ½(mρ² + J_roll)φ̇² [J]")
         empty = np.zeros(2)
+        no_time = {"x": viser.uplot.Scale(time=False, auto=True)}
         with self.tab:
             self.state_plot = gui.add_uplot(
                 data=(empty,) * 5,
-                series=_series(q, COLOURS),
+                series=_series([labelled(c) for c in self.q_names], COLOURS),
+                scales=no_time,
+                axes=_axes("x, y [m]; angles [rad]"),
                 title="configuration",
-                aspect=1.6,
+                aspect=1.5,
             )
             self.torque_plot = gui.add_uplot(
-                data=(empty,) * 3,
-                series=_series(tau, ("#9467bd", "#8c564b")),
+                data=(empty,) * 4,
+                series=(
+                    *_series([labelled(c) for c in self.tau_names], ("#9467bd", "#8c564b")),
+                    SWITCH,
+                ),
+                scales=no_time,
+                axes=_axes("torque [N m]"),
                 title="torques",
-                aspect=1.6,
+                aspect=1.5,
             )
             self.energy_plot = gui.add_uplot(
                 data=(empty,) * (1 + len(energies)),
                 series=_series(energies, ("#17becf", "#e377c2")),
+                scales=no_time,
+                axes=_axes("energy [J]"),
                 title="energy" + (" (W never increases)" if len(energies) > 1 else ""),
-                aspect=1.6,
+                aspect=1.5,
             )
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
         self.vehicle = v
 
     def draw(self) -> None:
-        rows = self.bind.state.history()
+        st = self.bind.state
+        rows, marks = st.history(POINTS)
         if len(rows) < 2:
             return
+        cols = {c: i for i, c in enumerate(st.columns())}
         t = rows[:, 0]
-        self.state_plot.data = (t, rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4])
-        self.torque_plot.data = (t, rows[:, 5], rows[:, 6])
+        self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names))
+        taus = [rows[:, cols[c]] for c in self.tau_names]
+        marker = np.full(len(t), np.nan)
+        for t_switch, _ in marks:
+            k = int(np.searchsorted(t, t_switch))
+            if k < len(t):
+                marker[k] = taus[0][k]
+        self.torque_plot.data = (t, *taus, marker)
         n = len(self.energy_plot.data)
-        self.energy_plot.data = (t, rows[:, 7], rows[:, 8])[:n]
+        self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
+        self.info.content = (
+            f"The whole run, {t[-1]:.1f} s ({len(t)} points shown). Drag to zoom, "
+            "double-click to zoom out."
+        )

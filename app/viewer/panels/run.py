@@ -1,45 +1,102 @@
-"""The Run tab: play, step, reset, speed, what a click does, overlays, the view, drawing a path."""
+"""The Run tab: play, step, reset, loop, speed, what a click does, the view (height, contours,
+arrows, top view, colour bar), the legend of the markers, undo and redo, drawing a path."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import viser
 
-from app.live.snapshot import Snapshot
+from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.fields import FIELDS
 from app.viewer.binding import Binding
 from app.viewer.clicks import CLICK_MODES
+from app.viewer.colour_bar import colour_bar
+from app.viewer.markers import LEGEND
+
+BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
+
+KEYS = (
+    # viser has no keyboard events for Python: this page script (run once, by an image's onerror
+    # since HTML set as innerHTML runs no <script>) clicks the Undo / Redo buttons on Ctrl-Z /
+    # Ctrl-Y (or Ctrl-Shift-Z), except while typing in an input
+    '<img alt="" style="display:none" src="data:image/gif;base64," onerror="'
+    "if(!window.vsKeys){window.vsKeys=1;document.addEventListener('keydown',function(e){"
+    "if(!(e.ctrlKey||e.metaKey)||(e.target.closest&&e.target.closest('input,textarea')))return;"
+    "var k=e.key.toLowerCase(),n=k==='z'&&!e.shiftKey?'Undo':(k==='y'||k==='z')?'Redo':'';"
+    "if(!n)return;var b=Array.from(document.querySelectorAll('button')).find(function(x){"
+    "return x.textContent.trim()===n});if(b){e.preventDefault();b.click();}});}"
+    '">'
+)
 
 
 class RunPanel:
-    def __init__(self, bind: Binding, tab, on_drawn):
+    def __init__(self, bind: Binding, tab, on_drawn, view: dict[str, Callable]):
         gui, st = bind.server.gui, bind.state
         self.bind = bind
         self.drawing: list[tuple[float, float]] = []
         """Waypoints clicked in mode 'draw path', not yet a path."""
         self._on_drawn = on_drawn
+        self._bar_key: tuple | None = None
         with tab:
             self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
             self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
             self.reset_button = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+            self.undo_buttons = gui.add_button_group(
+                "Edits", ("Undo", "Redo"), hint="the last 50 edits (Ctrl-Z, Ctrl-Y)"
+            )
+            gui.add_html(KEYS)
+            self.loop = bind.checkbox(FIELDS["loop"], st.loop, st.set_loop)
             self.speed = bind.number(FIELDS["speed"], st.speed, st.set_speed)
             self.click_mode = gui.add_dropdown(
-                "Click on surface", CLICK_MODES, initial_value=CLICK_MODES[0]
+                "Click on surface",
+                CLICK_MODES,
+                initial_value=CLICK_MODES[0],
+                hint="what a click on the surface does (obstacles: click one to select it)",
             )
-            self.show_force = gui.add_checkbox("Show virtual force", True)
-            self.show_heading = gui.add_checkbox("Show heading", True)
-            self.show_fields = gui.add_checkbox("Show X1, X2 at the disk", False)
-            self.exaggeration = bind.number(
-                FIELDS["exaggeration"], st.display.exaggeration, st.set_exaggeration
-            )
-            res, offered = str(st.display.resolution), FIELDS["resolution"].choices
-            self.resolution = bind.dropdown(  # the app's own resolution is always offered
-                FIELDS["resolution"],
-                res,
-                st.set_resolution,
-                options=offered if res in offered else (res, *offered),
-            )
-            self.fit_button = gui.add_button("Fit view to scenario")
-            with gui.add_folder("Draw a path (click mode 'draw path')"):
+            with gui.add_folder("View"):
+                self.views = gui.add_button_group("Camera", ("Fit 3D view", "Top view"))
+                self.height_mode = bind.dropdown(
+                    FIELDS["height_mode"], st.display.mode, st.set_height_mode
+                )
+                self.exaggeration = bind.number(
+                    FIELDS["exaggeration"], st.display.exaggeration, st.set_exaggeration
+                )
+                res, offered = str(st.display.resolution), FIELDS["resolution"].choices
+                self.resolution = bind.dropdown(  # the app's own resolution is always offered
+                    FIELDS["resolution"],
+                    res,
+                    st.set_resolution,
+                    options=offered if res in offered else (res, *offered),
+                )
+                self.show_contours = gui.add_checkbox(
+                    "Contours of V*", True, hint="lines of equal V* at round levels"
+                )
+                self.show_arrows = gui.add_checkbox(
+                    "−∇V* arrows", False, hint="the slope's downhill direction on a coarse grid"
+                )
+                self.show_force = gui.add_checkbox(
+                    "Show virtual force", True, hint="−∇V* at the vehicle (magenta arrow)"
+                )
+                self.show_heading = gui.add_checkbox(
+                    "Show heading", True, hint="the heading θ (blue arrow)"
+                )
+                self.show_fields = gui.add_checkbox(
+                    "Show X1, X2 at the disk",
+                    False,
+                    hint="the constraint distribution D's frame: X1 rolls, X2 = ∂θ turns",
+                )
+                self.colour_bar = gui.add_image(
+                    colour_bar(0.0, 1.0, "V*"), label="colours of V*", format="png"
+                )
+                self.colour_note = gui.add_markdown("")
+            with gui.add_folder("Legend", expand_by_default=False):
+                gui.add_markdown(
+                    "\n".join(
+                        f'- <span style="color:{c}">{sym}</span> {what}' for sym, c, what in LEGEND
+                    )
+                )
+            with gui.add_folder("Draw a path (click mode 'draw path')", expand_by_default=False):
                 self.path_speed = bind.number(FIELDS["path_speed"], 1.0, lambda v: None)
                 self.path_closed = gui.add_checkbox("closed loop", False)
                 self.path_finish = gui.add_button("Finish path")
@@ -53,11 +110,24 @@ class RunPanel:
             if bind.edit(event, lambda: st.set_path(pts, closed, speed)):
                 self.clear_drawing()
 
+        @self.views.on_click
+        def _(event) -> None:
+            top = event.target.value == "Top view"
+            if not top:  # refit the region to the scenario as it is now
+                bind.edit(event, st.refit)
+            view["top"](top)
+
+        @self.undo_buttons.on_click
+        def _(event) -> None:
+            undo = event.target.value == "Undo"
+            bind.edit(event, st.undo if undo else st.redo)
+
+        for box in (self.show_contours, self.show_arrows):
+            box.on_update(lambda _: view["overlays"]())
         bind.on_click(self.path_cancel, self.clear_drawing)
         bind.on_click(self.play, lambda: st.set_playing(not st.playing))
         bind.on_click(self.step_button, st.step_once)
         bind.on_click(self.reset_button, st.reset)
-        bind.on_click(self.fit_button, st.refit)
 
     def clear_drawing(self) -> None:
         self.drawing.clear()
@@ -75,12 +145,35 @@ class RunPanel:
         """Inputs back to the state's values (after a load or a refused edit)."""
         st = self.bind.state
         self.bind.set(self.speed, st.speed)
+        self.bind.set(self.loop, st.loop)
+        self.bind.set(self.height_mode, st.display.mode)
         self.bind.set(self.exaggeration, st.display.exaggeration)
         self.bind.set(self.resolution, str(st.display.resolution))
 
     def draw(self, snap: Snapshot) -> None:
         self.play.label = "Pause" if snap.playing else "Play"
         self.play.icon = viser.Icon.PLAYER_PAUSE if snap.playing else viser.Icon.PLAYER_PLAY
+
+    def draw_colour_bar(self, src: MeshSource, basin_mode: str | None) -> None:
+        """The colour bar of what the surface's colours show (V*, or a basin map's)."""
+        sh = src.shape
+        key = (round(sh.v_lo, 9), round(sh.v_hi, 9), sh.mode, basin_mode)
+        if key == self._bar_key:
+            return
+        self._bar_key = key
+        if basin_mode is None:
+            self.colour_bar.image = colour_bar(
+                sh.v_lo, sh.v_hi, "V*", below="lower", above="higher"
+            )
+            self.colour_note.content = "V* beyond this range: the colours saturate" + (
+                "" if sh.mode == "linear" else f", the heights are {BEYOND[sh.mode]}"
+            )
+        self.colour_bar.visible = basin_mode is None
+        if basin_mode is not None:
+            self.colour_note.content = (
+                f"The surface's colours show the basin map ({basin_mode}): its colour bar is on "
+                "the Basins tab."
+            )
 
     @property
     def overlays(self) -> dict[str, bool]:

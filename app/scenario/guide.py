@@ -1,0 +1,287 @@
+"""What the app explains: V* written out, what each built-in shows, and a lesson path.
+
+:func:`formula` writes a scenario's V* as Unicode text, one line per term with the report's
+equation numbers; :data:`NOTES` say, for each built-in, what to try, what to notice, and (for the
+report's own figures) why the run does not settle as the report says; :data:`LESSONS` is the
+order a lecture can take through them. The viewer's Guide tab and the run's end message read
+this module; it knows nothing of viser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from app.scenario.model import Scenario
+
+
+def _n(v: float) -> str:
+    """A number as a formula shows it: 3 significant digits, no '+0', '−' for minus."""
+    text = f"{v:.3g}"
+    return text.replace("-", "−")
+
+
+def _shift(sym: str, v: float) -> str:
+    """'x', 'x − 3' or 'x + 3'."""
+    if v == 0:
+        return sym
+    return f"{sym} − {_n(v)}" if v > 0 else f"{sym} + {_n(-v)}"
+
+
+def _w(weight: float) -> str:
+    return "" if weight == 1 else f"{_n(weight)}·"
+
+
+def term_formula(t) -> str:
+    """One term of V* as Unicode text, with the report's equation where it has one."""
+    k = t.kind
+    if k == "goal":
+        cap = f", slope capped at {_n(t.max_slope)}" if t.max_slope else ""
+        return (
+            f"{_w(t.weight)}½(({_shift('x', t.x_f)})² + ({_shift('y', t.y_f)})²)"
+            f"   bowl at the goal (Fig 6.4, 6.4.3){cap}"
+        )
+    if k == "line":
+        return (
+            f"{_w(t.weight)}½ n²,  n = ({_shift('y', t.y_f)}) cos β − ({_shift('x', t.x_f)}) sin β,"
+            f" β = {_n(t.beta)}   trough along a line (6.5.1, ERRATA 7's normal form)"
+        )
+    if k == "path":
+        if t.shape == "line":
+            centre = _shift("y", t.y0)
+        else:
+            centre = f"y − {_n(t.amplitude)} sin({_n(t.wavenumber)} x)" + (
+                f" − {_n(t.y0)}" if t.y0 else ""
+            )
+        label = "PT-1" if t.shape == "line" else "PT-2"
+        return f"{_w(t.weight)}½({centre})²   path trough {label} (6.5.2)"
+    if k == "drive":
+        if t.gamma == 0:
+            return f"−{_w(t.weight)}{_n(t.c)} x   drive (6.5.2, 6.5.1)"
+        return f"−{_w(t.weight)}{_n(t.c)} (x cos {_n(t.gamma)} + y sin {_n(t.gamma)})   drive"
+    if k == "obstacle":
+        return (
+            f"{_w(t.weight)}{_n(t.alpha)}/2 · exp(−(({_shift('x', t.x_o)})² + "
+            f"({_shift('y', t.y_o)})²)/{_n(t.beta)})   Gaussian obstacle (6.5.1, section 6.5.3)"
+        )
+    if k == "barrier":
+        return (
+            f"{_n(t.strength)}·(1/(r − {_n(t.radius)}) − 1/{_n(t.width)})² for r < "
+            f"{_n(t.radius + t.width)}, r = |p − ({_n(t.x_o)}, {_n(t.y_o)})|   keep-out barrier"
+        )
+    if k == "curve":
+        shape = "loop" if t.closed else "path"
+        n = len(t.waypoints)
+        return f"{_w(t.weight)}½ d(p)²,  d the distance to a smooth {shape} of {n} points   trough"
+    if k == "curve_drive":
+        ease = "" if t.closed or t.ease == 0 else f", easing off over its last {_n(t.ease)} m"
+        return (
+            f"−{_w(t.weight)}{_n(t.c)} s(p),  s the arc length of the closest point{ease}"
+            "   drive along the path (footnote 5)"
+        )
+    return k
+
+
+def formula(s: Scenario) -> str:
+    """V* of ``s`` as Markdown lines (Unicode, no LaTeX: viser's Markdown has none)."""
+    if not s.terms:
+        return "V* has no terms of its own: the strategy lays its surfaces (below)."
+    lines = [f"- {term_formula(t)}" for t in s.terms[:12]]
+    if len(s.terms) > 12:
+        lines.append(f"- … and {len(s.terms) - 12} more terms")
+    return "V* = the sum of\n" + "\n".join(lines)
+
+
+STRATEGY_TEXT = {
+    "descent": "Descent (6.4): the wheel torques match −∇V* projected onto D (6.2.7), with "
+    "Rayleigh dissipation −a q̇ and the heading torque τ* = −K*(−sin θ·V_x/√(V_x²+1) + "
+    "cos θ·V_y/√(V_y²+1)) (6.4.2), which turns the heading downhill.",
+    "orient-settle": "Orient-Settle (section 6.5.1): first the trough V_O = ½(y − y_f − "
+    "tan θ_f (x − x_f))² with K* > 0 turns and brings the disk to the line; when |θ − θ_f| < ε "
+    "the surface switches to V_S across it, with K* = 0.",
+    "park": "Park: reach the line through the goal (trough V_O), turn to θ_f on it with a "
+    "heading potential U(θ) = K_θ(1 − cos(θ − θ_f)) (conclusion 4), then roll along it to the "
+    "goal with a second trough across.",
+    "follow": "Follow: the path's trough and drive, with a path heading law "
+    "τ* = −K_θ sin(θ − θ_d) − b(θ̇ − vκ) + a vκ, θ_d = θ_t − atan(k_n n), in place of (6.4.2).",
+    "navigate": "Navigate: plan a route around the keep-out disks (grid A*), lay a trough and "
+    "a drive along it, and follow it; the barriers stay in V*.",
+}
+
+
+@dataclass(frozen=True)
+class Note:
+    """What a built-in is for: what to try, what to notice, and what it does not do."""
+
+    title: str
+    try_: str
+    notice: str
+    caveat: str = ""
+    """Why the run does not end at a settled goal (the report's figures), or a designed-in
+    discontinuity of V*."""
+
+
+NOTES: dict[str, Note] = {
+    "bowl": Note(
+        "Surfaces and the bowl (Fig 6.4)",
+        "Press Reset and watch x, y on the Plots tab. Raise K* to 3, then lower a to 0.5.",
+        "(x, y) creeps to the origin, but slowly (not exponentially), and θ never settles: "
+        "the heading keeps turning as the downhill direction turns round the goal.",
+        "As the report states it, θ never settles (ERRATA: the bowl's claims).",
+    ),
+    "orient-settle": Note(
+        "Orient-Settle as the report states it (Fig 6.7)",
+        "Watch the phase in the status line switch; change ε (Vehicle tab) and run again.",
+        "On the orient trough the heading is pulled perpendicular to the line, so |θ − θ_f| < ε "
+        "holds only briefly, far from the goal; the latched switch then settles there.",
+        "Orient-Settle ends 4.9 from the goal, as the report's law is stated (ERRATA).",
+    ),
+    "line": Note(
+        "Tracking a line, PT-1 (Fig 6.8)",
+        "Set start y to 8, or K* to 1: the disk still converges to y = 0.",
+        "y → 0 exactly while the −x drive keeps the disk rolling; θ → 0.",
+        "The line has no end: the disk rolls on along −x's slope.",
+    ),
+    "sine": Note(
+        "Tracking a sine, PT-2 (Fig 6.9)",
+        "Lower the drive's c on the Surface tab: the lag shrinks, the shape is followed worse.",
+        "A persistent phase lag behind sin x, from the velocity the −x term imparts.",
+        "The sine has no end: the disk rolls on with a lag.",
+    ),
+    "obstacles": Note(
+        "Obstacles too weak (Fig 6.10)",
+        "Set start y to 1 so the disk heads at a bump; then raise α to 8 and β to 1.5.",
+        "From the stated start the disk never comes near the bumps. With α = β = 1 a bump's "
+        "steepest slope, α e^(−1/2)/√(2β) ≈ 0.43, is below the drive's 1: the disk rolls over it.",
+        "The report's start passes far from the obstacles (ERRATA): no avoidance is exercised.",
+    ),
+    "park": Note(
+        "Parking: what Orient-Settle set out to do",
+        "Drag the goal gizmo's ring to a new heading; click 'set goal' mode and place it.",
+        "Approach the line, turn on it (heading potential), roll along it: it stops at the "
+        "pose, with θ at θ_f, and stays still.",
+    ),
+    "demo": Note(
+        "A path, obstacles in the way, and a goal",
+        "Click the surface to place a bump on the path; switch 'Click on surface' to 'draw path'.",
+        "The disk leaves the path to pass each bump (their slope 2.8 beats the drive's 1), "
+        "rejoins it, eases to a stop at the goal and stops turning (τ* fades where ∇V* → 0).",
+    ),
+    "figure-eight": Note(
+        "Following a drawn path: a figure eight",
+        "Raise k_n (lean back), or lower b; draw your own loop with 'draw path' + closed loop.",
+        "The path heading law follows the curve with no lag through the crossing.",
+        "A loop has no end, so no goal. The drive −c s along a loop is a force, not a height: s "
+        "jumps at the seam and where the path crosses itself, so the mesh leaves the drive out "
+        "(its arrows show it) rather than draw walls there.",
+    ),
+    "keep-out": Note(
+        "Barriers that hold",
+        "Click 'set start' next to a disk, or raise the speed: the disk never enters a ring.",
+        "A barrier grows without bound at its radius, and W = V* + ½(mρ² + J_roll)φ̇² never "
+        "increases, so no rolling motion can reach it. The route is planned around them.",
+    ),
+    "crossing": Note(
+        "Several vehicles",
+        "Pick another vehicle in the Run tab's picker to see its plots and status.",
+        "Each vehicle sees the others as moving keep-out barriers, so they weave past each other.",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Lesson:
+    """One step of the lesson path: a built-in (on a vehicle kind), and what to say."""
+
+    scenario: str
+    title: str
+    say: str
+    vehicle: str = "disk"
+
+
+LESSONS: tuple[Lesson, ...] = (
+    Lesson(
+        "bowl",
+        "1. Surfaces and the bowl",
+        "V* is a surface the disk rolls on; the bowl "
+        "is the simplest. The controller turns its slope into wheel torques (6.2.7).",
+    ),
+    Lesson(
+        "bowl",
+        "2. The rolling loop's energy W",
+        "On the Plots tab, W = V* + ½(mρ² + "
+        "J_roll)φ̇² never increases (dW/dt = −aφ̇²), while V* + the full kinetic energy can: "
+        "τ* pumps the spin energy (ERRATA).",
+    ),
+    Lesson(
+        "line",
+        "3. The line, PT-1",
+        "A trough along y = 0 and a drive −x: the disk converges to the line exactly.",
+    ),
+    Lesson("sine", "4. The sine, PT-2", "The same on y = sin x: it tracks with a lag."),
+    Lesson(
+        "obstacles",
+        "5. Obstacles too weak",
+        "The report's bumps are too weak and out of the way; place your own with a click.",
+    ),
+    Lesson(
+        "keep-out",
+        "6. Barriers that hold",
+        "Barriers that grow without bound at a radius keep the disk out whatever its speed.",
+    ),
+    Lesson(
+        "orient-settle",
+        "7. Parking: Orient-Settle",
+        "The report's two-phase strategy, as stated: it ends far from the goal.",
+    ),
+    Lesson(
+        "park",
+        "8. Parking that works",
+        "A heading potential on the line (conclusion 4) parks the disk at the pose.",
+    ),
+    Lesson(
+        "figure-eight",
+        "9. Following a drawn path",
+        "Draw a path in 'draw path' mode; the path heading law follows it.",
+    ),
+    Lesson(
+        "line",
+        "10. The robot: rank 4 and its conserved quantity",
+        "The two-wheeled robot "
+        "on the line: its brackets have rank 4, not 5, because θ − (ρ/d)(ψ_R − ψ_L) is "
+        "conserved (ERRATA); the Vehicle tab shows it.",
+        "robot",
+    ),
+    Lesson(
+        "crossing",
+        "11. Several vehicles",
+        "Five vehicles, each a moving barrier for the others, and a mover.",
+    ),
+)
+
+
+def caveat(name: str) -> str:
+    """The built-in's caveat (why it does not settle at a goal), or ''."""
+    note = NOTES.get(name)
+    return note.caveat if note else ""
+
+
+def guide_text(s: Scenario) -> str:
+    """The Guide tab's Markdown for scenario ``s``."""
+    note = NOTES.get(s.name)
+    parts = [f"### {note.title if note else s.name}", s.description or "(no description)"]
+    parts.append(formula(s))
+    parts.append(STRATEGY_TEXT.get(s.strategy.kind, ""))
+    if note:
+        parts.append(f"**Try:** {note.try_}")
+        parts.append(f"**Notice:** {note.notice}")
+        if note.caveat:
+            parts.append(f"**Note:** {note.caveat}")
+    return "\n\n".join(p for p in parts if p)
+
+
+def lesson_index(name: str, vehicle: str) -> int | None:
+    """The lesson that shows ``name`` on ``vehicle``, if one does."""
+    for i, lesson in enumerate(LESSONS):
+        if lesson.scenario == name and lesson.vehicle == vehicle:
+            return i
+    return None

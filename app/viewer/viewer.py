@@ -149,7 +149,9 @@ class Viewer:
         """
         self._sync_requested = True
 
-    def camera_pose(self, client=None) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+    def camera_pose(
+        self, client=None
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """A view of the whole region from the south, above (or from the top), fitted to the
         part of ``client``'s canvas left of the panel: (position, look_at)."""
         src = self._src

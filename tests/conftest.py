@@ -54,3 +54,31 @@ def chromium():
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=BROWSER_ARGS)
         yield browser
         browser.close()
+
+
+def close_values(a, b, rel: float = 1e-11) -> bool:
+    """Nested tuples, dicts and dataclasses equal but for floats within ``rel`` (12 digits)."""
+    import dataclasses
+    import math
+
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        return type(a) is type(b) and all(
+            close_values(getattr(a, f.name), getattr(b, f.name), rel) for f in dataclasses.fields(a)
+        )
+    if isinstance(a, float | int) and isinstance(b, float | int) and not isinstance(a, bool):
+        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
+    if isinstance(a, tuple | list) and isinstance(b, tuple | list):
+        return len(a) == len(b) and all(close_values(x, y, rel) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(close_values(a[k], b[k], rel) for k in a)
+    return a == b
+
+
+def assert_round_trips(s) -> None:
+    """A scenario saved and loaded is the same to 12 digits, and saving it again changes no byte."""
+    from app.scenario.toml import dumps, loads
+
+    text = dumps(s)
+    back = loads(text)
+    assert close_values(back, s), (back, s)
+    assert dumps(back) == text

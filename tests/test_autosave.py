@@ -16,19 +16,20 @@ from app.live.autosave import Autosaver
 from app.live.state import AppState
 from app.scenario import ScenarioError, dumps, load
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.scenario.toml import as_saved
 
 
 def test_autosave_writes_each_change_within_a_second(tmp_path):
     path = tmp_path / "auto.toml"
     st = AppState(BUILTINS["line"], resolution=32)
     saver = Autosaver(st, path, interval=0.5)
-    assert saver.poll() and load(path) == st.scenario
+    assert saver.poll() and load(path) == as_saved(st.scenario)
     st.add_obstacle(1.0, 2.0)
     t0 = time.monotonic()
     while not saver.poll():
         time.sleep(0.01)
     assert time.monotonic() - t0 <= 1.0
-    assert load(path) == st.scenario
+    assert load(path) == as_saved(st.scenario)
     assert not saver.poll()  # nothing new: no write
     assert [p.name for p in tmp_path.iterdir()] == ["auto.toml"]  # no temporary files left
 
@@ -67,7 +68,7 @@ def test_resume_of_a_file_that_cannot_run_starts_the_default_and_keeps_it(tmp_pa
     kept = list(tmp_path.glob("autosave.bad-*.toml"))
     assert len(kept) == 1 and "heavy" in kept[0].read_text() and not path.exists()
     path.write_text(dumps(BUILTINS["park"]))
-    assert resume(path, BUILTINS[DEFAULT]) == (BUILTINS["park"], f"resuming from {path}")
+    assert resume(path, BUILTINS[DEFAULT]) == (as_saved(BUILTINS["park"]), f"resuming from {path}")
 
 
 def start_app(tmp_path, *args):

@@ -8,6 +8,8 @@ import sys
 
 import pytest
 
+from app.scenario.toml import as_saved
+
 EXE = shutil.which("virtual-surfaces")
 
 
@@ -73,7 +75,7 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     from app.scenario import load
     from app.scenario.builtins import BUILTINS
 
-    assert load(path) == BUILTINS["sine"]
+    assert load(path) == as_saved(BUILTINS["sine"])
     # and the exported file simulates like the built-in
     a = run("simulate", str(path), "--t-end", "2")
     b = run("simulate", "sine", "--t-end", "2")

@@ -11,7 +11,7 @@ from app.live.state import AppState, EditError
 from app.scenario import OrientSettleSpec, ParkSpec, ScenarioError, loads, to_dict
 from app.scenario.builtins import BUILTINS
 from app.scenario.fields import FIELDS, TERMS, Field, field
-from app.scenario.toml import dump_doc, dumps
+from app.scenario.toml import as_saved, dump_doc, dumps
 
 # (scenario, a path into its document, the owner and name of the field, how the state edits it)
 line = BUILTINS["line"]
@@ -53,7 +53,7 @@ def with_value(s, path, value) -> str:
 @pytest.mark.parametrize("s, path, owner, name, edit", CASES)
 def test_loader_and_state_refuse_and_accept_the_same_values(s, path, owner, name, edit):
     spec = field(owner, name)
-    assert loads(with_value(s, path, _get(s, path))) == s  # the writer agrees
+    assert loads(with_value(s, path, _get(s, path))) == as_saved(s)  # the writer agrees
     for inside in (spec.low, spec.high):
         loads(with_value(s, path, inside))  # a file may hold it ...
         st = AppState(s, resolution=32)

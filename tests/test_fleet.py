@@ -13,6 +13,7 @@ from dynamics.strategies import Descent, with_terms
 from dynamics.vehicles import RollingDisk
 from surfaces import BarrierObstacle, Drive, GoalBowl, Surface
 from surfaces.moving import Mover, MovingBarriers
+from tests.conftest import assert_round_trips
 
 
 def test_moving_barriers_are_barrier_obstacles_at_their_centres():
@@ -128,7 +129,7 @@ def test_fleet_scenario_round_trips_and_refuses_bad_tables():
     from app.scenario.builtins import BUILTINS
 
     s = BUILTINS["crossing"]
-    assert loads(dumps(s)) == s
+    assert_round_trips(s)
     text = dumps(s)
     for bad, says in [
         (text + "\n[[others]]\nx = 1.0\ny = 2.0\n", "others[4].x_f"),
@@ -165,13 +166,13 @@ def test_another_vehicle_can_follow_a_path_instead_of_a_goal():
     from dataclasses import replace
 
     from app.live.state import AppState
-    from app.scenario import OtherSpec, dumps, loads
+    from app.scenario import OtherSpec
     from app.scenario.builtins import BUILTINS
 
     s = BUILTINS["crossing"]
     wp = ((-14.0, 13.0), (0.0, 14.0), (14.0, 13.0))
     s = replace(s, others=(*s.others, OtherSpec(x=-14.0, y=13.0, waypoints=wp)))
-    assert loads(dumps(s)) == s
+    assert_round_trips(s)
     st = AppState(s, resolution=64)
     st.speed = 10.0
     for _ in range(300):

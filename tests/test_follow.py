@@ -12,6 +12,7 @@ from app.scenario import FollowSpec, Scenario, ScenarioError, dumps, loads
 from app.scenario.builtins import BUILTINS
 from dynamics.simulate import Stepper, simulate_fixed
 from surfaces import CurveDrive, CurveTrough
+from tests.conftest import assert_round_trips
 
 
 @pytest.mark.parametrize("name", ["circle r=5", "figure eight (half-width 6)"])
@@ -43,7 +44,7 @@ def test_frame_gives_tangent_curvature_and_signed_offset():
 
 def test_follow_scenarios_round_trip_and_need_a_path():
     s = BUILTINS["figure-eight"]
-    assert loads(dumps(s)) == s
+    assert_round_trips(s)
     text = dumps(s).split("[[surface]]")[0]  # the strategy without its path
     with pytest.raises(ScenarioError, match="needs a curve path term"):
         loads(text)

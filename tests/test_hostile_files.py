@@ -13,6 +13,7 @@ from app.live.state import AppState, EditError
 from app.scenario import ScenarioError, loads
 from app.scenario.builtins import BUILTINS
 from app.scenario.toml import dumps
+from tests.conftest import assert_round_trips
 
 LINE = dumps(BUILTINS["line"])
 DEMO = dumps(BUILTINS["demo"])
@@ -167,6 +168,6 @@ def test_the_gui_keeps_the_caps_a_file_has():
         st.add_term("barrier", x_o=-400.0 + 3 * (k % 100), y_o=-400.0 + 3 * (k // 100), radius=0.5)
     with pytest.raises(EditError, match="keep-out barriers; at most"):
         st.add_term("barrier", x_o=300.0, y_o=300.0, radius=0.5)
-    assert loads(dumps(st.scenario)) == st.scenario  # what the GUI made loads back
+    assert_round_trips(st.scenario)  # what the GUI made loads back
     with pytest.raises(EditError, match="inside the keep-out disk"):
         st.set_start(x=-400.0, y=-400.0)

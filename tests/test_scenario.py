@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 
 import pytest
@@ -20,10 +21,12 @@ from app.scenario import (
 )
 from app.scenario.builtins import BUILTINS
 from app.scenario.fields import field
+from app.scenario.toml import as_saved
 from dynamics import engine
 from dynamics.control import Gains
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 from surfaces import CurveTrough, Drive, GaussianObstacle, GoalBowl, LineTrough, PathTrough
+from tests.conftest import assert_round_trips
 
 GOOD = """
 name = "t"
@@ -55,7 +58,7 @@ def test_builtins_round_trip_exactly(name, tmp_path):
     s = BUILTINS[name]
     path = tmp_path / "s.toml"
     save(s, path)
-    assert load(path) == s
+    assert load(path) == as_saved(s)
     assert dumps(load(path)) == dumps(s)
 
 
@@ -95,12 +98,12 @@ def test_random_scenarios_round_trip_exactly(terms, vehicle, name, x0, orient):
     start = tuple((c, x0 if c == "x" else 0.0) for c in coords + rates)
     strategy = OrientSettleSpec(1.5, -2.0, 0.3, 0.1) if orient else DescentSpec(Gains(3.0, 0.5))
     s = Scenario(name, 'd\n"quoted" \\ back', vehicle, start, strategy, tuple(terms), 12.5)
-    assert loads(dumps(s)) == s
+    assert_round_trips(s)
 
 
 def test_curve_terms_round_trip():
     s = BUILTINS["line"].with_terms((CurveTrough(((0, 0), (1, 2), (3, 1)), closed=False),))
-    assert loads(dumps(s)) == s
+    assert_round_trips(s)
 
 
 def with_(text: str, old: str, new: str) -> str:
@@ -233,7 +236,7 @@ def test_save_is_atomic_and_leaves_no_temporary_files(tmp_path):
     p = tmp_path / "s.toml"
     save(BUILTINS["sine"], p)
     save(BUILTINS["line"], p)
-    assert load(p) == BUILTINS["line"]
+    assert load(p) == as_saved(BUILTINS["line"])
     assert [f.name for f in tmp_path.iterdir()] == ["s.toml"]
 
 
@@ -257,3 +260,21 @@ def test_orient_settle_surfaces_are_the_normal_forms():
     assert settle.value(3.0, 2.0) == pytest.approx(4.5)  # x²/2 (the report's tan(π/2) form fails)
     assert s.epsilon == 0.05 and s.theta_f == 0.0
     assert [p.gains for p in s.phases] == [Gains(6.0, 2.0), Gains(0.0, 2.0)]
+
+
+def test_saved_files_hold_12_digits_and_no_noise():
+    from dataclasses import replace
+
+    from app.scenario.toml import number_text
+
+    assert number_text(6.123233995736766e-16) == "0.0"
+    assert number_text(math.pi / 3) == "1.0471975512"
+    assert number_text(2.0) == "2.0" and number_text(-1e20) == "-1e+20"
+    s = BUILTINS["line"]
+    noisy = replace(s, start=(("x", math.cos(math.pi / 2) * 7), *s.start[1:]))
+    assert noisy.start[0][1] != 0.0  # 4.3e-16
+    text = dumps(noisy)
+    assert "\nx = 0.0\n" in text and "\ntheta = 1.0471975512\n" in text
+    assert "e-1" not in text
+    for builtin in BUILTINS.values():
+        assert_round_trips(builtin)

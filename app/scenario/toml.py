@@ -3,8 +3,9 @@
 Loading is strict and all-or-nothing: an unknown key, a wrong type, a non-finite number or a
 value outside its range in :mod:`app.scenario.fields` raises one :class:`ScenarioError` whose
 message names the field, the value and what is allowed; nothing is half-loaded. Files are data:
-nothing in them is evaluated. Saving writes TOML that loads back to an equal :class:`Scenario`
-(floats are written with ``repr``, which round-trips exactly).
+nothing in them is evaluated. Saving writes numbers to 12 significant digits (|x| < 1e-12 as 0),
+so that a file reads as a person would write it (``1.0471975512``, not ``6.123233995736766e-16``);
+it loads back to a scenario equal to 12 digits, and saving that gives the same text.
 
 Layout::
 
@@ -338,11 +339,22 @@ def load(path: str | Path) -> Scenario:
 # -- writing -------------------------------------------------------------------------------------
 
 
+SIGNIFICANT = 12
+
+
+def number_text(x: float) -> str:
+    """A float as TOML text: 12 significant digits, |x| < 1e-12 as 0.0, always a float literal."""
+    if abs(x) < 1e-12:
+        return "0.0"
+    text = f"{x:.{SIGNIFICANT}g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
-        return repr(float(v))
+        return number_text(float(v))
     if isinstance(v, str):  # JSON's escapes are TOML's; TOML also wants DEL escaped
         return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(v, list | tuple):
@@ -382,6 +394,11 @@ def to_dict(s: Scenario) -> dict:
     if s.separation != Separation():
         doc["separation"] = _plain(s.separation)
     return doc
+
+
+def as_saved(s: Scenario) -> Scenario:
+    """``s`` as a file holds it: its numbers to 12 significant digits."""
+    return loads(dumps(s))
 
 
 def dumps(s: Scenario) -> str:

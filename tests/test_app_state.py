@@ -170,7 +170,7 @@ def test_the_run_stops_at_its_duration_or_loops(state):
     for _ in range(int(duration / 2.5) + 20):
         state.advance(0.25)
     assert state.playing and 0 < state.stepper.t < duration and "looped" in state.status
-    with pytest.raises(EditError, match="loop"):
+    with pytest.raises(EditError, match=r"Loop = .yes.: must be true or false"):
         state.set_loop("yes")
 
 

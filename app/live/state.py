@@ -66,8 +66,10 @@ class EditError(FieldError):
 
 
 def check(owner: str, name: str, value: Any, label: str | None = None) -> Any:
-    """``value`` checked by the table of fields (``owner.name``), else :class:`EditError`."""
-    return field(owner, name).parse(value, label or name, EditError)
+    """``value`` checked by the table of fields (``owner.name``), else :class:`EditError` whose
+    message names the field as the GUI labels it ("K*", not "K_star")."""
+    spec = field(owner, name)
+    return spec.parse(value, label or spec.label, EditError)
 
 
 MAX_UNDO = 50

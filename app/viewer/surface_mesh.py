@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import RegularGridInterpolator
 
 from app.live.snapshot import MeshSource
+from app.viewer.colour_bar import nice_ticks
 from app.viewer.glb import mesh_glb, srgb_to_linear
 from surfaces import Grid
 from surfaces.colormap import colormap, lut, lut_index
@@ -107,10 +108,8 @@ MAX_LEVELS = 30
 def contour_levels(src: MeshSource, count: int = 16) -> NDArray:
     """Round levels of V* across the range that matters (about ``count``), continued at the same
     spacing for four more levels each way where the heights are compressed."""
-    from matplotlib.ticker import MaxNLocator
-
     sh = src.shape
-    inner = MaxNLocator(count).tick_values(sh.v_lo, sh.v_hi)
+    inner = nice_ticks(sh.v_lo, sh.v_hi, count)
     step = float(inner[1] - inner[0]) if len(inner) > 1 else 1.0
     finite = src.V[np.isfinite(src.V)]
     v_min, v_max = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)

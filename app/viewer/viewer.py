@@ -28,6 +28,7 @@ from app.viewer.fleet import FleetView
 from app.viewer.markers import Markers
 from app.viewer.panels.basins import BasinsPanel
 from app.viewer.panels.files import FilesPanel
+from app.viewer.panels.guide import GuidePanel
 from app.viewer.panels.obstacles import ObstaclesPanel
 from app.viewer.panels.plots import PlotsPanel
 from app.viewer.panels.run import RunPanel
@@ -99,6 +100,7 @@ class Viewer:
             name: tabs.add_tab(name, icon)
             for name, icon in (
                 ("Run", viser.Icon.PLAYER_PLAY),
+                ("Guide", viser.Icon.BOOK),
                 ("Vehicle", viser.Icon.CAR),
                 ("Surface", viser.Icon.CHART_AREA),
                 ("Obstacles", viser.Icon.BARRIER_BLOCK),
@@ -107,6 +109,7 @@ class Viewer:
                 ("Basins", viser.Icon.MAP),
             )
         }
+        self.guide_panel = GuidePanel(bind, tab["Guide"])
         self.run_panel = RunPanel(
             bind,
             tab["Run"],
@@ -239,6 +242,7 @@ class Viewer:
         self.obstacles_panel.refresh()
         self.run_panel.sync()
         self.files_panel.sync()
+        self.guide_panel.sync()
 
     def render(self) -> None:
         if self._sync_requested:  # taken first: a request made during this frame stays set

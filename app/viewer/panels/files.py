@@ -1,4 +1,5 @@
-"""The Scenario tab: load a built-in or a file, save (download it, and keep a copy)."""
+"""The Scenario tab: what the scenario is, load a built-in, a saved scenario or a file, save
+(download it, and keep a copy in the folder of saved scenarios)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 
 from app.scenario.builtins import BUILTINS
 from app.scenario.model import ScenarioError
-from app.scenario.toml import decode, dumps, save
+from app.scenario.toml import decode, dumps, load, save
 from app.viewer.binding import Binding
 
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -21,14 +22,37 @@ class FilesPanel:
         self.save_dir = save_dir
         with tab:
             name = st.scenario.name
+            self.about = gui.add_markdown("")
             self.builtin = gui.add_dropdown(
-                "Built-in", tuple(BUILTINS), initial_value=name if name in BUILTINS else None
+                "Built-in",
+                tuple(BUILTINS),
+                initial_value=name if name in BUILTINS else None,
+                hint="the report's figures as stated, and the app's own scenarios",
             )
             self.load_builtin = gui.add_button("Load built-in")
+            self.saved = gui.add_dropdown(
+                "Saved", ("(none yet)",), hint=f"scenarios saved in {save_dir}"
+            )
+            self.load_saved = gui.add_button("Open saved")
             self.upload = gui.add_upload_button("Load file (.toml)", mime_type=".toml")
-            self.save_name = gui.add_text("Save as", name or "scenario")
+            self.save_name = gui.add_text(
+                "Save as", name or "scenario", hint="a file name: letters, digits, _ - ."
+            )
             self.save_button = gui.add_button("Save (download and keep)")
             gui.add_markdown(f"Saved files go to `{save_dir}`.")
+        self.refresh_saved()
+
+        @self.load_saved.on_click
+        def _(event) -> None:
+            choice = self.saved.value
+            path = self.save_dir / f"{choice}.toml"
+
+            def open_saved() -> None:
+                if choice not in self.saved_names():
+                    raise ScenarioError(f"saved scenario {str(choice)[:80]!r}: none by that name")
+                st.load(load(path))
+
+            bind.edit(event, open_saved)
 
         @self.load_builtin.on_click
         def _(event) -> None:
@@ -70,12 +94,32 @@ class FilesPanel:
             except OSError as exc:
                 raise ScenarioError(f"cannot save {path}: {exc.strerror}") from None
             if event.client is not None:
-                event.client.send_file_download(f"{name}.toml", dumps(scenario).encode())
+                event.client.send_file_download(
+                    f"{name}.toml", dumps(scenario).encode(), save_immediately=True
+                )
             bind.notify(event.client, "Saved", str(path), error=False)
+            self.refresh_saved()
 
         bind.edit(event, do)
 
+    def saved_names(self) -> list[str]:
+        """The scenarios in the folder of saved scenarios, newest first (at most 200)."""
+        try:
+            files = [p for p in self.save_dir.glob("*.toml") if p.is_file()]
+        except OSError:
+            return []
+        files.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+        return [p.stem for p in files[:200] if SAFE_NAME.match(p.stem)]
+
+    def refresh_saved(self) -> None:
+        names = self.saved_names()
+        self.saved.options = tuple(names) or ("(none yet)",)
+        self.load_saved.disabled = not names
+
     def sync(self) -> None:
-        name = self.bind.state.scenario.name
-        if name in BUILTINS:
-            self.bind.set(self.builtin, name)
+        s = self.bind.state.scenario
+        if s.name in BUILTINS:
+            self.bind.set(self.builtin, s.name)
+        if SAFE_NAME.match(s.name):  # "Save as" follows the scenario loaded
+            self.bind.set(self.save_name, s.name)
+        self.about.content = f"**{s.name}**: {s.description or '(no description)'}"

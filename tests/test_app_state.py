@@ -408,3 +408,83 @@ def test_drawn_path_replaces_the_path_terms_and_can_be_followed():
     assert st.scenario.strategy.kind == "follow"
     st.advance(0.5)
     assert st.stepper.t > 0
+
+
+def test_switching_strategy_keeps_the_terms_remembers_gains_and_says_what_is_unused():
+    st = AppState(BUILTINS["demo"], resolution=32)
+    terms = st.scenario.terms
+    st.set_gain("K_star", 4.5)
+    st.set_strategy_kind("orient-settle")
+    assert st.scenario.terms == terms  # nothing replaced
+    assert "not used now" in st.status and "curve trough" in st.status
+    assert "Gaussian obstacle" not in st.status.split("not used now")[1]
+    # Orient-Settle builds on the obstacles only (its own troughs toward the goal)
+    kinds = {t.kind for p in st.stepper.strategy.phases for t in p.surface.terms}
+    assert "curve" not in kinds and "obstacle" in kinds
+    st.set_strategy_param("epsilon", 0.2)
+    for kind in ("park", "navigate", "descent"):
+        st.set_strategy_kind(kind)
+    assert st.scenario.strategy.gains.K_star == 4.5  # remembered, not reset to 1
+    st.set_strategy_kind("orient-settle")
+    assert st.scenario.strategy.epsilon == 0.2
+    st.undo()  # back to descent
+    assert st.scenario.strategy.kind == "descent"
+
+
+def test_undo_restores_a_removed_obstacle_and_redo_removes_it_again():
+    st = AppState(BUILTINS["demo"], resolution=32)
+    before = st.obstacles()
+    oid = before[0][0]
+    st.remove_obstacle(oid)
+    assert oid not in dict(st.obstacles())
+    st.undo()
+    assert st.obstacles() == before and "undid" in st.status
+    st.redo()
+    assert oid not in dict(st.obstacles())
+    with pytest.raises(EditError, match="nothing to redo"):
+        st.redo()
+    new = st.add_obstacle(3.0, 3.0)
+    assert new not in dict(before)  # a fresh id, never one in use
+
+
+def test_undo_keeps_the_last_50_edits_and_crosses_a_load():
+    from app.live.state import MAX_UNDO
+
+    st = AppState(BUILTINS["line"], resolution=32)
+    for k in range(MAX_UNDO + 10):
+        st.set_gain("K_star", 1.0 + 0.01 * k)
+    assert st.can_undo == MAX_UNDO
+    st.load(BUILTINS["park"])
+    assert [i for i, _ in st.terms()] == []
+    st.load(BUILTINS["demo"])
+    assert [i for i, _ in st.terms()] == list(
+        range(1, 1 + len(BUILTINS["demo"].terms))
+    )  # ids from 1
+    st.undo()
+    assert st.scenario.name == "park"
+    st.undo()
+    assert st.scenario.name == "line" and st.scenario.strategy.gains.K_star == pytest.approx(1.59)
+
+
+def test_a_drawn_path_carries_the_goal_and_editing_its_waypoints_edits_trough_and_drive():
+    st = AppState(BUILTINS["demo"], resolution=32)
+    pts = [(-10.0, -2.0), (-3.0, 2.0), (4.0, -2.0), (11.0, 1.0)]
+    st.set_path(pts, closed=False)
+    assert st.scenario.goal() == (11.0, 1.0) and "goal moved" in st.status
+    bowls = [t for t in st.scenario.terms if t.kind == "goal"]
+    assert all((b.x_f, b.y_f) == (11.0, 1.0) for b in bowls)
+    trough_id = next(i for i, t in st.terms() if t.kind == "curve")
+    new = ((-10.0, -2.0), (0.0, 3.0), (8.0, 4.0))
+    st.update_term(trough_id, waypoints=new)
+    curves = [t for t in st.scenario.terms if t.kind in ("curve", "curve_drive")]
+    assert len(curves) == 2 and all(t.waypoints == new for t in curves)
+    assert st.scenario.goal() == (8.0, 4.0)
+
+
+@pytest.mark.parametrize("name", ["demo", "park", "line", "figure-eight"])
+def test_set_goal_moves_whatever_holds_the_goal(name):
+    st = AppState(BUILTINS[name], resolution=32)
+    st.set_goal(3.0, -2.0)
+    assert st.scenario.goal() == (3.0, -2.0)
+    if name in ("line", "figure-eight"):  # no goal: one is added, and the status says so
+        assert "added a goal bowl" in st.status

@@ -29,6 +29,7 @@ from app.scenario.fields import (
     FIELDS,
     MAX_TERMS,
     STRATEGIES,
+    TERM_LABELS,
     TERMS,
     VEHICLE_KINDS,
     FieldError,
@@ -72,6 +73,27 @@ def check(owner: str, name: str, value: Any, label: str | None = None) -> Any:
     return spec.parse(value, label or spec.label, EditError)
 
 
+def goal_to(
+    s: Scenario, point: tuple[float, float], only_at: tuple[float, float] | None = None
+) -> tuple[Scenario, str]:
+    """``s`` with its goal moved to ``point`` (goal bowls, and a strategy's goal pose), and a
+    note saying so; with ``only_at``, only a goal that sat there (within 1e-6) moves."""
+    x, y = float(point[0]), float(point[1])
+
+    def there(gx: float, gy: float) -> bool:
+        return only_at is None or math.hypot(gx - only_at[0], gy - only_at[1]) < 1e-6
+
+    terms = tuple(
+        replace(t, x_f=x, y_f=y) if t.kind == "goal" and there(t.x_f, t.y_f) else t for t in s.terms
+    )
+    strategy = s.strategy
+    if strategy.goal is not None and there(*strategy.goal):
+        strategy = replace(strategy, **{"x_f": x, "y_f": y})  # the specs with a goal have both
+    if terms == s.terms and strategy == s.strategy:
+        return s, ""
+    return replace(s, terms=terms, strategy=strategy), f"; the goal moved to its end ({x:g}, {y:g})"
+
+
 MAX_UNDO = 50
 """Edits that undo can take back."""
 
@@ -101,6 +123,8 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self.basin_job: BasinJob | None = None
+        self._strategy_memory: dict[str, Any] = {}
+        """The spec of each strategy kind as last used (its gains, its goal) in this scenario."""
         self._undo: list[tuple[Scenario, tuple[int, ...], str]] = []
         self._redo: list[tuple[Scenario, tuple[int, ...], str]] = []
         self.warnings: dict[str, str] = {}
@@ -203,6 +227,7 @@ class AppState:
             if before[0] is not None:
                 self._remember(before[0], before[1], f"load {scenario.name}")
             self._next_id = 1  # ids count from 1 in every scenario
+            self._strategy_memory = {}
             self.term_ids = tuple(self._new_id() for _ in scenario.terms)
             self.ended = False
             self._fit()
@@ -384,8 +409,26 @@ class AppState:
                     f"strategy {kind}: draw a path first (Run tab, click mode 'draw path') "
                     "or add a curve trough on the Surface tab"
                 )
-            spec = cls.default_for(self.scenario)
-            self._apply(replace(self.scenario, strategy=spec), structure=True, restart=True)
+            # each kind's gains and goal as last set are remembered; else its default here
+            spec = self._strategy_memory.get(kind) or cls.default_for(self.scenario)
+            self._apply(
+                replace(self.scenario, strategy=spec),
+                structure=True,
+                restart=True,
+                what=f"strategy {kind}",
+            )
+            self._strategy_memory[st.kind] = st
+            unused = sorted(
+                {TERM_LABELS[t.kind] for t in self.scenario.terms}
+                - {TERM_LABELS[t.kind] for t in spec.terms_of(self.scenario)}
+            )
+            self.status = f"strategy {kind}" + (
+                f": it lays its own surfaces toward its goal and keeps only the obstacles and "
+                f"barriers; not used now: {', '.join(unused)} (kept in the scenario: switch "
+                "back, or undo, to use them)"
+                if unused
+                else ""
+            )
 
     def set_strategy_param(self, name: str, value) -> None:
         """A number of the strategy: a goal pose, ε, or Park's, follow's, navigate's parameters."""
@@ -415,6 +458,34 @@ class AppState:
                 goal["theta_f"] = math.atan2(math.sin(theta), math.cos(theta))
             self._apply(replace(self.scenario, strategy=replace(st, **goal)))
 
+    def set_goal(self, x: float, y: float) -> None:
+        """Move the goal to (x, y), whatever holds it: the strategy's goal pose (θ_f kept), the
+        goal bowl, or the end of an open path (its last waypoint, trough and drive together);
+        with no goal at all, add a goal bowl there and say so."""
+        with self.lock:
+            x, y = check("goal", "x_f", x, "goal x"), check("goal", "y_f", y, "goal y")
+            s = self.scenario
+            goal = s.goal()
+            if goal is not None and (
+                s.strategy.goal is not None or any(t.kind == "goal" for t in s.terms)
+            ):
+                moved, _ = goal_to(s, (x, y), only_at=goal)
+                self._apply(moved, what="set goal")
+                self.status = f"goal set at ({x:.3g}, {y:.3g})"
+                return
+            at = [i for i, t in enumerate(s.terms) if t.kind == "curve_drive" and not t.closed]
+            if at:
+                path = s.terms[at[0]]
+                pts = (*path.waypoints[:-1], (x, y))
+                self.update_term(self.term_ids[at[0]], waypoints=pts)
+                self.status = f"the path now ends at the goal ({x:.3g}, {y:.3g})"
+                return
+            self.add_term("goal", x_f=x, y_f=y, weight=0.1, max_slope=1.0)
+            self.status = (
+                f"added a goal bowl at ({x:.3g}, {y:.3g}) (weight 0.1, slope at most 1): this "
+                "scenario had no goal"
+            )
+
     def set_path(self, waypoints, closed: bool, speed: float = 1.0) -> None:
         """Replace the scenario's path by a smooth curve through ``waypoints``: its trough and a
         drive along it whose slope gives about ``speed`` (the terminal speed is ρ²c/a)."""
@@ -441,10 +512,14 @@ class AppState:
                 if t.kind not in ("curve", "curve_drive", "path", "drive")
             ]
             ids = (*(i for i, _ in keep), self._new_id(), self._new_id())
-            self._apply(
-                self.scenario.with_terms((*(t for _, t in keep), *new)), ids, structure=True
+            scenario = self.scenario.with_terms((*(t for _, t in keep), *new))
+            moved = ""
+            if not closed:  # the goal follows the path's end
+                scenario, moved = goal_to(scenario, pts[-1])
+            self._apply(scenario, ids, structure=True, what="draw a path")
+            self.status = (
+                f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})" + moved
             )
-            self.status = f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})"
 
     def set_start(self, **values) -> None:
         """Set start coordinates (x, y, theta, phi); the run restarts from the new start."""
@@ -510,13 +585,30 @@ class AppState:
             raise EditError(f"{term.kind}: {exc}") from None
 
     def update_term(self, term_id: int, **params) -> None:
+        """Change a term's parameters. A path is one object: its trough and its drive share
+        the waypoints and ``closed``, so editing those in one edits both, and the goal follows
+        the end of an open path."""
         with self.lock:
             i = self._index(term_id)
             old = self.scenario.terms[i]
             term = self._validated(old, params)
             terms = list(self.scenario.terms)
             terms[i] = term
-            self._apply(self.scenario.with_terms(terms), obstacles=old.kind == "obstacle")
+            moved = ""
+            shape = {k: v for k, v in params.items() if k in ("waypoints", "closed")}
+            if old.kind in ("curve", "curve_drive") and shape:
+                for j, t in enumerate(terms):
+                    if j == i or t.kind not in ("curve", "curve_drive"):
+                        continue
+                    if (t.waypoints, t.closed) == (old.waypoints, old.closed):
+                        terms[j] = self._validated(t, shape)
+            scenario = self.scenario.with_terms(terms)
+            if shape and not term.closed and getattr(old, "waypoints", None):
+                end = old.waypoints[-1]
+                scenario, moved = goal_to(scenario, term.waypoints[-1], only_at=end)
+            self._apply(scenario, obstacles=old.kind == "obstacle", structure=bool(moved))
+            if moved:
+                self.status = f"path changed{moved}"
 
     def remove_term(self, term_id: int) -> None:
         with self.lock:

@@ -4,6 +4,10 @@ Everything here is an immutable value. A strategy spec knows its own goal, its g
 build the :mod:`dynamics` strategy it describes (through :mod:`app.scenario.build`), so that no
 other module branches on strategy kinds. Ranges and labels of every field are in
 :mod:`app.scenario.fields`; reading and writing files is :mod:`app.scenario.toml`.
+
+The file is long because it holds one spec class per strategy kind (five, each with its
+defaults, its gains, the terms it uses and its build) beside the scenario itself: splitting them
+would scatter what a reader compares side by side.
 """
 
 from __future__ import annotations
@@ -78,6 +82,16 @@ class StrategySpec:
         key = self.FLAT[0] if phase is None else phase
         return replace(self, **{key: replace(getattr(self, key), **{name: value})})
 
+    USES: ClassVar[tuple[str, ...] | None] = None
+    """The kinds of the scenario's terms it builds on (None: all of them). Strategies that lay
+    their own surfaces toward a goal pose keep only the obstacles and barriers."""
+
+    def terms_of(self, scenario: Scenario) -> tuple:
+        """The scenario's terms this strategy builds on."""
+        if self.USES is None:
+            return scenario.terms
+        return tuple(t for t in scenario.terms if t.kind in self.USES)
+
     def numbers(self) -> tuple[str, ...]:
         """Its own numeric parameters (everything but the gains), in file order."""
         return tuple(f.name for f in fields(self) if not isinstance(getattr(self, f.name), Gains))
@@ -129,6 +143,7 @@ class OrientSettleSpec(StrategySpec):
     settle: Gains = field(default_factory=lambda: Gains(K_star=0.0, a=2.0))
 
     kind = "orient-settle"
+    USES = ("obstacle", "barrier")
     DESCRIPTION = (
         "The report's two phases: orient on a trough along theta_f, switch when "
         "|theta - theta_f| < epsilon, settle on a trough across it (6.5.1)."
@@ -140,7 +155,13 @@ class OrientSettleSpec(StrategySpec):
 
     def build(self, scenario: Scenario) -> Strategy:
         return build.orient_settle(
-            self.x_f, self.y_f, self.theta_f, self.epsilon, self.orient, self.settle, scenario.terms
+            self.x_f,
+            self.y_f,
+            self.theta_f,
+            self.epsilon,
+            self.orient,
+            self.settle,
+            self.terms_of(scenario),
         )
 
 
@@ -163,6 +184,7 @@ class ParkSpec(StrategySpec):
     a_turn: float = 8.0
 
     kind = "park"
+    USES = ("obstacle", "barrier")
     DESCRIPTION = (
         "Park: reach the line through the goal, turn to theta_f on it, roll along it. "
         "Drag the gizmo at the goal to move it; rotate it about z to set theta_f."
@@ -178,7 +200,7 @@ class ParkSpec(StrategySpec):
             self.y_f,
             self.theta_f,
             scenario.vehicle.rho,
-            scenario.terms,
+            self.terms_of(scenario),
             max_speed=self.max_speed,
             k_line=self.k_line,
             a=self.a,
@@ -228,6 +250,7 @@ class NavigateSpec(StrategySpec):
     k_n: float = 2.0
 
     kind = "navigate"
+    USES = ("obstacle", "barrier")
     DESCRIPTION = "Plan a route around the keep-out barriers (grid A*) and follow it."
 
     @property
@@ -242,7 +265,7 @@ class NavigateSpec(StrategySpec):
         return build.navigate(
             scenario.start_xy,
             (self.x_f, self.y_f),
-            scenario.terms,
+            self.terms_of(scenario),
             self.c,
             self.K_theta,
             self.b,

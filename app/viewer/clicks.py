@@ -90,5 +90,4 @@ class Clicks:
         elif mode == "set start":
             bind.edit(event, lambda: st.set_start(x=x, y=y))
         elif mode == "set goal":
-            theta_f = getattr(st.scenario.strategy, "theta_f", 0.0)
-            bind.edit(event, lambda: st.set_goal_pose(x, y, theta_f))
+            bind.edit(event, lambda: st.set_goal(x, y))

@@ -180,3 +180,31 @@ def test_another_vehicle_can_follow_a_path_instead_of_a_goal():
     end = st.fleet.positions()[-1]
     assert math.hypot(end[0] - 14.0, end[1] - 13.0) < 0.1  # at the path's end
     assert st.fleet.closest > s.separation.radius
+
+
+def test_vehicles_and_movers_are_added_moved_and_removed_in_the_app():
+    from app.live.state import AppState, EditError
+    from app.scenario.builtins import BUILTINS
+
+    st = AppState(BUILTINS["demo"], resolution=32)
+    assert not st.scenario.is_fleet and len(st.sim.run_records) == 1
+    k = st.add_other(-10.0, -5.0)
+    assert k == 0 and st.scenario.others[0].x == -10.0 and len(st.sim.steppers) == 2
+    st.update_other(0, x_f=12.0, y_f=6.0)
+    assert st.scenario.others[0].goal == (12.0, 6.0)
+    st.add_mover([(-5.0, -6.0), (5.0, -6.0)])
+    assert len(st.scenario.movers) == 1
+    for _ in range(20):
+        st.advance(0.05)
+    rows, _ = st.history(100, vehicle=1)  # the other vehicle's own record
+    assert len(rows) > 5 and rows[-1, 1] != st.history(100, vehicle=0)[0][-1, 1]
+    assert st.csv(1).splitlines()[0].startswith("t,x,y,theta,phi")
+    with pytest.raises(EditError, match="vehicle 3: no such vehicle"):
+        st.update_other(1, x=0.0)
+    with pytest.raises(EditError, match="vehicle 2 x = 900"):
+        st.update_other(0, x=900.0)
+    st.remove_mover(0)
+    st.remove_other(0)
+    assert not st.scenario.is_fleet
+    st.undo()
+    assert len(st.scenario.others) == 1  # undo brings it back

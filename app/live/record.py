@@ -37,6 +37,10 @@ class RunRecord:
         self._next_t = 0.0
         self.marks = []
 
+    def due(self, t: float) -> bool:
+        """Whether a row at time ``t`` would be kept."""
+        return not self.count or t >= self._next_t - 1e-9
+
     def append(self, row) -> None:
         """Keep ``row`` (its first entry is t) if it is due; decimate when full."""
         t = row[0]

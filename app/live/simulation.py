@@ -108,8 +108,8 @@ class Simulation:
         """Empty until :meth:`start` gives it a scenario."""
         self.trail = RingBuffer(2, trail_length)
         self.record_capacity = record_capacity
-        self.run_record: RunRecord = RunRecord(1, record_capacity)
-        """The whole run: rows of :meth:`columns`."""
+        self.run_records: list[RunRecord] = [RunRecord(1, record_capacity)]
+        """The whole run of each vehicle (the main one first): rows of :meth:`columns`."""
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
         self._still_since: float | None = None
@@ -151,17 +151,28 @@ class Simulation:
         names = list(v.coordinates)
         return ["t", *names, *(f"{c}dot" for c in names), *v.torques, *ENERGIES]
 
-    def csv(self) -> str:
-        """The run so far with the columns of ``virtual-surfaces simulate``."""
+    @property
+    def run_record(self) -> RunRecord:
+        """The main vehicle's record."""
+        return self.run_records[0]
+
+    @property
+    def steppers(self) -> list[Stepper]:
+        """Every vehicle's stepper, the main one first."""
+        return self.fleet.steppers if self.fleet is not None else [self.stepper]
+
+    def csv(self, vehicle: int = 0) -> str:
+        """The run so far of a vehicle with the columns of ``virtual-surfaces simulate``."""
         header = self.columns()[: -len(ENERGIES)]
-        return self.run_record.csv(header, slice(0, len(header)))
+        return self.run_records[vehicle].csv(header, slice(0, len(header)))
 
     def clear(self) -> None:
         self.trail.clear()
-        width = len(self.columns())
-        if self.run_record.width != width:
-            self.run_record = RunRecord(width, self.record_capacity)
-        self.run_record.clear()
+        width, count = len(self.columns()), len(self.steppers)
+        if self.run_records[0].width != width or len(self.run_records) != count:
+            self.run_records = [RunRecord(width, self.record_capacity) for _ in range(count)]
+        for r in self.run_records:
+            r.clear()
         self._carry = 0.0
         self._speed_window.clear()
         self.reached = None
@@ -302,20 +313,30 @@ class Simulation:
         st = self.stepper
         vehicle = self.scenario.vehicle
         n = vehicle.n
-        q, qd = st.y[:n], st.y[n:]
+        q = st.y[:n]
         self.trail.append(q[:2])
         w = self._spin_window
         w.append((st.t, float(q[2]), float(q[0]), float(q[1])))
         while w[-1][0] - w[0][0] > SPIN_TIME:
             w.popleft()
+        if len(self.run_records) != len(self.steppers):  # the fleet changed under a carry-on
+            width = len(self.columns())
+            self.run_records = [RunRecord(width, self.record_capacity) for _ in self.steppers]
+        if self.run_records[0].due(st.t):
+            for rec, s in zip(self.run_records, self.steppers, strict=True):
+                rec.append(self._row(vehicle, s))
+
+    @staticmethod
+    def _row(vehicle, st: Stepper) -> list[float]:
+        n = vehicle.n
+        q, qd = st.y[:n], st.y[n:]
         surface = st.controller.surface
-        tau = st.torques()
         E = float(total_energy(vehicle, surface, q, qd))
         if isinstance(vehicle, RollingDisk):
             W = float(rolling_energy(vehicle, surface, q, qd))
         else:
             W = float("nan")
-        self.run_record.append([st.t, *st.y, *tau, E, W])
+        return [st.t, *st.y, *st.torques(), E, W]
 
     def check_stuck(self) -> str | None:
         """A message once the vehicle has stopped away from its goal (a minimum or saddle)."""

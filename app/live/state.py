@@ -28,6 +28,7 @@ from app.scenario import guide
 from app.scenario.fields import (
     FIELDS,
     MAX_TERMS,
+    MAX_VEHICLES,
     STRATEGIES,
     TERM_LABELS,
     TERMS,
@@ -39,11 +40,11 @@ from app.scenario.fields import (
     field,
     start_field,
 )
-from app.scenario.model import Scenario, ScenarioError
+from app.scenario.model import OtherSpec, Scenario, ScenarioError
 from dynamics.engine import project_velocity
 from dynamics.geometry import controllability
 from surfaces import CurveDrive, CurveTrough, GaussianObstacle, Surface
-from surfaces.moving import MovingBarriers
+from surfaces.moving import Mover, MovingBarriers
 
 
 @functools.lru_cache(maxsize=32)
@@ -156,20 +157,23 @@ class AppState:
         """Points the trail holds (a fixed window)."""
         return self.sim.trail.size
 
-    def history(self, n: int = 2000):
-        """The run so far, at most about ``n`` rows spread over all of it (a copy): columns
-        :meth:`columns`; and the (t, what) marks of phase switches and edits."""
+    def history(self, n: int = 2000, vehicle: int = 0):
+        """The run so far of a vehicle (0: the main one), at most about ``n`` rows spread over
+        all of it (a copy): columns :meth:`columns`; and the (t, what) marks of phase switches
+        and edits."""
         with self.lock:
-            return self.sim.run_record.decimated(n), list(self.sim.run_record.marks)
+            records = self.sim.run_records
+            rec = records[vehicle if 0 <= vehicle < len(records) else 0]
+            return rec.decimated(n), list(self.sim.run_record.marks)
 
     def columns(self) -> list[str]:
         with self.lock:
             return self.sim.columns()
 
-    def csv(self) -> str:
-        """The run so far as CSV, with the columns of ``virtual-surfaces simulate``."""
+    def csv(self, vehicle: int = 0) -> str:
+        """The run so far of a vehicle as CSV, with the columns of ``virtual-surfaces simulate``."""
         with self.lock:
-            return self.sim.csv()
+            return self.sim.csv(vehicle if 0 <= vehicle < len(self.sim.run_records) else 0)
 
     def hit_point(self, origin, direction):
         """Where a ray meets the displayed surface (x, y, z), or None."""
@@ -387,8 +391,8 @@ class AppState:
         """K_star, a or saturation of the descent gains, or of phase 'orient'/'settle'."""
         with self.lock:
             st = self.scenario.strategy
-            if name not in ("K_star", "a", "saturation"):
-                raise EditError(f"gain {name!r}: must be K_star, a or saturation")
+            if name not in ("K_star", "a", "saturation", "fade"):
+                raise EditError(f"gain {name!r}: must be K_star, a, saturation or fade")
             new_value = check(st.kind, name, value)
             try:
                 spec = st.with_gain(phase, name, new_value)
@@ -531,6 +535,93 @@ class AppState:
                 start[k] = start_field(k).parse(v, f"start.{k}", EditError)
             self._apply(replace(self.scenario, start=tuple(start.items())), restart=True)
             self.status = "start set"
+
+    # -- more vehicles and movers ----------------------------------------------------------------
+    def add_other(self, x: float | None = None, y: float | None = None) -> int:
+        """Add a vehicle (of the main one's kind) bound for the main goal's mirror image, or for
+        the region's far side; returns its index among the others. The run restarts."""
+        with self.lock:
+            s = self.scenario
+            if len(s.others) >= MAX_VEHICLES:
+                raise EditError(f"others: {MAX_VEHICLES} vehicles already; at most {MAX_VEHICLES}")
+            g = self.display.grid
+            cx, cy = (g.x_min + g.x_max) / 2, (g.y_min + g.y_max) / 2
+            x = cx + 0.3 * (g.x_max - g.x_min) if x is None else x
+            y = cy - 0.3 * (g.y_max - g.y_min) if y is None else y
+            other = OtherSpec(
+                x=check("others", "x", x),
+                y=check("others", "y", y),
+                x_f=2 * cx - x,
+                y_f=2 * cy - y,
+                theta=math.atan2(cy - y, cx - x),
+            )
+            self._apply(
+                replace(s, others=(*s.others, other)),
+                structure=True,
+                restart=True,
+                what="add a vehicle",
+            )
+            self.status = f"vehicle {len(s.others) + 2} added at ({x:.3g}, {y:.3g})"
+            return len(s.others)
+
+    def update_other(self, k: int, **params) -> None:
+        """Set parameters of other vehicle ``k`` (its start x, y, theta, its goal x_f, y_f...)."""
+        with self.lock:
+            s = self.scenario
+            if not 0 <= k < len(s.others):
+                raise EditError(f"vehicle {k + 2}: no such vehicle (there are {len(s.others) + 1})")
+            old = s.others[k]
+            names = {f.name for f in fields(old)}
+            clean = {}
+            for name, value in params.items():
+                if name not in names:
+                    raise EditError(f"others.{name}: unknown; one of {', '.join(sorted(names))}")
+                clean[name] = check("others", name, value, f"vehicle {k + 2} {name}")
+            others = list(s.others)
+            others[k] = replace(old, **clean)
+            self._apply(replace(s, others=tuple(others)), restart=True, what="move a vehicle")
+
+    def remove_other(self, k: int) -> None:
+        with self.lock:
+            s = self.scenario
+            if not 0 <= k < len(s.others):
+                raise EditError(f"vehicle {k + 2}: no such vehicle (there are {len(s.others) + 1})")
+            others = s.others[:k] + s.others[k + 1 :]
+            self._apply(
+                replace(s, others=others), structure=True, restart=True, what="remove a vehicle"
+            )
+            self.status = f"vehicle {k + 2} removed"
+
+    def add_mover(self, points) -> int:
+        """Add a mover going to and fro along ``points`` (a keep-out disk of radius 1.2)."""
+        with self.lock:
+            s = self.scenario
+            if len(s.movers) >= MAX_VEHICLES:
+                raise EditError(f"movers: {MAX_VEHICLES} already; at most {MAX_VEHICLES}")
+            pts = check("movers", "waypoints", list(points), "mover waypoints")
+            try:
+                mover = Mover(waypoints=pts, speed=0.8, radius=1.2, width=2.0)
+            except ValueError as exc:
+                raise EditError(f"mover: {exc}") from None
+            self._apply(
+                replace(s, movers=(*s.movers, mover)),
+                structure=True,
+                restart=True,
+                what="add a mover",
+            )
+            self.status = f"mover {len(s.movers) + 1} added along {len(pts)} points"
+            return len(s.movers)
+
+    def remove_mover(self, k: int) -> None:
+        with self.lock:
+            s = self.scenario
+            if not 0 <= k < len(s.movers):
+                raise EditError(f"mover {k + 1}: no such mover (there are {len(s.movers)})")
+            movers = s.movers[:k] + s.movers[k + 1 :]
+            self._apply(
+                replace(s, movers=movers), structure=True, restart=True, what="remove a mover"
+            )
+            self.status = f"mover {k + 1} removed"
 
     # -- surface terms -------------------------------------------------------------------------
     def _index(self, term_id: int) -> int:

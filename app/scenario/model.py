@@ -300,6 +300,9 @@ class OtherSpec:
     closed: bool = False
     c: float = 1.0
     """The path's drive (speed along it is about c ρ² / a)."""
+    fade: float = 0.2
+    """τ* lets go where |∇V*| is below about this (:class:`dynamics.control.Gains`): it stops
+    turning at its goal."""
 
     kind: ClassVar[str] = "others"
 
@@ -315,7 +318,10 @@ class OtherSpec:
                 self.waypoints, self.closed, self.c, shared, f.K_theta, f.b, f.k_n, f.a
             )
         return build.goal_descent(
-            (self.x_f, self.y_f), self.max_slope, Gains(self.K_star, self.a, "norm"), shared
+            (self.x_f, self.y_f),
+            self.max_slope,
+            Gains(self.K_star, self.a, "norm", self.fade),
+            shared,
         )
 
 

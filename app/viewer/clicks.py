@@ -1,5 +1,6 @@
 """A click on the surface: intersect its ray with the displayed V*, then do what the click mode
-says (place, remove or select an obstacle, add a waypoint, set the start or the goal)."""
+says (place, remove or select an obstacle, add a waypoint, set the start or the goal, place
+another vehicle; 'set goal' moves the goal of the vehicle picked on the Run tab)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ CLICK_MODES = (
     "select obstacle",
     "set start",
     "set goal",
+    "place another vehicle",
     "nothing",
 )
 MAX_DRAWN = 500
@@ -33,6 +35,7 @@ class Clicks:
         drawing: list,
         on_drawn: Callable[[], None],
         on_select: Callable[[int], None],
+        picked: Callable[[], int] = lambda: 0,
     ):
         self.bind = bind
         self.mode = mode
@@ -40,6 +43,8 @@ class Clicks:
         """The waypoints of the path being drawn (the Run tab's, shared)."""
         self.on_drawn = on_drawn
         self.on_select = on_select
+        self.picked = picked
+        """The vehicle picked on the Run tab (0: the main one): 'set goal' moves its goal."""
 
     def hit_point(self, origin, direction):
         """Where the ray meets the displayed surface, or None (also for a ray that is no ray:
@@ -90,4 +95,10 @@ class Clicks:
         elif mode == "set start":
             bind.edit(event, lambda: st.set_start(x=x, y=y))
         elif mode == "set goal":
-            bind.edit(event, lambda: st.set_goal(x, y))
+            k = self.picked()
+            if k == 0:
+                bind.edit(event, lambda: st.set_goal(x, y))
+            else:
+                bind.edit(event, lambda: st.update_other(k - 1, x_f=x, y_f=y))
+        elif mode == "place another vehicle":
+            bind.edit(event, lambda: st.add_other(x, y))

@@ -1,15 +1,34 @@
-"""The other vehicles of a fleet (each its own model, grey, with a flag at its goal) and the
-movers' keep-out disks, drawn where they are now."""
+"""The other vehicles of a fleet, each in its own colour with its trail, its goal flag and its
+keep-out ring, and the movers' keep-out disks, drawn where they are now."""
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
+
+import numpy as np
 
 from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.model import Scenario
+from app.viewer.markers import circle, on_mesh
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
 
-OTHER_COLOUR = (110, 110, 120)
+PALETTE = (
+    (230, 80, 30),
+    (31, 119, 180),
+    (44, 160, 44),
+    (148, 103, 189),
+    (23, 170, 190),
+    (188, 160, 34),
+    (227, 119, 194),
+    (140, 86, 75),
+)
+"""Vehicle k's colour is PALETTE[k % 8] (the main vehicle's is the first, its trail's)."""
+TRAIL_POINTS = 300
+
+
+def colour_of(k: int) -> tuple[int, int, int]:
+    return PALETTE[k % len(PALETTE)]
 
 
 class FleetView:
@@ -20,37 +39,84 @@ class FleetView:
         self.key: tuple | None = None
         self.others: list[tuple[DiskModel | RobotModel, Any, tuple[float, float]]] = []
         """(model, goal flag, goal) of each other vehicle."""
+        self.trails: list[Any] = []
+        self.points: list[deque] = []
+        self.rings: Any = None
         self.movers: list[Any] = []
+        self._t = -1.0
+        self._frame = 0
 
     def _rebuild(self, s: Scenario) -> None:
         for model, flag, _ in self.others:
             model.remove()
             flag.remove()
-        for h in self.movers:
+        for h in (*self.movers, *self.trails, *([self.rings] if self.rings else [])):
             h.remove()
-        others, movers = [], []
+        others, movers, trails = [], [], []
         for k, o in enumerate(s.others):
-            model = vehicle_model(self.scene, f"/others/{k}", s.vehicle, OTHER_COLOUR)
+            colour = colour_of(k + 1)
+            model = vehicle_model(self.scene, f"/others/{k}", s.vehicle, colour)
             flag = self.scene.add_icosphere(
-                f"/others_goal/{k}", radius=0.25, color=(40, 160, 240), position=(*o.goal, 0.0)
+                f"/others_goal/{k}", radius=0.3, color=colour, position=(*o.goal, 0.0)
             )
             others.append((model, flag, o.goal))
+            trails.append(
+                self.scene.add_line_segments(
+                    f"/others_trail/{k}",
+                    np.zeros((1, 2, 3), np.float32),
+                    colour,
+                    thickness=2.0,
+                    thickness_units="screen",
+                )
+            )
+        self.rings = None
+        if s.others:
+            self.rings = self.scene.add_line_segments(
+                "/keep_out_rings",
+                np.zeros((1, 2, 3), np.float32),
+                np.zeros((1, 2, 3), np.uint8),
+                thickness=2.0,
+                thickness_units="screen",
+            )
         for k, m in enumerate(s.movers):
             movers.append(
                 self.scene.add_cylinder(
                     f"/movers/{k}", radius=m.radius, height=0.6, color=(220, 40, 40), opacity=0.55
                 )
             )
-        self.others, self.movers = others, movers  # published whole, once built
+        self.points = [deque(maxlen=TRAIL_POINTS) for _ in s.others]
+        self.others, self.movers, self.trails = others, movers, trails  # published whole
 
     def draw(self, s: Scenario, snap: Snapshot, src: MeshSource) -> None:
         key = (len(snap.others), s.movers, s.others, s.vehicle)
         if key != self.key:
             self._rebuild(s)
             self.key = key
-        for (model, flag, (gx, gy)), y in zip(self.others, snap.others, strict=True):
+        if snap.t < self._t:  # a reset: the trails start again
+            for p in self.points:
+                p.clear()
+        self._t = snap.t
+        self._frame += 1
+        for k, ((model, flag, (gx, gy)), y) in enumerate(
+            zip(self.others, snap.others, strict=True)
+        ):
             model.update(y, float(src.height(y[0], y[1])))
             flag.position = (gx, gy, float(src.height(gx, gy)) + 0.3)
+            pts = self.points[k]
+            if not pts or np.hypot(*(np.asarray(pts[-1]) - y[:2])) > 0.05:
+                pts.append((float(y[0]), float(y[1])))
+            if len(pts) >= 2 and self._frame % 4 == k % 4:  # each trail at 1/4 of the frames
+                self.trails[k].points = on_mesh([np.array(pts)], src.height, 0.05)
+        if self.rings is not None:
+            R = s.separation.radius / 2  # two rings touch when two vehicles are R apart
+            states = (snap.y, *snap.others)
+            rings, colours = [], []
+            for k, y in enumerate(states):
+                seg = on_mesh([circle(float(y[0]), float(y[1]), R, 40)], src.height, 0.08)
+                rings.append(seg)
+                colours.append(np.tile(np.array(colour_of(k), np.uint8), (len(seg), 2, 1)))
+            self.rings.points = np.concatenate(rings)
+            self.rings.colors = np.concatenate(colours)
         if snap.movers is not None:
             for h, (x, y) in zip(self.movers, snap.movers, strict=True):
                 h.position = (float(x), float(y), float(src.height(x, y)) + 0.3)

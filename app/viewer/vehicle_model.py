@@ -47,10 +47,10 @@ def wheel_quaternion(theta: float, phi: float) -> Quaternion:
     return _quat_mul(_quat_mul(yaw(theta), _AXLE), yaw(-phi))
 
 
-def add_wheel(scene, path: str, rho: float, width: float, **kw):
+def add_wheel(scene, path: str, rho: float, width: float, tyre=(60, 60, 70), **kw):
     """A wheel along its local z (tyre, two spokes, a red mark on the rim) under ``path``."""
     frame = scene.add_frame(path, show_axes=False, **kw)
-    scene.add_cylinder(f"{path}/tyre", radius=rho, height=width, color=(60, 60, 70))
+    scene.add_cylinder(f"{path}/tyre", radius=rho, height=width, color=tyre)
     spokes = (
         (2 * rho * 0.95, 0.12 * rho, width * 1.07),
         (0.12 * rho, 2 * rho * 0.95, width * 1.07),
@@ -71,7 +71,8 @@ class DiskModel:
 
     def __init__(self, scene, path: str, vehicle: RollingDisk, colour=None):
         self.path, self.vehicle = path, vehicle
-        self.frame = add_wheel(scene, path, vehicle.rho, 0.3 * vehicle.rho)
+        tyre = (60, 60, 70) if colour is None else colour
+        self.frame = add_wheel(scene, path, vehicle.rho, 0.3 * vehicle.rho, tyre)
         self.wheels: dict = {}
 
     def update(self, q: NDArray, z: float) -> None:

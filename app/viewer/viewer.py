@@ -24,7 +24,7 @@ from app.paths import scenarios_folder
 from app.viewer.binding import Binding
 from app.viewer.camera import TOP, fit_view
 from app.viewer.clicks import Clicks
-from app.viewer.fleet import FleetView
+from app.viewer.fleet import FleetView, colour_of
 from app.viewer.markers import Markers
 from app.viewer.panels.basins import BasinsPanel
 from app.viewer.panels.files import FilesPanel
@@ -83,6 +83,7 @@ class Viewer:
             drawing=self.run_panel.drawing,
             on_drawn=self.run_panel.drawn,
             on_select=self._select,
+            picked=lambda: self.run_panel.vehicle,
         )
         server.scene.on_click()(self.clicks.on_click)
         server.on_client_connect(self._on_connect)
@@ -128,6 +129,7 @@ class Viewer:
         self.mesh = SurfaceMesh(s, self._src, self.basins_panel.mode)
         self._aim_cameras(move_clients=False)
         self.vehicle = vehicle_model(s, "/vehicle", self.state.scenario.vehicle)
+        self._vehicle_key: tuple = (self.state.scenario.vehicle, None)
         n = self.state.trail_length
         fade = np.linspace(0.15, 1.0, n - 1)[:, None] * TRAIL_COLOUR
         colours = np.repeat(fade[:, None, :], 2, axis=1).astype(np.uint8)
@@ -279,16 +281,18 @@ class Viewer:
             self._markers_key = marks_key
         self._seen = v
         scenario = self.state.scenario
-        if scenario.vehicle != self.vehicle.vehicle:
+        colour = colour_of(0) if scenario.others else None  # in a fleet, each its colour
+        if (scenario.vehicle, colour) != self._vehicle_key:
             self.vehicle.remove()
-            self.vehicle = vehicle_model(self.server.scene, "/vehicle", scenario.vehicle)
+            self.vehicle = vehicle_model(self.server.scene, "/vehicle", scenario.vehicle, colour)
+            self._vehicle_key = (scenario.vehicle, colour)
         with self.server.atomic():
             self._draw_vehicle(snap, src)
             self.fleet.draw(scenario, snap, src)
         self._draw_status(snap)
         self.basins_panel.draw()
         if self._frame % 4 == 0:
-            self.plots_panel.draw()
+            self.plots_panel.draw(self.run_panel.vehicle)
         self._frame += 1
 
     def _draw_vehicle(self, snap: Snapshot, src: MeshSource) -> None:
@@ -310,7 +314,9 @@ class Viewer:
         )
 
     def _draw_status(self, snap: Snapshot) -> None:
-        q = snap.y
+        k = self.run_panel.vehicle
+        q = snap.y if k == 0 or k > len(snap.others) else snap.others[k - 1]
+        who = f"vehicle {k + 1}: " if snap.others else ""
         self.run_panel.draw(snap)
         speed = (
             f"speed {snap.speed_actual:.2f}x (requested {snap.speed_requested:.2f}x)"
@@ -320,7 +326,7 @@ class Viewer:
         duration = self.state.scenario.duration
         text = (
             f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}  \n"
-            f"x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n{snap.status}"
+            f"{who}x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n{snap.status}"
         )
         if self.status.content != text:
             self.status.content = text

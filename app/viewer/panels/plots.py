@@ -73,6 +73,7 @@ class PlotsPanel:
         self.tab = tab
         self.handles: list = []
         self.vehicle: Vehicle | None = None
+        self.vehicle_shown = 0
         with tab:
             self.info = bind.server.gui.add_markdown("")
             self.download = bind.server.gui.add_button(
@@ -87,8 +88,10 @@ class PlotsPanel:
                 return
             st = bind.state
             name = st.scenario.name
+            k = self.vehicle_shown
+            suffix = f"-vehicle{k + 1}" if k else ""
             event.client.send_file_download(
-                f"{name}-run.csv", st.csv().encode(), save_immediately=True
+                f"{name}{suffix}-run.csv", st.csv(k).encode(), save_immediately=True
             )
 
     def build(self) -> None:
@@ -137,9 +140,11 @@ class PlotsPanel:
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
         self.vehicle = v
 
-    def draw(self) -> None:
+    def draw(self, vehicle: int = 0) -> None:
+        """The plots of ``vehicle`` (0: the main one)."""
         st = self.bind.state
-        rows, marks = st.history(POINTS)
+        self.vehicle_shown = vehicle
+        rows, marks = st.history(POINTS, vehicle)
         if len(rows) < 2:
             return
         cols = {c: i for i, c in enumerate(st.columns())}
@@ -154,7 +159,8 @@ class PlotsPanel:
         self.torque_plot.data = (t, *taus, marker)
         n = len(self.energy_plot.data)
         self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
+        who = f"Vehicle {vehicle + 1}: the" if len(st.scenario.others) else "The"
         self.info.content = (
-            f"The whole run, {t[-1]:.1f} s ({len(t)} points shown). Drag to zoom, "
+            f"{who} whole run, {t[-1]:.1f} s ({len(t)} points shown). Drag to zoom, "
             "double-click to zoom out."
         )

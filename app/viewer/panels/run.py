@@ -48,6 +48,13 @@ class RunPanel:
             gui.add_html(KEYS)
             self.loop = bind.checkbox(FIELDS["loop"], st.loop, st.set_loop)
             self.speed = bind.number(FIELDS["speed"], st.speed, st.set_speed)
+            self.picked = gui.add_dropdown(
+                "Vehicle shown",
+                ("1",),
+                initial_value="1",
+                hint="whose state the status line and the plots show (vehicle 1 is the main one)",
+                visible=False,
+            )
             self.click_mode = gui.add_dropdown(
                 "Click on surface",
                 CLICK_MODES,
@@ -141,9 +148,24 @@ class RunPanel:
         )
         self._on_drawn(self.drawing)
 
+    @property
+    def vehicle(self) -> int:
+        """The vehicle picked (0: the main one)."""
+        try:
+            return max(0, int(self.picked.value) - 1)
+        except ValueError:
+            return 0
+
     def sync(self) -> None:
         """Inputs back to the state's values (after a load or a refused edit)."""
         st = self.bind.state
+        count = 1 + len(st.scenario.others)
+        options = tuple(str(k + 1) for k in range(count))
+        if tuple(self.picked.options) != options:
+            self.picked.options = options
+            if self.picked.value not in options:
+                self.bind.set(self.picked, "1")
+        self.picked.visible = count > 1
         self.bind.set(self.speed, st.speed)
         self.bind.set(self.loop, st.loop)
         self.bind.set(self.height_mode, st.display.mode)

@@ -79,9 +79,57 @@ class VehiclePanel:
                     lambda x, p=phase: st.set_gain("saturation", x, p),
                     label=f"saturation{tag}",
                 )
+                bind.number(
+                    FIELDS["fade"],
+                    gains.fade,
+                    lambda x, p=phase: st.set_gain("fade", x, p),
+                    label=f"fade{tag}",
+                )
         start = dict(s.start)
         with self._folder("Start pose (also: click mode 'set start')"):
             for c in v.coordinates:
                 bind.number(
                     start_field(c), start.get(c, 0.0), lambda x, c=c: st.set_start(**{c: x})
                 )
+        self._fleet(s)
+
+    def _fleet(self, s) -> None:
+        """More vehicles (each bound for its goal, seeing the others as keep-out barriers) and
+        movers: add, remove, and their starts and goals."""
+        bind, st, gui = self.bind, self.bind.state, self.bind.server.gui
+        with self._folder(f"More vehicles ({len(s.others)}) and movers ({len(s.movers)})"):
+            gui.add_markdown(
+                "Each vehicle sees the others and the movers as keep-out barriers (radius "
+                f"{s.separation.radius:g}). Click mode 'place another vehicle' adds one where you "
+                "click; 'set goal' moves the goal of the vehicle picked on the Run tab."
+            )
+            buttons = gui.add_button_group("Vehicles", ("Add", "Remove last"))
+            movers = gui.add_button_group("Movers", ("Add", "Remove last"))
+            for k, o in enumerate(s.others):
+                with gui.add_folder(f"vehicle {k + 2}", expand_by_default=False):
+                    for name in ("x", "y", "theta", "x_f", "y_f"):
+                        bind.number(
+                            field("others", name),
+                            getattr(o, name),
+                            lambda x, k=k, n=name: st.update_other(k, **{n: x}),
+                        )
+
+        @buttons.on_click
+        def _(event) -> None:
+            if event.target.value == "Add":
+                bind.edit(event, st.add_other)
+            else:
+                bind.edit(event, lambda: st.remove_other(len(st.scenario.others) - 1))
+
+        @movers.on_click
+        def _(event) -> None:
+            if event.target.value == "Add":
+                g = st.display.grid
+                y = g.y_min + 0.3 * (g.y_max - g.y_min)
+                pts = [
+                    (g.x_min + 0.25 * (g.x_max - g.x_min), y),
+                    (g.x_max - 0.25 * (g.x_max - g.x_min), y),
+                ]
+                bind.edit(event, lambda: st.add_mover(pts))
+            else:
+                bind.edit(event, lambda: st.remove_mover(len(st.scenario.movers) - 1))

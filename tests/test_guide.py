@@ -15,11 +15,13 @@ from dynamics.vehicles import VEHICLES
 def test_every_builtin_has_a_guide_with_its_description_and_V_star(name):
     s = BUILTINS[name]
     text = guide.guide_text(s)
-    assert s.description in text
-    assert guide.NOTES[name].try_ in text and guide.NOTES[name].notice in text
+    md = guide.markdown
+    assert md(s.description) in text
+    assert md(guide.NOTES[name].try_) in text and md(guide.NOTES[name].notice) in text
     if s.terms:
         assert text.count("\n- ") >= len(s.terms[:12])  # one line of V* per term
-    assert guide.STRATEGY_TEXT[s.strategy.kind] in text
+    assert md(guide.STRATEGY_TEXT[s.strategy.kind]) in text
+    assert "K*" not in text.replace("K\\*", "")  # no bare * to turn into emphasis
 
 
 def test_formulas_carry_the_reports_equation_numbers():

@@ -27,6 +27,16 @@ def _shift(sym: str, v: float) -> str:
     return f"{sym} − {_n(v)}" if v > 0 else f"{sym} + {_n(-v)}"
 
 
+def _square(sym: str, v: float) -> str:
+    """'x²' or '(x − 3)²'."""
+    return f"{sym}²" if v == 0 else f"({_shift(sym, v)})²"
+
+
+def markdown(text: str) -> str:
+    """``text`` safe in Markdown: K*, V_x and the like are not emphasis."""
+    return text.replace("\\", "\\\\").replace("*", "\\*").replace("_", "\\_")
+
+
 def _w(weight: float) -> str:
     return "" if weight == 1 else f"{_n(weight)}·"
 
@@ -37,7 +47,7 @@ def term_formula(t) -> str:
     if k == "goal":
         cap = f", slope capped at {_n(t.max_slope)}" if t.max_slope else ""
         return (
-            f"{_w(t.weight)}½(({_shift('x', t.x_f)})² + ({_shift('y', t.y_f)})²)"
+            f"{_w(t.weight)}½({_square('x', t.x_f)} + {_square('y', t.y_f)})"
             f"   bowl at the goal (Fig 6.4, 6.4.3){cap}"
         )
     if k == "line":
@@ -60,8 +70,8 @@ def term_formula(t) -> str:
         return f"−{_w(t.weight)}{_n(t.c)} (x cos {_n(t.gamma)} + y sin {_n(t.gamma)})   drive"
     if k == "obstacle":
         return (
-            f"{_w(t.weight)}{_n(t.alpha)}/2 · exp(−(({_shift('x', t.x_o)})² + "
-            f"({_shift('y', t.y_o)})²)/{_n(t.beta)})   Gaussian obstacle (6.5.1, section 6.5.3)"
+            f"{_w(t.weight)}{_n(t.alpha)}/2 · exp(−({_square('x', t.x_o)} + "
+            f"{_square('y', t.y_o)})/{_n(t.beta)})   Gaussian obstacle (6.5.1, section 6.5.3)"
         )
     if k == "barrier":
         return (
@@ -74,8 +84,9 @@ def term_formula(t) -> str:
         return f"{_w(t.weight)}½ d(p)²,  d the distance to a smooth {shape} of {n} points   trough"
     if k == "curve_drive":
         ease = "" if t.closed or t.ease == 0 else f", easing off over its last {_n(t.ease)} m"
+        c = "" if t.c * t.weight == 1 else f"{_w(t.weight)}{_n(t.c)} "
         return (
-            f"−{_w(t.weight)}{_n(t.c)} s(p),  s the arc length of the closest point{ease}"
+            f"−{c}s(p),  s the arc length of the closest point{ease}"
             "   drive along the path (footnote 5)"
         )
     return k
@@ -200,6 +211,12 @@ class Lesson:
 
 LESSONS: tuple[Lesson, ...] = (
     Lesson(
+        "demo",
+        "0. The idea in one picture",
+        "A surface V* on the plane; its slope, turned into wheel torques (6.2.7), rolls the disk "
+        "along a path, around bumps, to a goal. Click the surface to put a bump in its way.",
+    ),
+    Lesson(
         "bowl",
         "1. Surfaces and the bowl",
         "V* is a surface the disk rolls on; the bowl "
@@ -268,14 +285,15 @@ def caveat(name: str) -> str:
 def guide_text(s: Scenario) -> str:
     """The Guide tab's Markdown for scenario ``s``."""
     note = NOTES.get(s.name)
-    parts = [f"### {note.title if note else s.name}", s.description or "(no description)"]
-    parts.append(formula(s))
-    parts.append(STRATEGY_TEXT.get(s.strategy.kind, ""))
+    m = markdown
+    parts = [f"### {m(note.title if note else s.name)}", m(s.description or "(no description)")]
+    parts.append(m(formula(s)))
+    parts.append(m(STRATEGY_TEXT.get(s.strategy.kind, "")))
     if note:
-        parts.append(f"**Try:** {note.try_}")
-        parts.append(f"**Notice:** {note.notice}")
+        parts.append(f"**Try:** {m(note.try_)}")
+        parts.append(f"**Notice:** {m(note.notice)}")
         if note.caveat:
-            parts.append(f"**Note:** {note.caveat}")
+            parts.append(f"**Note:** {m(note.caveat)}")
     return "\n\n".join(p for p in parts if p)
 
 

@@ -21,6 +21,7 @@ from app.live.simulation import wrapped
 from app.live.snapshot import MeshSource, RingBuffer, Snapshot, Versions
 from app.live.state import AppState
 from app.paths import scenarios_folder
+from app.scenario.guide import markdown
 from app.viewer.binding import Binding
 from app.viewer.camera import TOP, fit_view
 from app.viewer.clicks import Clicks
@@ -326,7 +327,8 @@ class Viewer:
         duration = self.state.scenario.duration
         text = (
             f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}  \n"
-            f"{who}x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n{snap.status}"
+            f"{who}x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n"
+            f"{markdown(snap.status)}"
         )
         if self.status.content != text:
             self.status.content = text

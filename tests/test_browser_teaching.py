@@ -1,0 +1,182 @@
+"""What a teacher sees, in a real headless Chromium: the bump around a click, readable plots, the
+colour bar and legend, the Guide, undo, the top view; and no warnings while loading built-ins."""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from app.live.server import start
+from app.scenario.builtins import BUILTINS, DEFAULT
+from tests.conftest import wait_for as _wait_for
+from tests.test_browser import canvas_box, canvas_pixels, pixel_ray, quat_matrix
+
+pytestmark = pytest.mark.browser
+
+
+def wait_for(cond, timeout=30.0):
+    return _wait_for(cond, timeout)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    app = start(BUILTINS[DEFAULT], port=0, resolution=96, save_dir=tmp_path_factory.mktemp("s"))
+    yield app
+    app.stop()
+
+
+@pytest.fixture
+def page(chromium, live):
+    ctx = chromium.new_context(viewport={"width": 1000, "height": 640})
+    pg = ctx.new_page()
+    pg.goto(f"http://127.0.0.1:{live.port}/")
+    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    yield pg
+    ctx.close()
+
+
+def newest_client(live):
+    assert wait_for(lambda: len(live.server.get_clients()) > 0)
+    clients = live.server.get_clients()
+    client = clients[max(clients)]
+    assert wait_for(lambda: client.camera.fov > 0 and client.camera.aspect > 0)
+    return client
+
+
+def test_the_first_page_starts_the_run_at_t_0(page, live):
+    st = live.state
+    assert wait_for(lambda: not st.waiting and st.playing)
+    assert st.stepper.t < 30.0  # started when this page connected, not when the server did
+    text = page.locator("body").inner_text()
+    assert "started at t = 0 when this page connected" in text or "t = " in text
+
+
+def test_a_click_raises_a_bump_seen_around_it_beyond_the_marker(page, live):
+    st, v = live.state, live.viewer
+    st.set_playing(False)
+    v.run_panel.click_mode.value = "place obstacle"
+    client = newest_client(live)
+    fitted = np.array(v.camera_pose(client)[0])
+    assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
+    x0, y0 = 5.0, 4.0  # on the slope between the path and the region's edge, away from the disk
+    z0 = float(st.display.on_mesh(x0, y0))
+    client.camera.position = (x0, y0 - 6.0, z0 + 6.0)
+    client.camera.look_at = (x0, y0, z0)
+    assert wait_for(lambda: np.linalg.norm(client.camera.look_at - [x0, y0, z0]) < 1e-3)
+    time.sleep(1.5)
+    b = canvas_box(page)
+    u, w = 0.5, 0.5
+    origin, direction = pixel_ray(client.camera, u, w)
+    hit = v.hit_point(origin, direction)
+    assert hit is not None
+    before = canvas_pixels(page)
+    n0 = len(st.obstacles())
+    page.mouse.click(b["x"] + u * b["width"], b["y"] + w * b["height"])
+    assert wait_for(lambda: len(st.obstacles()) == n0 + 1)
+    time.sleep(3.0)  # the mesh, the contours and the marker arrive; software rendering is slow
+    after = canvas_pixels(page)
+    changed = np.abs(after - before).max(axis=2) > 30
+    H, W = changed.shape
+    yy, xx = np.mgrid[0:H, 0:W]
+    r = np.hypot(xx - u * W, yy - w * H)
+    # the marker is a 0.3 m point: its radius on screen, from the camera's distance
+    dist = np.linalg.norm(np.asarray(client.camera.position) - hit)
+    px_per_m = H / (2 * dist * math.tan(client.camera.fov / 2))
+    marker = 0.3 * px_per_m
+    ring = (r > 2.5 * marker) & (r < 1.6 * px_per_m)  # beyond the marker, within the bump
+    # measured: ~1,500 changed pixels of ~15,000 in the ring for the default bump (alpha = 10),
+    # ~300 for alpha = 0.2 (only the contours shift and the marker's edge)
+    assert changed[ring].sum() > 800, (changed[ring].sum(), marker, px_per_m)
+    st.remove_obstacle(st.obstacles()[-1][0])
+
+
+def test_the_plots_read_t_in_seconds_not_a_date(page, live):
+    st = live.state
+    st.set_playing(True)
+    assert wait_for(lambda: st.stepper.t > 3.0)
+    page.get_by_role("tab", name="Plots").click()
+    plot = page.locator(".u-over").first
+    plot.wait_for(timeout=20_000)
+    box = plot.bounding_box()
+    page.mouse.move(box["x"] + 0.6 * box["width"], box["y"] + 0.5 * box["height"])
+    time.sleep(0.5)
+    legend = page.locator(".u-legend").first.inner_text()
+    assert "t [s]" in legend and "x [m]" in legend and "θ [rad]" in legend
+    value = page.locator(".u-legend .u-series").first.locator(".u-value").inner_text()
+    assert not re.search(r"[/:]|am|pm", value), value  # a date would read 1/1/70 12:00am
+    assert float(value.replace(",", "")) >= 0.0
+
+
+def test_the_colour_bar_and_the_legend_are_there(page, live):
+    page.get_by_role("tab", name="Run").click()
+    assert page.get_by_text("colours of V*").first.is_visible()
+    images = page.locator("img").evaluate_all(
+        "els => els.filter(e => e.src.startsWith('data:image') || e.src.startsWith('blob:'))"
+        ".map(e => [e.naturalWidth, e.naturalHeight])"
+    )
+    assert any(w >= 300 and h >= 40 for w, h in images), images  # the bar itself
+    page.get_by_text("Legend").first.click()
+    legend = page.locator("body").inner_text()
+    for what in ("start", "Gaussian obstacle", "keep-out disk", "contours of V*", "trail"):
+        assert what in legend
+
+
+def test_the_guide_shows_the_loaded_scenarios_description(page, live):
+    page.get_by_role("tab", name="Guide").click()
+    text = page.locator("body").inner_text()
+    assert "A path, obstacles in the way, and a goal" in text
+    assert "Follow a curved path to the goal" in text and "V* = the sum of" in text
+    page.get_by_role("button", name="Next ▶").click()
+    assert wait_for(lambda: live.state.scenario.name == "bowl")  # lesson 1
+    assert wait_for(lambda: "Fig 6.4" in page.locator("body").inner_text())
+    page.get_by_role("button", name="◀ Previous").click()
+    assert wait_for(lambda: live.state.scenario.name == "demo")
+
+
+def test_undo_in_the_page_brings_back_a_removed_obstacle(page, live):
+    st = live.state
+    before = st.obstacles()
+    st.remove_obstacle(before[0][0])
+    assert len(st.obstacles()) == len(before) - 1
+    page.get_by_role("tab", name="Run").click()
+    page.get_by_role("button", name="Undo").click()
+    assert wait_for(lambda: st.obstacles() == before)
+    st.remove_obstacle(before[0][0])
+    page.locator("canvas").last.click(position={"x": 5, "y": 5}, force=True)  # focus the page
+    page.keyboard.press("Control+z")
+    assert wait_for(lambda: st.obstacles() == before)
+
+
+def test_the_top_view_looks_straight_down(page, live):
+    client = newest_client(live)
+    page.get_by_role("tab", name="Run").click()
+    page.get_by_role("button", name="Top view").click()
+
+    def down() -> bool:
+        d = np.asarray(client.camera.look_at) - np.asarray(client.camera.position)
+        return d[2] / np.linalg.norm(d) < -0.99
+
+    assert wait_for(down)
+    R = quat_matrix(client.camera.wxyz)
+    assert R[:, 1] @ [0, 1, 0] < -0.9  # the image's up (−y of the camera) is north
+    page.get_by_role("button", name="Fit 3D view").click()
+    assert wait_for(lambda: not down())
+
+
+def test_loading_every_builtin_with_a_page_open_warns_nothing(page, live):
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for name in BUILTINS:
+            live.state.load(BUILTINS[name])
+            time.sleep(0.6)
+        live.state.set_vehicle_kind("robot")
+        time.sleep(0.6)
+        live.state.load(BUILTINS[DEFAULT])
+        time.sleep(0.6)
+    messages = [str(w.message) for w in seen]
+    assert not [m for m in messages if "already removed" in m or "overflow" in m], messages

@@ -6,6 +6,7 @@ V* that matters, compressed or clipped beyond it (see :class:`Display`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -165,6 +166,20 @@ def centre_lines(terms, grid: Grid) -> list[NDArray]:
         if keep.sum() >= 2:
             inside.append(P[keep])
     return inside
+
+
+@functools.lru_cache(maxsize=32)
+def drive_is_a_wall(term, grid: Grid) -> bool:
+    """Whether a drive along a path (−c s) jumps somewhere on ``grid``: on a closed loop (s
+    jumps by its length at the seam), or where two parts of an open path are equally near (a
+    U bend): drawn as a height it would be a wall there, which is not a force."""
+    if term.closed:
+        return True
+    X, Y = np.meshgrid(grid.xs, grid.ys)
+    V = term.value(X, Y)
+    bound = 4.0 * abs(term.c * term.weight) * max(grid.dx, grid.dy)  # |∇s| ≤ 2 (capped)
+    jumps = max(float(np.abs(np.diff(V, axis=0)).max()), float(np.abs(np.diff(V, axis=1)).max()))
+    return jumps > bound
 
 
 def region_that_matters(s: Scenario, grid: Grid, radius: float) -> NDArray:

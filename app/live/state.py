@@ -20,7 +20,7 @@ from dataclasses import fields, replace
 from typing import Any
 
 from app.experiments.basins import BasinError, BasinMap
-from app.live.display import Display, centre_lines
+from app.live.display import Display, centre_lines, drive_is_a_wall
 from app.live.jobs import BasinJob
 from app.live.simulation import BlowUp, Simulation
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
@@ -208,12 +208,24 @@ class AppState:
     def display_surface(self) -> Surface:
         """The surface the vehicle is on now: the current phase's (strategies switch surfaces).
 
-        Without the barriers that move (other vehicles, movers): they are drawn as markers.
+        Without the barriers that move (other vehicles, movers): they are drawn as markers. And
+        without a drive along a closed loop: −c s has no single-valued height there (s jumps
+        by the loop's length at its seam), nor one along an open path that bends back on itself
+        (where two parts are equally near, s jumps): drawn, either would be a wall that is not
+        a force; the vehicle's force arrow shows the drive.
         """
-        surface = self.sim.phase_surface
-        if self.sim.fleet is None:
-            return surface
-        return Surface(tuple(t for t in surface.terms if not isinstance(t, MovingBarriers)))
+        terms = self.sim.phase_surface.terms
+        grid = getattr(self.display, "grid", None)
+        keep = tuple(
+            t
+            for t in terms
+            if not isinstance(t, MovingBarriers)
+            and not (
+                getattr(t, "kind", "") == "curve_drive"
+                and (t.closed or (grid is not None and drive_is_a_wall(t, grid)))
+            )
+        )
+        return self.sim.phase_surface if len(keep) == len(terms) else Surface(keep)
 
     # -- whole-scenario changes ----------------------------------------------------------------
     def load(self, scenario: Scenario) -> None:

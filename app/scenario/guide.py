@@ -181,9 +181,7 @@ NOTES: dict[str, Note] = {
         "Following a drawn path: a figure eight",
         "Raise k_n (lean back), or lower b; draw your own loop with 'draw path' + closed loop.",
         "The path heading law follows the curve with no lag through the crossing.",
-        "A loop has no end, so no goal. The drive −c s along a loop is a force, not a height: s "
-        "jumps at the seam and where the path crosses itself, so the mesh leaves the drive out "
-        "(its arrows show it) rather than draw walls there.",
+        "A loop has no end, so no goal.",
     ),
     "keep-out": Note(
         "Barriers that hold",
@@ -282,8 +280,16 @@ def caveat(name: str) -> str:
     return note.caveat if note else ""
 
 
-def guide_text(s: Scenario) -> str:
-    """The Guide tab's Markdown for scenario ``s``."""
+HIDDEN_DRIVE = (
+    "The mesh leaves out the drive along the path (−c s): away from the path s jumps where two "
+    "parts of it are equally near (and at a loop's seam), so as a height it would draw walls "
+    "that are no force. The drive still acts: the force arrow at the vehicle shows it."
+)
+
+
+def guide_text(s: Scenario, hidden_drive: bool = False) -> str:
+    """The Guide tab's Markdown for scenario ``s`` (``hidden_drive``: the mesh leaves out a
+    drive along a path, and the text says why)."""
     note = NOTES.get(s.name)
     m = markdown
     parts = [f"### {m(note.title if note else s.name)}", m(s.description or "(no description)")]
@@ -294,6 +300,8 @@ def guide_text(s: Scenario) -> str:
         parts.append(f"**Notice:** {m(note.notice)}")
         if note.caveat:
             parts.append(f"**Note:** {m(note.caveat)}")
+    if hidden_drive:
+        parts.append(f"**The mesh:** {m(HIDDEN_DRIVE)}")
     return "\n\n".join(p for p in parts if p)
 
 

@@ -31,27 +31,41 @@ def nice_ticks(lo: float, hi: float, count: int = 6) -> list[float]:
     return [first + k * step for k in range(int((hi - first) / step + 1e-9) + 1)]
 
 
-def _label(v: float) -> str:
+def label(v: float) -> str:
+    """A short tick label: 3 significant digits, exponents as 2.6e9 (ASCII minus: the built-in
+    font has no U+2212)."""
+    if v != 0 and not 1e-3 <= abs(v) < 1e5:
+        mantissa, exponent = f"{v:.1e}".split("e")
+        return f"{mantissa}e{int(exponent)}"
     text = f"{v:.3g}"
-    return "0" if text in ("-0", "0") else text  # ASCII minus: the built-in font has no U+2212
+    return "0" if text in ("-0", "0") else text
+
+
+Ticks = tuple[tuple[float, str], ...]
+"""(position in [0, 1] along the bar, label)."""
+
+
+def linear_ticks(lo: float, hi: float, log: bool = False) -> Ticks:
+    """Round values of [lo, hi] placed linearly (``log``: lo, hi are log10, ticks at powers)."""
+    if log:
+        ks = range(math.ceil(lo), math.floor(hi) + 1)
+        return tuple(((k - lo) / (hi - lo), label(10.0**k)) for k in ks)
+    return tuple(((v - lo) / (hi - lo), label(v)) for v in nice_ticks(lo, hi))
 
 
 @functools.lru_cache(maxsize=32)
 def colour_bar(
-    lo: float,
-    hi: float,
     label: str,
+    ticks: Ticks,
     cmap: str = "viridis",
-    log: bool = False,
-    marks: tuple[tuple[float, str], ...] = (),
+    marks: Ticks = (),
     below: str = "",
     above: str = "",
 ) -> np.ndarray:
-    """An RGB image (H, W, 3): a horizontal colour bar from ``lo`` to ``hi``, ticks, ``label``.
+    """An RGB image (H, W, 3): a horizontal colour bar, ``ticks`` under it, ``label`` over it.
 
-    ``log``: the values are log10 of the quantity (ticks show the quantity at whole powers of
-    ten); ``marks``: extra labelled ticks (value, text), e.g. a tolerance; ``below``/``above``:
-    what the two ends mean.
+    ``marks``: extra labelled ticks across the bar (a tolerance, say); ``below``/``above``: what
+    its two ends mean.
     """
     from PIL import Image, ImageDraw, ImageFont
 
@@ -63,27 +77,25 @@ def colour_bar(
     img.paste(Image.fromarray(np.repeat(strip[None, :, :], y1 - y0, axis=0)), (x0, y0))
     draw.rectangle((x0, y0, x1 - 1, y1), outline=(90, 90, 90))
 
-    def at(v: float) -> float:
-        return x0 + (v - lo) / (hi - lo) * (x1 - x0) if hi > lo else x0
+    def at(pos: float) -> float:
+        return x0 + min(max(pos, 0.0), 1.0) * (x1 - x0)
 
-    if log:
-        ticks = [float(k) for k in range(math.ceil(lo), math.floor(hi) + 1)]
-        names = [_label(10**k) for k in ticks]
-    else:
-        ticks = nice_ticks(lo, hi)
-        names = [_label(v) for v in ticks]
-    for v, name in zip(ticks, names, strict=True):
-        x = at(v)
+    last = -1e9
+    for pos, name in ticks:
+        x = at(pos)
         draw.line((x, y1, x, y1 + 4), fill=(40, 40, 40))
-        draw.text((x, y1 + 5), name, fill=(30, 30, 30), font=font, anchor="ma")
-    for v, text in marks:
-        x = at(v)
+        if x - last > 34:  # labels that would overlap are left out (the tick stays)
+            side = "la" if x < x0 + 18 else "ra" if x > x1 - 18 else "ma"  # ends stay inside
+            draw.text((x, y1 + 5), name, fill=(30, 30, 30), font=font, anchor=side)
+            last = x
+    for pos, text in marks:
+        x = at(pos)
         draw.line((x, y0 - 3, x, y1 + 3), fill=(0, 0, 0), width=2)
         side = "ld" if x < WIDTH / 3 else "rd" if x > 2 * WIDTH / 3 else "md"
         draw.text((x, y0 - 4), text, fill=(0, 0, 0), font=font, anchor=side)
     ink = (30, 30, 30)
     if marks:
-        left = all(at(v) < WIDTH / 2 for v, _ in marks)
+        left = all(at(p) < WIDTH / 2 for p, _ in marks)
         draw.text(
             (x1 if left else x0, 2), label, fill=ink, font=font, anchor="ra" if left else "la"
         )

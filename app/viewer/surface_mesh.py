@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import RegularGridInterpolator
 
 from app.live.snapshot import MeshSource
-from app.viewer.colour_bar import nice_ticks
+from app.viewer.colour_bar import label, nice_ticks
 from app.viewer.glb import mesh_glb, srgb_to_linear
 from surfaces import Grid
 from surfaces.colormap import colormap, lut, lut_index
@@ -73,11 +73,37 @@ def basin_scale(basin, mode: str) -> tuple[float, float, str]:
     return lo, max(hi, lo + 1e-3), "viridis"
 
 
+def height_colour(src: MeshSource) -> NDArray:
+    """The colour map's [0, 1] over the mesh: its height, lowest to highest (so colours and
+    heights say the same, compressed or clipped alike)."""
+    Z = src.Z
+    lo, hi = float(Z.min()), float(Z.max())
+    return (Z - lo) * (1.0 / (hi - lo)) if hi > lo else np.zeros_like(Z)
+
+
+def v_star_ticks(src: MeshSource) -> tuple[tuple[float, str], ...]:
+    """Ticks of the V* colour bar: round values of the range that matters, and V*'s lowest and
+    highest on the mesh, each where its colour is (beyond the range, heights compress)."""
+    Z = src.Z
+    lo, hi = float(Z.min()), float(Z.max())
+    sh = src.shape
+    finite = src.V[np.isfinite(src.V)]
+    values = [v for v in nice_ticks(sh.v_lo, sh.v_hi)]
+    if finite.size:
+        values = [float(finite.min()), *values, float(finite.max())]
+    out = []
+    for v in sorted(set(values)):
+        pos = (float(sh.z(v)) - lo) / (hi - lo) if hi > lo else 0.0
+        if -1e-9 <= pos <= 1 + 1e-9:
+            out.append((pos, label(v)))
+    return tuple(out)
+
+
 def surface_colours(src: MeshSource, mode: str) -> NDArray:
     """Per-vertex linear colours (glTF's): V* through the colour map, or a basin map."""
-    basin, g, V = src.basin, src.grid, src.V
+    basin, g = src.basin, src.grid
     if mode == COLOUR_MODES[0] or basin is None:
-        return linear_lut("viridis")[lut_index(src.shape.colour(V).ravel())]
+        return linear_lut("viridis")[lut_index(height_colour(src).ravel())]
     X, Y = np.meshgrid(np.linspace(g.x_min, g.x_max, g.nx), np.linspace(g.y_min, g.y_max, g.ny))
     pts = np.column_stack([Y.ravel(), X.ravel()])
 

@@ -7,7 +7,7 @@ import viser
 
 from app.live.state import EditError
 from app.viewer.binding import Binding
-from app.viewer.colour_bar import colour_bar
+from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.surface_mesh import COLOUR_MODES, basin_scale
 
 STARTS_PER_SIDE = ("25", "50", "100")
@@ -31,7 +31,9 @@ class BasinsPanel:
             )
             self.info = gui.add_markdown(st.basin_status)
             self.bar = gui.add_image(
-                colour_bar(0.0, 1.0, "basin"), label="colours of the basin map", visible=False
+                colour_bar("basin", linear_ticks(0.0, 1.0)),
+                label="colours of the basin map",
+                visible=False,
             )
             self.bar_note = gui.add_markdown("")
         self._bar_key: tuple | None = None
@@ -70,18 +72,16 @@ class BasinsPanel:
         lo, hi, cmap = basin_scale(basin, mode)
         if mode == COLOUR_MODES[1]:
             self.bar.image = colour_bar(
-                lo,
-                hi,
                 "final distance [m] (log scale)",
+                linear_ticks(lo, hi, log=True),
                 cmap,
-                log=True,
-                marks=((lo, f"tolerance {basin.tol:g}"),),
+                marks=((0.0, f"tolerance {basin.tol:g}"),),
             )
             self.bar_note.content = (
                 "Green: ended within the tolerance. Red cells: stuck (stopped away from the goal)."
             )
         else:
-            self.bar.image = colour_bar(lo, hi, "time to reach [s]", cmap)
+            self.bar.image = colour_bar("time to reach [s]", linear_ticks(lo, hi), cmap)
             self.bar_note.content = (
                 "The 2nd to 98th percentile of the times of the starts that reached the goal; "
                 "grey: never reached; red: stuck."

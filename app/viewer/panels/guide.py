@@ -54,4 +54,6 @@ class GuidePanel:
             self.lesson_text.content = (
                 f"*{s.name}* is not on the lesson path: press Next to start it."
             )
-        self.text.content = guide.guide_text(s)
+        shown = {id(t) for t in self.bind.state.display_surface().terms}
+        hidden = any(t.kind == "curve_drive" and id(t) not in shown for t in s.terms)
+        self.text.content = guide.guide_text(s, hidden_drive=hidden)

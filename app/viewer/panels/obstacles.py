@@ -55,7 +55,7 @@ class ObstaclesPanel:
         obstacles = st.obstacles()
         ids = [i for i, _ in obstacles]
         if self.selected not in ids:
-            self.selected = ids[-1] if ids else None
+            self.selected = None  # nothing highlighted until one is picked
         header = (
             f"**{len(obstacles)} obstacles.** Click the surface to place one "
             "(mode 'place obstacle' on the Run tab)."

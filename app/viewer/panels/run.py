@@ -11,8 +11,9 @@ from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.fields import FIELDS
 from app.viewer.binding import Binding
 from app.viewer.clicks import CLICK_MODES
-from app.viewer.colour_bar import colour_bar
+from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.markers import LEGEND
+from app.viewer.surface_mesh import v_star_ticks
 
 BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
 
@@ -94,7 +95,7 @@ class RunPanel:
                     hint="the constraint distribution D's frame: X1 rolls, X2 = ∂θ turns",
                 )
                 self.colour_bar = gui.add_image(
-                    colour_bar(0.0, 1.0, "V*"), label="colours of V*", format="png"
+                    colour_bar("V*", linear_ticks(0.0, 1.0)), label="colours of V*", format="png"
                 )
                 self.colour_note = gui.add_markdown("")
             with gui.add_folder("Legend", expand_by_default=False):
@@ -179,16 +180,18 @@ class RunPanel:
     def draw_colour_bar(self, src: MeshSource, basin_mode: str | None) -> None:
         """The colour bar of what the surface's colours show (V*, or a basin map's)."""
         sh = src.shape
-        key = (round(sh.v_lo, 9), round(sh.v_hi, 9), sh.mode, basin_mode)
+        key = (src.version, sh.mode, basin_mode)
         if key == self._bar_key:
             return
         self._bar_key = key
         if basin_mode is None:
             self.colour_bar.image = colour_bar(
-                sh.v_lo, sh.v_hi, "V*", below="lower", above="higher"
+                "V* (colour = height)", v_star_ticks(src), below="lower", above="higher"
             )
-            self.colour_note.content = "V* beyond this range: the colours saturate" + (
-                "" if sh.mode == "linear" else f", the heights are {BEYOND[sh.mode]}"
+            self.colour_note.content = (
+                f"V* from {sh.v_lo:.3g} to {sh.v_hi:.3g} (near the start, goal, paths and "
+                "obstacles) is drawn as it is"
+                + ("." if sh.mode == "linear" else f"; beyond, heights are {BEYOND[sh.mode]}.")
             )
         self.colour_bar.visible = basin_mode is None
         if basin_mode is not None:

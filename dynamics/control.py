@@ -49,7 +49,10 @@ def fade_factor(V_x, V_y, fade: float):
     (the report's law as stated).
     """
     g2 = V_x * V_x + V_y * V_y
-    return g2 / (g2 + fade * fade)
+    den = g2 + fade * fade
+    if np.ndim(den) == 0:
+        return g2 / den if den > 0 else (1.0 if fade == 0 else 0.0)
+    return np.where(den > 0, g2 / np.where(den > 0, den, 1.0), 1.0 if fade == 0 else 0.0)
 
 
 def heading_torque(

@@ -193,6 +193,8 @@ def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
     try:
         v, st = app.viewer, app.state
         panel = v.obstacles_panel
+        assert panel.selected is None  # nothing highlighted until one is picked
+        panel.select(st.obstacles()[0][0])
         assert wait_for(lambda: panel._selected_widgets)
         oid = panel.selected
         alpha = next(

@@ -43,7 +43,9 @@ class ObstaclesPanel:
         bind.on_click(clear, st.clear_obstacles)
 
     def select(self, oid: int) -> None:
+        """Highlight obstacle ``oid`` and show its inputs (on the next frame)."""
         self.selected = oid
+        self.bind.request_sync()
 
     def invalidate(self) -> None:
         """Rebuild the selected obstacle's inputs from the state (after a refused edit)."""

@@ -49,14 +49,15 @@ class HeightShape:
         lo, hi = self.v_lo, self.v_hi
         if self.mode == "clip":
             h = np.clip(V, lo, hi) - lo
-        elif self.mode == "compress":
+        elif self.mode == "compress":  # asinh only where V is beyond the range (few points)
             k = self.knee
+            flat = np.atleast_1d(V).ravel()
+            h = flat - lo
             with np.errstate(over="ignore", invalid="ignore"):
-                h = np.where(
-                    V > hi,
-                    (hi - lo) + k * np.arcsinh((V - hi) / k),
-                    np.where(V < lo, -k * np.arcsinh((lo - V) / k), V - lo),
-                )
+                above, below = flat > hi, flat < lo
+                h[above] = (hi - lo) + k * np.arcsinh((flat[above] - hi) / k)
+                h[below] = -k * np.arcsinh((lo - flat[below]) / k)
+            h = h.reshape(V.shape)
         else:
             h = V - lo
         z = np.nan_to_num(self.z_scale * h, nan=0.0, posinf=MAX_HEIGHT, neginf=-MAX_HEIGHT)

@@ -129,6 +129,8 @@ def surface_colours(src: MeshSource, mode: str) -> NDArray:
 
 
 MAX_LEVELS = 30
+CONTOUR_NODES = 128
+"""Contours are traced on at most this many nodes a side (every 2nd of a 256² mesh's)."""
 
 
 def contour_levels(src: MeshSource, count: int = 16) -> NDArray:
@@ -159,10 +161,11 @@ def contour_levels(src: MeshSource, count: int = 16) -> NDArray:
 def contour_segments(src: MeshSource, levels: NDArray, lift: float) -> NDArray:
     """Line segments (N, 2, 3) of the contours of V* at ``levels``, ``lift`` above the mesh."""
     g = src.grid
-    V = np.where(np.isfinite(src.V), src.V, np.nan)
-    gen = contourpy.contour_generator(
-        np.linspace(g.x_min, g.x_max, g.nx), np.linspace(g.y_min, g.y_max, g.ny), V
-    )
+    step = max(1, round(max(g.nx, g.ny) / CONTOUR_NODES))  # a 256² mesh: contours on 128²
+    V = np.where(np.isfinite(src.V), src.V, np.nan)[::step, ::step]
+    xs = np.linspace(g.x_min, g.x_max, g.nx)[::step]
+    ys = np.linspace(g.y_min, g.y_max, g.ny)[::step]
+    gen = contourpy.contour_generator(xs, ys, V)
     out = []
     for level, z in zip(levels, src.shape.z(levels) + lift, strict=True):
         for line in gen.lines(float(level)):
@@ -258,10 +261,12 @@ class SurfaceMesh:
             visible=False,
         )
         self.levels: NDArray = np.zeros(0)
+        self._overlays_due: MeshSource | None = None
         self.key: tuple | None = None
         self.ground: Any = None
         self._ground_key: tuple | None = None
         self.redraw(src, mode)
+        self.draw_overlays()
 
     def redraw(self, src: MeshSource, mode: str) -> bool:
         """Hand viser a new mesh if the surface, the colour mode or the overlays changed; True
@@ -272,6 +277,16 @@ class SurfaceMesh:
         if self.key is None or self.key[:2] != key[:2]:
             self.handle.glb_data = surface_glb(src, mode)
         self.key, self.mode = key, mode
+        self._overlays_due = src
+        return True
+
+    def draw_overlays(self) -> None:
+        """The contours, the arrows and the ground of the mesh last sent (after it: a click
+        waits for the mesh, not for these)."""
+        src = self._overlays_due
+        if src is None:
+            return
+        self._overlays_due = None
         g = src.grid
         lift = 0.004 * max(g.x_max - g.x_min, g.y_max - g.y_min)
         if self.show_contours:
@@ -282,7 +297,6 @@ class SurfaceMesh:
             self.arrows.points = gradient_arrows(src, 2 * lift)
         self.arrows.visible = self.show_arrows
         self.place_ground(src)
-        return True
 
     def place_ground(self, src: MeshSource) -> None:
         """A grid of 1 m cells just under the surface's lowest point."""

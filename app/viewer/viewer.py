@@ -259,6 +259,7 @@ class Viewer:
         src = self._mesh_source()
         if self.mesh.redraw(src, self.basins_panel.mode):  # first: what a click waits to see
             self.mesh_handed = time.perf_counter()
+            self.mesh.draw_overlays()
         basin_mode = self.basins_panel.mode
         self.run_panel.draw_colour_bar(src, None if basin_mode == COLOUR_MODES[0] else basin_mode)
         snap = self.state.snapshot()

@@ -488,3 +488,14 @@ def test_set_goal_moves_whatever_holds_the_goal(name):
     assert st.scenario.goal() == (3.0, -2.0)
     if name in ("line", "figure-eight"):  # no goal: one is added, and the status says so
         assert "added a goal bowl" in st.status
+
+
+def test_the_trail_keeps_the_path_while_the_vehicle_rests():
+    st = AppState(BUILTINS["park"], resolution=32)
+    st.set_speed(10.0)
+    while not st.ended:
+        st.advance(0.05)
+    trail = st.sim.trail.rows()
+    assert np.ptp(trail[:, 0]) > 3.0  # the approach is still drawn, not 12 s of rest at the goal
+    steps = np.hypot(*np.diff(trail, axis=0).T)
+    assert steps.min() >= 0.02 - 1e-12

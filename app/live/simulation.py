@@ -33,6 +33,8 @@ ENERGIES = ("E", "W")
 V* + kinetic and the disk's rolling energy W (NaN for other vehicles)."""
 STUCK_SPEED = 1e-3
 STUCK_TIME = 2.0
+TRAIL_STEP = 0.02
+"""The trail keeps a point each time the vehicle has moved this far (metres)."""
 GOAL_TOLERANCE = 0.05
 """A vehicle within this distance of its goal (in its last phase) has reached it."""
 SPIN_TIME = 5.0
@@ -314,7 +316,9 @@ class Simulation:
         vehicle = self.scenario.vehicle
         n = vehicle.n
         q = st.y[:n]
-        self.trail.append(q[:2])
+        trail = self.trail
+        if trail.count == 0 or math.hypot(*(trail.data[trail.head - 1] - q[:2])) >= TRAIL_STEP:
+            trail.append(q[:2])  # only where it moved: a vehicle at rest keeps its whole trail
         w = self._spin_window
         w.append((st.t, float(q[2]), float(q[0]), float(q[1])))
         while w[-1][0] - w[0][0] > SPIN_TIME:

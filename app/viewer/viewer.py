@@ -37,7 +37,6 @@ from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
 from app.viewer.surface_mesh import COLOUR_MODES, SurfaceMesh
 from app.viewer.vehicle_model import Overlays, vehicle_model
-from surfaces import Grid
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +67,9 @@ class Viewer:
         self._seen: Versions | None = None
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
-        self._camera_grid: Grid | None = None
+        self._camera_key: tuple | None = None
+        """(grid, height mode, height scale) the cameras were fitted to: a new region, another
+        height mode or exaggeration refits them (a click's bump does not)."""
         self._last_fault = ""
         self._sync_requested = False
         self._redraw_all = False
@@ -197,7 +198,11 @@ class Viewer:
         if move_clients:
             for client in self.server.get_clients().values():
                 self.aim(client)
-        self._camera_grid = self._src.grid
+        self._camera_key = self._view_key(self._src)
+
+    @staticmethod
+    def _view_key(src: MeshSource) -> tuple:
+        return (src.grid, src.shape.mode, round(src.shape.z_scale, 9))
 
     def aim(self, client) -> None:
         """Fit ``client``'s camera to the region (once its camera has reported its canvas)."""
@@ -268,8 +273,8 @@ class Viewer:
             self.render_structure()
         elif v.obstacles != seen.obstacles:
             self.obstacles_panel.refresh()
-        if src.grid is not self._camera_grid:
-            self._aim_cameras(move_clients=self._camera_grid is not None)
+        if self._view_key(src) != self._camera_key:
+            self._aim_cameras(move_clients=self._camera_key is not None)
         marks_key = (
             v.edit,
             src.version,

@@ -122,3 +122,12 @@ def test_the_gui_inputs_take_their_ranges_from_the_table():
         assert (speed.min, speed.max) == (FIELDS["speed"].low, FIELDS["speed"].high)
     finally:
         app.stop()
+
+
+def test_number_inputs_show_values_to_their_step_and_noise_as_zero():
+    from app.viewer.binding import shown_value
+
+    assert shown_value(6.123233995736766e-16, 0.01) == 0.0
+    assert shown_value(1.0471975511965976, 0.01) == 1.0472
+    assert shown_value(-3.14159, 1.0) == -3.14
+    assert shown_value(250.0, 10.0) == 250.0

@@ -24,6 +24,15 @@ from app.scenario.model import ScenarioError
 log = logging.getLogger(__name__)
 
 
+def shown_value(value: float, step: float) -> float:
+    """``value`` as an input shows it: to two digits past its step, |x| < 1e-12 as 0 (a start
+    of cos(π/2)·7 shows 0, not 0.0000000)."""
+    if not math.isfinite(value) or abs(value) < 1e-12:
+        return 0.0 if math.isfinite(value) else value
+    digits = max(0, -math.floor(math.log10(step))) + 2 if step > 0 else 6
+    return round(value, digits)
+
+
 def step_for(lo: float, hi: float) -> float:
     """A number input's step: about a thousandth of its range, a power of ten."""
     span = hi - lo
@@ -48,6 +57,9 @@ class Binding:
         """Set a GUI value from the state without re-entering its callback."""
         self._local.syncing = True
         try:
+            step = getattr(handle, "step", None)
+            if isinstance(value, float) and isinstance(step, int | float):
+                value = shown_value(value, float(step))
             if handle.value != value:
                 handle.value = value
         finally:
@@ -106,19 +118,12 @@ class Binding:
         text = label or spec.label
         hint = f"{spec.hint} [{spec.unit}]" if spec.unit else spec.hint
         h: Any
+        step = spec.step or (0.1 if spec.widget == "slider" else step_for(lo, hi))
+        shown = shown_value(float(np.clip(value, lo, hi)), step)
         if spec.widget == "slider":
-            h = gui.add_slider(
-                text, lo, hi, spec.step or 0.1, float(np.clip(value, lo, hi)), hint=hint or None
-            )
+            h = gui.add_slider(text, lo, hi, step, shown, hint=hint or None)
         else:
-            h = gui.add_number(
-                text,
-                float(value),
-                min=lo,
-                max=hi,
-                step=spec.step or step_for(lo, hi),
-                hint=hint or None,
-            )
+            h = gui.add_number(text, shown, min=lo, max=hi, step=step, hint=hint or None)
 
         self.on_update(h, on_change)
         return h

@@ -176,6 +176,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=commands.cmd_simulate)
 
     p = sub.add_parser(
+        "record",
+        help="simulate a scenario headless and write one self-contained HTML replay of it",
+        description=(
+            "Simulate SCENARIO (a built-in name or a scenario file) in the app's live loop, in "
+            "simulated time, and record what the app's 3D view shows: the surface, the vehicles, "
+            "trails, obstacles and markers. --out run.html writes one HTML file that replays it "
+            "in any browser with no server (viser's own client); --out run.viser writes viser's "
+            "recording format."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument(
+        "--t-end",
+        type=_t_end,
+        default=None,
+        metavar="T",
+        help="simulated seconds to record (default: the scenario's duration; at most 10000)",
+    )
+    p.add_argument(
+        "--fps", type=_within(1.0, 60.0), default=25.0, help="frames per second (default 25)"
+    )
+    p.add_argument(
+        "--out", default="run.html", metavar="FILE", help="run.html (default) or run.viser"
+    )
+    p.set_defaults(func=commands.cmd_record)
+
+    p = sub.add_parser(
         "sweep",
         help="measured strategies: random-parking success rates; path-tracking errors",
         description=(

@@ -26,6 +26,7 @@ from app.experiments.pool import to_json
 from app.experiments.reproduce import FIGURES, reproduce
 from app.experiments.tracking import path_tracking, tracking_table
 from app.live.autosave import resume
+from app.live.recording import FORMATS, record
 from app.live.server import serve
 from app.paths import autosave_path
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
@@ -197,6 +198,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(
         f"{s.name}: {len(tr.t)} samples to t = {tr.t[-1]:g} s, ended at ({x:.4g}, {y:.4g}){where}"
         f"{switch}, max constraint residual {tr.constraint_residual().max():.1e}"
+    )
+    return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    s = scenario_arg(args.scenario)
+    out = Path(args.out)
+    if out.suffix not in FORMATS:
+        raise UsageError(f"--out {args.out}: must end in {' or '.join(FORMATS)}")
+    t_end = args.t_end if args.t_end is not None else s.duration
+    if t_end * args.fps > MAX_SAMPLES:
+        raise UsageError(
+            f"--t-end {t_end:g} at --fps {args.fps:g}: more than {MAX_SAMPLES:,} frames"
+        )
+    with tqdm(total=round(t_end * args.fps), unit="frame", desc=f"recording {s.name}") as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.update(done - bar.n)
+
+        rec = record(s, t_end, fps=args.fps, fmt=out.suffix, progress=progress)
+    try:
+        out.write_bytes(rec.data)
+    except OSError as exc:
+        raise UsageError(f"cannot write {out}: {exc.strerror}") from None
+    print(
+        f"wrote {out}: {rec.frames} frames, {rec.t_end:.1f} s at {args.fps:g} fps, "
+        f"{len(rec.data) / 1e6:.2f} MB; {rec.status}"
     )
     return 0
 

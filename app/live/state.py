@@ -879,10 +879,20 @@ class AppState:
             if not self.playing:
                 return
             until = self.scenario.duration
-            self._guarded(lambda: self.sim.advance(wall_dt, self.speed, budget, until))
+            speed = self.speed
+            self._guarded(lambda: self.sim.advance(wall_dt, speed, budget, until))
             self.warn("spin", self.sim.check_spin())
             if self.playing and self.sim.stepper.t >= until - 1e-9:
                 self._end()
+
+    def advance_exactly(self, dt: float) -> None:
+        """Advance by ``dt`` of simulated time whatever it costs (recordings: no wall clock)."""
+        with self.lock:
+            speed, self.speed = self.speed, 1.0
+            try:
+                self.advance(dt, budget=math.inf)
+            finally:
+                self.speed = speed
 
     def _guarded(self, run) -> None:
         """Run steps; say what happened; on a blow-up pause with its message."""

@@ -74,6 +74,10 @@ class Viewer:
         self._sync_requested = False
         self._redraw_all = False
         self.top_view = False
+        self.panel_shown = True
+        """Whether browsers show the control panel over the canvas (not in a recording)."""
+        self.trail_every = 2
+        """Frames between trail updates (the trail grows slowly; a recording asks for fewer)."""
         self._camera_known: set[int] = set()
         """Clients whose camera has reported its canvas (so that a view can be fitted)."""
         server.scene.set_up_direction("+z")
@@ -157,7 +161,7 @@ class Viewer:
         self._sync_requested = True
 
     def camera_pose(
-        self, client=None
+        self, client=None, panel: bool = True
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """A view of the whole region from the south, above (or from the top), fitted to the
         part of ``client``'s canvas left of the panel: (position, look_at)."""
@@ -170,6 +174,8 @@ class Viewer:
             if cam.image_width > 0 and cam.fov > 0:
                 kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
         elevation = TOP if self.top_view else ELEVATION
+        if not panel:  # a recording's replay has no panel over the canvas
+            kwargs["width_px"] = 0.0
         view = fit_view(box, elevation=elevation, **kwargs)
         return view.position, view.look_at
 
@@ -192,13 +198,17 @@ class Viewer:
         self._markers_key = None  # the gizmo back where the state has the goal
 
     def _aim_cameras(self, move_clients: bool) -> None:
-        position, look_at = self.camera_pose()
+        position, look_at = self.camera_pose(panel=self.panel_shown)
         self.server.initial_camera.position = position
         self.server.initial_camera.look_at = look_at
         if move_clients:
             for client in self.server.get_clients().values():
                 self.aim(client)
         self._camera_key = self._view_key(self._src)
+
+    def refit_cameras(self) -> None:
+        """Fit the initial camera and every browser's to the region now."""
+        self._aim_cameras(move_clients=True)
 
     @staticmethod
     def _view_key(src: MeshSource) -> tuple:
@@ -310,7 +320,7 @@ class Viewer:
         # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
         # and every message goes to every browser
         m = self.state.trail_length
-        if len(snap.trail) >= 2 and self._frame % 2 == 0:
+        if len(snap.trail) >= 2 and self._frame % self.trail_every == 0:
             z = src.height(snap.trail[:, 0], snap.trail[:, 1]) + 0.05
             P = np.column_stack([snap.trail, z]).astype(np.float32)
             if len(P) < m:  # oldest to newest, padded with the oldest point

@@ -1,0 +1,85 @@
+"""A run as one HTML file: `record` writes viser's self-contained replay; it plays from file://."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from app.live.recording import record
+from app.scenario.builtins import BUILTINS
+
+
+def test_record_simulates_in_simulated_time_and_says_how_it_ended():
+    rec = record(BUILTINS["park"], 20.0, fps=10.0)
+    assert rec.frames == 200 and rec.t_end == pytest.approx(20.0)
+    assert rec.status.startswith("reached the goal") or "reached" in rec.status
+    html = rec.data.decode()
+    assert html.lstrip().lower().startswith("<!doctype html") and "__VISER_EMBED_DATA__" in html
+    viser_file = record(BUILTINS["park"], 2.0, fps=10.0, fmt=".viser")
+    assert viser_file.frames == 20 and not viser_file.data.startswith(b"<")
+    with pytest.raises(ValueError, match="format"):
+        record(BUILTINS["park"], 1.0, fmt=".mp4")
+
+
+def test_the_cli_writes_a_recording_and_refuses_a_bad_name(tmp_path):
+    out = tmp_path / "run.html"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app",
+            "record",
+            "line",
+            "--t-end",
+            "3",
+            "--fps",
+            "10",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr
+    assert out.stat().st_size > 100_000 and "30 frames" in p.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "app", "record", "line", "--out", str(tmp_path / "run.mp4")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and "--out" in bad.stderr and ".html or .viser" in bad.stderr
+
+
+@pytest.mark.browser
+def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
+    from PIL import Image
+
+    path = tmp_path / "demo.html"
+    path.write_bytes(record(BUILTINS["demo"], 20.0, fps=20.0).data)
+    ctx = chromium.new_context(viewport={"width": 800, "height": 600})
+    page = ctx.new_page()
+    page.goto(path.as_uri())
+
+    def shot() -> np.ndarray:
+        boxes = [c.bounding_box() for c in page.locator("canvas").all()]
+        box = max((b for b in boxes if b), key=lambda b: b["width"] * b["height"])
+        return np.asarray(Image.open(io.BytesIO(page.screenshot(clip=box))).convert("RGB"))
+
+    t0 = time.time()
+    first = shot()
+    while time.time() - t0 < 40 and len(np.unique(first.reshape(-1, 3) // 16, axis=0)) < 30:
+        time.sleep(1.0)
+        first = shot()
+    assert len(np.unique(first.reshape(-1, 3) // 16, axis=0)) >= 30  # the 3D view is drawn
+    time.sleep(3.0)
+    second = shot()
+    changed = (np.abs(first.astype(float) - second).max(axis=2) > 30).sum()
+    assert changed > 200  # the replay moves: the disk, its trail
+    ctx.close()

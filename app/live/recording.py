@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 from app.live.server import build
 from app.scenario.model import Scenario
@@ -46,6 +45,17 @@ def record(
     """Simulate ``scenario`` for ``t_end`` seconds and record what the app's scene shows."""
     if fmt not in FORMATS:
         raise ValueError(f"format {fmt!r}: one of {', '.join(FORMATS)}")
+    serializer, frames, t, status = _recorded(scenario, t_end, fps, resolution, progress)
+    data = serializer.as_html().encode() if fmt == ".html" else serializer.serialize()
+    return Recording(data, frames, t, status)
+
+
+def scene_recording(scenario: Scenario, t_end: float, *, fps: float = 25.0, resolution: int = 128):
+    """The recording itself, viser's ``StateSerializer`` (``.show()``, ``.as_html()``)."""
+    return _recorded(scenario, t_end, fps, resolution, None)[0]
+
+
+def _recorded(scenario: Scenario, t_end: float, fps: float, resolution: int, progress):
     if not (0 < fps <= MAX_FPS and math.isfinite(fps)):
         raise ValueError(f"fps = {fps!r}: must be a number in (0, {MAX_FPS:g}]")
     server, state, viewer = build(scenario, port=0, resolution=resolution, wait_for_browser=False)
@@ -63,11 +73,6 @@ def record(
             serializer.insert_sleep(dt)
             if progress is not None:
                 progress(k + 1, frames)
-        data = serializer.as_html().encode() if fmt == ".html" else serializer.serialize()
-        return Recording(data, frames, state.stepper.t, state.status)
+        return serializer, frames, state.stepper.t, state.status
     finally:
         server.stop()
-
-
-def write(path: Path, recording: Recording) -> None:
-    path.write_bytes(recording.data)

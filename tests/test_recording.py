@@ -66,6 +66,11 @@ def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
     ctx = chromium.new_context(viewport={"width": 800, "height": 600})
     page = ctx.new_page()
     page.goto(path.as_uri())
+    # the page decodes the recording and creates its canvases first (slow on a loaded machine)
+    page.wait_for_function(
+        "Array.from(document.querySelectorAll('canvas')).some(c => c.width > 100)",
+        timeout=90_000,
+    )
 
     def shot() -> np.ndarray:
         boxes = [c.bounding_box() for c in page.locator("canvas").all()]
@@ -74,7 +79,7 @@ def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
 
     t0 = time.time()
     first = shot()
-    while time.time() - t0 < 40 and len(np.unique(first.reshape(-1, 3) // 16, axis=0)) < 30:
+    while time.time() - t0 < 60 and len(np.unique(first.reshape(-1, 3) // 16, axis=0)) < 30:
         time.sleep(1.0)
         first = shot()
     assert len(np.unique(first.reshape(-1, 3) // 16, axis=0)) >= 30  # the 3D view is drawn

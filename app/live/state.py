@@ -594,15 +594,21 @@ class AppState:
             self._apply(replace(s, others=tuple(others)), restart=True, what="move a vehicle")
 
     def remove_other(self, k: int) -> None:
+        """Remove other vehicle ``k`` (vehicle k + 2: the main one is vehicle 1)."""
+        self._remove_member("others", k, f"vehicle {k + 2}")
+
+    def _remove_member(self, group: str, k: int, name: str) -> None:
+        """Remove entry ``k`` of the scenario's ``others`` or ``movers``; the run restarts."""
         with self.lock:
             s = self.scenario
-            if not 0 <= k < len(s.others):
-                raise EditError(f"vehicle {k + 2}: no such vehicle (there are {len(s.others) + 1})")
-            others = s.others[:k] + s.others[k + 1 :]
+            members = getattr(s, group)
+            if not 0 <= k < len(members):
+                raise EditError(f"{name}: none by that number (there are {len(members)})")
+            kept = members[:k] + members[k + 1 :]
             self._apply(
-                replace(s, others=others), structure=True, restart=True, what="remove a vehicle"
+                replace(s, **{group: kept}), structure=True, restart=True, what=f"remove {name}"
             )
-            self.status = f"vehicle {k + 2} removed"
+            self.status = f"{name} removed"
 
     def add_mover(self, points) -> int:
         """Add a mover going to and fro along ``points`` (a keep-out disk of radius 1.2)."""
@@ -625,15 +631,7 @@ class AppState:
             return len(s.movers)
 
     def remove_mover(self, k: int) -> None:
-        with self.lock:
-            s = self.scenario
-            if not 0 <= k < len(s.movers):
-                raise EditError(f"mover {k + 1}: no such mover (there are {len(s.movers)})")
-            movers = s.movers[:k] + s.movers[k + 1 :]
-            self._apply(
-                replace(s, movers=movers), structure=True, restart=True, what="remove a mover"
-            )
-            self.status = f"mover {k + 1} removed"
+        self._remove_member("movers", k, f"mover {k + 1}")
 
     # -- surface terms -------------------------------------------------------------------------
     def _index(self, term_id: int) -> int:

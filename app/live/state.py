@@ -567,14 +567,9 @@ class AppState:
                 y_f=2 * cy - y,
                 theta=math.atan2(cy - y, cx - x),
             )
-            self._apply(
-                replace(s, others=(*s.others, other)),
-                structure=True,
-                restart=True,
-                what="add a vehicle",
-            )
-            self.status = f"vehicle {len(s.others) + 2} added at ({x:.3g}, {y:.3g})"
-            return len(s.others)
+            k = self._add_member("others", other, "add a vehicle")
+            self.status = f"vehicle {k + 2} added at ({x:.3g}, {y:.3g})"
+            return k
 
     def update_other(self, k: int, **params) -> None:
         """Set parameters of other vehicle ``k`` (its start x, y, theta, its goal x_f, y_f...)."""
@@ -596,6 +591,15 @@ class AppState:
     def remove_other(self, k: int) -> None:
         """Remove other vehicle ``k`` (vehicle k + 2: the main one is vehicle 1)."""
         self._remove_member("others", k, f"vehicle {k + 2}")
+
+    def _add_member(self, group: str, member, what: str) -> int:
+        """Append ``member`` to the scenario's ``others`` or ``movers``; the run restarts.
+        Returns its index there."""
+        s = self.scenario
+        members = getattr(s, group)
+        grown: Any = (*members, member)
+        self._apply(replace(s, **{group: grown}), structure=True, restart=True, what=what)
+        return len(members)
 
     def _remove_member(self, group: str, k: int, name: str) -> None:
         """Remove entry ``k`` of the scenario's ``others`` or ``movers``; the run restarts."""
@@ -621,14 +625,9 @@ class AppState:
                 mover = Mover(waypoints=pts, speed=0.8, radius=1.2, width=2.0)
             except ValueError as exc:
                 raise EditError(f"mover: {exc}") from None
-            self._apply(
-                replace(s, movers=(*s.movers, mover)),
-                structure=True,
-                restart=True,
-                what="add a mover",
-            )
-            self.status = f"mover {len(s.movers) + 1} added along {len(pts)} points"
-            return len(s.movers)
+            k = self._add_member("movers", mover, "add a mover")
+            self.status = f"mover {k + 1} added along {len(pts)} points"
+            return k
 
     def remove_mover(self, k: int) -> None:
         self._remove_member("movers", k, f"mover {k + 1}")

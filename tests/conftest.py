@@ -56,6 +56,11 @@ def chromium():
         browser.close()
 
 
+def gui_inputs(server) -> list:
+    """A snapshot of the server's GUI input handles (the app's threads add and remove them meanwhile)."""
+    return list(server.gui._gui_input_handle_from_uuid.values())
+
+
 def close_values(a, b, rel: float = 1e-11) -> bool:
     """Nested tuples, dicts and dataclasses equal but for floats within ``rel`` (12 digits)."""
     import dataclasses

@@ -14,7 +14,7 @@ import viser
 from app.live.server import start
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, DEFAULT
-from tests.conftest import wait_for
+from tests.conftest import gui_inputs, wait_for
 
 CORNERS = [
     {"gain": ("K_star", 50.0), "vehicle": ("J_spin", 0.001)},
@@ -199,7 +199,7 @@ def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
         oid = panel.selected
         alpha = next(
             h
-            for h in app.server.gui._gui_input_handle_from_uuid.values()
+            for h in gui_inputs(app.server)
             if h.label == "alpha" and h.value == dict(st.obstacles())[oid].alpha
         )
         alpha.value = 555.0  # what a browser sends: refused, and the input must show 8 again
@@ -207,12 +207,12 @@ def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
         assert wait_for(
             lambda: any(
                 h.label == "alpha" and h.value == 8.0 and not h._impl.removed
-                for h in app.server.gui._gui_input_handle_from_uuid.values()
+                for h in gui_inputs(app.server)
             )
         )
         assert not any(
             h.value == 555.0
-            for h in app.server.gui._gui_input_handle_from_uuid.values()
+            for h in gui_inputs(app.server)
             if h.label == "alpha" and not h._impl.removed
         )
     finally:

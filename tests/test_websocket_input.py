@@ -14,7 +14,7 @@ import websockets.sync.client
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS
-from tests.conftest import wait_for
+from tests.conftest import gui_inputs, wait_for
 
 JUNK = ["abc", None, [1, 2, 3], {"a": 1}, True, 1e308 * 10, "x" * 200_000, -(2**63)]
 
@@ -102,13 +102,7 @@ def test_junk_for_every_input_is_refused_told_and_harmless(app, capfd, monkeypat
     st = app.state
     with connect(app) as ws:
         assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
-        labels = sorted(
-            {
-                h.label
-                for h in app.server.gui._gui_input_handle_from_uuid.values()
-                if not h._impl.is_button
-            }
-        )
+        labels = sorted({h.label for h in gui_inputs(app.server) if not h._impl.is_button})
         assert len(labels) > 30  # every tab's inputs
         before = (st.scenario, st.speed, st.display.exaggeration, st.default_alpha)
         sent = 0
@@ -116,11 +110,7 @@ def test_junk_for_every_input_is_refused_told_and_harmless(app, capfd, monkeypat
             for value in JUNK:
                 # a refusal rebuilds the panels: look the input up anew each time
                 handle = next(
-                    (
-                        h
-                        for h in app.server.gui._gui_input_handle_from_uuid.values()
-                        if h.label == label
-                    ),
+                    (h for h in gui_inputs(app.server) if h.label == label),
                     None,
                 )
                 if handle is None or (isinstance(handle.value, bool) and isinstance(value, bool)):
@@ -142,11 +132,7 @@ def test_junk_for_every_input_is_refused_told_and_harmless(app, capfd, monkeypat
 
 
 def test_a_flood_from_one_client_leaves_another_served(app):
-    speed = next(
-        h
-        for h in app.server.gui._gui_input_handle_from_uuid.values()
-        if h.label.startswith("Speed")
-    )
+    speed = next(h for h in gui_inputs(app.server) if h.label.startswith("Speed"))
     with connect(app) as other:
         time.sleep(2.0)
         n0 = other.received
@@ -164,11 +150,7 @@ def test_a_flood_from_one_client_leaves_another_served(app):
 
 
 def test_an_upload_larger_than_a_scenario_file_is_refused_before_it_arrives(app):
-    upload = next(
-        h
-        for h in app.server.gui._gui_input_handle_from_uuid.values()
-        if h.label.startswith("Load file")
-    )
+    upload = next(h for h in gui_inputs(app.server) if h.label.startswith("Load file"))
     with connect(app) as ws:
         assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
         ws.send(

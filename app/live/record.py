@@ -28,8 +28,9 @@ class RunRecord:
         self._data = np.empty((capacity, width))
         self.count = 0
         self._next_t = 0.0
-        self.marks: list[tuple[float, str]] = []
-        """(t, what) of the events shown on the plots: phase switches, edits."""
+        self.marks: list[tuple[float, str, str]] = []
+        """(t, what, kind) of the events shown on the plots and the timeline: kind "switch" (a
+        phase switch; what is the phase's name) or "edit"."""
 
     def clear(self) -> None:
         self.count = 0
@@ -55,18 +56,46 @@ class RunRecord:
         self.count += 1
         self._next_t = t + self.sample_dt
 
-    def mark(self, t: float, what: str) -> None:
-        self.marks.append((t, what))
+    def mark(self, t: float, what: str, kind: str = "edit") -> None:
+        self.marks.append((t, what, kind))
         del self.marks[:-500]  # the most recent 500 events
 
     def rows(self) -> NDArray:
         return self._data[: self.count].copy()
 
-    def decimated(self, n: int) -> NDArray:
-        """At most about ``n`` rows, evenly spread over the whole run, the last one included."""
-        if self.count <= n:
-            return self.rows()
-        idx = np.unique(np.linspace(0, self.count - 1, n).round().astype(int))
+    @property
+    def t_end(self) -> float:
+        """The time of the last row (0 when empty)."""
+        return float(self._data[self.count - 1, 0]) if self.count else 0.0
+
+    def index_at(self, t: float) -> int:
+        """The last row at or before ``t`` (the first row if ``t`` is before it); −1 if empty."""
+        if not self.count:
+            return -1
+        k = int(np.searchsorted(self._data[: self.count, 0], t + 1e-9, side="right")) - 1
+        return max(k, 0)
+
+    def row(self, k: int) -> NDArray:
+        return self._data[k].copy()
+
+    def up_to(self, k: int) -> NDArray:
+        """Rows 0..k (a copy)."""
+        return self._data[: k + 1].copy()
+
+    def truncate(self, k: int) -> None:
+        """Keep rows 0..k and the marks up to row k's time: the run after it is dropped."""
+        self.count = min(self.count, k + 1)
+        t = self.t_end
+        self.marks = [m for m in self.marks if m[0] <= t + 1e-9]
+        self._next_t = t + self.sample_dt
+
+    def decimated(self, n: int, last: int | None = None) -> NDArray:
+        """At most about ``n`` rows, evenly spread over rows 0..``last`` (all of them by default),
+        the last one included."""
+        count = self.count if last is None else min(self.count, last + 1)
+        if count <= n:
+            return self._data[:count].copy()
+        idx = np.unique(np.linspace(0, count - 1, n).round().astype(int))
         return self._data[idx].copy()
 
     def csv(self, header: list[str], columns: slice) -> str:

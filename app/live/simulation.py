@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from dataclasses import dataclass
 
 from numpy.typing import NDArray
 
@@ -103,6 +104,35 @@ def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
     return "; ".join(dict.fromkeys(causes)) or "a gain or a surface too steep for the step"
 
 
+def trail_points(xy: NDArray, step: float = TRAIL_STEP) -> NDArray:
+    """The points of a path ``xy`` (N, 2) that a trail keeps: each ``step`` metres moved."""
+    if len(xy) == 0:
+        return xy.reshape(0, 2)
+    kept, last = [0], xy[0]
+    for k in range(1, len(xy)):
+        if math.hypot(xy[k, 0] - last[0], xy[k, 1] - last[1]) >= step:
+            kept.append(k)
+            last = xy[k]
+    return xy[kept]
+
+
+@dataclass(frozen=True)
+class Moment:
+    """Every vehicle as the record has it at one time of the run (the timeline shows it)."""
+
+    index: int
+    """The record's row."""
+    t: float
+    ys: tuple[NDArray, ...]
+    """The state y = (q, q̇) of each vehicle, the main one first."""
+    torques: NDArray
+    """The main vehicle's torques."""
+    phases: tuple[int, ...]
+    """Each vehicle's phase at that time."""
+    trail: NDArray
+    """The main vehicle's trail up to that time."""
+
+
 class Simulation:
     """One run of a scenario: stepped, recorded, paced against the wall clock."""
 
@@ -123,6 +153,8 @@ class Simulation:
         self.scenario: Scenario
         self.stepper: Stepper
         self.fleet: Fleet | None = None
+        self.generation = 0
+        """Rises each time the record is cleared (a new run: a time on the timeline is void)."""
 
     # -- replacing the run ---------------------------------------------------------------------
     def start(self, scenario: Scenario) -> None:
@@ -147,6 +179,56 @@ class Simulation:
         self.scenario = scenario
         self.clear()
 
+    # -- the timeline --------------------------------------------------------------------------
+    def moment(self, t: float) -> Moment:
+        """Every vehicle at the last recorded row at or before ``t``."""
+        rec = self.run_record
+        k = rec.index_at(t)
+        if k < 0:
+            raise ValueError("nothing recorded yet")
+        n = self.scenario.vehicle.n
+        rows = [r.row(min(k, r.count - 1)) for r in self.run_records if r.count]
+        t_k = float(rows[0][0])
+        phases = tuple(sum(1 for ts, _ in s.switches if ts <= t_k + 1e-9) for s in self.steppers)
+        xy = rec.up_to(k)[:, 1:3]
+        return Moment(
+            index=k,
+            t=t_k,
+            ys=tuple(r[1 : 1 + 2 * n] for r in rows),
+            torques=rows[0][1 + 2 * n : -len(ENERGIES)],
+            phases=phases,
+            trail=trail_points(xy)[-self.trail.size :],
+        )
+
+    def resume_at(self, t: float) -> float:
+        """Continue from the recorded state at (or just before) ``t``, on the scenario as it is
+        now: the run after it is dropped; phases and switches are as they were then. Returns
+        the time resumed from."""
+        m = self.moment(t)
+        old = self.steppers
+        others = list(m.ys[1:]) if len(m.ys) == len(old) and self.fleet is not None else None
+        stepper, fleet = run_for(
+            self.scenario, self.stepper.strategy, m.ys[0].copy(), others_y=others, t=m.t
+        )
+        self.stepper, self.fleet = stepper, fleet
+        for new, was, phase in zip(self.steppers, old, m.phases, strict=False):
+            new.switches = list(was.switches[:phase])
+            new.switch_points = list(was.switch_points[:phase])
+            new.phase = min(phase, len(new.strategy.phases) - 1)
+        for r in self.run_records:
+            r.truncate(m.index)
+        self.trail.clear()
+        for p in m.trail:
+            self.trail.append(p)
+        self._carry = 0.0
+        self._speed_window.clear()
+        self._spin_window.clear()
+        self.spinning = False
+        self._still_since, self.stuck = None, False
+        if self.reached is not None and self.reached[0] > m.t + 1e-9:
+            self.reached = None
+        return m.t
+
     def columns(self) -> list[str]:
         """The record's columns: t, the coordinates, their rates, the torques, E, W."""
         v = self.scenario.vehicle
@@ -169,6 +251,7 @@ class Simulation:
         return self.run_records[vehicle].csv(header, slice(0, len(header)))
 
     def clear(self) -> None:
+        self.generation += 1
         self.trail.clear()
         width, count = len(self.columns()), len(self.steppers)
         if self.run_records[0].width != width or len(self.run_records) != count:
@@ -206,7 +289,7 @@ class Simulation:
                 if self.stepper.phase != phase:
                     t, name = self.stepper.switches[-1]
                     message = f"switched to {name} at t = {t:.3f} s"
-                    self.run_record.mark(t, name)
+                    self.run_record.mark(t, name, "switch")
                     phase = self.stepper.phase
         except BlowUpError as exc:
             cause = likely_cause(self.scenario, self.stepper.strategy)

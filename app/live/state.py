@@ -22,7 +22,7 @@ from typing import Any
 from app.experiments.basins import BasinError, BasinMap
 from app.live.display import Display, centre_lines, drive_is_a_wall
 from app.live.jobs import BasinJob
-from app.live.simulation import BlowUp, Simulation
+from app.live.simulation import BlowUp, Moment, Simulation
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
 from app.scenario import guide
 from app.scenario.fields import (
@@ -130,6 +130,9 @@ class AppState:
         self._redo: list[tuple[Scenario, tuple[int, ...], str]] = []
         self.warnings: dict[str, str] = {}
         """Problems that stay in the status line until they are over (e.g. autosave failing)."""
+        self._scrub: tuple[float, int] | None = None
+        """(time, the run's generation) the timeline shows, while looking back."""
+        self._moment: tuple[tuple, Moment] | None = None
         self.sim = Simulation(trail_length=trail_length)
         self.load(scenario)
 
@@ -164,7 +167,14 @@ class AppState:
         with self.lock:
             records = self.sim.run_records
             rec = records[vehicle if 0 <= vehicle < len(records) else 0]
-            return rec.decimated(n), list(self.sim.run_record.marks)
+            m = self.moment()
+            last = None if m is None else m.index
+            return rec.decimated(n, last), list(self.sim.run_record.marks)
+
+    def marks_so_far(self) -> list[tuple[float, str, str]]:
+        """(t, what, kind) of the run's phase switches and edits (a copy)."""
+        with self.lock:
+            return list(self.sim.run_record.marks)
 
     def columns(self) -> list[str]:
         with self.lock:
@@ -814,10 +824,71 @@ class AppState:
         """Whether the basin map is for the scenario as it is now."""
         return self.basin is not None and self.basin_edit == self.edit_version
 
+    # -- the timeline ----------------------------------------------------------------------------
+    @property
+    def scrubbed(self) -> float | None:
+        """The time the timeline shows while looking back, else None (the run as it goes)."""
+        s = self._scrub
+        if s is None or s[1] != self.sim.generation or not self.sim.run_record.count:
+            return None
+        return s[0]
+
+    def moment(self) -> Moment | None:
+        """Every vehicle at the time the timeline shows, or None when it shows the run now."""
+        with self.lock:
+            t = self.scrubbed
+            if t is None:
+                return None
+            key = (t, self.sim.generation, self.sim.run_record.count)
+            if self._moment is None or self._moment[0] != key:
+                self._moment = (key, self.sim.moment(t))
+            return self._moment[1]
+
+    @property
+    def recorded_until(self) -> float:
+        """The last recorded time of the run (the timeline's end)."""
+        with self.lock:
+            return self.sim.run_record.t_end
+
+    def scrub(self, t) -> None:
+        """Pause and show the run as it was at time ``t`` (the last recorded row at or before)."""
+        t = check("run", "timeline", t)
+        with self.lock:
+            if not self.sim.run_record.count:
+                raise EditError("timeline: nothing recorded yet")
+            m = self.sim.moment(t)
+            self.playing = self.waiting = False
+            self._scrub = (m.t, self.sim.generation)
+            self.status = (
+                f"looking back at t = {m.t:.2f} s (the run reached {self.recorded_until:.2f} s): "
+                "**Resume from here** continues from this state on the surface as it is now; "
+                "**Play** goes back to where the run was"
+            )
+
+    def resume_from_here(self) -> None:
+        """Continue from the time the timeline shows (the run after it is dropped); not
+        looking back, play."""
+        with self.lock:
+            t = self.scrubbed
+            if t is None:
+                self.set_playing(True)
+                return
+            t0 = self.sim.resume_at(t)
+            self.sim.run_record.mark(t0, "resumed")
+            self._scrub = None
+            self.ended = False
+            self._sync_display()
+            self.playing = True
+            self.status = f"resumed from t = {t0:.2f} s"
+
     # -- running -------------------------------------------------------------------------------
     def set_playing(self, playing: bool) -> None:
-        """Play or pause; play after the run ended starts it again from the start."""
+        """Play or pause; play after the run ended starts it again from the start; play while
+        looking back goes back to where the run was."""
         with self.lock:
+            if playing and self.scrubbed is not None:
+                self._scrub = None
+                self.status = f"back to t = {self.stepper.t:.2f} s"
             if playing and self.ended:
                 self.reset()
             self.playing = bool(playing)
@@ -867,6 +938,7 @@ class AppState:
         """Pause and advance by one display frame's worth (1/30 s of simulated time)."""
         with self.lock:
             self.playing = False
+            self._scrub = None
             self._guarded(lambda: self.sim.run_steps(max(1, round((1 / 30) / self.stepper.dt))))
             self.sim.record()
 
@@ -934,6 +1006,9 @@ class AppState:
             x, y = float(st.y[0]), float(st.y[1])
             surface = st.controller.surface
             fleet = sim.fleet
+            m = self.moment()
+            if m is not None:  # looking back: the recorded state, on the surface of its phase
+                return self._snapshot_at(m)
             return Snapshot(
                 t=st.t,
                 y=st.y.copy(),
@@ -951,6 +1026,30 @@ class AppState:
                 movers=fleet.mover_centres() if fleet else None,
                 switches=len(st.switch_points),
             )
+
+    def _snapshot_at(self, m: Moment) -> Snapshot:
+        sim, st = self.sim, self.stepper
+        n = self.scenario.vehicle.n
+        phase = st.strategy.phases[min(m.phases[0], len(st.strategy.phases) - 1)]
+        x, y = float(m.ys[0][0]), float(m.ys[0][1])
+        fleet = sim.fleet
+        return Snapshot(
+            t=m.t,
+            y=m.ys[0].copy(),
+            tau=m.torques.copy(),
+            V_grad=phase.surface.gradient_at(x, y),
+            V=float(phase.surface.value(x, y)),
+            phase=phase.name,
+            playing=False,
+            status="  \n".join([self.status, *(f"⚠ {w}" for w in self.warnings.values())]),
+            trail=m.trail.copy(),
+            speed_requested=self.speed,
+            speed_actual=0.0,
+            versions=self.versions,
+            others=tuple(yy[:n].copy() for yy in m.ys[1:]),
+            movers=fleet.mover_centres(m.t) if fleet else None,
+            switches=len(st.switch_points),
+        )
 
 
 __all__ = ["FIELDS", "AppState", "EditError", "controllability_text"]

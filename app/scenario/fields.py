@@ -314,6 +314,15 @@ FIELDS: dict[str, Field] = {
         widget="dropdown",
         choices=("compress", "clip", "linear"),
     ),
+    "timeline": Field(
+        "Timeline",
+        0.0,
+        1e4,
+        "s",
+        "drag to look back through the run (it pauses); Resume from here continues from there",
+        "slider",
+        0.02,
+    ),
     "loop": Field(
         "Loop", hint="at the scenario's duration, start again (for lectures)", widget="checkbox"
     ),

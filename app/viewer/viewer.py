@@ -334,7 +334,7 @@ class Viewer:
         k = self.run_panel.vehicle
         q = snap.y if k == 0 or k > len(snap.others) else snap.others[k - 1]
         who = f"vehicle {k + 1}: " if snap.others else ""
-        self.run_panel.draw(snap)
+        self.run_panel.draw(snap, self.state.marks_so_far())
         speed = (
             f"speed {snap.speed_actual:.2f}x (requested {snap.speed_requested:.2f}x)"
             if snap.playing

@@ -152,7 +152,7 @@ class PlotsPanel:
         self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names))
         taus = [rows[:, cols[c]] for c in self.tau_names]
         marker = np.full(len(t), np.nan)
-        for t_switch, _ in marks:
+        for t_switch, *_ in marks:
             k = int(np.searchsorted(t, t_switch))
             if k < len(t):
                 marker[k] = taus[0][k]

@@ -3,6 +3,7 @@ arrows, top view, colour bar), the legend of the markers, undo and redo, drawing
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import viser
@@ -31,6 +32,21 @@ KEYS = (
 )
 
 
+def timeline_marks(marks: list[tuple[float, str, str]], end: float, most: int = 40) -> tuple:
+    """The slider's marks for (t, what, kind) events: an edit is ✎, a phase switch its name;
+    the last ``most`` of them, and a label only where it has room (a tenth of the run apart)."""
+    from viser._messages import GuiSliderMark
+
+    out, last = [], -math.inf
+    for t, what, kind in marks[-most:]:
+        label = None
+        if t - last >= end / 10:
+            label = what if kind == "switch" else "✎"
+            last = t
+        out.append(GuiSliderMark(value=float(t), label=label))
+    return tuple(out)
+
+
 class RunPanel:
     def __init__(self, bind: Binding, tab, on_drawn, view: dict[str, Callable]):
         gui, st = bind.server.gui, bind.state
@@ -43,6 +59,22 @@ class RunPanel:
             self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
             self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
             self.reset_button = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+            spec = FIELDS["timeline"]
+            self.timeline = gui.add_slider(
+                spec.label,
+                0.0,
+                float(st.scenario.duration),
+                spec.step or 0.02,
+                0.0,
+                hint=f"{spec.hint} [{spec.unit}]; marks: edits and phase switches",
+            )
+            self.resume = gui.add_button(
+                "Resume from here",
+                icon=viser.Icon.PLAYER_SKIP_FORWARD,
+                disabled=True,
+                hint="continue the run from the time the timeline shows (what came after it is "
+                "dropped; the surface is as it is now)",
+            )
             self.undo_buttons = gui.add_button_group(
                 "Edits", ("Undo", "Redo"), hint="the last 50 edits (Ctrl-Z, Ctrl-Y)"
             )
@@ -136,6 +168,9 @@ class RunPanel:
         bind.on_click(self.play, lambda: st.set_playing(not st.playing))
         bind.on_click(self.step_button, st.step_once)
         bind.on_click(self.reset_button, st.reset)
+        bind.on_click(self.resume, st.resume_from_here)
+        bind.on_update(self.timeline, st.scrub)
+        self._marks_key: tuple | None = None
 
     def clear_drawing(self) -> None:
         self.drawing.clear()
@@ -173,9 +208,19 @@ class RunPanel:
         self.bind.set(self.exaggeration, st.display.exaggeration)
         self.bind.set(self.resolution, str(st.display.resolution))
 
-    def draw(self, snap: Snapshot) -> None:
+    def draw(self, snap: Snapshot, marks: list[tuple[float, str, str]]) -> None:
         self.play.label = "Pause" if snap.playing else "Play"
         self.play.icon = viser.Icon.PLAYER_PAUSE if snap.playing else viser.Icon.PLAYER_PLAY
+        st = self.bind.state
+        self.resume.disabled = st.scrubbed is None
+        end = max(float(st.scenario.duration), snap.t)
+        if self.timeline.max != end:
+            self.timeline.max = end
+        self.bind.set(self.timeline, min(snap.t, end))
+        key = (end, tuple(marks))
+        if key != self._marks_key:  # edits and switches, where they happened on the timeline
+            self._marks_key = key
+            self.timeline._marks = timeline_marks(marks, end)
 
     def draw_colour_bar(self, src: MeshSource, basin_mode: str | None) -> None:
         """The colour bar of what the surface's colours show (V*, or a basin map's)."""

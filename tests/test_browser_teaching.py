@@ -180,3 +180,24 @@ def test_loading_every_builtin_with_a_page_open_warns_nothing(page, live):
         time.sleep(0.6)
     messages = [str(w.message) for w in seen]
     assert not [m for m in messages if "already removed" in m or "overflow" in m], messages
+
+
+def test_the_timeline_looks_back_and_resumes_from_there(page, live):
+    st = live.state
+    st.set_playing(True)
+    assert wait_for(lambda: st.stepper.t > 4.0)
+    page.get_by_role("tab", name="Run").click()
+    track = page.locator(".mantine-Slider-root").first.bounding_box()
+    end = st.scenario.duration
+    target = st.stepper.t / 2
+    page.mouse.click(track["x"] + track["width"] * target / end, track["y"] + track["height"] / 2)
+    assert wait_for(lambda: st.scrubbed is not None)
+    assert abs(st.scrubbed - target) < 0.03 * end and not st.playing
+    shown = page.get_by_role("textbox").first  # the slider's number box shows the time looked at
+    assert wait_for(lambda: abs(float(shown.input_value()) - st.scrubbed) < 0.05)
+    assert "looking back at" in page.locator("body").inner_text()
+    back = st.scrubbed
+    page.get_by_role("button", name="Resume from here").click()
+    assert wait_for(lambda: st.playing and st.scrubbed is None)
+    assert st.sim.run_record.marks[-1][1] == "resumed"
+    assert abs(st.sim.run_record.marks[-1][0] - back) < 1e-9

@@ -208,7 +208,7 @@ class Simulation:
         old = self.steppers
         others = list(m.ys[1:]) if len(m.ys) == len(old) and self.fleet is not None else None
         stepper, fleet = run_for(
-            self.scenario, self.stepper.strategy, m.ys[0].copy(), others_y=others, t=m.t
+            self.scenario, self.scenario.strategy_object(), m.ys[0].copy(), others_y=others, t=m.t
         )
         self.stepper, self.fleet = stepper, fleet
         for new, was, phase in zip(self.steppers, old, m.phases, strict=False):

@@ -861,8 +861,8 @@ class AppState:
             self._scrub = (m.t, self.sim.generation)
             self.status = (
                 f"looking back at t = {m.t:.2f} s (the run reached {self.recorded_until:.2f} s): "
-                "**Resume from here** continues from this state on the surface as it is now; "
-                "**Play** goes back to where the run was"
+                "'Resume from here' continues from this state on the surface as it is now; "
+                "'Play' goes back to where the run was"
             )
 
     def resume_from_here(self) -> None:

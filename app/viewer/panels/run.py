@@ -171,6 +171,7 @@ class RunPanel:
         bind.on_click(self.resume, st.resume_from_here)
         bind.on_update(self.timeline, st.scrub)
         self._marks_key: tuple | None = None
+        self._scrub_sent: float | None = None
 
     def clear_drawing(self) -> None:
         self.drawing.clear()
@@ -216,7 +217,13 @@ class RunPanel:
         end = max(float(st.scenario.duration), snap.t)
         if self.timeline.max != end:
             self.timeline.max = end
-        self.bind.set(self.timeline, min(snap.t, end))
+        scrubbed = st.scrubbed
+        if scrubbed is not None and scrubbed != self._scrub_sent:
+            # the browser may have shown a later time sent while its user dragged: send the
+            # time looked at even where the server's copy already has it (the last one wins)
+            self.bind.quietly(lambda: setattr(self.timeline, "value", scrubbed + 1e-6))
+        self._scrub_sent = scrubbed
+        self.bind.set(self.timeline, min(snap.t if scrubbed is not None else round(snap.t, 1), end))
         key = (end, tuple(marks))
         if key != self._marks_key:  # edits and switches, where they happened on the timeline
             self._marks_key = key

@@ -1,4 +1,5 @@
-"""The whole run, kept: states and torques at a fixed interval, decimated as it grows.
+"""The whole run, kept: states and torques at a fixed interval, decimated as it grows; the
+trail's points; when a run has reached its goal; and a :class:`Moment` of it (the timeline).
 
 The plots draw from it (at most a few thousand points, however long the run), and "Download
 CSV" writes it with the columns of ``virtual-surfaces simulate``: t, the coordinates, their
@@ -9,12 +10,74 @@ interval doubles, so an hour-long run holds as many rows as a minute-long one, e
 from __future__ import annotations
 
 import io
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from app.live.snapshot import RingBuffer
+    from dynamics.simulate import Stepper
+
 SAMPLE_DT = 0.02
 """Simulated seconds between kept rows at the start of a run."""
+
+
+GOAL_TOLERANCE = 0.05
+"""A run within this distance of its goal (in its last phase) has reached it."""
+TRAIL_STEP = 0.02
+"""A trail keeps a point each time its vehicle has moved this far (metres)."""
+
+
+def reached_goal(stepper: Stepper, goal) -> float | None:
+    """The distance to ``goal`` when ``stepper`` is in its last phase and within tolerance."""
+    if goal is None or stepper.phase != len(stepper.strategy.phases) - 1:
+        return None
+    d = math.hypot(stepper.y[0] - goal[0], stepper.y[1] - goal[1])
+    return d if d < GOAL_TOLERANCE else None
+
+
+def moved_enough(trail: RingBuffer, xy) -> bool:
+    """Whether the trail should keep ``xy`` (it is TRAIL_STEP from the last point kept)."""
+    if trail.count == 0:
+        return True
+    last = trail.data[trail.head - 1]
+    return math.hypot(xy[0] - last[0], xy[1] - last[1]) >= TRAIL_STEP
+
+
+def trail_points(xy: NDArray, step: float = TRAIL_STEP) -> NDArray:
+    """The points of a path ``xy`` (N, 2) that a trail keeps: each ``step`` metres moved."""
+    if len(xy) == 0:
+        return xy.reshape(0, 2)
+    kept, last = [0], xy[0]
+    for k in range(1, len(xy)):
+        if math.hypot(xy[k, 0] - last[0], xy[k, 1] - last[1]) >= step:
+            kept.append(k)
+            last = xy[k]
+    return xy[kept]
+
+
+@dataclass(frozen=True)
+class Moment:
+    """Every vehicle as the record has it at one time of the run (the timeline shows it)."""
+
+    index: int
+    """The record's row."""
+    t: float
+    ys: tuple[NDArray, ...]
+    """The state y = (q, q̇) of each vehicle, the main one first."""
+    torques: NDArray
+    """The main vehicle's torques."""
+    phases: tuple[int, ...]
+    """Each vehicle's phase at that time."""
+    trail: NDArray
+    """The main vehicle's trail up to that time."""
+    ghosts: tuple[NDArray, ...] = ()
+    """The state of each ghost run."""
+    ghost_phases: tuple[int, ...] = ()
+    ghost_trails: tuple[NDArray, ...] = ()
 
 
 class RunRecord:

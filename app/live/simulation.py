@@ -12,11 +12,18 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import dataclass
 
 from numpy.typing import NDArray
 
-from app.live.record import RunRecord
+from app.live.ghosts import Ghost
+from app.live.record import (
+    GOAL_TOLERANCE,
+    Moment,
+    RunRecord,
+    moved_enough,
+    reached_goal,
+    trail_points,
+)
 from app.live.snapshot import RingBuffer
 from app.scenario.model import Scenario
 from dynamics.control import rolling_energy, total_energy
@@ -34,10 +41,6 @@ ENERGIES = ("E", "W")
 V* + kinetic and the disk's rolling energy W (NaN for other vehicles)."""
 STUCK_SPEED = 1e-3
 STUCK_TIME = 2.0
-TRAIL_STEP = 0.02
-"""The trail keeps a point each time the vehicle has moved this far (metres)."""
-GOAL_TOLERANCE = 0.05
-"""A vehicle within this distance of its goal (in its last phase) has reached it."""
 SPIN_TIME = 5.0
 SPIN_TURNS = 2.0
 SPIN_DISTANCE = 2.0
@@ -104,33 +107,10 @@ def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
     return "; ".join(dict.fromkeys(causes)) or "a gain or a surface too steep for the step"
 
 
-def trail_points(xy: NDArray, step: float = TRAIL_STEP) -> NDArray:
-    """The points of a path ``xy`` (N, 2) that a trail keeps: each ``step`` metres moved."""
-    if len(xy) == 0:
-        return xy.reshape(0, 2)
-    kept, last = [0], xy[0]
-    for k in range(1, len(xy)):
-        if math.hypot(xy[k, 0] - last[0], xy[k, 1] - last[1]) >= step:
-            kept.append(k)
-            last = xy[k]
-    return xy[kept]
-
-
-@dataclass(frozen=True)
-class Moment:
-    """Every vehicle as the record has it at one time of the run (the timeline shows it)."""
-
-    index: int
-    """The record's row."""
-    t: float
-    ys: tuple[NDArray, ...]
-    """The state y = (q, q̇) of each vehicle, the main one first."""
-    torques: NDArray
-    """The main vehicle's torques."""
-    phases: tuple[int, ...]
-    """Each vehicle's phase at that time."""
-    trail: NDArray
-    """The main vehicle's trail up to that time."""
+def columns_of(vehicle) -> list[str]:
+    """A record's columns for ``vehicle``: t, the coordinates, their rates, the torques, E, W."""
+    names = list(vehicle.coordinates)
+    return ["t", *names, *(f"{c}dot" for c in names), *vehicle.torques, *ENERGIES]
 
 
 class Simulation:
@@ -153,6 +133,8 @@ class Simulation:
         self.scenario: Scenario
         self.stepper: Stepper
         self.fleet: Fleet | None = None
+        self.ghosts: list[Ghost] = []
+        """Runs compared with the vehicle's, stepped with it (the scenario's ``ghosts``)."""
         self.generation = 0
         """Rises each time the record is cleared (a new run: a time on the timeline is void)."""
 
@@ -171,13 +153,28 @@ class Simulation:
         stepper.phase = min(st.phase, len(strategy.phases) - 1)
         stepper.switches = list(st.switches)
         stepper.switch_points = list(st.switch_points)
+        ghosts = []
+        for k, spec in enumerate(scenario.ghosts):  # the same ghost rolls on; a new one
+            was = next((g for g in self.ghosts if g.spec == spec and g not in ghosts), None)
+            if was is not None:
+                ghosts.append(was.carried_on(scenario, k))
+            else:  # branches from the vehicle now (it cannot start with it)
+                ghosts.append(self._new_ghost(scenario, k, y.copy(), st.t))
         self.scenario, self.stepper, self.fleet = scenario, stepper, fleet
+        self.ghosts = ghosts
 
     def restart(self, scenario: Scenario, strategy: Strategy) -> None:
-        """On ``scenario`` from its start state (buffers cleared)."""
+        """On ``scenario`` from its start state (buffers cleared), its ghosts from theirs."""
         self.stepper, self.fleet = run_for(scenario, strategy, scenario.initial_state())
-        self.scenario = scenario
+        ghosts = [self._new_ghost(scenario, k) for k in range(len(scenario.ghosts))]
+        self.scenario, self.ghosts = scenario, ghosts
         self.clear()
+
+    def _new_ghost(self, scenario: Scenario, k: int, y=None, t: float = 0.0) -> Ghost:
+        width = len(columns_of(scenario.ghost(k).vehicle))
+        if y is not None and scenario.ghost(k).vehicle != scenario.vehicle:
+            y = None  # another vehicle cannot take this one's state: from its start
+        return Ghost.start(scenario, k, width, self.record_capacity, y, t)
 
     # -- the timeline --------------------------------------------------------------------------
     def moment(self, t: float) -> Moment:
@@ -191,6 +188,18 @@ class Simulation:
         t_k = float(rows[0][0])
         phases = tuple(sum(1 for ts, _ in s.switches if ts <= t_k + 1e-9) for s in self.steppers)
         xy = rec.up_to(k)[:, 1:3]
+        ghosts, ghost_phases, ghost_trails = [], [], []
+        for g in self.ghosts:
+            j = g.record.index_at(t_k)
+            if j < 0 or g.record.row(j)[0] > t_k + 1e-9:  # not started yet then: where it is
+                ghosts.append(g.stepper.y.copy())
+                ghost_phases.append(g.stepper.phase)
+                ghost_trails.append(g.trail.rows())
+                continue
+            row = g.record.row(j)
+            ghosts.append(row[1 : 1 + 2 * g.scenario.vehicle.n])
+            ghost_phases.append(sum(1 for ts, _ in g.stepper.switches if ts <= t_k + 1e-9))
+            ghost_trails.append(trail_points(g.record.up_to(j)[:, 1:3])[-g.trail.size :])
         return Moment(
             index=k,
             t=t_k,
@@ -198,6 +207,9 @@ class Simulation:
             torques=rows[0][1 + 2 * n : -len(ENERGIES)],
             phases=phases,
             trail=trail_points(xy)[-self.trail.size :],
+            ghosts=tuple(ghosts),
+            ghost_phases=tuple(ghost_phases),
+            ghost_trails=tuple(ghost_trails),
         )
 
     def resume_at(self, t: float) -> float:
@@ -220,6 +232,19 @@ class Simulation:
         self.trail.clear()
         for p in m.trail:
             self.trail.append(p)
+        for k, g in enumerate(self.ghosts):
+            j = g.record.index_at(m.t)
+            if j < 0 or g.record.row(j)[0] > m.t + 1e-9:  # it branched later: branch it now
+                g.record.clear()
+                self.ghosts[k] = self._new_ghost(self.scenario, k, m.ys[0].copy(), m.t)
+                self.ghosts[k].record, self.ghosts[k].trail = g.record, g.trail
+                g.trail.clear()
+                continue
+            self.ghosts[k] = g.resumed(self.scenario, k, m.ghosts[k], m.t, m.ghost_phases[k])
+            g.record.truncate(j)
+            g.trail.clear()
+            for p in m.ghost_trails[k]:
+                g.trail.append(p)
         self._carry = 0.0
         self._speed_window.clear()
         self._spin_window.clear()
@@ -231,9 +256,7 @@ class Simulation:
 
     def columns(self) -> list[str]:
         """The record's columns: t, the coordinates, their rates, the torques, E, W."""
-        v = self.scenario.vehicle
-        names = list(v.coordinates)
-        return ["t", *names, *(f"{c}dot" for c in names), *v.torques, *ENERGIES]
+        return columns_of(self.scenario.vehicle)
 
     @property
     def run_record(self) -> RunRecord:
@@ -258,6 +281,10 @@ class Simulation:
             self.run_records = [RunRecord(width, self.record_capacity) for _ in range(count)]
         for r in self.run_records:
             r.clear()
+        for g in self.ghosts:
+            g.record.clear()
+            g.trail.clear()
+            g.reached = None
         self._carry = 0.0
         self._speed_window.clear()
         self.reached = None
@@ -285,6 +312,8 @@ class Simulation:
                     self.fleet.step()  # every vehicle, the movers and the barriers between
                 else:
                     self.stepper.step()
+                for g in self.ghosts:
+                    g.step()
                 done += 1
                 if self.stepper.phase != phase:
                     t, name = self.stepper.switches[-1]
@@ -337,10 +366,8 @@ class Simulation:
     def check_goal(self) -> str | None:
         """A message the first time the vehicle is within GOAL_TOLERANCE of its goal."""
         st = self.stepper
-        d = self.distance_to_goal
-        if self.reached is not None or d is None or d >= GOAL_TOLERANCE:
-            return None
-        if st.phase != len(st.strategy.phases) - 1:
+        d = reached_goal(st, self.scenario.goal())
+        if self.reached is not None or d is None:
             return None
         self.reached = (st.t, d)
         return f"reached the goal at t = {st.t:.1f} s, error {d:.3f}"
@@ -383,7 +410,35 @@ class Simulation:
             )
         else:
             text = f"{head}, {d:.2f} from the goal (never within {GOAL_TOLERANCE:g})"
-        return f"{text}. {caveat}" if caveat else text
+        text = f"{text}. {caveat}" if caveat else text
+        return f"{text}  \n{self.compare_text(ended=True)}" if self.ghosts else text
+
+    def compare_text(self, ended: bool = False) -> str:
+        """A line per ghost: which reached the goal first, and how far apart they are (ended)."""
+        lines = []
+        me = "the vehicle"
+        for g in self.ghosts:
+            name = repr(g.label)
+            a, b = self.reached, g.reached
+            if a and b:
+                first, other = (me, name) if a[0] <= b[0] else (name, me)
+                who = f"{first} reached the goal first ({min(a[0], b[0]):.1f} s; {other} at "
+                who += f"{max(a[0], b[0]):.1f} s)"
+            elif a:
+                who = f"{me} reached the goal at {a[0]:.1f} s, {name} has not"
+            elif b:
+                who = f"{name} reached the goal at {b[0]:.1f} s, {me} has not"
+            elif self.scenario.goal() is None:
+                who = "no goal to reach"
+            else:
+                who = "neither has reached the goal"
+            y, q = self.stepper.y, g.q
+            gap = math.hypot(y[0] - q[0], y[1] - q[1])
+            apart = f"{'ended ' if ended else ''}{gap:.2f} m apart"
+            lines.append(
+                f"vs ghost {name}: {who}; {apart}" + (f"; {g.stopped}" if g.stopped else "")
+            )
+        return "  \n".join(lines)
 
     def actual_speed(self) -> float:
         w = sum(a for a, _ in self._speed_window)
@@ -399,9 +454,11 @@ class Simulation:
         vehicle = self.scenario.vehicle
         n = vehicle.n
         q = st.y[:n]
-        trail = self.trail
-        if trail.count == 0 or math.hypot(*(trail.data[trail.head - 1] - q[:2])) >= TRAIL_STEP:
-            trail.append(q[:2])  # only where it moved: a vehicle at rest keeps its whole trail
+        if moved_enough(self.trail, q):
+            self.trail.append(q[:2])  # only where it moved: a vehicle at rest keeps its trail
+        for g in self.ghosts:
+            if moved_enough(g.trail, g.q):
+                g.trail.append(g.q[:2])
         w = self._spin_window
         w.append((st.t, float(q[2]), float(q[0]), float(q[1])))
         while w[-1][0] - w[0][0] > SPIN_TIME:
@@ -412,6 +469,8 @@ class Simulation:
         if self.run_records[0].due(st.t):
             for rec, s in zip(self.run_records, self.steppers, strict=True):
                 rec.append(self._row(vehicle, s))
+            for g in self.ghosts:
+                g.record.append(self._row(g.scenario.vehicle, g.stepper))
 
     @staticmethod
     def _row(vehicle, st: Stepper) -> list[float]:

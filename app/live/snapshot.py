@@ -51,6 +51,9 @@ class Snapshot:
     """The movers' centres now, shape (k, 2)."""
     switches: int = 0
     """Phase switches so far (each has a marker)."""
+    ghosts: tuple[NDArray, ...] = ()
+    """The configuration q of each ghost run."""
+    ghost_trails: tuple[NDArray, ...] = ()
 
 
 class RingBuffer:

@@ -27,6 +27,7 @@ from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
 from app.scenario import guide
 from app.scenario.fields import (
     FIELDS,
+    MAX_GHOSTS,
     MAX_TERMS,
     MAX_VEHICLES,
     STRATEGIES,
@@ -40,7 +41,7 @@ from app.scenario.fields import (
     field,
     start_field,
 )
-from app.scenario.model import OtherSpec, Scenario, ScenarioError
+from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError
 from dynamics.engine import project_velocity
 from dynamics.geometry import controllability
 from surfaces import CurveDrive, CurveTrough, GaussianObstacle, Surface
@@ -97,6 +98,22 @@ def goal_to(
 
 MAX_UNDO = 50
 """Edits that undo can take back."""
+
+
+def with_K_star(spec, K: float):
+    """``spec`` with τ*'s gain K* set: its one set of gains, its own K*, or every phase's
+    that turns the heading (a phase with K* = 0 keeps it)."""
+    phases = spec.phase_gains()
+    if None in phases:
+        return spec.with_gain(None, "K_star", K)
+    if hasattr(spec, "K_star"):
+        return replace(spec, K_star=K)
+    turning = [p for p, g in phases.items() if g.K_star != 0]
+    if not turning:
+        raise EditError(f"ghost K*: the {spec.kind} strategy has no K* to set")
+    for p in turning:
+        spec = spec.with_gain(p, "K_star", K)
+    return spec
 
 
 class AppState:
@@ -624,6 +641,59 @@ class AppState:
             )
             self.status = f"{name} removed"
 
+    def add_ghost(self, strategy: str = "same", vehicle: str = "same", K_star=None) -> int:
+        """Compare with a ghost: the vehicle from the same start under another ``strategy``
+        (a kind, or "same"), with another ``K_star`` (τ*'s gain), or as the other ``vehicle``.
+        Both start again from the start. Returns the ghost's index."""
+        with self.lock:
+            s = self.scenario
+            if len(s.ghosts) >= MAX_GHOSTS:
+                raise EditError(f"compare: {MAX_GHOSTS} ghosts already; remove one first")
+            spec, said = None, []
+            if strategy != "same":
+                cls = STRATEGIES.get(strategy) if isinstance(strategy, str) else None
+                if cls is None:
+                    raise EditError(
+                        f"ghost strategy = {strategy!r}: must be 'same' or one of "
+                        f"{choices(STRATEGIES)}"
+                    )
+                if cls.NEEDS_PATH and s.path() is None:
+                    raise EditError(f"ghost strategy {strategy}: the surface has no path")
+                spec = s.strategy if strategy == s.strategy.kind else cls.default_for(s)
+                said.append(strategy)
+            if K_star is not None:
+                K = check("gains", "K_star", K_star, "ghost K*")
+                spec = with_K_star(spec or s.strategy, K)
+                said.append(f"K* = {K:g}")
+            if vehicle != "same":
+                vehicle = check("compare", "vehicle", vehicle, "ghost vehicle")
+                if vehicle == s.vehicle_kind:
+                    vehicle = ""
+                else:
+                    said.append(vehicle)
+            else:
+                vehicle = ""
+            if not said:
+                raise EditError(
+                    "compare: choose another strategy, K* or vehicle for the ghost (the same "
+                    "as the vehicle, it would run on top of it)"
+                )
+            label = ", ".join(said)
+            ghosts = (*s.ghosts, GhostSpec(label, vehicle, spec))
+            self._apply(replace(s, ghosts=ghosts), structure=True, restart=True, what=label)
+            self.status = f"comparing with ghost {label!r}: both started again from the start"
+            return len(ghosts) - 1
+
+    def remove_ghost(self, k: int) -> None:
+        with self.lock:
+            s = self.scenario
+            if not (isinstance(k, int) and 0 <= k < len(s.ghosts)):
+                raise EditError(f"ghost {k!r}: no such ghost; there are {len(s.ghosts)}")
+            label = s.ghosts[k].label
+            kept = s.ghosts[:k] + s.ghosts[k + 1 :]
+            self._apply(replace(s, ghosts=kept), structure=True, what=f"remove ghost {label}")
+            self.status = f"removed ghost {label!r}"
+
     def add_mover(self, points) -> int:
         """Add a mover going to and fro along ``points`` (a keep-out disk of radius 1.2)."""
         with self.lock:
@@ -1017,7 +1087,7 @@ class AppState:
                 V=float(surface.value(x, y)),
                 phase=st.strategy.phases[st.phase].name,
                 playing=self.playing,
-                status="  \n".join([self.status, *(f"⚠ {w}" for w in self.warnings.values())]),
+                status=self._status_lines(),
                 trail=sim.trail.rows(),
                 speed_requested=self.speed,
                 speed_actual=sim.actual_speed(),
@@ -1025,7 +1095,16 @@ class AppState:
                 others=tuple(o.y[:n].copy() for o in fleet.steppers[1:]) if fleet else (),
                 movers=fleet.mover_centres() if fleet else None,
                 switches=len(st.switch_points),
+                ghosts=tuple(g.q.copy() for g in sim.ghosts),
+                ghost_trails=tuple(g.trail.rows() for g in sim.ghosts),
             )
+
+    def _status_lines(self) -> str:
+        """The status, the comparison with the ghosts (the end message has its own), warnings."""
+        lines = [self.status]
+        if self.sim.ghosts and not self.ended:
+            lines.append(self.sim.compare_text())
+        return "  \n".join([*lines, *(f"⚠ {w}" for w in self.warnings.values())])
 
     def _snapshot_at(self, m: Moment) -> Snapshot:
         sim, st = self.sim, self.stepper
@@ -1041,7 +1120,7 @@ class AppState:
             V=float(phase.surface.value(x, y)),
             phase=phase.name,
             playing=False,
-            status="  \n".join([self.status, *(f"⚠ {w}" for w in self.warnings.values())]),
+            status=self._status_lines(),
             trail=m.trail.copy(),
             speed_requested=self.speed,
             speed_actual=0.0,
@@ -1049,6 +1128,8 @@ class AppState:
             others=tuple(yy[:n].copy() for yy in m.ys[1:]),
             movers=fleet.mover_centres(m.t) if fleet else None,
             switches=len(st.switch_points),
+            ghosts=tuple(y[: len(y) // 2].copy() for y in m.ghosts),
+            ghost_trails=m.ghost_trails,
         )
 
 

@@ -42,6 +42,8 @@ MAX_WAYPOINTS = 500
 MAX_TERMS = 5000
 """Surface terms in one scenario, from a file or made in the GUI (clicks add obstacles)."""
 MAX_VEHICLES = 50
+MAX_GHOSTS = 4
+"""Ghost runs a scenario may compare with (each is stepped with the vehicle)."""
 """Entries of ``[[others]]`` and of ``[[movers]]``."""
 MAX_TEXT = 2000
 """Characters of a name or a description."""
@@ -301,6 +303,13 @@ FIELDS: dict[str, Field] = {
         choices=tuple(STRATEGIES),
     ),
     "name": Field("name", widget="text"),
+    "compare.label": Field("label", widget="text", hint="the ghost's name in the status line"),
+    "compare.vehicle": Field(
+        "ghost vehicle",
+        hint="the ghost's vehicle: the scenario's (empty), the disk or the robot",
+        widget="dropdown",
+        choices=("", *VEHICLE_KINDS),
+    ),
     "description": Field("description", widget="text"),
     "duration": Field("duration", 0.1, 1e4, "s", "default run length"),
     # -- run and view (the app) --

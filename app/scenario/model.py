@@ -325,6 +325,21 @@ class OtherSpec:
         )
 
 
+@dataclass(frozen=True)
+class GhostSpec:
+    """A ghost run to compare with: ``[[compare]]``. The same start and the same surface terms,
+    under another strategy (or the same with other gains) or on the other vehicle; stepped with
+    the vehicle, drawn translucent, alone (no other vehicles or movers)."""
+
+    label: str = "ghost"
+    vehicle: str = ""
+    """"disk" or "robot"; empty: the scenario's vehicle."""
+    strategy: StrategySpec | None = None
+    """None: the scenario's strategy."""
+
+    kind: ClassVar[str] = "compare"
+
+
 Vehicle = RollingDisk | TwoWheeledRobot
 
 
@@ -344,6 +359,8 @@ class Scenario:
     """Obstacles that move (keep-out barriers at constant velocity or along a path)."""
     separation: Separation = field(default_factory=Separation)
     """The keep-out barrier around each vehicle that the others see."""
+    ghosts: tuple[GhostSpec, ...] = ()
+    """Runs to compare with, stepped together with the vehicle (see :class:`GhostSpec`)."""
 
     @property
     def vehicle_kind(self) -> str:
@@ -404,6 +421,13 @@ class Scenario:
             ).initial_state()
             out.append((self.vehicle, o.build(shared), y0))
         return out
+
+    def ghost(self, k: int) -> Scenario:
+        """Ghost ``k`` as a scenario of its own: the same start and terms, its strategy and
+        vehicle, alone."""
+        g = self.ghosts[k]
+        s = replace(self, strategy=g.strategy or self.strategy, others=(), movers=(), ghosts=())
+        return s.with_vehicle_kind(g.vehicle) if g.vehicle else s
 
     def goal(self) -> Goal | None:
         """The point the surface is designed to reach, when there is one: the strategy's goal,

@@ -45,6 +45,13 @@ Layout::
     [separation]                   # the keep-out barrier around each vehicle (optional)
     radius = 2.5
 
+    [[compare]]                    # ghost runs from the same start (optional, at most 4)
+    label = "K* = 1"               # its name in the status line
+    vehicle = "robot"              # another vehicle (optional) ...
+    [compare.strategy]             # ... and/or another strategy (optional; as [strategy])
+    kind = "descent"
+    K_star = 1.0
+
 The file is long because its docstring shows the whole layout of a file, and reading and
 writing, which must agree key for key, sit side by side.
 """
@@ -60,6 +67,7 @@ from pathlib import Path
 from typing import Any
 
 from app.scenario.fields import (
+    MAX_GHOSTS,
     MAX_TERMS,
     MAX_VEHICLES,
     STRATEGIES,
@@ -73,7 +81,7 @@ from app.scenario.fields import (
     start_field,
     where,
 )
-from app.scenario.model import OtherSpec, Scenario, ScenarioError, StrategySpec
+from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError, StrategySpec
 from dynamics.control import Gains
 from dynamics.fleet import Separation
 from surfaces.moving import Mover
@@ -95,6 +103,7 @@ TOP = (
     "others",
     "movers",
     "separation",
+    "compare",
 )
 
 
@@ -178,14 +187,27 @@ def _build(cls: type, kwargs: dict, path: str):
         raise ScenarioError(f"{path}: {exc}") from None
 
 
-def _read_strategy(doc: dict, terms: tuple) -> StrategySpec:
-    table = _table(doc, "strategy", "", {"kind": "descent"})
-    kind = _kind(table, "strategy", tuple(STRATEGIES), "descent")
+def _read_strategy(doc: dict, terms: tuple, path: str = "") -> StrategySpec:
+    table = _table(doc, "strategy", path, {"kind": "descent"})
+    at = where(path, "strategy")
+    kind = _kind(table, at, tuple(STRATEGIES), "descent")
     cls = STRATEGIES[kind]
-    spec = _build(cls, _record(table, cls, kind, "strategy", extra_keys={"kind"}), "strategy")
+    spec = _build(cls, _record(table, cls, kind, at, extra_keys={"kind"}), at)
     if cls.NEEDS_PATH and not any(t.kind in ("curve", "curve_drive") for t in terms):
-        raise ScenarioError(f"strategy.kind = {kind!r}: the surface needs a curve path term")
+        raise ScenarioError(f"{at}.kind = {kind!r}: the surface needs a curve path term")
     return spec
+
+
+def _read_ghost(t: dict, path: str, terms: tuple) -> GhostSpec:
+    _unknown_keys(t, {"label", "vehicle", "strategy"}, path)
+    kw: dict[str, Any] = {
+        k: field("compare", k).parse(t[k], where(path, k), ScenarioError)
+        for k in ("label", "vehicle")
+        if k in t
+    }
+    if "strategy" in t:
+        kw["strategy"] = _read_strategy(t, terms, path)
+    return GhostSpec(**kw)
 
 
 def _read_other(t: dict, path: str) -> OtherSpec:
@@ -255,6 +277,10 @@ def from_dict(doc: Any) -> Scenario:
         for i, t in enumerate(_array(doc, "movers", MAX_VEHICLES))
     )
     check_cost(terms, others)
+    ghosts = tuple(
+        _read_ghost(t, f"compare[{i}]", tuple(terms))
+        for i, t in enumerate(_array(doc, "compare", MAX_GHOSTS))
+    )
     sep = _table(doc, "separation", "", {})
     separation = _build(
         Separation, _record(sep, Separation, "separation", "separation"), "separation"
@@ -270,6 +296,7 @@ def from_dict(doc: Any) -> Scenario:
         others=others,
         movers=movers,
         separation=separation,
+        ghosts=ghosts,
     )
 
 
@@ -393,7 +420,26 @@ def to_dict(s: Scenario) -> dict:
     doc["movers"] = [_plain(m, skip_empty=True) for m in s.movers]
     if s.separation != Separation():
         doc["separation"] = _plain(s.separation)
+    doc["compare"] = [_plain_ghost(g) for g in s.ghosts]
     return doc
+
+
+def _plain_ghost(g: GhostSpec) -> dict[str, Any]:
+    out: dict[str, Any] = {"label": g.label}
+    if g.vehicle:
+        out["vehicle"] = g.vehicle
+    if g.strategy is not None:
+        out["strategy"] = {"kind": g.strategy.kind, **_plain(g.strategy)}
+    return out
+
+
+def _dump_tables(name: str, table: dict) -> list[str]:
+    """``table``'s keys, then its nested tables as ``[name.key]`` (and deeper)."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in table.items() if not isinstance(v, dict)]
+    for k, v in table.items():
+        if isinstance(v, dict):
+            lines += [f"[{name}.{k}]", *_dump_tables(f"{name}.{k}", v)]
+    return lines
 
 
 def as_saved(s: Scenario) -> Scenario:
@@ -424,6 +470,8 @@ def dump_doc(doc: dict) -> str:
     for table in ("surface", "others", "movers"):
         for t in doc[table]:
             lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    for t in doc.get("compare", []):
+        lines += ["", "[[compare]]", *_dump_tables("compare", t)]
     return "\n".join(lines) + "\n"
 
 

@@ -19,10 +19,12 @@ import threading
 from dataclasses import fields, replace
 from typing import Any
 
+from numpy.typing import NDArray
+
 from app.experiments.basins import BasinError, BasinMap
 from app.live.display import Display, centre_lines, drive_is_a_wall
 from app.live.jobs import BasinJob
-from app.live.simulation import BlowUp, Moment, Simulation
+from app.live.simulation import BlowUp, Moment, Simulation, columns_of
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
 from app.scenario import guide
 from app.scenario.fields import (
@@ -187,6 +189,18 @@ class AppState:
             m = self.moment()
             last = None if m is None else m.index
             return rec.decimated(n, last), list(self.sim.run_record.marks)
+
+    def ghost_history(self, n: int = 2000) -> list[tuple[str, Any, NDArray, list[str]]]:
+        """(label, vehicle, rows, columns) of each ghost run up to the time shown, about ``n``
+        rows spread over it."""
+        with self.lock:
+            m = self.moment()
+            out = []
+            for g in self.sim.ghosts:
+                last = None if m is None else g.record.index_at(m.t)
+                rows = g.record.decimated(n, last)
+                out.append((g.label, g.scenario.vehicle, rows, columns_of(g.scenario.vehicle)))
+            return out
 
     def marks_so_far(self) -> list[tuple[float, str, str]]:
         """(t, what, kind) of the run's phase switches and edits (a copy)."""

@@ -7,10 +7,12 @@ at rest. The demo (the app's default) adds a path with obstacles in the way and 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from app.scenario.model import (
     DescentSpec,
     FollowSpec,
+    GhostSpec,
     NavigateSpec,
     OrientSettleSpec,
     OtherSpec,
@@ -216,3 +218,39 @@ def _crossing() -> Scenario:
 
 CROSSING = _crossing()
 BUILTINS[CROSSING.name] = CROSSING
+
+
+# -- comparisons for lectures: the vehicle and a ghost run from the same start ----------------
+def _comparisons() -> tuple[Scenario, ...]:
+    orient_settle, line = BUILTINS["orient-settle"], BUILTINS["line"]
+    descent = DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm", fade=CALM))
+    return (
+        replace(
+            orient_settle,
+            name="compare-park",
+            description="The report's Orient-Settle (Fig 6.7) beside park, to the same pose "
+            "(0, 0, θ = 0): one switches and stops 4.9 from the goal, the other parks",
+            ghosts=(GhostSpec("park", "", PARK.strategy),),
+        ),
+        replace(
+            KEEP_OUT,
+            name="compare-keep-out",
+            description="Plain descent of a goal bowl beside navigate on the keep-out field: "
+            "descent stops behind the first disk, navigate plans a route around them",
+            strategy=descent,
+            terms=(*KEEP_OUT.terms, GoalBowl(12.0, 0.0, 1.0, 2.0)),
+            ghosts=(GhostSpec("navigate", "", KEEP_OUT.strategy),),
+        ),
+        replace(
+            line,
+            name="compare-gains",
+            description="The line (Fig 6.8) with K* = 1 beside a ghost with K* = 6: the "
+            "stronger heading torque turns the disk onto the line sooner",
+            strategy=DescentSpec(Gains(K_star=1.0, a=2.0)),
+            ghosts=(GhostSpec("K* = 6", "", line.strategy),),
+        ),
+    )
+
+
+for _s in _comparisons():
+    BUILTINS[_s.name] = _s

@@ -189,6 +189,29 @@ NOTES: dict[str, Note] = {
         "A barrier grows without bound at its radius, and W = V* + ½(mρ² + J_roll)φ̇² never "
         "increases, so no rolling motion can reach it. The route is planned around them.",
     ),
+    "compare-park": Note(
+        "Compare: Orient-Settle beside park",
+        "Drag the timeline back to the switch and resume from there; add another ghost.",
+        "The ghost parks at the pose in about 15 s; the report's Orient-Settle switches "
+        "within a second and stops about 4.9 from the goal: the status line says which reached "
+        "it and how far apart they ended.",
+        "The report's Orient-Settle ends 4.9 from the goal (ERRATA); park is what it set out "
+        "to do.",
+    ),
+    "compare-keep-out": Note(
+        "Compare: descent beside navigate",
+        "Move the start with 'set start': does descent ever get round?",
+        "A goal bowl's slope points straight through the first disk: descent comes to rest "
+        "behind it; navigate's planned route goes around every disk.",
+        "Plain descent stops at a local minimum behind the first disk, by design of the lesson.",
+    ),
+    "compare-gains": Note(
+        "Compare: K* = 1 beside K* = 6",
+        "Add a ghost with another K* (Run tab, Compare) and compare three.",
+        "Both reach y = 0; the stronger τ* turns the heading sooner, so its y falls faster (Plots: "
+        "the dashed lines are the ghost's).",
+        "The line has no end: both roll on along −x's slope.",
+    ),
     "crossing": Note(
         "Several vehicles",
         "Pick another vehicle in the Run tab's picker to see its plots and status.",

@@ -47,21 +47,25 @@ def wheel_quaternion(theta: float, phi: float) -> Quaternion:
     return _quat_mul(_quat_mul(yaw(theta), _AXLE), yaw(-phi))
 
 
-def add_wheel(scene, path: str, rho: float, width: float, tyre=(60, 60, 70), **kw):
-    """A wheel along its local z (tyre, two spokes, a red mark on the rim) under ``path``."""
+def add_wheel(scene, path: str, rho: float, width: float, tyre=(60, 60, 70), opacity=None, **kw):
+    """A wheel along its local z (tyre, two spokes, a red mark on the rim) under ``path``
+    (translucent with an ``opacity`` below 1: a ghost)."""
     frame = scene.add_frame(path, show_axes=False, **kw)
-    scene.add_cylinder(f"{path}/tyre", radius=rho, height=width, color=tyre)
+    scene.add_cylinder(f"{path}/tyre", radius=rho, height=width, color=tyre, opacity=opacity)
     spokes = (
         (2 * rho * 0.95, 0.12 * rho, width * 1.07),
         (0.12 * rho, 2 * rho * 0.95, width * 1.07),
     )
     for k, dims in enumerate(spokes):
-        scene.add_box(f"{path}/spoke{k + 1}", dimensions=dims, color=(240, 240, 240))
+        scene.add_box(
+            f"{path}/spoke{k + 1}", dimensions=dims, color=(240, 240, 240), opacity=opacity
+        )
     scene.add_icosphere(
         f"{path}/mark",
         radius=0.16 * rho,
         color=(250, 60, 40),
         position=(0.85 * rho, 0.0, 0.55 * width),
+        opacity=opacity,
     )
     return frame
 
@@ -69,10 +73,10 @@ def add_wheel(scene, path: str, rho: float, width: float, tyre=(60, 60, 70), **k
 class DiskModel:
     """The rolling disk: a wheel whose heading is θ and whose roll is φ."""
 
-    def __init__(self, scene, path: str, vehicle: RollingDisk, colour=None):
+    def __init__(self, scene, path: str, vehicle: RollingDisk, colour=None, opacity=None):
         self.path, self.vehicle = path, vehicle
         tyre = (60, 60, 70) if colour is None else colour
-        self.frame = add_wheel(scene, path, vehicle.rho, 0.3 * vehicle.rho, tyre)
+        self.frame = add_wheel(scene, path, vehicle.rho, 0.3 * vehicle.rho, tyre, opacity)
         self.wheels: dict = {}
 
     def update(self, q: NDArray, z: float) -> None:
@@ -86,7 +90,9 @@ class DiskModel:
 class RobotModel:
     """The two-wheeled robot: a body, a nose (its heading) and two wheels rolled by ψ_R, ψ_L."""
 
-    def __init__(self, scene, path: str, vehicle: TwoWheeledRobot, colour=(90, 130, 200)):
+    def __init__(
+        self, scene, path: str, vehicle: TwoWheeledRobot, colour=(90, 130, 200), opacity=None
+    ):
         self.path, self.vehicle = path, vehicle
         v, rho = vehicle, vehicle.rho
         self.frame = scene.add_frame(path, show_axes=False)
@@ -95,16 +101,20 @@ class RobotModel:
             dimensions=(0.9 * v.d, 0.7 * v.d, 0.6 * rho),
             color=colour or (90, 130, 200),
             position=(0.0, 0.0, 0.1 * rho),
+            opacity=opacity,
         )
         scene.add_icosphere(
             f"{path}/nose",
             radius=0.12 * v.d,
             color=(250, 200, 40),
             position=(0.45 * v.d, 0.0, 0.45 * rho),
+            opacity=opacity,
         )
         width = 0.18 * v.d
         self.wheels = {
-            side: add_wheel(scene, f"{path}/wheel_{side}", rho, width, position=(0.0, y, 0.0))
+            side: add_wheel(
+                scene, f"{path}/wheel_{side}", rho, width, opacity=opacity, position=(0.0, y, 0.0)
+            )
             for side, y in (("R", -0.5 * v.d), ("L", 0.5 * v.d))
         }
 
@@ -125,9 +135,12 @@ MODELS: dict[type, type[DiskModel] | type[RobotModel]] = {
 """The drawing of each kind of vehicle."""
 
 
-def vehicle_model(scene, path: str, vehicle, colour=None) -> DiskModel | RobotModel:
-    """The drawing of ``vehicle`` under ``path`` (grey or coloured by ``colour``)."""
-    return MODELS[type(vehicle)](scene, path, vehicle, colour)
+def vehicle_model(
+    scene, path: str, vehicle, colour=None, opacity: float | None = None
+) -> DiskModel | RobotModel:
+    """The drawing of ``vehicle`` under ``path`` (grey or coloured by ``colour``; translucent
+    with an ``opacity`` below 1)."""
+    return MODELS[type(vehicle)](scene, path, vehicle, colour, opacity)
 
 
 class Overlays:

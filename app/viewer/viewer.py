@@ -26,6 +26,7 @@ from app.viewer.binding import Binding
 from app.viewer.camera import TOP, fit_view
 from app.viewer.clicks import Clicks
 from app.viewer.fleet import FleetView, colour_of
+from app.viewer.ghosts import GhostView
 from app.viewer.markers import Markers
 from app.viewer.panels.basins import BasinsPanel
 from app.viewer.panels.files import FilesPanel
@@ -145,6 +146,7 @@ class Viewer:
         self.overlays = Overlays(s)
         self.markers = Markers(s, self._on_goal_drag)
         self.fleet = FleetView(s)
+        self.ghosts = GhostView(s)
 
     # -- what other parts may ask ------------------------------------------------------------------
     def invalidate(self) -> None:
@@ -306,6 +308,7 @@ class Viewer:
         with self.server.atomic():
             self._draw_vehicle(snap, src)
             self.fleet.draw(scenario, snap, src)
+            self.ghosts.draw(scenario, snap, src)
         self._draw_status(snap)
         self.basins_panel.draw()
         if self._frame % 4 == 0:

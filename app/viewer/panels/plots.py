@@ -14,7 +14,7 @@ import viser
 import viser.uplot
 
 from app.viewer.binding import Binding
-from dynamics.vehicles import Vehicle
+from app.viewer.ghosts import ghost_colour
 
 SYMBOLS = {
     "theta": "θ",
@@ -59,6 +59,19 @@ def _axes(y_label: str) -> tuple:
     )
 
 
+def _dashed(label: str, colour: str):
+    return viser.uplot.Series(label=label, stroke=colour, width=2, dash=(6.0, 4.0))
+
+
+def aligned(t, rows, column: int):
+    """Column ``column`` of ``rows`` (t first) at the times ``t``; NaN outside its run."""
+    out = np.full(len(t), np.nan)
+    if len(rows) >= 1:
+        inside = (t >= rows[0, 0] - 1e-9) & (t <= rows[-1, 0] + 1e-9)
+        out[inside] = np.interp(t[inside], rows[:, 0], rows[:, column])
+    return out
+
+
 SWITCH = viser.uplot.Series(
     label="phase switch",
     stroke="#ff8c00",
@@ -72,7 +85,8 @@ class PlotsPanel:
         self.bind = bind
         self.tab = tab
         self.handles: list = []
-        self.vehicle: Vehicle | None = None
+        self.key: tuple | None = None
+        """(the vehicle's kind, each ghost's label and vehicle kind) the plots are built for."""
         self.vehicle_shown = 0
         with tab:
             self.info = bind.server.gui.add_markdown("")
@@ -96,8 +110,11 @@ class PlotsPanel:
 
     def build(self) -> None:
         """(Re)build the plots for the scenario's vehicle, if it changed."""
-        v = self.bind.state.scenario.vehicle
-        if type(v) is type(self.vehicle):
+        s = self.bind.state.scenario
+        v = s.vehicle
+        ghosts = tuple((g.label, type(s.ghost(k).vehicle)) for k, g in enumerate(s.ghosts))
+        key = (type(v), ghosts)
+        if key == self.key:
             return
         for h in self.handles:
             h.remove()
@@ -109,20 +126,27 @@ class PlotsPanel:
             energies.append("W = V* + ½(mρ² + J_roll)φ̇² [J]")
         empty = np.zeros(2)
         no_time = {"x": viser.uplot.Scale(time=False, auto=True)}
+        ghost_q, ghost_tau = [], []  # each ghost's x, y and torques, dashed in its colour
+        for k, (label, kind) in enumerate(ghosts):
+            colour = "#{:02x}{:02x}{:02x}".format(*ghost_colour(k))
+            ghost_q += [_dashed(f"{label}: {labelled(c)}", colour) for c in ("x", "y")]
+            ghost_tau += [_dashed(f"{label}: {labelled(c)}", colour) for c in kind.torques]
+        self.ghost_columns = [("x", "y", *kind.torques) for _, kind in ghosts]
         with self.tab:
             self.state_plot = gui.add_uplot(
-                data=(empty,) * 5,
-                series=_series([labelled(c) for c in self.q_names], COLOURS),
+                data=(empty,) * (5 + len(ghost_q)),
+                series=(*_series([labelled(c) for c in self.q_names], COLOURS), *ghost_q),
                 scales=no_time,
                 axes=_axes("x, y [m]; angles [rad]"),
                 title="configuration",
                 aspect=1.5,
             )
             self.torque_plot = gui.add_uplot(
-                data=(empty,) * 4,
+                data=(empty,) * (4 + len(ghost_tau)),
                 series=(
                     *_series([labelled(c) for c in self.tau_names], ("#9467bd", "#8c564b")),
                     SWITCH,
+                    *ghost_tau,
                 ),
                 scales=no_time,
                 axes=_axes("torque [N m]"),
@@ -138,7 +162,7 @@ class PlotsPanel:
                 aspect=1.5,
             )
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
-        self.vehicle = v
+        self.key = key
 
     def draw(self, vehicle: int = 0) -> None:
         """The plots of ``vehicle`` (0: the main one)."""
@@ -149,14 +173,21 @@ class PlotsPanel:
             return
         cols = {c: i for i, c in enumerate(st.columns())}
         t = rows[:, 0]
-        self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names))
+        ghost_q, ghost_tau = [], []
+        ghosts = st.ghost_history(POINTS) if vehicle == 0 else []
+        for (_, _, g_rows, g_cols), names in zip(ghosts, self.ghost_columns, strict=False):
+            at = {c: i for i, c in enumerate(g_cols)}
+            on_t = [aligned(t, g_rows, at[c]) for c in names]  # NaN where it did not run
+            ghost_q += on_t[:2]
+            ghost_tau += on_t[2:]
+        self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names), *ghost_q)
         taus = [rows[:, cols[c]] for c in self.tau_names]
         marker = np.full(len(t), np.nan)
         for t_switch, *_ in marks:
             k = int(np.searchsorted(t, t_switch))
             if k < len(t):
                 marker[k] = taus[0][k]
-        self.torque_plot.data = (t, *taus, marker)
+        self.torque_plot.data = (t, *taus, marker, *ghost_tau)
         n = len(self.energy_plot.data)
         self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
         who = f"Vehicle {vehicle + 1}: the" if len(st.scenario.others) else "The"

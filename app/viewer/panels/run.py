@@ -14,6 +14,7 @@ from app.viewer.binding import Binding
 from app.viewer.clicks import CLICK_MODES
 from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.markers import LEGEND
+from app.viewer.panels.compare import ComparePanel
 from app.viewer.surface_mesh import v_star_ticks
 
 BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
@@ -130,6 +131,7 @@ class RunPanel:
                     colour_bar("V*", linear_ticks(0.0, 1.0)), label="colours of V*", format="png"
                 )
                 self.colour_note = gui.add_markdown("")
+            self.compare = ComparePanel(bind)
             with gui.add_folder("Legend", expand_by_default=False):
                 gui.add_markdown(
                     "\n".join(
@@ -208,6 +210,7 @@ class RunPanel:
         self.bind.set(self.height_mode, st.display.mode)
         self.bind.set(self.exaggeration, st.display.exaggeration)
         self.bind.set(self.resolution, str(st.display.resolution))
+        self.compare.sync()
 
     def draw(self, snap: Snapshot, marks: list[tuple[float, str, str]]) -> None:
         self.play.label = "Pause" if snap.playing else "Play"

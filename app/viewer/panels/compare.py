@@ -20,8 +20,9 @@ class ComparePanel:
         with gui.add_folder("Compare (ghost runs)", expand_by_default=False):
             gui.add_markdown(
                 "A ghost is the vehicle from the same start, translucent, under another "
-                "strategy, K* or vehicle, stepped with it. Built-in comparisons (Scenario tab): "
-                f"{EXAMPLES}."
+                "strategy, K* or vehicle, stepped with it. The mesh shows the vehicle's V*: a "
+                "ghost under another strategy descends the surfaces that strategy lays. On the "
+                f"Plots tab its lines are dashed. Built-in comparisons (Scenario tab): {EXAMPLES}."
             )
             self.strategy = gui.add_dropdown(
                 "ghost strategy",

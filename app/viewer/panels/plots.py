@@ -59,8 +59,8 @@ def _axes(y_label: str) -> tuple:
     )
 
 
-def _dashed(label: str, colour: str):
-    return viser.uplot.Series(label=label, stroke=colour, width=2, dash=(6.0, 4.0))
+def _dashed(label: str, colour: str, dash=(6.0, 4.0)):
+    return viser.uplot.Series(label=label, stroke=colour, width=2, dash=dash)
 
 
 def aligned(t, rows, column: int):
@@ -129,7 +129,10 @@ class PlotsPanel:
         ghost_q, ghost_tau = [], []  # each ghost's x, y and torques, dashed in its colour
         for k, (label, kind) in enumerate(ghosts):
             colour = "#{:02x}{:02x}{:02x}".format(*ghost_colour(k))
-            ghost_q += [_dashed(f"{label}: {labelled(c)}", colour) for c in ("x", "y")]
+            ghost_q += [  # x dashed, y dotted
+                _dashed(f"{label}: {labelled(c)}", colour, dash)
+                for c, dash in (("x", (6.0, 4.0)), ("y", (2.0, 3.0)))
+            ]
             ghost_tau += [_dashed(f"{label}: {labelled(c)}", colour) for c in kind.torques]
         self.ghost_columns = [("x", "y", *kind.torques) for _, kind in ghosts]
         with self.tab:

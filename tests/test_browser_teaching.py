@@ -201,3 +201,18 @@ def test_the_timeline_looks_back_and_resumes_from_there(page, live):
     assert wait_for(lambda: st.playing and st.scrubbed is None)
     assert st.sim.run_record.marks[-1][1] == "resumed"
     assert abs(st.sim.run_record.marks[-1][0] - back) < 1e-9
+
+
+def test_record_in_the_page_downloads_one_html_file(page, live):
+    page.get_by_role("tab", name="Run").click()
+    page.get_by_text("Record", exact=True).first.click()  # open the folder
+    page.get_by_role("button", name="Record").click()
+    recorder = live.viewer.run_panel.record.recorder
+    assert wait_for(lambda: recorder.recording)
+    time.sleep(1.5)
+    with page.expect_download(timeout=30_000) as info:
+        page.get_by_role("button", name="Stop recording").click()
+    download = info.value
+    assert download.suggested_filename == f"{live.state.scenario.name}.html"
+    data = open(download.path(), "rb").read()
+    assert len(data) > 100_000 and b"<html" in data[:2000].lower()

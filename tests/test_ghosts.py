@@ -11,14 +11,12 @@ import pytest
 
 from app.live.server import start
 from app.live.state import AppState, EditError
-from app.scenario.builtins import BUILTINS
+from app.scenario.builtins import BUILTINS, COMPARISONS, KEEP_OUT, PARK
 from app.scenario.fields import MAX_GHOSTS
 from app.scenario.model import GhostSpec, ScenarioError
 from app.scenario.toml import dumps, loads
 from tests.conftest import assert_round_trips, wait_for
 from tests.test_reliability import press
-
-COMPARISONS = ("compare-park", "compare-keep-out", "compare-gains")
 
 
 def run(s, seconds: float) -> AppState:
@@ -39,6 +37,14 @@ def test_a_ghost_is_its_scenario_run_alone_and_leaves_the_vehicle_alone(name):
     assert g.stepper.t == pytest.approx(20.0, abs=1e-9)
     assert np.allclose(g.stepper.y, ghost_alone.stepper.y, rtol=0, atol=1e-12)
     assert g.record.count == both.sim.run_record.count  # recorded at the same times
+
+
+def test_a_comparisons_ghost_is_the_built_in_that_settles():
+    """The calm built-ins (test_run_end) are the ghosts of compare-park and compare-keep-out."""
+    assert BUILTINS["compare-park"].ghost(0).strategy == PARK.strategy
+    assert BUILTINS["compare-keep-out"].ghost(0).strategy == KEEP_OUT.strategy
+    park = run(BUILTINS["compare-park"], 30.0).sim.ghosts[0]
+    assert park.reached is not None and park.reached[1] < 0.05
 
 
 def test_the_built_in_comparisons_end_saying_who_reached_first():

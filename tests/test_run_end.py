@@ -10,11 +10,12 @@ import pytest
 from app.live.simulation import GOAL_TOLERANCE, Simulation, wrapped
 from app.live.state import AppState
 from app.scenario import guide
-from app.scenario.builtins import BUILTINS, REPORT_SCENARIOS
+from app.scenario.builtins import BUILTINS, COMPARISONS, REPORT_SCENARIOS
 from app.scenario.model import DescentSpec
 from dynamics.control import Gains
 
-APP_BUILTINS = [n for n in BUILTINS if n not in REPORT_SCENARIOS]
+APP_BUILTINS = [n for n in BUILTINS if n not in REPORT_SCENARIOS and n not in COMPARISONS]
+"""A comparison's vehicle is the side that does not settle; its ghost is a built-in tested here."""
 
 
 def run_to_the_end(name: str):

@@ -7,6 +7,7 @@ vehicles or movers), each with its own record and trail, so that two runs can be
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from numpy.typing import NDArray
@@ -16,6 +17,32 @@ from app.live.snapshot import RingBuffer
 from app.scenario.model import Scenario
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
+
+
+def compare_text(stepper, reached, ghosts, goal, ended: bool = False) -> str:
+    """A line per ghost: which reached the goal first, and how far apart they are (ended)."""
+    lines = []
+    me = "the vehicle"
+    for g in ghosts:
+        name = repr(g.label)
+        a, b = reached, g.reached
+        if a and b:
+            first, other = (me, name) if a[0] <= b[0] else (name, me)
+            who = f"{first} reached the goal first ({min(a[0], b[0]):.1f} s; {other} at "
+            who += f"{max(a[0], b[0]):.1f} s)"
+        elif a:
+            who = f"{me} reached the goal at {a[0]:.1f} s, {name} has not"
+        elif b:
+            who = f"{name} reached the goal at {b[0]:.1f} s, {me} has not"
+        elif goal is None:
+            who = "no goal to reach"
+        else:
+            who = "neither has reached the goal"
+        y, q = stepper.y, g.q
+        gap = math.hypot(y[0] - q[0], y[1] - q[1])
+        apart = f"{'ended ' if ended else ''}{gap:.2f} m apart"
+        lines.append(f"vs ghost {name}: {who}; {apart}" + (f"; {g.stopped}" if g.stopped else ""))
+    return "  \n".join(lines)
 
 
 @dataclass

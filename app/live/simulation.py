@@ -3,8 +3,13 @@
 :class:`Simulation` owns the vehicle's :class:`~dynamics.simulate.Stepper` (or the
 :class:`~dynamics.fleet.Fleet` when the scenario has more vehicles or movers), the trail and the
 plotted history, the pacing against the wall clock, and the detection of a vehicle that stopped
-away from its goal. It knows nothing of locks or GUIs: :class:`app.live.state.AppState` calls it
+away from its goal, the timeline's moments and resuming from one, and the ghost runs stepped
+with the vehicle. It knows nothing of locks or GUIs: :class:`app.live.state.AppState` calls it
 under its lock.
+
+The file is long because stepping, recording, the timeline and the end-of-run checks all read
+and write the same run (its stepper, fleet, ghosts, records and trail): apart, each would reach
+into the others' state.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from collections import deque
 
 from numpy.typing import NDArray
 
-from app.live.ghosts import Ghost
+from app.live.diagnose import likely_cause
+from app.live.ghosts import Ghost, compare_text
 from app.live.record import (
     GOAL_TOLERANCE,
     Moment,
@@ -65,46 +71,6 @@ def run_for(
         members[1:] = [(v, g, yy) for (v, g, _), yy in zip(members[1:], others_y, strict=True)]
     fleet = Fleet(members, MovingBarriers, scenario.movers, scenario.separation, dt=DT, t=t)
     return fleet.steppers[0], fleet
-
-
-def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
-    """What in the scenario most likely made the integration blow up, in words.
-
-    The heading obeys J θ̈ = −a θ̇ + τ*(θ): RK4 at the live step dt is unstable once a·dt/J or
-    √(K/J)·dt passes about 2.8 (K the heading's stiffness, K* or K_θ), so those come first.
-    """
-    causes = []
-    v = scenario.vehicle
-    spin = getattr(v, "J_spin", getattr(v, "I_body", 1.0))
-    name = "J_spin" if hasattr(v, "J_spin") else "I_body"
-    for p in strategy.phases:
-        g = p.gains
-        damping = max(g.a, getattr(p.heading, "b", 0.0))
-        stiffness = max(abs(g.K_star), getattr(p.heading, "K_theta", 0.0))
-        if damping * DT / spin > 2.5:
-            causes.append(
-                f"the heading's time constant {name}/a = {spin / damping:.2g} s is shorter than "
-                f"the step {DT:g} s ({name} = {spin:g} is small for a = {damping:g})"
-            )
-        elif math.sqrt(stiffness / spin) * DT > 2.5:
-            causes.append(
-                f"the heading's period 2π√({name}/K) = "
-                f"{2 * math.pi * math.sqrt(spin / stiffness):.2g} s is too short for the step "
-                f"{DT:g} s ({name} = {spin:g}, K = {stiffness:g})"
-            )
-        if causes:
-            break
-    for p in strategy.phases if not causes else ():
-        g = p.gains
-        if abs(g.K_star) / max(spin, 1e-12) > 1e4:
-            causes.append(f"K* = {g.K_star:g} is large for the spin inertia {spin:g}")
-        if g.a / max(spin, 1e-12) > 1e4:
-            causes.append(f"a = {g.a:g} is large for the spin inertia {spin:g}")
-    for o in scenario.surface().obstacles:
-        if abs(o.alpha) / o.beta > 1e3:
-            causes.append(f"an obstacle with alpha = {o.alpha:g}, beta = {o.beta:g} is very steep")
-            break
-    return "; ".join(dict.fromkeys(causes)) or "a gain or a surface too steep for the step"
 
 
 def columns_of(vehicle) -> list[str]:
@@ -415,30 +381,7 @@ class Simulation:
 
     def compare_text(self, ended: bool = False) -> str:
         """A line per ghost: which reached the goal first, and how far apart they are (ended)."""
-        lines = []
-        me = "the vehicle"
-        for g in self.ghosts:
-            name = repr(g.label)
-            a, b = self.reached, g.reached
-            if a and b:
-                first, other = (me, name) if a[0] <= b[0] else (name, me)
-                who = f"{first} reached the goal first ({min(a[0], b[0]):.1f} s; {other} at "
-                who += f"{max(a[0], b[0]):.1f} s)"
-            elif a:
-                who = f"{me} reached the goal at {a[0]:.1f} s, {name} has not"
-            elif b:
-                who = f"{name} reached the goal at {b[0]:.1f} s, {me} has not"
-            elif self.scenario.goal() is None:
-                who = "no goal to reach"
-            else:
-                who = "neither has reached the goal"
-            y, q = self.stepper.y, g.q
-            gap = math.hypot(y[0] - q[0], y[1] - q[1])
-            apart = f"{'ended ' if ended else ''}{gap:.2f} m apart"
-            lines.append(
-                f"vs ghost {name}: {who}; {apart}" + (f"; {g.stopped}" if g.stopped else "")
-            )
-        return "  \n".join(lines)
+        return compare_text(self.stepper, self.reached, self.ghosts, self.scenario.goal(), ended)
 
     def actual_speed(self) -> float:
         w = sum(a for a, _ in self._speed_window)

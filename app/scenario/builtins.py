@@ -252,5 +252,8 @@ def _comparisons() -> tuple[Scenario, ...]:
     )
 
 
+COMPARISONS = tuple(s.name for s in _comparisons())
+"""Built-ins whose vehicle is the side that does not settle (the report's Orient-Settle, plain
+descent behind a disk): their ghosts are park and keep-out's navigate, which do."""
 for _s in _comparisons():
     BUILTINS[_s.name] = _s

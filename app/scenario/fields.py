@@ -7,10 +7,14 @@ read this table, so a value a file may hold is exactly a value the GUI can show.
 
 A field is looked up by its owner and name (:func:`field`): ``"line.beta"`` (a line trough's
 angle) before ``"beta"`` (a Gaussian obstacle's width). Owners are vehicle kinds, strategy kinds,
-term kinds, and ``start``, ``others``, ``movers``, ``separation``, ``scenario``, ``run``.
+term kinds, and ``start``, ``others``, ``movers``, ``separation``, ``compare``, ``scenario``,
+``run``.
 
 The registries at the bottom map each strategy kind and term kind to its spec class: adding a
 kind means one spec class and one entry here.
+
+The file is long because it is the one table: split, a field's range would be looked for in two
+places.
 """
 
 from __future__ import annotations
@@ -331,6 +335,15 @@ FIELDS: dict[str, Field] = {
         "drag to look back through the run (it pauses); Resume from here continues from there",
         "slider",
         0.02,
+    ),
+    "record_seconds": Field(
+        "record for", 0.0, 600.0, "s", "how long to record; 0: until Stop (at most 600 s)"
+    ),
+    "record_format": Field(
+        "file",
+        hint=".html plays in any browser with no server; .viser is viser's own recording",
+        widget="dropdown",
+        choices=(".html", ".viser"),
     ),
     "loop": Field(
         "Loop", hint="at the scenario's duration, start again (for lectures)", widget="checkbox"

@@ -381,6 +381,7 @@ class Viewer:
             wall_dt, last = min(now - last, 0.25), now
             self._guarded("step", lambda dt=wall_dt: self.state.advance(dt))
             self._guarded("display", self.render)
+            self._guarded("recording", self.run_panel.record.draw)
             end = time.perf_counter()
             if prev_frame is not None:
                 self.frame_intervals.append([end - prev_frame])

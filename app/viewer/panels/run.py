@@ -15,6 +15,8 @@ from app.viewer.clicks import CLICK_MODES
 from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.markers import LEGEND
 from app.viewer.panels.compare import ComparePanel
+from app.viewer.panels.record import RecordPanel
+from app.viewer.recorder import Recorder
 from app.viewer.surface_mesh import v_star_ticks
 
 BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
@@ -132,6 +134,7 @@ class RunPanel:
                 )
                 self.colour_note = gui.add_markdown("")
             self.compare = ComparePanel(bind)
+            self.record = RecordPanel(bind, Recorder(bind.server))
             with gui.add_folder("Legend", expand_by_default=False):
                 gui.add_markdown(
                     "\n".join(

@@ -183,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
             "simulated time, and record what the app's 3D view shows: the surface, the vehicles, "
             "trails, obstacles and markers. --out run.html writes one HTML file that replays it "
             "in any browser with no server (viser's own client); --out run.viser writes viser's "
-            "recording format."
+            "recording format; --out run.mp4 or run.gif renders a video off-screen with "
+            "matplotlib."
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO")
@@ -198,7 +199,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps", type=_within(1.0, 60.0), default=25.0, help="frames per second (default 25)"
     )
     p.add_argument(
-        "--out", default="run.html", metavar="FILE", help="run.html (default) or run.viser"
+        "--out",
+        default="run.html",
+        metavar="FILE",
+        help="run.html (default), run.viser, or a video for slides: run.mp4 (needs the video "
+        "extra: pip install 'virtual-surfaces[video]') or run.gif (half size, at most 15 fps)",
+    )
+    p.add_argument(
+        "--view",
+        choices=("3d", "top"),
+        default="3d",
+        help="the app's default camera (3d, default) or the top view with contours",
     )
     p.set_defaults(func=commands.cmd_record)
 

@@ -28,6 +28,8 @@ from app.experiments.tracking import path_tracking, tracking_table
 from app.live.autosave import resume
 from app.live.recording import FORMATS, record
 from app.live.server import serve
+from app.live.video import FORMATS as VIDEO_FORMATS
+from app.live.video import GIF_MAX_FPS, MissingExtra, encoder, video
 from app.paths import autosave_path
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
 from app.scenario.fields import field
@@ -205,26 +207,41 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_record(args: argparse.Namespace) -> int:
     s = scenario_arg(args.scenario)
     out = Path(args.out)
-    if out.suffix not in FORMATS:
-        raise UsageError(f"--out {args.out}: must end in {' or '.join(FORMATS)}")
+    formats = (*FORMATS, *VIDEO_FORMATS)
+    if out.suffix not in formats:
+        raise UsageError(f"--out {args.out}: must end in {', '.join(formats)}")
     t_end = args.t_end if args.t_end is not None else s.duration
     if t_end * args.fps > MAX_SAMPLES:
         raise UsageError(
             f"--t-end {t_end:g} at --fps {args.fps:g}: more than {MAX_SAMPLES:,} frames"
         )
-    with tqdm(total=round(t_end * args.fps), unit="frame", desc=f"recording {s.name}") as bar:
+    if out.suffix in VIDEO_FORMATS:
+        try:
+            encoder(out.suffix)  # before any work: say which extra is missing
+        except MissingExtra as exc:
+            raise UsageError(f"--out {args.out}: {exc}") from None
+    fps = min(args.fps, GIF_MAX_FPS) if out.suffix == ".gif" else args.fps
+    with tqdm(total=round(t_end * fps), unit="frame", desc=f"recording {s.name}") as bar:
 
         def progress(done: int, total: int) -> None:
             bar.update(done - bar.n)
 
-        rec = record(s, t_end, fps=args.fps, fmt=out.suffix, progress=progress)
-    try:
-        out.write_bytes(rec.data)
-    except OSError as exc:
-        raise UsageError(f"cannot write {out}: {exc.strerror}") from None
+        if out.suffix in VIDEO_FORMATS:
+            try:
+                v = video(s, t_end, out, fps=fps, view=args.view, progress=progress)
+            except OSError as exc:
+                raise UsageError(f"cannot write {out}: {exc.strerror or exc}") from None
+            frames, t_done, nbytes, status = v.frames, v.t_end, v.nbytes, v.status
+        else:
+            rec = record(s, t_end, fps=fps, fmt=out.suffix, progress=progress, view=args.view)
+            try:
+                out.write_bytes(rec.data)
+            except OSError as exc:
+                raise UsageError(f"cannot write {out}: {exc.strerror}") from None
+            frames, t_done, nbytes, status = rec.frames, rec.t_end, len(rec.data), rec.status
     print(
-        f"wrote {out}: {rec.frames} frames, {rec.t_end:.1f} s at {args.fps:g} fps, "
-        f"{len(rec.data) / 1e6:.2f} MB; {rec.status}"
+        f"wrote {out}: {frames} frames, {t_done:.1f} s at {fps:g} fps, "
+        f"{nbytes / 1e6:.2f} MB; {status}"
     )
     return 0
 

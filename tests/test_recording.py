@@ -49,12 +49,13 @@ def test_the_cli_writes_a_recording_and_refuses_a_bad_name(tmp_path):
     assert p.returncode == 0, p.stderr
     assert out.stat().st_size > 100_000 and "30 frames" in p.stdout
     bad = subprocess.run(
-        [sys.executable, "-m", "app", "record", "line", "--out", str(tmp_path / "run.mp4")],
+        [sys.executable, "-m", "app", "record", "line", "--out", str(tmp_path / "run.avi")],
         capture_output=True,
         text=True,
         timeout=60,
     )
-    assert bad.returncode == 2 and "--out" in bad.stderr and ".html or .viser" in bad.stderr
+    assert bad.returncode == 2 and "--out" in bad.stderr
+    assert "must end in .html, .viser, .mp4, .gif" in bad.stderr
 
 
 @pytest.mark.browser

@@ -18,6 +18,18 @@ from app.scenario.model import Scenario
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
 
+GHOST_COLOURS = ((105, 105, 105), (0, 170, 200), (230, 90, 160), (140, 90, 50))
+"""Ghost k's colour is GHOST_COLOURS[k % 4] (in the app, its plots and a video): grey first,
+unlike the trail (orange), the heading (blue), the force (magenta) and the goal (yellow)."""
+
+
+def ghost_colour(k: int) -> tuple[int, int, int]:
+    return GHOST_COLOURS[k % len(GHOST_COLOURS)]
+
+
+def ghost_hex(k: int) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*ghost_colour(k))
+
 
 def compare_text(stepper, reached, ghosts, goal, ended: bool = False) -> str:
     """A line per ghost: which reached the goal first, and how far apart they are (ended)."""

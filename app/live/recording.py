@@ -41,11 +41,13 @@ def record(
     fmt: str = ".html",
     resolution: int = 128,
     progress: Callable[[int, int], None] | None = None,
+    view: str = "3d",
 ) -> Recording:
-    """Simulate ``scenario`` for ``t_end`` seconds and record what the app's scene shows."""
+    """Simulate ``scenario`` for ``t_end`` seconds and record what the app's scene shows (from
+    the app's default camera, or from the top with ``view="top"``)."""
     if fmt not in FORMATS:
         raise ValueError(f"format {fmt!r}: one of {', '.join(FORMATS)}")
-    serializer, frames, t, status = _recorded(scenario, t_end, fps, resolution, progress)
+    serializer, frames, t, status = _recorded(scenario, t_end, fps, resolution, progress, view)
     data = serializer.as_html().encode() if fmt == ".html" else serializer.serialize()
     return Recording(data, frames, t, status)
 
@@ -55,13 +57,16 @@ def scene_recording(scenario: Scenario, t_end: float, *, fps: float = 25.0, reso
     return _recorded(scenario, t_end, fps, resolution, None)[0]
 
 
-def _recorded(scenario: Scenario, t_end: float, fps: float, resolution: int, progress):
+def _recorded(
+    scenario: Scenario, t_end: float, fps: float, resolution: int, progress, view: str = "3d"
+):
     if not (0 < fps <= MAX_FPS and math.isfinite(fps)):
         raise ValueError(f"fps = {fps!r}: must be a number in (0, {MAX_FPS:g}]")
     server, state, viewer = build(scenario, port=0, resolution=resolution, wait_for_browser=False)
     try:
         viewer.trail_every = max(1, round(fps / 5))  # the trail at 5 Hz: it grows slowly
         viewer.panel_shown = False
+        viewer.top_view = view == "top"
         viewer.refit_cameras()
         viewer.render()  # the scene as it starts, before the recording's first frame
         serializer = server.get_scene_serializer()

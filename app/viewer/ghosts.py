@@ -6,18 +6,13 @@ from typing import Any
 
 import numpy as np
 
+from app.live.ghosts import ghost_colour
 from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.model import Scenario
 from app.viewer.markers import on_mesh
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
 
-GHOST_COLOURS = ((90, 110, 255), (30, 170, 120), (200, 120, 30), (170, 60, 200))
-"""Ghost k's colour is GHOST_COLOURS[k % 4]."""
 GHOST_OPACITY = 0.45
-
-
-def ghost_colour(k: int) -> tuple[int, int, int]:
-    return GHOST_COLOURS[k % len(GHOST_COLOURS)]
 
 
 class GhostView:

@@ -40,7 +40,7 @@ LEGEND = (
     ("●", _hex(DRAWN), "points of a path being drawn, joined"),
     ("◯", _hex(RING), "keep-out disk: V* grows without bound at its radius"),
     ("━", _hex(TRAIL), "trail of the vehicle"),
-    ("◌", "#5a6eff", "a ghost run (Compare): translucent, with its own trail and name"),
+    ("◌", "#696969", "a ghost run (Compare): translucent, with its own trail and name"),
     ("➜", _hex(FORCE), "virtual force −∇V* at the vehicle"),
     ("➜", _hex(HEADING), "heading θ of the vehicle"),
     ("━", "#19192a", "contours of V* at round levels"),

@@ -13,8 +13,8 @@ import numpy as np
 import viser
 import viser.uplot
 
+from app.live.ghosts import ghost_hex
 from app.viewer.binding import Binding
-from app.viewer.ghosts import ghost_colour
 
 SYMBOLS = {
     "theta": "θ",
@@ -128,7 +128,7 @@ class PlotsPanel:
         no_time = {"x": viser.uplot.Scale(time=False, auto=True)}
         ghost_q, ghost_tau = [], []  # each ghost's x, y and torques, dashed in its colour
         for k, (label, kind) in enumerate(ghosts):
-            colour = "#{:02x}{:02x}{:02x}".format(*ghost_colour(k))
+            colour = ghost_hex(k)
             ghost_q += [  # x dashed, y dotted
                 _dashed(f"{label}: {labelled(c)}", colour, dash)
                 for c, dash in (("x", (6.0, 4.0)), ("y", (2.0, 3.0)))

@@ -103,3 +103,14 @@ def test_a_bad_time_is_refused_in_one_line():
     with pytest.raises(EditError, match="nothing recorded yet"):
         st.scrub(1.0)
     assert st.scrubbed is None
+
+
+def test_looking_back_at_a_fleet_shows_every_trail_as_it_was():
+    st = run("crossing", 8.0)
+    live = st.snapshot()
+    assert live.other_trails is None  # drawn from the viewer's own trails while running
+    st.scrub(3.0)
+    snap = st.snapshot()
+    assert len(snap.other_trails) == len(snap.others) == len(BUILTINS["crossing"].others)
+    for trail, q in zip(snap.other_trails, snap.others, strict=True):
+        assert np.hypot(*(trail[-1] - q[:2])) < 0.05  # each ends where its vehicle was then

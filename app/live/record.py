@@ -74,6 +74,8 @@ class Moment:
     """Each vehicle's phase at that time."""
     trail: NDArray
     """The main vehicle's trail up to that time."""
+    other_trails: tuple[NDArray, ...] = ()
+    """The other vehicles' trails up to that time."""
     ghosts: tuple[NDArray, ...] = ()
     """The state of each ghost run."""
     ghost_phases: tuple[int, ...] = ()

@@ -173,6 +173,11 @@ class Simulation:
             torques=rows[0][1 + 2 * n : -len(ENERGIES)],
             phases=phases,
             trail=trail_points(xy)[-self.trail.size :],
+            other_trails=tuple(
+                trail_points(r.up_to(min(k, r.count - 1))[:, 1:3])[-self.trail.size :]
+                for r in self.run_records[1:]
+                if r.count
+            ),
             ghosts=tuple(ghosts),
             ghost_phases=tuple(ghost_phases),
             ghost_trails=tuple(ghost_trails),

@@ -54,6 +54,8 @@ class Snapshot:
     ghosts: tuple[NDArray, ...] = ()
     """The configuration q of each ghost run."""
     ghost_trails: tuple[NDArray, ...] = ()
+    other_trails: tuple[NDArray, ...] | None = None
+    """While looking back on the timeline: the other vehicles' trails up to that time."""
 
 
 class RingBuffer:

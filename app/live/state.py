@@ -1144,6 +1144,7 @@ class AppState:
             switches=len(st.switch_points),
             ghosts=tuple(y[: len(y) // 2].copy() for y in m.ghosts),
             ghost_trails=m.ghost_trails,
+            other_trails=m.other_trails,
         )
 
 

@@ -92,7 +92,13 @@ class FleetView:
         if key != self.key:
             self._rebuild(s)
             self.key = key
-        if snap.t < self._t:  # a reset: the trails start again
+        if snap.other_trails is not None:  # looking back: the trails as they were then
+            if snap.t != self._t:
+                for p, trail in zip(self.points, snap.other_trails, strict=False):
+                    p.clear()
+                    p.extend(map(tuple, trail[-TRAIL_POINTS:]))
+                self._frame = -1  # every trail redrawn below
+        elif snap.t < self._t:  # a reset: the trails start again
             for p in self.points:
                 p.clear()
         self._t = snap.t
@@ -105,7 +111,8 @@ class FleetView:
             pts = self.points[k]
             if not pts or np.hypot(*(np.asarray(pts[-1]) - y[:2])) > 0.05:
                 pts.append((float(y[0]), float(y[1])))
-            if len(pts) >= 2 and self._frame % 4 == k % 4:  # each trail at 1/4 of the frames
+            redraw = self._frame == 0 or self._frame % 4 == k % 4  # each at 1/4 of the frames
+            if len(pts) >= 2 and redraw:
                 self.trails[k].points = on_mesh([np.array(pts)], src.height, 0.05)
         if self.rings is not None:
             R = s.separation.radius / 2  # two rings touch when two vehicles are R apart

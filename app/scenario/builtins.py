@@ -238,7 +238,7 @@ def _comparisons() -> tuple[Scenario, ...]:
             description="Plain descent of a goal bowl beside navigate on the keep-out field: "
             "descent stops behind the first disk, navigate plans a route around them",
             strategy=descent,
-            terms=(*KEEP_OUT.terms, GoalBowl(12.0, 0.0, 1.0, 2.0)),
+            terms=(*KEEP_OUT.terms, GoalBowl(12.0, 0.0, 0.2, max_slope=1.5)),  # as the demo
             ghosts=(GhostSpec("navigate", "", KEEP_OUT.strategy),),
         ),
         replace(

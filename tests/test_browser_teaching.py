@@ -112,6 +112,31 @@ def test_the_plots_read_t_in_seconds_not_a_date(page, live):
     assert float(value.replace(",", "")) >= 0.0
 
 
+PLOT_SCALES = (
+    "() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(u => ["
+    "u.chart.scales.x.min, u.chart.scales.x.max, u.chart.scales.y.min, u.chart.scales.y.max, "
+    "u.chart.data[0][u.chart.data[0].length - 1]])"
+)
+
+
+def test_plots_opened_late_show_the_whole_run_on_finite_scales(page, live):
+    """Found by looking: a Plots tab opened after the run had gone on showed only its first
+    second, and the torque plot was empty (one NaN empties a uPlot's y range)."""
+    st = live.state
+    st.set_playing(True)
+    assert wait_for(lambda: st.stepper.t > 6.0)  # the tab hidden meanwhile
+    page.get_by_role("tab", name="Plots").click()
+
+    def scales():
+        out = page.evaluate(PLOT_SCALES)
+        return out if len(out) == 3 and all(s[4] > 5.0 for s in out) else None
+
+    assert wait_for(scales)
+    for x_min, x_max, y_min, y_max, _ in scales():
+        assert (x_min, x_max) == (0, st.scenario.duration)  # t over the whole duration
+        assert y_min is not None and y_max is not None and y_min < y_max
+
+
 def test_the_colour_bar_and_the_legend_are_there(page, live):
     page.get_by_role("tab", name="Run").click()
     assert page.get_by_text("colours of V*").first.is_visible()

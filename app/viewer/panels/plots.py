@@ -3,8 +3,9 @@
 Series are named after the vehicle's own coordinates and torques (the robot's read ψ_R, τ_R,
 τ_L), with units; the x axis is t in seconds (uPlot's default would read it as a date). The
 whole run is kept (:class:`app.live.record.RunRecord`) and drawn decimated to about 1,500
-points; drag on a plot to zoom, double-click to zoom out. Phase switches are marked on the
-torque plot. "Download CSV" sends the run so far with the columns of ``simulate``.
+points over t from 0 to the duration; drag on a plot to zoom, double-click to zoom out. Phase
+switches are listed above the plots (and marked on the Run tab's timeline). Ghost runs are
+dashed. "Download CSV" sends the run so far with the columns of ``simulate``.
 """
 
 from __future__ import annotations
@@ -63,21 +64,16 @@ def _dashed(label: str, colour: str, dash=(6.0, 4.0)):
     return viser.uplot.Series(label=label, stroke=colour, width=2, dash=dash)
 
 
-def aligned(t, rows, column: int):
-    """Column ``column`` of ``rows`` (t first) at the times ``t``; NaN outside its run."""
-    out = np.full(len(t), np.nan)
+def aligned(t, rows, column: int, before):
+    """Column ``column`` of ``rows`` (t first) at the times ``t``, and ``before`` (the vehicle's
+    own values) before its first row: a ghost that branched from the vehicle was the vehicle
+    until then. Never NaN: one NaN empties a uPlot's y range."""
+    out = np.array(before, dtype=float)
     if len(rows) >= 1:
         inside = (t >= rows[0, 0] - 1e-9) & (t <= rows[-1, 0] + 1e-9)
         out[inside] = np.interp(t[inside], rows[:, 0], rows[:, column])
+        out[t > rows[-1, 0] + 1e-9] = rows[-1, column]
     return out
-
-
-SWITCH = viser.uplot.Series(
-    label="phase switch",
-    stroke="#ff8c00",
-    width=0,
-    points=viser.uplot.Series_Points(show=True, size=9, fill="#ff8c00", stroke="#ff8c00"),
-)
 
 
 class PlotsPanel:
@@ -86,7 +82,8 @@ class PlotsPanel:
         self.tab = tab
         self.handles: list = []
         self.key: tuple | None = None
-        """(the vehicle's kind, each ghost's label and vehicle kind) the plots are built for."""
+        """(the vehicle's kind, each ghost's label and vehicle kind, the duration) the plots are
+        built for."""
         self.vehicle_shown = 0
         with tab:
             self.info = bind.server.gui.add_markdown("")
@@ -113,7 +110,7 @@ class PlotsPanel:
         s = self.bind.state.scenario
         v = s.vehicle
         ghosts = tuple((g.label, type(s.ghost(k).vehicle)) for k, g in enumerate(s.ghosts))
-        key = (type(v), ghosts)
+        key = (type(v), ghosts, s.duration)
         if key == self.key:
             return
         for h in self.handles:
@@ -125,7 +122,10 @@ class PlotsPanel:
         if hasattr(v, "J_spin"):  # the disk: its rolling energy W never increases
             energies.append("W = V* + ½(mρ² + J_roll)φ̇² [J]")
         empty = np.zeros(2)
-        no_time = {"x": viser.uplot.Scale(time=False, auto=True)}
+        # t from 0 to the duration, like the timeline: the data fills it in as the run goes.
+        # (An auto-ranged x lost its range in a tab that was hidden while data came: viser's
+        # client kept the first range it saw. A fixed range also keeps the user's zoom.)
+        no_time = {"x": viser.uplot.Scale(time=False, range=(0.0, float(s.duration)))}
         ghost_q, ghost_tau = [], []  # each ghost's x, y and torques, dashed in its colour
         for k, (label, kind) in enumerate(ghosts):
             colour = ghost_hex(k)
@@ -145,10 +145,9 @@ class PlotsPanel:
                 aspect=1.5,
             )
             self.torque_plot = gui.add_uplot(
-                data=(empty,) * (4 + len(ghost_tau)),
+                data=(empty,) * (3 + len(ghost_tau)),
                 series=(
                     *_series([labelled(c) for c in self.tau_names], ("#9467bd", "#8c564b")),
-                    SWITCH,
                     *ghost_tau,
                 ),
                 scales=no_time,
@@ -180,21 +179,21 @@ class PlotsPanel:
         ghosts = st.ghost_history(POINTS) if vehicle == 0 else []
         for (_, _, g_rows, g_cols), names in zip(ghosts, self.ghost_columns, strict=False):
             at = {c: i for i, c in enumerate(g_cols)}
-            on_t = [aligned(t, g_rows, at[c]) for c in names]  # NaN where it did not run
+            mine = [
+                rows[:, cols[c]] if c in cols else rows[:, cols[self.tau_names[0]]] for c in names
+            ]
+            on_t = [aligned(t, g_rows, at[c], m) for c, m in zip(names, mine, strict=True)]
             ghost_q += on_t[:2]
             ghost_tau += on_t[2:]
         self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names), *ghost_q)
         taus = [rows[:, cols[c]] for c in self.tau_names]
-        marker = np.full(len(t), np.nan)
-        for t_switch, *_ in marks:
-            k = int(np.searchsorted(t, t_switch))
-            if k < len(t):
-                marker[k] = taus[0][k]
-        self.torque_plot.data = (t, *taus, marker, *ghost_tau)
+        self.torque_plot.data = (t, *taus, *ghost_tau)
         n = len(self.energy_plot.data)
         self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
         who = f"Vehicle {vehicle + 1}: the" if len(st.scenario.others) else "The"
+        switches = [f"{what} at {ts:.2f} s" for ts, what, kind in marks if kind == "switch"]
+        said = f" Phase switches: {', '.join(switches[-6:])}." if switches else ""
         self.info.content = (
-            f"{who} whole run, {t[-1]:.1f} s ({len(t)} points shown). Drag to zoom, "
+            f"{who} whole run, {t[-1]:.1f} s ({len(t)} points shown).{said} Drag to zoom, "
             "double-click to zoom out."
         )

@@ -55,7 +55,7 @@ def test_a_recording_holds_the_edits_made_while_it_ran(app):
         t for t, m in messages if m.get("name") == "/vehicle" and m["type"] == "SetPositionMessage"
     ]
     assert len(moved) > 20 and max(moved) > 1.5  # the vehicle's poses, frame by frame
-    assert "browser that asked for it has gone" in panel.info.content  # no browser asked here
+    assert wait_for(lambda: "browser that asked for it has gone" in panel.info.content)
     assert wait_for(lambda: panel.button.label == "Record")
 
 

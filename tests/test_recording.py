@@ -89,3 +89,38 @@ def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
     changed = (np.abs(first.astype(float) - second).max(axis=2) > 30).sum()
     assert changed > 200  # the replay moves: the disk, its trail
     ctx.close()
+
+
+@pytest.mark.browser
+def test_a_replay_that_loops_shows_the_surface_on_its_next_pass(chromium, tmp_path):
+    """Found by looking: after the mesh changed (a phase switch: Park turns at 8.55 s), viser's
+    player showed no mesh on its next pass (it loops) until the change came again."""
+    from PIL import Image
+
+    path = tmp_path / "park.html"
+    path.write_bytes(record(BUILTINS["park"], 10.0, fps=5.0).data)
+    ctx = chromium.new_context(viewport={"width": 700, "height": 500})
+    page = ctx.new_page()
+    page.goto(path.as_uri())
+    page.wait_for_function(
+        "Array.from(document.querySelectorAll('canvas')).some(c => c.width > 100)",
+        timeout=90_000,
+    )
+    # in the page: wait for the first pass to pass the switch, then for the player to loop
+    page.evaluate(
+        """() => new Promise(done => {
+            const clock = document.querySelector('input'); let past = false;
+            const poll = setInterval(() => {
+                const t = parseFloat(clock.value);
+                if (t > 9.0) past = true;
+                if (past && t < 2.0) { clearInterval(poll); done(t); }
+            }, 10);
+        })""",
+    )
+    time.sleep(3.0)  # on the second pass, before the switch: the first surface, drawn
+    assert float(page.locator("input").first.input_value()) < 8.0
+    img = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+    view = img[: int(0.85 * img.shape[0])]  # the 3D view, not the player's bar
+    coloured = int((view.max(axis=2) - view.min(axis=2) > 60).sum())  # viridis, not grey
+    assert coloured > 5000
+    ctx.close()

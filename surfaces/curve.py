@@ -17,6 +17,8 @@ import scipy.spatial
 from numpy.typing import NDArray
 
 _SAMPLES_PER_SEGMENT = 64
+WINDOW = 8
+"""Dense samples either side of the last nearest one that a warm-started search scans."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,17 @@ class Curve:
         self._knots_list = self._knots.tolist()
         self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
         self._last_scalar: tuple | None = None
+        # s(u) in plain floats for one point: its knots and the pieces' (a, b, c, d)
+        self._s_knots = np.asarray(self._s.x).tolist()
+        self._s_coef = np.asarray(self._s.c).T.tolist()
+        start_tangent = self._d1(0.0)
+        self._t0 = (start_tangent / np.linalg.norm(start_tangent)).tolist()
+        self._near: tuple | None = None
+        """(x0, y0, radius, i0): for any point within radius of (x0, y0) the nearest dense
+        sample is within WINDOW samples of i0 (see :meth:`_start_u`)."""
+        self._warm_u: float | None = None
+        self.global_searches = 0
+        """How many one-point searches were global (the rest started warm)."""
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
         """The point at arc length s from the start (clamped to [0, length])."""
@@ -140,14 +153,57 @@ class Curve:
                 s = np.where(behind, (p - c0) @ t0, s)
         return s
 
+    def _arc_scalar(self, u: float, px: float, py: float) -> float:
+        """:meth:`_arc` for one point, in plain floats."""
+        if not self.closed and u <= 0.0:
+            (x0, y0), (tx, ty) = self.waypoints[0], self._t0
+            return float((px - x0) * tx + (py - y0) * ty)
+        knots = self._s_knots
+        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
+        h = u - knots[k]
+        a, b, c, d = self._s_coef[k]
+        return ((a * h + b) * h + c) * h + d
+
+    def _start_u(self, px: float, py: float) -> float:
+        """Where Newton starts for (px, py): the last answer when it can be trusted, else the
+        nearest of the dense samples (the global search, as :meth:`closest` does).
+
+        A global search at p0 also finds d_far, the distance to the nearest sample more than
+        WINDOW samples from the nearest one, i0. Each sample's distance is 1-Lipschitz in p, so
+        within (d_far − d_near)/2 of p0 the nearest sample stays within WINDOW of i0: the last
+        answer (from that stretch of the curve) starts Newton in the same basin, and it converges
+        to the same point. Near a crossing of the curve with itself, or after a jump, the radius
+        is small or exceeded, and the global search runs again.
+        """
+        near, warm = self._near, self._warm_u
+        if near is not None and warm is not None:
+            x0, y0, r, _ = near
+            dx, dy = px - x0, py - y0
+            if dx * dx + dy * dy < r * r:
+                return warm
+        self.global_searches += 1
+        cd = self._c_dense
+        d2 = (cd[:, 0] - px) ** 2 + (cd[:, 1] - py) ** 2
+        i = int(np.argmin(d2))
+        m = len(d2)
+        away = np.ones(m, dtype=bool)
+        idx = np.arange(i - WINDOW, i + WINDOW + 1)
+        away[idx % m if self.closed else idx[(idx >= 0) & (idx < m)]] = False
+        d_far = math.sqrt(float(d2[away].min())) if away.any() else math.inf
+        self._near = (px, py, 0.5 * (d_far - math.sqrt(float(d2[i]))), i)
+        return float(self._u_dense[i])
+
+    def closest_global(self, px: float, py: float) -> tuple[float, ...]:
+        """:meth:`_closest_scalar`'s answer from a global search (no warm start): for tests."""
+        self._near = self._warm_u = self._last_scalar = None
+        return self._closest_scalar(px, py, 6)
+
     def _closest_scalar(self, px: float, py: float, newton_steps: int):
         """The same computation as :meth:`closest` for one point, in plain floats."""
         if self._last_scalar is not None and self._last_scalar[0] == (px, py, newton_steps):
             return self._last_scalar[1]
         knots, coef = self._knots_list, self._coef_list
-        cd = self._c_dense
-        i = int(np.argmin((cd[:, 0] - px) ** 2 + (cd[:, 1] - py) ** 2))
-        u = float(self._u_dense[i])
+        u = self._start_u(px, py)
         h_max = float(self._u_dense[1] - self._u_dense[0])
         last = len(knots) - 2
 
@@ -187,6 +243,7 @@ class Curve:
         offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
         result = (u, cx, cy, tx, ty, scale, curvature, offset)
         self._last_scalar = ((px, py, newton_steps), result)
+        self._warm_u = u
         return result
 
     def closest_at(self, px: float, py: float) -> tuple[float, float, float, float, float]:
@@ -195,8 +252,7 @@ class Curve:
 
     def arc_at(self, px: float, py: float) -> float:
         """Arc length s of the closest point to one point (as :meth:`closest`'s ``s``)."""
-        u = self._closest_scalar(px, py, 6)[0]
-        return float(self._arc(np.array([u]), np.array([[px, py]]))[0])
+        return self._arc_scalar(self._closest_scalar(px, py, 6)[0], px, py)
 
     def frame_at(self, px: float, py: float) -> tuple[float, float, float, float, bool]:
         """(t_x, t_y, curvature, signed offset, directed) at the closest point to (px, py).
@@ -268,7 +324,7 @@ class Curve:
         if x.size == 1:
             u, *vals = self._closest_scalar(float(x.ravel()[0]), float(y.ravel()[0]), newton_steps)
             vals = vals[:5]
-            vals.insert(2, self._arc(u, np.array([[float(x.ravel()[0]), float(y.ravel()[0])]]))[0])
+            vals.insert(2, self._arc_scalar(u, float(x.ravel()[0]), float(y.ravel()[0])))
             result = ClosestPoint(*(np.full(shape, v) for v in vals))
             self._last = (key, result)
             return result

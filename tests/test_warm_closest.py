@@ -1,0 +1,64 @@
+"""The warm-started closest point on a curve equals the global search's, along whole runs of the
+built-ins that follow paths, through the figure-eight's crossing; and it is mostly warm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.live.simulation import Simulation
+from app.scenario.builtins import BUILTINS
+from surfaces.curve import Curve
+
+
+def curves_of(stepper) -> list[Curve]:
+    out = []
+    for phase in stepper.strategy.phases:
+        for term in phase.surface.terms:
+            c = getattr(term, "curve", None)
+            if isinstance(c, Curve) and all(c is not d for d in out):
+                out.append(c)
+    return out
+
+
+@pytest.mark.parametrize("name", ["demo", "figure-eight", "keep-out"])
+def test_the_warm_start_gives_the_global_answer_along_the_whole_run(name):
+    sim = Simulation()
+    sim.start(BUILTINS[name])
+    curves = curves_of(sim.stepper)
+    assert curves
+    twins = [Curve(c.waypoints[:-1] if c.closed else c.waypoints, c.closed) for c in curves]
+    worst, checked, near_crossing = 0.0, 0, 0
+    while sim.stepper.t < BUILTINS[name].duration - 1e-9:
+        sim.run_steps(5)
+        x, y = (float(v) for v in sim.stepper.y[:2])
+        for c, twin in zip(curves, twins, strict=True):
+            warm = c._closest_scalar(x, y, 6)  # what the run's own (warm) curve answers
+            glob = twin.closest_global(x, y)
+            du = abs(warm[0] - glob[0])
+            if c.closed:
+                du = min(du, c.u_end - du)
+            worst = max(worst, du, *(abs(a - b) for a, b in zip(warm[1:5], glob[1:5], strict=True)))
+            checked += 1
+        near_crossing += math.hypot(x, y) < 0.5
+    assert worst < 1e-9, worst
+    assert checked > 1000
+    if name == "figure-eight":
+        assert near_crossing > 5  # the run went through the crossing (the lemniscate's centre)
+    searches = sum(c.global_searches for c in curves)
+    stage_points = 4 * round(BUILTINS[name].duration / sim.stepper.dt) * len(curves)
+    assert searches < 0.1 * stage_points  # nearly all of the run's closest points start warm
+
+
+def test_a_jump_falls_back_to_the_global_search():
+    c = Curve(np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)]), closed=True)
+    twin = Curve(np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)]), closed=True)
+    c._closest_scalar(5.0, -0.5, 6)
+    before = c.global_searches
+    far = c._closest_scalar(5.0, 10.5, 6)  # the other side: far outside the trusted radius
+    assert c.global_searches == before + 1
+    assert np.allclose(far, twin.closest_global(5.0, 10.5), atol=1e-12)
+    c._closest_scalar(5.01, 10.5, 6)  # a small move: warm
+    assert c.global_searches == before + 1

@@ -43,6 +43,10 @@ MIN_SPACING = 1e-3
 class Curve:
     """A C² cubic spline through ``waypoints`` (K x 2), open or closed."""
 
+    warm_start = True
+    """One-point closest points start from the last answer where that is certified (False:
+    always the global search; the benchmark's baseline)."""
+
     def __init__(self, waypoints: NDArray, closed: bool = False):
         P = np.asarray(waypoints, dtype=float)
         if P.ndim != 2 or P.shape[1] != 2 or not np.all(np.isfinite(P)):
@@ -99,6 +103,8 @@ class Curve:
         # plain lists for the one-point path: coef_list[k][axis] = (a, b, c, d) of piece k
         self._knots_list = self._knots.tolist()
         self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
+        # piece k as one flat tuple (a_x, b_x, c_x, d_x, a_y, b_y, c_y, d_y) for the Newton loop
+        self._pieces = [tuple(px_ + py_) for px_, py_ in self._coef_list]
         self._last_scalar: tuple | None = None
         # s(u) in plain floats for one point: its knots and the pieces' (a, b, c, d)
         self._s_knots = np.asarray(self._s.x).tolist()
@@ -176,7 +182,7 @@ class Curve:
         is small or exceeded, and the global search runs again.
         """
         near, warm = self._near, self._warm_u
-        if near is not None and warm is not None:
+        if near is not None and warm is not None and self.warm_start:
             x0, y0, r, _ = near
             dx, dy = px - x0, py - y0
             if dx * dx + dy * dy < r * r:
@@ -202,33 +208,37 @@ class Curve:
         """The same computation as :meth:`closest` for one point, in plain floats."""
         if self._last_scalar is not None and self._last_scalar[0] == (px, py, newton_steps):
             return self._last_scalar[1]
-        knots, coef = self._knots_list, self._coef_list
+        knots, pieces = self._knots_list, self._pieces
         u = self._start_u(px, py)
         h_max = float(self._u_dense[1] - self._u_dense[0])
         last = len(knots) - 2
-
-        def ev(u):
-            k = min(max(bisect.bisect_right(knots, u) - 1, 0), last)
+        closed, u_end = self.closed, self.u_end
+        tol = 1e-13 * (1.0 + u_end)
+        bisect_right = bisect.bisect_right
+        steps = newton_steps
+        for n in range(newton_steps + 1):
+            # c(u), c'(u), c''(u) by Horner on the spline's piece (inline: this is the hot loop)
+            k = bisect_right(knots, u) - 1
+            k = 0 if k < 0 else last if k > last else k
             h = u - knots[k]
-            out = []
-            for a, b, c, d in coef[k]:
-                out.append(
-                    (((a * h + b) * h + c) * h + d, (3 * a * h + 2 * b) * h + c, 6 * a * h + 2 * b)
-                )
-            return out
-
-        for _ in range(newton_steps):
-            (cx, dx1, dx2), (cy, dy1, dy2) = ev(u)
+            ax, bx, cx_, dx_, ay, by, cy_, dy_ = pieces[k]
+            cx = ((ax * h + bx) * h + cx_) * h + dx_
+            cy = ((ay * h + by) * h + cy_) * h + dy_
+            dx1 = (3 * ax * h + 2 * bx) * h + cx_
+            dy1 = (3 * ay * h + 2 * by) * h + cy_
+            dx2 = 6 * ax * h + 2 * bx
+            dy2 = 6 * ay * h + 2 * by
+            if n == steps:
+                break
             ex, ey = cx - px, cy - py
             F = dx1 * ex + dy1 * ey
             dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
             step = F / dF if dF > 0 else 0.0
-            step = min(max(step, -h_max), h_max)
+            step = h_max if step > h_max else -h_max if step < -h_max else step
             u -= step
-            u = u % self.u_end if self.closed else min(max(u, 0.0), self.u_end)
-            if abs(step) < 1e-13 * (1.0 + self.u_end):
-                break
-        (cx, dx1, dx2), (cy, dy1, dy2) = ev(u)
+            u = u % u_end if closed else (0.0 if u < 0.0 else u_end if u > u_end else u)
+            if abs(step) < tol:
+                steps = n + 1  # converged: one more evaluation, at this u
         speed2 = dx1 * dx1 + dy1 * dy1
         denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
         scale = speed2 / denom if denom > 0.5 * speed2 else 2.0

@@ -409,7 +409,19 @@ class _CurveTerm:
 
     @property
     def curve(self) -> Curve:
-        return shared_curve(self.waypoints, self.closed)
+        # kept on the term: the shared cache hashes every waypoint, and the live loop asks at
+        # every stage of every step
+        c = self.__dict__.get("_curve")
+        if c is None:
+            c = shared_curve(self.waypoints, self.closed)
+            object.__setattr__(self, "_curve", c)
+        return c
+
+    def __getstate__(self) -> dict:
+        """Pickled without its curve (a worker rebuilds it from the waypoints)."""
+        state = dict(self.__dict__)
+        state.pop("_curve", None)
+        return state
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ def test_the_warm_start_gives_the_global_answer_along_the_whole_run(name):
     curves = curves_of(sim.stepper)
     assert curves
     twins = [Curve(c.waypoints[:-1] if c.closed else c.waypoints, c.closed) for c in curves]
+    before = sum(c.global_searches for c in curves)  # the curves are shared with other runs
     worst, checked, near_crossing = 0.0, 0, 0
     while sim.stepper.t < BUILTINS[name].duration - 1e-9:
         sim.run_steps(5)
@@ -47,7 +48,7 @@ def test_the_warm_start_gives_the_global_answer_along_the_whole_run(name):
     assert checked > 1000
     if name == "figure-eight":
         assert near_crossing > 5  # the run went through the crossing (the lemniscate's centre)
-    searches = sum(c.global_searches for c in curves)
+    searches = sum(c.global_searches for c in curves) - before
     stage_points = 4 * round(BUILTINS[name].duration / sim.stepper.dt) * len(curves)
     assert searches < 0.1 * stage_points  # nearly all of the run's closest points start warm
 

@@ -18,6 +18,7 @@ from app.experiments.measure import (
     obstacle_field,
     per_call,
 )
+from app.scenario.builtins import BUILTINS
 from dynamics import engine
 from dynamics.batch import DiskBatch
 from dynamics.control import VirtualSurfaceController
@@ -25,6 +26,7 @@ from dynamics.fastloop import DiskLoop
 from dynamics.integrate import rk4_step, vehicle_rhs
 from dynamics.simulate import LIVE_DT, Stepper, simulate
 from surfaces import GaussianObstacle, Surface
+from surfaces.curve import Curve
 from surfaces.heightfield import Grid, HeightField
 from surfaces.terms import TRUNCATION_TOL
 
@@ -73,6 +75,37 @@ def _live_cost(scenario, repeats: int, steps: int) -> float:
     st = Stepper(scenario.vehicle, scenario.strategy_object(), scenario.initial_state(), dt=LIVE_DT)
     st.step(10)  # builds the obstacle index
     return float(np.median(per_call(lambda: st.step(steps), 1, repeats))) / steps
+
+
+PATH_BUILTINS = ("demo", "figure-eight", "keep-out")
+
+
+def live_paths(repeats: int, steps: int) -> list[Figure]:
+    """The disk on the built-ins that follow paths: the one-point closest point warm-started
+    (:meth:`surfaces.curve.Curve._start_u`), beside the global search at every call."""
+    out = []
+    for name in PATH_BUILTINS:
+        s = BUILTINS[name]
+        warm = _live_cost(s, repeats, steps)
+        Curve.warm_start = False
+        try:
+            cold = _live_cost(s, repeats, steps)
+        finally:
+            Curve.warm_start = True
+        rt = LIVE_DT / warm
+        out.append(
+            Figure(
+                f"live, disk on {name} (path)",
+                rt,
+                "x real time",
+                ">= 1000",
+                rt >= 1000,
+                LIVE_DT / cold,
+                "global closest-point search at every call",
+                f"{warm * 1e6:.1f} us/step",
+            )
+        )
+    return out
 
 
 def live_obstacles(repeats: int, steps: int) -> list[Figure]:

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from dynamics import engine
 from dynamics.control import VirtualSurfaceController
-from dynamics.fastloop import DiskLoop
+from dynamics.fastloop import DiskLoop, RobotLoop
 from dynamics.integrate import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
@@ -26,7 +26,7 @@ from dynamics.integrate import (
     vehicle_rhs,
 )
 from dynamics.strategies import Strategy
-from dynamics.vehicles import RollingDisk, Vehicle
+from dynamics.vehicles import RollingDisk, TwoWheeledRobot, Vehicle
 
 
 @dataclass(frozen=True)
@@ -179,6 +179,18 @@ LIVE_DT = 0.01
 scenarios and the demo (10x smaller than that on ``line``), and a 1000x-real-time budget."""
 
 
+def fast_loop(vehicle: Vehicle, c: VirtualSurfaceController) -> DiskLoop | RobotLoop | None:
+    """The plain-float closed loop for ``vehicle`` under ``c``, when there is one: the disk's
+    closed form, the robot's matching (6.2.7) in closed form; None for anything else."""
+    if not hasattr(c.surface, "gradient_at"):
+        return None
+    if isinstance(vehicle, RollingDisk) and c.resolved_method == "closed":
+        return DiskLoop(vehicle, c.surface.gradient_at, c.gains, c.heading)
+    if isinstance(vehicle, TwoWheeledRobot) and c.resolved_method == "matching":
+        return RobotLoop(vehicle, c.surface.gradient_at, c.gains, c.heading)
+    return None
+
+
 @dataclass
 class Stepper:
     """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
@@ -204,15 +216,7 @@ class Stepper:
         self.y = np.array(self.y, dtype=float)
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
-        v = self.vehicle
-        self._fast = [
-            DiskLoop(v, c.surface.gradient_at, c.gains, c.heading)
-            if isinstance(v, RollingDisk)
-            and c.resolved_method == "closed"
-            and hasattr(c.surface, "gradient_at")
-            else None
-            for c in self._ctrls
-        ]
+        self._fast = [fast_loop(self.vehicle, c) for c in self._ctrls]
         self._check_switch()
 
     @property

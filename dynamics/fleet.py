@@ -84,18 +84,23 @@ class Fleet:
         return np.array([m.centre(t) for m in self.movers]).reshape(-1, 2)
 
     def _update(self) -> None:
-        P, M = self.positions(), self.mover_centres()
-        n = len(P)
+        """Each vehicle's barriers to the others and the movers now; the closest approaches.
+
+        In plain floats: a handful of points, every step (numpy's per-call cost dominated)."""
+        P = [(float(st.y[0]), float(st.y[1])) for st in self.steppers]
+        M = [tuple(map(float, m.centre(self.t))) for m in self.movers]
         for i, mb in enumerate(self.barriers):
-            mb.set(np.vstack([np.delete(P, i, axis=0), M]))
-        if n > 1:
-            d = np.hypot(P[:, None, 0] - P[None, :, 0], P[:, None, 1] - P[None, :, 1])
-            d[np.diag_indices(n)] = np.inf
-            self.closest = min(self.closest, float(d.min()))
-        if len(M):
-            R = np.array([m.radius for m in self.movers])
-            r = np.hypot(P[:, None, 0] - M[None, :, 0], P[:, None, 1] - M[None, :, 1])
-            self.closest_mover = min(self.closest_mover, float((r - R[None, :]).min()))
+            mb.set_points(P[:i] + P[i + 1 :] + M)
+        closest = self.closest
+        for i, (xi, yi) in enumerate(P):
+            for xj, yj in P[i + 1 :]:
+                closest = min(closest, math.hypot(xi - xj, yi - yj))
+        self.closest = closest
+        for m, (mx, my) in zip(self.movers, M, strict=True):
+            for xi, yi in P:
+                self.closest_mover = min(
+                    self.closest_mover, math.hypot(xi - mx, yi - my) - m.radius
+                )
 
     def step(self, count: int = 1) -> None:
         """Advance every vehicle ``count`` steps; the barriers move between steps."""

@@ -108,6 +108,8 @@ class Curve:
         self._last_scalar: tuple | None = None
         # s(u) in plain floats for one point: its knots and the pieces' (a, b, c, d)
         self._s_knots = np.asarray(self._s.x).tolist()
+        self._s_dense_list = s.tolist()
+        self._u_dense_list = self._u_dense.tolist()
         self._s_coef = np.asarray(self._s.c).T.tolist()
         start_tangent = self._d1(0.0)
         self._t0 = (start_tangent / np.linalg.norm(start_tangent)).tolist()
@@ -119,18 +121,39 @@ class Curve:
         """How many one-point searches were global (the rest started warm)."""
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
-        """The point at arc length s from the start (clamped to [0, length])."""
+        """The point at arc length s from the start (clamped to [0, length]), in plain floats
+        (movers ask at every step)."""
         s = min(max(float(s), 0.0), self.length)
-        k = int(np.searchsorted(self._s_dense, s))
-        k = min(max(k, 1), len(self._u_dense) - 1)
-        s0, s1 = self._s_dense[k - 1], self._s_dense[k]
-        u = self._u_dense[k - 1] + (self._u_dense[k] - self._u_dense[k - 1]) * (
-            (s - s0) / (s1 - s0) if s1 > s0 else 0.0
-        )
+        sd, ud = self._s_dense_list, self._u_dense_list
+        k = min(max(bisect.bisect_left(sd, s), 1), len(ud) - 1)
+        s0, s1 = sd[k - 1], sd[k]
+        u = ud[k - 1] + (ud[k] - ud[k - 1]) * ((s - s0) / (s1 - s0) if s1 > s0 else 0.0)
         for _ in range(3):  # Newton on s(u) = s from the linear guess
-            u -= (float(self._s(u)) - s) / max(float(np.linalg.norm(self._d1(u))), 1e-12)
-        x, y = self._spline(min(max(u, 0.0), self.u_end))
-        return float(x), float(y)
+            _, _, dx1, dy1 = self._piece_at(u)
+            u -= (self._arc_scalar_u(u) - s) / max(math.hypot(dx1, dy1), 1e-12)
+        x, y, _, _ = self._piece_at(min(max(u, 0.0), self.u_end))
+        return x, y
+
+    def _piece_at(self, u: float) -> tuple[float, float, float, float]:
+        """(c_x, c_y, c'_x, c'_y) at u, in plain floats."""
+        knots = self._knots_list
+        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
+        h = u - knots[k]
+        ax, bx, cx, dx, ay, by, cy, dy = self._pieces[k]
+        return (
+            ((ax * h + bx) * h + cx) * h + dx,
+            ((ay * h + by) * h + cy) * h + dy,
+            (3 * ax * h + 2 * bx) * h + cx,
+            (3 * ay * h + 2 * by) * h + cy,
+        )
+
+    def _arc_scalar_u(self, u: float) -> float:
+        """s(u) on the curve itself (no extension behind an open start), in plain floats."""
+        knots = self._s_knots
+        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
+        h = u - knots[k]
+        a, b, c, d = self._s_coef[k]
+        return ((a * h + b) * h + c) * h + d
 
     def points(self, count: int = 200) -> NDArray:
         """``count`` points along the curve, (count, 2), for drawing."""
@@ -164,11 +187,7 @@ class Curve:
         if not self.closed and u <= 0.0:
             (x0, y0), (tx, ty) = self.waypoints[0], self._t0
             return float((px - x0) * tx + (py - y0) * ty)
-        knots = self._s_knots
-        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
-        h = u - knots[k]
-        a, b, c, d = self._s_coef[k]
-        return ((a * h + b) * h + c) * h + d
+        return self._arc_scalar_u(u)
 
     def _start_u(self, px: float, py: float) -> float:
         """Where Newton starts for (px, py): the last answer when it can be trusted, else the

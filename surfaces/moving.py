@@ -84,6 +84,8 @@ class MovingBarriers:
         self.radius = np.atleast_1d(np.asarray(radius, dtype=float))
         self.width = np.atleast_1d(np.asarray(width, dtype=float))
         self.strength = np.atleast_1d(np.asarray(strength, dtype=float))
+        self._points: list = []
+        self._centres: NDArray | None = None
         self.centres = np.zeros((len(self.radius), 2))
         self._lists = self._as_lists()
 
@@ -99,6 +101,25 @@ class MovingBarriers:
     def set(self, centres: NDArray) -> None:
         self.centres = np.asarray(centres, dtype=float).reshape(len(self.radius), 2)
         self._lists = self._as_lists()
+
+    def set_points(self, points: list[tuple[float, float]]) -> None:
+        """:meth:`set` from (x, y) pairs of floats (the live loop's path: no numpy per step)."""
+        if len(points) != len(self.radius):
+            raise ValueError(f"{len(points)} centres given for {len(self.radius)} barriers")
+        self._points = points
+        xs, ys = [p[0] for p in points], [p[1] for p in points]
+        self._lists = (xs, ys, *self._lists[2:])
+        self._centres = None
+
+    @property
+    def centres(self) -> NDArray:
+        if self._centres is None:
+            self._centres = np.array(self._points, dtype=float).reshape(len(self.radius), 2)
+        return self._centres
+
+    @centres.setter
+    def centres(self, value: NDArray) -> None:
+        self._centres = value
 
     def value(self, x, y):
         x, y = as_xy(x, y)

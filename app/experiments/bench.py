@@ -15,9 +15,11 @@ from app.experiments.bench_app import basins, browser_click, click_to_mesh, fram
 from app.experiments.bench_engine import (
     batch,
     heightfield_edits,
+    live_fleet,
     live_integrator,
     live_obstacles,
     live_paths,
+    live_robot,
 )
 from app.experiments.measure import Figure, machine
 
@@ -25,6 +27,8 @@ SECTIONS = {
     "live": lambda q: live_integrator(5, 1000 if q else 5000),
     "obstacles": lambda q: live_obstacles(5, 500 if q else 2000),
     "paths": lambda q: live_paths(5, 300 if q else 1000),
+    "robot": lambda q: live_robot(5, 300 if q else 1000),
+    "fleet": lambda q: live_fleet(5, 100 if q else 400),
     "heightfield": lambda q: heightfield_edits(3 if q else 5),
     "click": lambda q: click_to_mesh(30 if q else 100),
     "frame": lambda q: frame_time(200 if q else 600),

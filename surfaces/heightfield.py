@@ -11,6 +11,10 @@ window, and a full rebuild of K bumps is three (ny × K) @ (K × nx) matrix prod
 is cut off at |dx| ≥ R (R the bump's truncation radius): the square window holds the circle of
 :class:`surfaces.surface.ObstacleIndex`, and beyond the circle a bump is below the tolerance, so
 both rules leave out at most ``TRUNCATION_TOL`` per obstacle.
+
+A keep-out barrier is exactly zero beyond R + width, so it is kept the same way, in a layer of
+its own: adding, moving or removing one evaluates it only on the square of half-side R + width
+around it (which holds its whole support: no truncation at all).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
-from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
+from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
 
 REBUILD_AFTER = 16
 """More obstacle changes than this in one :meth:`HeightField.sync` rebuild the bumps instead."""
@@ -128,6 +132,10 @@ class HeightField:
         self._base_terms: tuple = ()
         self._obs = np.zeros((3, grid.ny, grid.nx))
         self._base = np.zeros((3, grid.ny, grid.nx))
+        self._barriers: Counter[BarrierObstacle] = Counter()
+        self._base_order: tuple = ()
+        """The surface's non-obstacle terms as last synced, in its order."""
+        self._bar = np.zeros((3, grid.ny, grid.nx))
         self.version = 0
         """Increases with every change, so that a viewer can tell what it has shown."""
         self.sync(surface)
@@ -163,6 +171,49 @@ class HeightField:
         """Replace ``old`` by ``new`` (a move or a change of α, β)."""
         return self.remove_obstacle(old), self.add_obstacle(new)
 
+    def _add_barrier(self, b: BarrierObstacle, rows: slice, cols: slice) -> None:
+        """Add barrier ``b`` on the part of its square that lies in (rows, cols)."""
+        br, bc = self.grid.window(b.x_o, b.y_o, b.radius + b.width)
+        r = slice(max(br.start, rows.start), min(br.stop, rows.stop))
+        c = slice(max(bc.start, cols.start), min(bc.stop, cols.stop))
+        if r.stop > r.start and c.stop > c.start:
+            X, Y = np.meshgrid(self._xs[c], self._ys[r])
+            gx, gy = b.gradient(X, Y)
+            self._bar[0, r, c] += b.value(X, Y)
+            self._bar[1, r, c] += gx
+            self._bar[2, r, c] += gy
+
+    def _sync_barriers(self, barriers: tuple) -> None:
+        """The barrier layer to show ``barriers``. An edit re-sums, on each changed barrier's
+        square, the barriers that reach into it (no subtraction: a barrier's near-infinite
+        values leave no rounding behind); many changes at once rebuild the layer."""
+        wanted = Counter(barriers)
+        gone, new = self._barriers - wanted, wanted - self._barriers
+        if not gone and not new:
+            return
+        every = list(wanted.elements())
+        whole = (slice(0, self.grid.ny), slice(0, self.grid.nx))
+        if gone.total() + new.total() > REBUILD_AFTER:
+            self._bar = np.zeros((3, self.grid.ny, self.grid.nx))
+            for b in every:
+                self._add_barrier(b, *whole)
+        else:
+            boxes = np.array(
+                [(b.x_o, b.y_o, b.radius + b.width) for b in every], dtype=float
+            ).reshape(-1, 3)
+            for changed in (*gone.elements(), *new.elements()):
+                reach = changed.radius + changed.width
+                rows, cols = self.grid.window(changed.x_o, changed.y_o, reach)
+                self._bar[:, rows, cols] = 0.0
+                near = np.nonzero(
+                    (np.abs(boxes[:, 0] - changed.x_o) < boxes[:, 2] + reach)
+                    & (np.abs(boxes[:, 1] - changed.y_o) < boxes[:, 2] + reach)
+                )[0]
+                for k in near:
+                    self._add_barrier(every[k], rows, cols)
+        self._barriers = wanted
+        self.version += 1
+
     def set_base(self, terms: tuple) -> None:
         """Re-evaluate the obstacle-free terms over the whole grid."""
         base = Surface(tuple(terms))
@@ -181,9 +232,13 @@ class HeightField:
         self.version += 1
 
     def sync(self, surface: Surface) -> None:
-        """Make the grid show ``surface`` with the fewest edits (obstacles diffed as multisets)."""
-        if surface.base_terms != self._base_terms:
-            self.set_base(surface.base_terms)
+        """Make the grid show ``surface`` with the fewest edits (obstacles and barriers diffed
+        as multisets)."""
+        base = tuple(t for t in surface.base_terms if not isinstance(t, BarrierObstacle))
+        if base != self._base_terms:
+            self.set_base(base)
+        self._sync_barriers(tuple(t for t in surface.base_terms if isinstance(t, BarrierObstacle)))
+        self._base_order = surface.base_terms
         gone, new = self._diff(surface.obstacles)
         if gone.total() + new.total() > REBUILD_AFTER:  # many at once (a load): rebuild
             self._obstacles = Counter(surface.obstacles)
@@ -221,11 +276,11 @@ class HeightField:
     # -- reading ----------------------------------------------------------------------------
     @property
     def surface(self) -> Surface:
-        return Surface((*self._base_terms, *self._obstacles.elements()))
+        return Surface((*self._base_order, *self._obstacles.elements()))
 
     @property
     def V(self) -> NDArray:
-        return self._base[0] + self._obs[0]
+        return self._base[0] + self._bar[0] + self._obs[0]
 
     @property
     def obstacles_V(self) -> NDArray:
@@ -234,7 +289,10 @@ class HeightField:
 
     @property
     def gradient(self) -> tuple[NDArray, NDArray]:
-        return self._base[1] + self._obs[1], self._base[2] + self._obs[2]
+        return (
+            self._base[1] + self._bar[1] + self._obs[1],
+            self._base[2] + self._bar[2] + self._obs[2],
+        )
 
     def sample(self, x: NDArray, y: NDArray, V: NDArray | None = None) -> NDArray:
         """Bilinear interpolation of V (or of the given grid array) at points; points outside

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -415,3 +417,36 @@ def test_colormap_table_is_within_one_level_of_linear_interpolation():
         f = (x - i)[:, None]
         exact = table[i] * (1 - f) + table[i + 1] * f
         assert np.max(np.abs(colormap(t, name).astype(float) - exact)) <= 1.0
+
+
+def test_barriers_on_the_grid_cost_their_window_and_equal_the_whole_grid_evaluation():
+    """Keep-out barriers are kept in a layer of their own, each edit only on its square of
+    half-side R + width (their support): the grid equals evaluating every term everywhere."""
+    from surfaces import BarrierObstacle, GoalBowl
+    from surfaces.heightfield import Grid, HeightField
+
+    rng = np.random.default_rng(7)
+    barriers = [
+        BarrierObstacle(float(x), float(y), radius=float(r), width=float(w))
+        for x, y, r, w in zip(
+            rng.uniform(-9, 9, 40),
+            rng.uniform(-9, 9, 40),
+            rng.uniform(0.3, 1.5, 40),
+            rng.uniform(0.5, 2.0, 40),
+            strict=True,
+        )
+    ]
+    grid = Grid(-10, 10, -10, 10, 90, 90)
+    hf = HeightField(Surface((GoalBowl(1.0, 2.0), *barriers)), grid)
+    for k in range(25):  # edits: move one, remove one, add one
+        barriers[k] = replace(barriers[k], x_o=barriers[k].x_o + 0.3)
+        if k % 5 == 0:
+            barriers.pop()
+        hf.sync(Surface((GoalBowl(1.0, 2.0), *barriers)))
+    X, Y = np.meshgrid(grid.xs, grid.ys)
+    V, Gx, Gy = Surface((GoalBowl(1.0, 2.0), *barriers)).value_and_gradient(X, Y)
+    scale = np.maximum(1.0, np.abs(V))
+    assert np.max(np.abs(hf.V - V) / scale) < 1e-9
+    assert np.max(np.abs(hf.gradient[0] - Gx) / np.maximum(1.0, np.abs(Gx))) < 1e-9
+    assert np.max(np.abs(hf.gradient[1] - Gy) / np.maximum(1.0, np.abs(Gy))) < 1e-9
+    assert hf.surface.base_terms == (GoalBowl(1.0, 2.0), *barriers)  # in the surface's order

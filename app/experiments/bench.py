@@ -13,6 +13,7 @@ from dataclasses import asdict
 
 from app.experiments.bench_app import basins, browser_click, click_to_mesh, frame_time, memory_hour
 from app.experiments.bench_engine import (
+    barrier_edits,
     batch,
     heightfield_edits,
     live_fleet,
@@ -30,6 +31,7 @@ SECTIONS = {
     "robot": lambda q: live_robot(5, 300 if q else 1000),
     "fleet": lambda q: live_fleet(5, 100 if q else 400),
     "heightfield": lambda q: heightfield_edits(3 if q else 5),
+    "barriers": lambda q: barrier_edits(3 if q else 5),
     "click": lambda q: click_to_mesh(30 if q else 100),
     "frame": lambda q: frame_time(200 if q else 600),
     "batch": lambda q: batch(3 if q else 5),

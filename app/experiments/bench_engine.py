@@ -174,6 +174,61 @@ def live_fleet(repeats: int, steps: int) -> list[Figure]:
     return out
 
 
+def barrier_edits(repeats: int, n: int = 256, count: int = 1000) -> list[Figure]:
+    """Keep-out barriers on the height field: each costs its square of half-side R + width."""
+    from surfaces import BarrierObstacle, GoalBowl
+
+    rng = np.random.default_rng(3)
+    barriers = tuple(
+        BarrierObstacle(float(x), float(y), radius=0.8, width=1.2)
+        for x, y in rng.uniform(-95, 95, (count, 2))
+    )
+    grid = Grid(-100, 100, -100, 100, n, n)
+    base = (GoalBowl(0.0, 0.0),)
+    hf = HeightField(Surface(base), grid)
+
+    def rebuild():
+        hf.sync(Surface(base))
+        hf.sync(Surface((*base, *barriers)))
+
+    full = per_call(rebuild, 1, repeats)
+    edits = []
+    moved = list(barriers)
+    for k in range(max(20, 10 * repeats)):
+        moved[k] = replace(moved[k], x_o=moved[k].x_o + 0.5)
+        t0 = time.perf_counter()
+        hf.sync(Surface((*base, *moved)))
+        edits.append(time.perf_counter() - t0)
+    X, Y = np.meshgrid(grid.xs, grid.ys)
+    t0 = time.perf_counter()
+    V = Surface((*base, *moved)).value(X, Y)  # every barrier over the whole grid (as before)
+    naive = time.perf_counter() - t0
+    err = float(np.max(np.abs(hf.V - V) / np.maximum(1.0, np.abs(V))))
+    full_ms, edit_ms = float(np.median(full)) * 1e3, float(np.percentile(edits, 95)) * 1e3
+    return [
+        Figure(
+            f"{n}^2 full rebuild, {count} barriers, 200 x 200 (V* and gradient)",
+            full_ms,
+            "ms",
+            "<= 40",
+            full_ms <= 40,
+            naive * 1e3,
+            "every barrier over the whole grid (V* only)",
+            f"max relative abs(grid − whole-grid evaluation) after the edits = {err:.1e}",
+        ),
+        Figure(
+            f"move one barrier on {n}^2, {count} barriers (p95)",
+            edit_ms,
+            "ms",
+            "<= 0.5",
+            edit_ms <= 0.5,
+            full_ms,
+            "full rebuild",
+            f"median {float(np.median(edits)) * 1e3:.3f} ms",
+        ),
+    ]
+
+
 def live_obstacles(repeats: int, steps: int) -> list[Figure]:
     spread = line_with(obstacle_field(OBSTACLES, 100.0))
     few = line_with(obstacle_field(10, 100.0))

@@ -18,6 +18,7 @@ from app.experiments.measure import (
     obstacle_field,
     per_call,
 )
+from app.live.simulation import run_for
 from app.scenario.builtins import BUILTINS
 from dynamics import engine
 from dynamics.batch import DiskBatch
@@ -25,7 +26,7 @@ from dynamics.control import VirtualSurfaceController
 from dynamics.fastloop import DiskLoop
 from dynamics.integrate import rk4_step, vehicle_rhs
 from dynamics.simulate import LIVE_DT, Stepper, simulate
-from surfaces import GaussianObstacle, Surface
+from surfaces import BarrierObstacle, GaussianObstacle, GoalBowl, Surface
 from surfaces.curve import Curve
 from surfaces.heightfield import Grid, HeightField
 from surfaces.terms import TRUNCATION_TOL
@@ -114,8 +115,6 @@ ROBOT_BUILTINS = ("line", "demo", "figure-eight", "keep-out", "park", "bowl")
 def _stepper_cost(scenario, repeats: int, steps: int, generic: bool = False) -> float:
     """Seconds per step of the scenario's live loop (every vehicle); ``generic``: the numpy RK4
     of the engine's rates with P_D after each step, for every vehicle (the baseline)."""
-    from app.live.simulation import run_for
-
     stepper, fleet = run_for(scenario, scenario.strategy_object(), scenario.initial_state())
     members = fleet.steppers if fleet is not None else [stepper]
     if generic:
@@ -176,8 +175,6 @@ def live_fleet(repeats: int, steps: int) -> list[Figure]:
 
 def barrier_edits(repeats: int, n: int = 256, count: int = 1000) -> list[Figure]:
     """Keep-out barriers on the height field: each costs its square of half-side R + width."""
-    from surfaces import BarrierObstacle, GoalBowl
-
     rng = np.random.default_rng(3)
     barriers = tuple(
         BarrierObstacle(float(x), float(y), radius=0.8, width=1.2)

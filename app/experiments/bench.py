@@ -16,12 +16,10 @@ from app.experiments.bench_engine import (
     barrier_edits,
     batch,
     heightfield_edits,
-    live_fleet,
     live_integrator,
     live_obstacles,
-    live_paths,
-    live_robot,
 )
+from app.experiments.bench_vehicles import live_fleet, live_paths, live_robot
 from app.experiments.measure import Figure, machine
 
 SECTIONS = {

@@ -27,6 +27,7 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
+from surfaces.barrier_layer import BarrierLayer
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
 from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
@@ -132,10 +133,9 @@ class HeightField:
         self._base_terms: tuple = ()
         self._obs = np.zeros((3, grid.ny, grid.nx))
         self._base = np.zeros((3, grid.ny, grid.nx))
-        self._barriers: Counter[BarrierObstacle] = Counter()
+        self._barrier_layer = BarrierLayer(grid)
         self._base_order: tuple = ()
         """The surface's non-obstacle terms as last synced, in its order."""
-        self._bar = np.zeros((3, grid.ny, grid.nx))
         self.version = 0
         """Increases with every change, so that a viewer can tell what it has shown."""
         self.sync(surface)
@@ -171,49 +171,6 @@ class HeightField:
         """Replace ``old`` by ``new`` (a move or a change of α, β)."""
         return self.remove_obstacle(old), self.add_obstacle(new)
 
-    def _add_barrier(self, b: BarrierObstacle, rows: slice, cols: slice) -> None:
-        """Add barrier ``b`` on the part of its square that lies in (rows, cols)."""
-        br, bc = self.grid.window(b.x_o, b.y_o, b.radius + b.width)
-        r = slice(max(br.start, rows.start), min(br.stop, rows.stop))
-        c = slice(max(bc.start, cols.start), min(bc.stop, cols.stop))
-        if r.stop > r.start and c.stop > c.start:
-            X, Y = np.meshgrid(self._xs[c], self._ys[r])
-            gx, gy = b.gradient(X, Y)
-            self._bar[0, r, c] += b.value(X, Y)
-            self._bar[1, r, c] += gx
-            self._bar[2, r, c] += gy
-
-    def _sync_barriers(self, barriers: tuple) -> None:
-        """The barrier layer to show ``barriers``. An edit re-sums, on each changed barrier's
-        square, the barriers that reach into it (no subtraction: a barrier's near-infinite
-        values leave no rounding behind); many changes at once rebuild the layer."""
-        wanted = Counter(barriers)
-        gone, new = self._barriers - wanted, wanted - self._barriers
-        if not gone and not new:
-            return
-        every = list(wanted.elements())
-        whole = (slice(0, self.grid.ny), slice(0, self.grid.nx))
-        if gone.total() + new.total() > REBUILD_AFTER:
-            self._bar = np.zeros((3, self.grid.ny, self.grid.nx))
-            for b in every:
-                self._add_barrier(b, *whole)
-        else:
-            boxes = np.array(
-                [(b.x_o, b.y_o, b.radius + b.width) for b in every], dtype=float
-            ).reshape(-1, 3)
-            for changed in (*gone.elements(), *new.elements()):
-                reach = changed.radius + changed.width
-                rows, cols = self.grid.window(changed.x_o, changed.y_o, reach)
-                self._bar[:, rows, cols] = 0.0
-                near = np.nonzero(
-                    (np.abs(boxes[:, 0] - changed.x_o) < boxes[:, 2] + reach)
-                    & (np.abs(boxes[:, 1] - changed.y_o) < boxes[:, 2] + reach)
-                )[0]
-                for k in near:
-                    self._add_barrier(every[k], rows, cols)
-        self._barriers = wanted
-        self.version += 1
-
     def set_base(self, terms: tuple) -> None:
         """Re-evaluate the obstacle-free terms over the whole grid."""
         base = Surface(tuple(terms))
@@ -234,10 +191,14 @@ class HeightField:
     def sync(self, surface: Surface) -> None:
         """Make the grid show ``surface`` with the fewest edits (obstacles and barriers diffed
         as multisets)."""
-        base = tuple(t for t in surface.base_terms if not isinstance(t, BarrierObstacle))
-        if base != self._base_terms:
-            self.set_base(base)
-        self._sync_barriers(tuple(t for t in surface.base_terms if isinstance(t, BarrierObstacle)))
+        base: list = []
+        barriers: list = []
+        for t in surface.base_terms:  # one pass: a keep-out field may hold a thousand
+            (barriers if type(t) is BarrierObstacle else base).append(t)
+        if tuple(base) != self._base_terms:
+            self.set_base(tuple(base))
+        if self._barrier_layer.sync(tuple(barriers)):
+            self.version += 1
         self._base_order = surface.base_terms
         gone, new = self._diff(surface.obstacles)
         if gone.total() + new.total() > REBUILD_AFTER:  # many at once (a load): rebuild
@@ -280,7 +241,7 @@ class HeightField:
 
     @property
     def V(self) -> NDArray:
-        return self._base[0] + self._bar[0] + self._obs[0]
+        return self._base[0] + self._barrier_layer.values[0] + self._obs[0]
 
     @property
     def obstacles_V(self) -> NDArray:
@@ -290,8 +251,8 @@ class HeightField:
     @property
     def gradient(self) -> tuple[NDArray, NDArray]:
         return (
-            self._base[1] + self._bar[1] + self._obs[1],
-            self._base[2] + self._bar[2] + self._obs[2],
+            self._base[1] + self._barrier_layer.values[1] + self._obs[1],
+            self._base[2] + self._barrier_layer.values[2] + self._obs[2],
         )
 
     def sample(self, x: NDArray, y: NDArray, V: NDArray | None = None) -> NDArray:

@@ -118,7 +118,9 @@ class Curve:
         sample is within WINDOW samples of i0 (see :meth:`_start_u`)."""
         self._warm_u: float | None = None
         self.global_searches = 0
-        """How many one-point searches were global (the rest started warm)."""
+        """How many closest points were searched globally (the rest started warm)."""
+        self._warm_batch: tuple | None = None
+        """(K, u, anchors, radii) of the last batch of K points (see :meth:`_start_u_batch`)."""
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
         """The point at arc length s from the start (clamped to [0, length]), in plain floats
@@ -305,8 +307,7 @@ class Curve:
         """
         if key is not None and self._last_u is not None and self._last_u[0] == key:
             return self._last_u[1]
-        _, idx = self._tree.query(p)
-        u = self._u_dense[idx]
+        u = self._start_u_batch(p)
         h = self._u_dense[1] - self._u_dense[0]
         for _ in range(newton_steps):
             c, d1, d2 = self._eval(u)
@@ -320,7 +321,53 @@ class Curve:
                 break
         if key is not None:
             self._last_u = (key, u)
+        if self._warm_batch is not None and self._warm_batch[0] == len(p):
+            self._warm_batch[1][:] = u
         return u
+
+    def _start_u_batch(self, p: NDArray) -> NDArray:
+        """Where Newton starts for each of the points p (K, 2): as :meth:`_start_u` for one
+        point, per point. The warm state is kept for batches of K points (a batch's stages ask
+        with the same K); a point outside its trusted radius is searched globally again."""
+        n = len(p)
+        w = self._warm_batch
+        if w is None or w[0] != n or not self.warm_start:
+            u0, radius = self._global_batch(p)
+            self._warm_batch = (n, u0.copy(), p.copy(), radius)
+            return u0
+        _, u_warm, anchors, radius = w
+        with np.errstate(invalid="ignore"):  # a member that blew up compares False: warm
+            cold = np.hypot(p[:, 0] - anchors[:, 0], p[:, 1] - anchors[:, 1]) >= radius
+        u0 = u_warm.copy()
+        if cold.any():
+            k = np.nonzero(cold)[0]
+            u0[k], radius[k] = self._global_batch(p[k])
+            anchors[k] = p[k]
+        return u0
+
+    def _global_batch(self, p: NDArray) -> tuple[NDArray, NDArray]:
+        """(u of the nearest dense sample, the radius within which the nearest sample stays
+        within WINDOW samples of it) for each point: from the 2·WINDOW + 2 nearest samples (if
+        none of them is beyond the window, the last one's distance bounds d_far from below)."""
+        self.global_searches += len(p)
+        finite = np.isfinite(p).all(axis=1)
+        if not finite.all():  # a batch member that blew up: no closest point (u = 0, untrusted)
+            u, radius = np.zeros(len(p)), np.zeros(len(p))
+            if finite.any():
+                u[finite], radius[finite] = self._global_batch(p[finite])
+            return u, radius
+        m = len(self._u_dense)
+        k = min(2 * WINDOW + 2, m)
+        dist, idx = self._tree.query(p, k=k)
+        dist, idx = dist.reshape(len(p), k), np.minimum(idx.reshape(len(p), k), m - 1)
+        gap = np.abs(idx - idx[:, :1])  # (a point that is not finite has no neighbours: index m)
+        if self.closed:
+            gap = np.minimum(gap, m - 1 - gap)
+        beyond = gap > WINDOW
+        first = np.argmax(beyond, axis=1)
+        d_far = np.where(beyond.any(axis=1), dist[np.arange(len(p)), first], dist[:, -1])
+        radius = 0.5 * (d_far - dist[:, 0])
+        return self._u_dense[idx[:, 0]], np.where(np.isfinite(radius), radius, 0.0)
 
     def frames(self, x: NDArray, y: NDArray, newton_steps: int = 6):
         """:meth:`frame_at` for arrays of points: (t_x, t_y, curvature, offset, directed)."""

@@ -63,3 +63,34 @@ def test_a_jump_falls_back_to_the_global_search():
     assert np.allclose(far, twin.closest_global(5.0, 10.5), atol=1e-12)
     c._closest_scalar(5.01, 10.5, 6)  # a small move: warm
     assert c.global_searches == before + 1
+
+
+@pytest.mark.parametrize("name", ["demo", "figure-eight"])
+def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name):
+    """The batch path (basin maps): each point warm within its trusted radius, else global."""
+    from app.scenario.builtins import lemniscate
+
+    wp = (
+        lemniscate()
+        if name == "figure-eight"
+        else ((-14.0, 0.0), (-4.0, 2.0), (6.0, -2.0), (16.0, 0.0))
+    )
+    closed = name == "figure-eight"
+    warm, cold = Curve(np.array(wp), closed), Curve(np.array(wp), closed)
+    cold.warm_start = False
+    rng = np.random.default_rng(11)
+    p = rng.uniform(-12, 12, (400, 2)) * (0.6 if closed else 1.0)
+    v = rng.normal(size=(400, 2)) * 0.01  # about what a batch step moves (10 ms at 1 m/s)
+    v[:50] = -p[:50] / 100  # these pass through the figure-eight's crossing at (0, 0)
+    worst = 0.0
+    for _ in range(200):
+        p = p + v
+        a, b = warm._closest_u(p, 6), cold._closest_u(p, 6)
+        d = np.abs(a - b)
+        if closed:
+            d = np.minimum(d, warm.u_end - d)
+        worst = max(worst, float(d.max()))
+    assert worst < 1e-9, worst
+    # the trusted radius is half the gap to the samples beyond 8 of the nearest: wide on the
+    # demo's long segments, narrow on the figure-eight's dense samples away from the curve
+    assert warm.global_searches < (0.98 if closed else 0.3) * cold.global_searches

@@ -3,6 +3,11 @@
 The curve is a cubic spline in the cumulative chord length u of the waypoints (periodic when
 closed). The closest point to p is found from a dense sampling (a k-d tree) refined by Newton's
 method on c'(u)·(c(u) − p) = 0, so the distance is that of the smooth curve, not of a polyline.
+Both the one-point path (plain floats, for the live loop) and the batch path start Newton from
+the last answer wherever a bound certifies that it gives the global search's answer.
+
+The file is long because those paths must agree to rounding and share the curve's tables (the
+pieces, the dense samples, the arc-length spline): apart, each would reach into the other's.
 """
 
 from __future__ import annotations

@@ -58,12 +58,9 @@ def test_the_cli_writes_a_recording_and_refuses_a_bad_name(tmp_path):
     assert "must end in .html, .viser, .mp4, .gif" in bad.stderr
 
 
-@pytest.mark.browser
-def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
-    from PIL import Image
-
-    path = tmp_path / "demo.html"
-    path.write_bytes(record(BUILTINS["demo"], 20.0, fps=20.0).data)
+def open_replay(chromium, path, rec):
+    """Write the recording's HTML to ``path`` and open it from file:// (no server)."""
+    path.write_bytes(rec.data)
     ctx = chromium.new_context(viewport={"width": 800, "height": 600})
     page = ctx.new_page()
     page.goto(path.as_uri())
@@ -71,6 +68,16 @@ def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
     page.wait_for_function(
         "Array.from(document.querySelectorAll('canvas')).some(c => c.width > 100)",
         timeout=90_000,
+    )
+    return ctx, page
+
+
+@pytest.mark.browser
+def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
+    from PIL import Image
+
+    ctx, page = open_replay(
+        chromium, tmp_path / "demo.html", record(BUILTINS["demo"], 20.0, fps=20.0)
     )
 
     def shot() -> np.ndarray:
@@ -97,14 +104,8 @@ def test_a_replay_that_loops_shows_the_surface_on_its_next_pass(chromium, tmp_pa
     player showed no mesh on its next pass (it loops) until the change came again."""
     from PIL import Image
 
-    path = tmp_path / "park.html"
-    path.write_bytes(record(BUILTINS["park"], 10.0, fps=5.0).data)
-    ctx = chromium.new_context(viewport={"width": 700, "height": 500})
-    page = ctx.new_page()
-    page.goto(path.as_uri())
-    page.wait_for_function(
-        "Array.from(document.querySelectorAll('canvas')).some(c => c.width > 100)",
-        timeout=90_000,
+    ctx, page = open_replay(
+        chromium, tmp_path / "park.html", record(BUILTINS["park"], 10.0, fps=5.0)
     )
     # in the page: wait for the first pass to pass the switch, then for the player to loop
     page.evaluate(

@@ -23,7 +23,13 @@ from numpy.typing import NDArray
 
 _SAMPLES_PER_SEGMENT = 64
 WINDOW = 8
-"""Dense samples either side of the last nearest one that a warm-started search scans."""
+"""The fewest dense samples either side of the nearest one that count as its stretch of the
+curve (see :meth:`Curve._start_u`); a curve's own window spans ±half its least radius of
+curvature (:attr:`Curve.window`)."""
+WARM_SIZES = 4
+"""How many batch sizes keep a warm start at once."""
+BRUTE_FORCE = 200_000
+"""Points × dense samples up to which a batch's global search meets every sample."""
 
 
 @dataclass(frozen=True)
@@ -43,6 +49,41 @@ class ClosestPoint:
 
 MIN_SPACING = 1e-3
 """The closest two consecutive waypoints may be (closer, the closest point is ill-posed)."""
+
+
+class PieceIndex:
+    """The piece of a piecewise polynomial holding each u, as ``bisect_right(knots, u) − 1``
+    clipped to the pieces, for arrays of u: a table over cells no longer than a quarter of the
+    shortest piece (so a cell holds at most one knot) and one comparison with the next knot.
+    ``np.searchsorted`` costs ~40 ns a point here; this costs a few."""
+
+    MAX_CELLS = 1 << 20
+
+    def __init__(self, knots: NDArray):
+        self.knots = np.asarray(knots, dtype=float)
+        self.last = len(self.knots) - 2
+        span = float(self.knots[-1] - self.knots[0])
+        cell = 0.25 * float(np.min(np.diff(self.knots)))
+        self.count = int(span / cell) + 2 if span / cell < self.MAX_CELLS else 0
+        if self.count:
+            self.start, self.inv_cell = float(self.knots[0]), 1.0 / cell
+            # each cell's piece from just before its left edge, so that rounding in the cell's
+            # number can only leave the piece one short (which the comparison below fixes)
+            at = self.start + (np.arange(self.count) - 1e-6) * cell
+            table = np.searchsorted(self.knots, at, side="right") - 1
+            self.table = np.clip(table, 0, self.last)
+            self.next = np.append(self.knots[1:-1], np.inf)  # the last piece runs on
+
+    def __call__(self, u: NDArray) -> NDArray:
+        if not self.count:
+            k = np.searchsorted(self.knots, u, side="right") - 1
+            return np.clip(k, 0, self.last, out=k)
+        with np.errstate(invalid="ignore"):
+            j = ((u - self.start) * self.inv_cell).astype(np.intp)
+        np.clip(j, 0, self.count - 1, out=j)
+        k = self.table[j]
+        k += u >= self.next[k]
+        return k
 
 
 class Curve:
@@ -95,6 +136,16 @@ class Curve:
                 "through points on one line); move a waypoint off the line"
             )
         # s(u): Simpson-accurate arc length on the dense grid, then a spline in u
+        # the window: dense samples spanning half the least radius of curvature each way, over
+        # which the curve turns by less than a radian in all (so that the distance from any
+        # point has one minimum on it, as on a circular arc turning less than half a turn)
+        bend = self._d2(self._u_dense)
+        cross = np.abs(tangent[:, 0] * bend[:, 1] - tangent[:, 1] * bend[:, 0])
+        kappa_max = float(np.max(cross / speed**3))
+        spacing = float(np.max(speed)) * float(self._u_dense[1] - self._u_dense[0])
+        half = 0.5 / kappa_max / spacing if kappa_max > 0 else math.inf
+        self.window = int(max(WINDOW, min(half, (m - 1) // 4)))
+        """Dense samples either side of the nearest one that count as its stretch."""
         mid = np.linalg.norm(self._d1(0.5 * (self._u_dense[1:] + self._u_dense[:-1])), axis=1)
         ds = np.diff(self._u_dense) * (speed[:-1] + 4 * mid + speed[1:]) / 6
         s = np.concatenate([[0.0], np.cumsum(ds)])
@@ -104,28 +155,38 @@ class Curve:
         self._last: tuple | None = None
         self._last_u: tuple | None = None
         self._knots = np.array(self._spline.x)
+        self._piece_of = PieceIndex(self._knots)
         self._coef = np.array(self._spline.c)
+        # rows (a_x, b_x, c_x, d_x, a_y, b_y, c_y, d_y) by piece, for the batch's Newton loop
+        self._table = np.ascontiguousarray(np.transpose(self._coef, (2, 0, 1)).reshape(8, -1))
         # plain lists for the one-point path: coef_list[k][axis] = (a, b, c, d) of piece k
         self._knots_list = self._knots.tolist()
         self._coef_list = np.transpose(self._coef, (1, 2, 0)).tolist()
         # piece k as one flat tuple (a_x, b_x, c_x, d_x, a_y, b_y, c_y, d_y) for the Newton loop
         self._pieces = [tuple(px_ + py_) for px_, py_ in self._coef_list]
         self._last_scalar: tuple | None = None
+        self._h_max = float(self._u_dense[1] - self._u_dense[0])
+        self._tol = 1e-13 * (1.0 + self.u_end)
+        """Newton has converged when u moves less than this (:meth:`_closest_scalar`)."""
         # s(u) in plain floats for one point: its knots and the pieces' (a, b, c, d)
         self._s_knots = np.asarray(self._s.x).tolist()
         self._s_dense_list = s.tolist()
         self._u_dense_list = self._u_dense.tolist()
         self._s_coef = np.asarray(self._s.c).T.tolist()
+        self._s_piece_of = PieceIndex(self._s.x)
+        self._s_table = np.ascontiguousarray(self._s.c, dtype=float)
         start_tangent = self._d1(0.0)
         self._t0 = (start_tangent / np.linalg.norm(start_tangent)).tolist()
         self._near: tuple | None = None
         """(x0, y0, radius, i0): for any point within radius of (x0, y0) the nearest dense
-        sample is within WINDOW samples of i0 (see :meth:`_start_u`)."""
-        self._warm_u: float | None = None
+        sample is within the window of i0 (see :meth:`_start_u`)."""
+        self._warm_u: tuple | None = None
         self.global_searches = 0
         """How many closest points were searched globally (the rest started warm)."""
-        self._warm_batch: tuple | None = None
-        """(K, u, anchors, radii) of the last batch of K points (see :meth:`_start_u_batch`)."""
+        self._warm_batch: dict[int, tuple] = {}
+        """(u, anchors, radii, the curve at u) of the last batch of K points, by K, for the
+        last few sizes (see :meth:`_start_u_batch`): a batch's stages ask with its size, a
+        check of its outcomes with another."""
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
         """The point at arc length s from the start (clamped to [0, length]), in plain floats
@@ -166,21 +227,14 @@ class Curve:
         """``count`` points along the curve, (count, 2), for drawing."""
         return self._spline(np.linspace(0.0, self.u_end, count))
 
-    def _eval(self, u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        """c(u), c'(u), c''(u) by Horner on the spline's own pieces (faster than 3 calls)."""
-        k = np.searchsorted(self._knots, u, side="right") - 1
-        k = np.minimum(np.maximum(k, 0), len(self._knots) - 2)
-        h = (u - self._knots[k])[:, None]
-        a, b, c, d = self._coef[0, k], self._coef[1, k], self._coef[2, k], self._coef[3, k]
-        pos = ((a * h + b) * h + c) * h + d
-        d1 = (3 * a * h + 2 * b) * h + c
-        d2 = 6 * a * h + 2 * b
-        return pos, d1, d2
-
     def _arc(self, u: NDArray, p: NDArray) -> NDArray:
         """Arc length of the closest point; behind an open curve's start it runs on, negative,
         along the start's tangent (so the drive pushes onto the path from behind)."""
-        s = np.asarray(self._s(u), dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        k = self._s_piece_of(u)
+        h = u - self._s_piece_of.knots[k]
+        a, b, c, d = np.take(self._s_table, k, axis=1)
+        s = ((a * h + b) * h + c) * h + d  # as :meth:`_arc_scalar_u`, point by point
         if not self.closed:
             behind = np.asarray(u).reshape(-1) <= 0.0
             if np.any(behind):
@@ -196,13 +250,14 @@ class Curve:
             return float((px - x0) * tx + (py - y0) * ty)
         return self._arc_scalar_u(u)
 
-    def _start_u(self, px: float, py: float) -> float:
-        """Where Newton starts for (px, py): the last answer when it can be trusted, else the
-        nearest of the dense samples (the global search, as :meth:`closest` does).
+    def _start_u(self, px: float, py: float) -> float | tuple:
+        """Where Newton starts for (px, py): the last answer (u, with the curve there) when it
+        can be trusted, else the nearest of the dense samples (the global search, as
+        :meth:`closest` does).
 
         A global search at p0 also finds d_far, the distance to the nearest sample more than
-        WINDOW samples from the nearest one, i0. Each sample's distance is 1-Lipschitz in p, so
-        within (d_far − d_near)/2 of p0 the nearest sample stays within WINDOW of i0: the last
+        :attr:`window` samples from the nearest one, i0. Each sample's distance is 1-Lipschitz in
+        p, so within (d_far − d_near)/2 of p0 the nearest sample stays within the window: the last
         answer (from that stretch of the curve) starts Newton in the same basin, and it converges
         to the same point. Near a crossing of the curve with itself, or after a jump, the radius
         is small or exceeded, and the global search runs again.
@@ -219,7 +274,7 @@ class Curve:
         i = int(np.argmin(d2))
         m = len(d2)
         away = np.ones(m, dtype=bool)
-        idx = np.arange(i - WINDOW, i + WINDOW + 1)
+        idx = np.arange(i - self.window, i + self.window + 1)
         away[idx % m if self.closed else idx[(idx >= 0) & (idx < m)]] = False
         d_far = math.sqrt(float(d2[away].min())) if away.any() else math.inf
         self._near = (px, py, 0.5 * (d_far - math.sqrt(float(d2[i]))), i)
@@ -231,40 +286,73 @@ class Curve:
         return self._closest_scalar(px, py, 6)
 
     def _closest_scalar(self, px: float, py: float, newton_steps: int):
-        """The same computation as :meth:`closest` for one point, in plain floats."""
+        """The same computation as :meth:`closest` for one point, in plain floats.
+
+        Newton on c'(u)·(c(u) − p) = 0, each step at most one dense spacing (it stays in the
+        basin the search found): ``newton_steps`` steps, and besides them up to two windows of
+        clipped ones (the closest point can run far along the stretch where the distance is
+        flat, near a centre of curvature). It has converged when u moves less than the
+        tolerance, or when it converges quadratically (|Δu_n| ≤ 10⁻³ |Δu_{n−1}|, neither step
+        clipped) and the next error, ≈ |Δu_n|³/|Δu_{n−1}|², is below it; then the curve is
+        evaluated once more, at the last u. A warm start reuses the curve as
+        evaluated at the last answer, so its first step costs no evaluation of the spline.
+        """
         if self._last_scalar is not None and self._last_scalar[0] == (px, py, newton_steps):
             return self._last_scalar[1]
         knots, pieces = self._knots_list, self._pieces
-        u = self._start_u(px, py)
-        h_max = float(self._u_dense[1] - self._u_dense[0])
+        start = self._start_u(px, py)
+        u, at = start if isinstance(start, tuple) else (start, None)
+        h_max = self._h_max
         last = len(knots) - 2
         closed, u_end = self.closed, self.u_end
-        tol = 1e-13 * (1.0 + u_end)
+        tol = self._tol
         bisect_right = bisect.bisect_right
-        steps = newton_steps
-        for n in range(newton_steps + 1):
-            # c(u), c'(u), c''(u) by Horner on the spline's piece (inline: this is the hot loop)
-            k = bisect_right(knots, u) - 1
-            k = 0 if k < 0 else last if k > last else k
-            h = u - knots[k]
-            ax, bx, cx_, dx_, ay, by, cy_, dy_ = pieces[k]
-            cx = ((ax * h + bx) * h + cx_) * h + dx_
-            cy = ((ay * h + by) * h + cy_) * h + dy_
-            dx1 = (3 * ax * h + 2 * bx) * h + cx_
-            dy1 = (3 * ay * h + 2 * by) * h + cy_
-            dx2 = 6 * ax * h + 2 * bx
-            dy2 = 6 * ay * h + 2 * by
-            if n == steps:
+        left, extra = newton_steps, 2 * self.window  # Newton steps; clipped ones besides
+        final = False
+        prev = 0.0  # the last move (none yet: the quadratic test cannot pass)
+        while True:
+            if at is not None:  # the curve at this u is known (a warm start, or u unchanged)
+                cx, cy, dx1, dy1, dx2, dy2 = at
+                at = None
+            else:  # c(u), c'(u), c''(u) by Horner on the spline's piece (inline: the hot loop)
+                k = bisect_right(knots, u) - 1
+                k = 0 if k < 0 else last if k > last else k
+                h = u - knots[k]
+                ax, bx, cx_, dx_, ay, by, cy_, dy_ = pieces[k]
+                cx = ((ax * h + bx) * h + cx_) * h + dx_
+                cy = ((ay * h + by) * h + cy_) * h + dy_
+                dx1 = (3 * ax * h + 2 * bx) * h + cx_
+                dy1 = (3 * ay * h + 2 * by) * h + cy_
+                dx2 = 6 * ax * h + 2 * bx
+                dy2 = 6 * ay * h + 2 * by
+            if final or left == 0:
                 break
             ex, ey = cx - px, cy - py
             F = dx1 * ex + dy1 * ey
             dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
             step = F / dF if dF > 0 else 0.0
-            step = h_max if step > h_max else -h_max if step < -h_max else step
-            u -= step
-            u = u % u_end if closed else (0.0 if u < 0.0 else u_end if u > u_end else u)
-            if abs(step) < tol:
-                steps = n + 1  # converged: one more evaluation, at this u
+            if step > h_max or step < -h_max:  # a long way to go along the stretch
+                step = h_max if step > 0 else -h_max
+                if extra:
+                    extra -= 1
+                else:
+                    left -= 1
+            else:
+                left -= 1
+            if closed:
+                u = (u - step) % u_end
+                moved = abs(step)
+            else:
+                new = u - step
+                new = 0.0 if new < 0.0 else u_end if new > u_end else new
+                moved, u = abs(new - u), new
+            if moved == 0.0:  # held at an end (or F = 0): the curve there is the one just found
+                break
+            if moved < tol or (
+                moved <= 1e-3 * prev and prev < h_max and moved**3 < tol * prev * prev
+            ):
+                final = True  # converged: one more evaluation, at this u
+            prev = moved
         speed2 = dx1 * dx1 + dy1 * dy1
         denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
         scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
@@ -279,7 +367,7 @@ class Curve:
         offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
         result = (u, cx, cy, tx, ty, scale, curvature, offset)
         self._last_scalar = ((px, py, newton_steps), result)
-        self._warm_u = u
+        self._warm_u = (u, (cx, cy, dx1, dy1, dx2, dy2))
         return result
 
     def closest_at(self, px: float, py: float) -> tuple[float, float, float, float, float]:
@@ -304,56 +392,120 @@ class Curve:
             return r[3], r[4], 0.0, r[7], False
         return r[3], r[4], r[6], r[7], True
 
-    def _closest_u(self, p: NDArray, newton_steps: int, key=None) -> NDArray:
-        """Curve parameters of the closest points to the points p (K, 2): k-d tree, Newton.
+    def _closest_u(self, p: NDArray, newton_steps: int, key=None) -> tuple[NDArray, tuple]:
+        """Curve parameters of the closest points to the points p (K, 2), and the curve there
+        (c_x, c_y, c'_x, c'_y, c''_x, c''_y): Newton from :meth:`_start_u_batch`.
 
-        The last answer is kept under ``key`` (the points' bytes): a path's trough, drive and
-        heading law ask for the same points at every stage.
+        The same iteration as :meth:`_closest_scalar`, point by point: a point that has
+        converged is evaluated once more, at its last u, and leaves the iteration (so converged
+        points cost nothing while the rest converge). The last answer is kept under ``key``
+        (the points' bytes): a path's trough, drive and heading law ask for the same points at
+        every stage.
         """
         if key is not None and self._last_u is not None and self._last_u[0] == key:
             return self._last_u[1]
-        u = self._start_u_batch(p)
-        h = self._u_dense[1] - self._u_dense[0]
-        for _ in range(newton_steps):
-            c, d1, d2 = self._eval(u)
-            diff = c - p
-            F = np.einsum("ij,ij->i", d1, diff)
-            dF = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", d2, diff)
-            step = np.where(dF > 0, F / np.where(dF > 0, dF, 1.0), 0.0)
-            u = u - np.clip(step, -h, h)  # stay in the basin the k-d tree found
-            u = np.mod(u, self.u_end) if self.closed else np.clip(u, 0.0, self.u_end)
-            if np.all(np.abs(step) < 1e-13 * (1.0 + self.u_end)):
-                break
+        u, parts = self._start_u_batch(p)
+        px, py = p[:, 0], p[:, 1]
+        h_max, tol = self._h_max, self._tol
+        act: NDArray | None = None  # None: every point still iterates
+        sub, prev = parts, np.zeros(len(p))  # the last moves (none yet)
+        left = np.full(len(p), newton_steps)  # Newton steps left; clipped ones besides:
+        extra = np.full(len(p), 2 * self.window)
+        for _ in range(newton_steps + 2 * self.window if newton_steps > 0 else 0):
+            cx, cy, dx1, dy1, dx2, dy2 = sub
+            qx, qy = (px, py) if act is None else (px[act], py[act])
+            ex, ey = cx - qx, cy - qy
+            F = dx1 * ex + dy1 * ey
+            dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = np.where(dF > 0, F / dF, 0.0)
+            clipped = np.abs(step) > h_max
+            np.clip(step, -h_max, h_max, out=step)  # stay in the basin the search found
+            free = clipped & (extra > 0)
+            extra -= free
+            left -= ~free
+            before = u if act is None else u[act]
+            ua = before - step
+            if self.closed:
+                ua = np.mod(ua, self.u_end)
+                moved = np.abs(step)
+            else:
+                np.clip(ua, 0.0, self.u_end, out=ua)
+                moved = np.abs(ua - before)
+            sub = self._eval_rows(ua)
+            if act is None:
+                u, parts = ua, sub
+            else:
+                u[act] = ua
+                for full, r in zip(parts, sub, strict=True):
+                    full[act] = r
+            with np.errstate(invalid="ignore"):
+                quadratic = (moved <= 1e-3 * prev) & (prev < h_max)  # (a clipped step is not)
+                done = (moved < tol) | (quadratic & (moved * moved * moved < tol * prev * prev))
+            done |= left == 0
+            if done.any():
+                going = ~done
+                act = np.flatnonzero(going) if act is None else act[going]
+                if act.size == 0:
+                    break
+                sub, prev = tuple(r[going] for r in sub), moved[going]
+                left, extra = left[going], extra[going]
+            else:
+                prev = moved
+        result = (u, parts)
         if key is not None:
-            self._last_u = (key, u)
-        if self._warm_batch is not None and self._warm_batch[0] == len(p):
-            self._warm_batch[1][:] = u
-        return u
+            self._last_u = (key, result)
+        w = self._warm_batch.get(len(p))
+        if w is not None:
+            self._warm_batch[len(p)] = (u, w[1], w[2], parts)
+        return result
 
-    def _start_u_batch(self, p: NDArray) -> NDArray:
-        """Where Newton starts for each of the points p (K, 2): as :meth:`_start_u` for one
-        point, per point. The warm state is kept for batches of K points (a batch's stages ask
-        with the same K); a point outside its trusted radius is searched globally again."""
+    def _eval_rows(self, u: NDArray) -> tuple[NDArray, ...]:
+        """(c_x, c_y, c'_x, c'_y, c''_x, c''_y) at u (1-D), by Horner on the spline's pieces."""
+        k = self._piece_of(u)
+        h = u - self._knots[k]
+        ax, bx, cx, dx, ay, by, cy, dy = np.take(self._table, k, axis=1)
+        return (
+            ((ax * h + bx) * h + cx) * h + dx,
+            ((ay * h + by) * h + cy) * h + dy,
+            (3 * ax * h + 2 * bx) * h + cx,
+            (3 * ay * h + 2 * by) * h + cy,
+            6 * ax * h + 2 * bx,
+            6 * ay * h + 2 * by,
+        )
+
+    def _start_u_batch(self, p: NDArray) -> tuple[NDArray, tuple]:
+        """Where Newton starts for each of the points p (K, 2), with the curve there: as
+        :meth:`_start_u` for one point, per point. The warm state is kept for batches of K
+        points (a batch's stages ask with the same K); a point outside its trusted radius is
+        searched globally again."""
         n = len(p)
-        w = self._warm_batch
-        if w is None or w[0] != n or not self.warm_start:
+        w = self._warm_batch.get(n)
+        if w is None or not self.warm_start:
             u0, radius = self._global_batch(p)
-            self._warm_batch = (n, u0.copy(), p.copy(), radius)
-            return u0
-        _, u_warm, anchors, radius = w
+            parts = self._eval_rows(u0)
+            while len(self._warm_batch) >= WARM_SIZES:
+                del self._warm_batch[next(iter(self._warm_batch))]  # the oldest size
+            self._warm_batch[n] = (u0, p.copy(), radius, parts)
+            return u0.copy(), tuple(r.copy() for r in parts)
+        u_warm, anchors, radius, parts_warm = w
         with np.errstate(invalid="ignore"):  # a member that blew up compares False: warm
-            cold = np.hypot(p[:, 0] - anchors[:, 0], p[:, 1] - anchors[:, 1]) >= radius
-        u0 = u_warm.copy()
+            ex, ey = p[:, 0] - anchors[:, 0], p[:, 1] - anchors[:, 1]
+            cold = ex * ex + ey * ey >= radius * radius
+        u0, parts = u_warm.copy(), tuple(r.copy() for r in parts_warm)
         if cold.any():
             k = np.nonzero(cold)[0]
             u0[k], radius[k] = self._global_batch(p[k])
             anchors[k] = p[k]
-        return u0
+            for full, r in zip(parts, self._eval_rows(u0[k]), strict=True):
+                full[k] = r
+        return u0, parts
 
     def _global_batch(self, p: NDArray) -> tuple[NDArray, NDArray]:
         """(u of the nearest dense sample, the radius within which the nearest sample stays
-        within WINDOW samples of it) for each point: from the 2·WINDOW + 2 nearest samples (if
-        none of them is beyond the window, the last one's distance bounds d_far from below)."""
+        within the window of it) for each point: from the 2·window + 2 nearest samples (if
+        none of them is beyond the window, the last one's distance bounds d_far from below), or,
+        for a few points, from every sample (d_far exactly)."""
         self.global_searches += len(p)
         finite = np.isfinite(p).all(axis=1)
         if not finite.all():  # a batch member that blew up: no closest point (u = 0, untrusted)
@@ -362,13 +514,23 @@ class Curve:
                 u[finite], radius[finite] = self._global_batch(p[finite])
             return u, radius
         m = len(self._u_dense)
-        k = min(2 * WINDOW + 2, m)
+        if len(p) * m <= BRUTE_FORCE:  # a few points: every sample (the tree costs more)
+            cd = self._c_dense
+            d2 = (p[:, :1] - cd[:, 0]) ** 2 + (p[:, 1:] - cd[:, 1]) ** 2
+            i = np.argmin(d2, axis=1)
+            gap = np.abs(np.arange(m) - i[:, None])
+            if self.closed:
+                gap = np.minimum(gap, m - 1 - gap)
+            d_far = np.sqrt(np.where(gap > self.window, d2, np.inf).min(axis=1))
+            radius = 0.5 * (d_far - np.sqrt(d2[np.arange(len(p)), i]))
+            return self._u_dense[i], np.where(np.isfinite(radius), radius, 0.0)
+        k = min(2 * self.window + 2, m)
         dist, idx = self._tree.query(p, k=k)
         dist, idx = dist.reshape(len(p), k), np.minimum(idx.reshape(len(p), k), m - 1)
         gap = np.abs(idx - idx[:, :1])  # (a point that is not finite has no neighbours: index m)
         if self.closed:
             gap = np.minimum(gap, m - 1 - gap)
-        beyond = gap > WINDOW
+        beyond = gap > self.window
         first = np.argmax(beyond, axis=1)
         d_far = np.where(beyond.any(axis=1), dist[np.arange(len(p)), first], dist[:, -1])
         radius = 0.5 * (d_far - dist[:, 0])
@@ -381,12 +543,13 @@ class Curve:
         key = (x.tobytes(), y.tobytes(), x.shape)
         x, y = x.ravel(), y.ravel()
         p = np.stack([x, y], axis=1)
-        u = self._closest_u(p, newton_steps, key if newton_steps == 6 else None)
-        c, d1, d2 = self._eval(u)
-        speed = np.sqrt(np.einsum("ij,ij->i", d1, d1))
-        tx, ty = d1[:, 0] / speed, d1[:, 1] / speed
-        kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**3
-        offset = (x - c[:, 0]) * -ty + (y - c[:, 1]) * tx
+        u, (cx, cy, dx1, dy1, dx2, dy2) = self._closest_u(
+            p, newton_steps, key if newton_steps == 6 else None
+        )
+        speed = np.sqrt(dx1 * dx1 + dy1 * dy1)
+        tx, ty = dx1 / speed, dy1 / speed
+        kappa = (dx1 * dy2 - dy1 * dx2) / speed**3
+        offset = (x - cx) * -ty + (y - cy) * tx
         directed = np.ones(len(x), dtype=bool)
         if not self.closed:  # past the far end: the end's tangent, no curvature, either way
             end = u >= self.u_end
@@ -410,20 +573,21 @@ class Curve:
             self._last = (key, result)
             return result
         p = np.stack([x.ravel(), y.ravel()], axis=1)
-        u = self._closest_u(p, newton_steps, key if newton_steps == 6 else None)
-        c, d1, d2 = self._eval(u)
-        speed2 = np.einsum("ij,ij->i", d1, d1)
-        denom = speed2 + np.einsum("ij,ij->i", d2, c - p)
+        u, (cx, cy, dx1, dy1, dx2, dy2) = self._closest_u(
+            p, newton_steps, key if newton_steps == 6 else None
+        )
+        speed2 = dx1 * dx1 + dy1 * dy1
+        denom = speed2 + dx2 * (cx - p[:, 0]) + dy2 * (cy - p[:, 1])
         scale = np.where(denom > 0.5 * speed2, speed2 / np.maximum(denom, 1e-300), 2.0)
         if not self.closed:
             scale = np.where(u >= self.u_end, 0.0, np.where(u <= 0.0, 1.0, scale))
-        t = d1 / np.sqrt(speed2)[:, None]
+        speed = np.sqrt(speed2)
         result = ClosestPoint(
-            x=c[:, 0].reshape(shape),
-            y=c[:, 1].reshape(shape),
+            x=cx.reshape(shape),
+            y=cy.reshape(shape),
             s=self._arc(u, p).reshape(shape),
-            tx=t[:, 0].reshape(shape),
-            ty=t[:, 1].reshape(shape),
+            tx=(dx1 / speed).reshape(shape),
+            ty=(dy1 / speed).reshape(shape),
             arc_gradient_scale=scale.reshape(shape),
         )
         self._last = (key, result)

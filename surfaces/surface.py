@@ -20,6 +20,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
 
+FEW = 16
+"""Up to this many bumps, a batch of points meets every bump (grouping them costs more)."""
+
 
 class ObstacleIndex:
     """Gaussian bumps bucketed on a grid of cells of side ``cell`` ≥ every truncation radius."""
@@ -87,6 +90,20 @@ class ObstacleIndex:
         Gx = np.zeros(n) if want_gradient else None
         Gy = np.zeros(n) if want_gradient else None
         if self.count == 0 or n == 0:
+            return V, Gx, Gy
+        if self.count <= FEW and n > 1:  # a few bumps: each over every point, no grouping
+            dx = x - self.xo[:, None]  # (bumps, points): numpy's inner loop runs over points
+            dy = y - self.yo[:, None]
+            r2 = dx * dx + dy * dy
+            e = np.exp(r2 * (-1.0 / self.beta[:, None]))
+            e *= self.amp[:, None]
+            e[r2 >= self.R2[:, None]] = 0.0
+            if V is not None:
+                V += e.sum(axis=0)
+            if Gx is not None and Gy is not None:
+                e *= (-2.0 / self.beta)[:, None]
+                Gx += (e * dx).sum(axis=0)
+                Gy += (e * dy).sum(axis=0)
             return V, Gx, Gy
         ci = np.floor(x / self.cell).astype(np.int64)
         cj = np.floor(y / self.cell).astype(np.int64)

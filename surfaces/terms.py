@@ -68,7 +68,10 @@ class GoalBowl:
     def gradient(self, x, y):
         x, y = as_xy(x, y)
         dx, dy = x - self.x_f, y - self.y_f
-        k = self._scale(dx * dx + dy * dy)[1]
+        if self.max_slope == 0:
+            return self.weight * dx, self.weight * dy
+        d = self.max_slope / self.weight
+        k = self.weight / np.sqrt(1.0 + (dx * dx + dy * dy) / (d * d))  # _scale's V'/r alone
         return k * dx, k * dy
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:

@@ -85,7 +85,7 @@ def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name):
     worst = 0.0
     for _ in range(200):
         p = p + v
-        a, b = warm._closest_u(p, 6), cold._closest_u(p, 6)
+        a, b = warm._closest_u(p, 6)[0], cold._closest_u(p, 6)[0]
         d = np.abs(a - b)
         if closed:
             d = np.minimum(d, warm.u_end - d)

@@ -370,6 +370,18 @@ class Curve:
         self._warm_u = (u, (cx, cy, dx1, dy1, dx2, dy2))
         return result
 
+    def nearest_at(self, px: float, py: float) -> tuple[float, ...]:
+        """(u, c_x, c_y, t_x, t_y, arc_gradient_scale, curvature, offset) of the closest point
+        to one point, in plain floats; the last answer is kept (a path's terms ask in turn)."""
+        last = self._last_scalar
+        if last is not None and last[0] == (px, py, 6):
+            return last[1]
+        return self._closest_scalar(px, py, 6)
+
+    def arc_of(self, u: float, px: float, py: float) -> float:
+        """Arc length s at the closest point's u (from :meth:`nearest_at`) to (px, py)."""
+        return self._arc_scalar(u, px, py)
+
     def closest_at(self, px: float, py: float) -> tuple[float, float, float, float, float]:
         """(c_x, c_y, t_x, t_y, arc_gradient_scale) for one point, in plain floats."""
         return self._closest_scalar(px, py, 6)[1:6]

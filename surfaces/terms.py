@@ -448,7 +448,7 @@ class CurveTrough(_CurveTerm):
         return self.weight * (x - cp.x), self.weight * (y - cp.y)
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
-        cx, cy, _, _, _ = self.curve.closest_at(x, y)
+        _, cx, cy, *_ = self.curve.nearest_at(x, y)
         return self.weight * (x - cx), self.weight * (y - cy)
 
 
@@ -477,6 +477,9 @@ class CurveDrive(_CurveTerm):
         super().__post_init__()
         if not (self.ease >= 0 and math.isfinite(self.ease)):
             raise ValueError(f"CurveDrive.ease = {self.ease!r}: must be a finite number >= 0")
+        # the easing's numbers, once (the live loop asks at every stage)
+        object.__setattr__(self, "_ell", self.ease_length)
+        object.__setattr__(self, "_ease_from", self.curve.length - self.ease_length)
 
     @property
     def ease_length(self) -> float:
@@ -505,15 +508,15 @@ class CurveDrive(_CurveTerm):
         return k * cp.tx, k * cp.ty
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
-        _, _, tx, ty, scale = self.curve.closest_at(x, y)
+        curve = self.curve
+        u, _, _, tx, ty, scale, _, _ = curve.nearest_at(x, y)
         k = -self.weight * self.c * scale
-        ell = self.ease_length
+        ell = self._ell
         if ell > 0.0:
-            L = self.curve.length
-            u = (self.curve.arc_at(x, y) - (L - ell)) / ell
-            if u > 0.0:
-                u = min(u, 1.0)
-                k *= 1.0 - u * u
+            w = (curve.arc_of(u, x, y) - self._ease_from) / ell
+            if w > 0.0:
+                w = min(w, 1.0)
+                k *= 1.0 - w * w
         return k * tx, k * ty
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import ClassVar
 
 import numpy as np
@@ -477,14 +477,16 @@ class CurveDrive(_CurveTerm):
         super().__post_init__()
         if not (self.ease >= 0 and math.isfinite(self.ease)):
             raise ValueError(f"CurveDrive.ease = {self.ease!r}: must be a finite number >= 0")
-        # the easing's numbers, once (the live loop asks at every stage)
-        object.__setattr__(self, "_ell", self.ease_length)
-        object.__setattr__(self, "_ease_from", self.curve.length - self.ease_length)
 
     @property
     def ease_length(self) -> float:
         """The arc length over which the drive eases off (0 on a closed loop); ≤ L/2."""
         return 0.0 if self.closed else min(self.ease, 0.5 * self.curve.length)
+
+    @cached_property
+    def _easing(self) -> tuple[float, float]:
+        """(ease length, the arc length where easing starts), once: the live loop asks often."""
+        return self.ease_length, self.curve.length - self.ease_length
 
     def _fade(self, s):
         """(F(s), f(s)): the eased arc length and its slope (see the class docstring)."""
@@ -511,9 +513,9 @@ class CurveDrive(_CurveTerm):
         curve = self.curve
         u, _, _, tx, ty, scale, _, _ = curve.nearest_at(x, y)
         k = -self.weight * self.c * scale
-        ell = self._ell
+        ell, ease_from = self._easing
         if ell > 0.0:
-            w = (curve.arc_of(u, x, y) - self._ease_from) / ell
+            w = (curve.arc_of(u, x, y) - ease_from) / ell
             if w > 0.0:
                 w = min(w, 1.0)
                 k *= 1.0 - w * w

@@ -345,6 +345,7 @@ def _basins(args: argparse.Namespace) -> int:
                 args.headings,
                 args.t_end or 60.0,
                 tol=args.tol_pos,
+                jobs=args.jobs,
                 progress=lambda f: bar.update(round(1000 * f) - bar.n),
             )
         except BasinError as exc:

@@ -15,8 +15,10 @@ from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.vehicles import TwoWheeledRobot
 
 
-def test_each_start_ends_where_the_live_loop_ends():
-    s = BUILTINS["line"]
+@pytest.mark.parametrize("name", ["line", "demo", "figure-eight"])
+def test_each_start_ends_where_the_live_loop_ends(name):
+    """The batch (vectorized closest points on paths) against the live loop (plain floats)."""
+    s = BUILTINS[name]
     m = basin_map(s, n=4, t_end=10.0, span=(-8.0, 4.0, -3.0, 5.0))
     assert m.distance.shape == (1, 4, 4)
     _, distance = target_distance(s)
@@ -118,3 +120,27 @@ def test_a_running_basin_map_can_be_cancelled():
         time.sleep(0.05)
     assert not job.running and st.basin is None
     assert "cancelled" in st.basin_status
+
+
+def test_worker_processes_give_the_same_map_as_one_batch():
+    """jobs = 2 runs every other start on each of two processes: the same outcomes."""
+    s = BUILTINS["demo"]
+    one = basin_map(s, n=5, t_end=6.0)
+    two = basin_map(s, n=5, t_end=6.0, jobs=2)
+    assert np.allclose(one.distance, two.distance, rtol=0, atol=1e-9)
+    assert np.array_equal(np.isnan(one.time), np.isnan(two.time))
+    assert np.array_equal(one.stuck, two.stuck)
+    assert one.disk_steps == two.disk_steps
+
+
+def test_a_start_inside_a_keep_out_disc_is_not_run():
+    """No run can start inside a barrier's disc (V* is 1e9 there and more): such starts are
+    marked, cost nothing, and count as never reaching."""
+    s = BUILTINS["keep-out"]
+    m = basin_map(s, n=3, t_end=2.0, span=(-5.4, -4.6, -0.1, 0.7))  # the disc at (-5, 0.3)
+    assert m.inside.all() and not m.blew_up.any()
+    assert np.all(np.isinf(m.distance)) and not m.reached.any() and not m.stuck.any()
+    assert m.disk_steps == 0
+    assert "inside a keep-out disc 9 (not run)" in m.summary()
+    outside = basin_map(s, n=2, t_end=2.0, span=(-12.0, -11.0, 5.0, 6.0))
+    assert not outside.inside.any() and np.all(np.isfinite(outside.distance))

@@ -5,7 +5,11 @@ seconds with the live loop's RK4 step (:class:`dynamics.batch.DiskBatch`). The o
 
 * ``distance``: the final distance to the goal, or to the path when the scenario has no goal;
 * ``time``: the time after which it stayed within ``tol`` of it (NaN if it does not end there);
-* ``stuck``: stopped (speed and turn rate below ``still``) but not within ``tol``.
+* ``stuck``: stopped (speed and turn rate below ``still``) but not within ``tol``;
+* ``inside``: it starts inside a keep-out disc (where no run can start): not simulated;
+* ``blew_up``: its state stopped being finite: it leaves the batch.
+
+Both have an infinite distance.
 
 A start that has reached the goal and stopped there is taken out of the batch (it sits at the
 bottom of the surface: nothing moves it again), so finished starts cost nothing.
@@ -24,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.experiments.plotting import pyplot
+from app.experiments.pool import run_pool
 from app.live.display import fit_region
 from app.scenario.model import Scenario
 from dynamics.batch import PHD, THD, DiskBatch
@@ -73,6 +78,8 @@ class BasinMap:
     distance: NDArray
     time: NDArray
     stuck: NDArray
+    inside: NDArray
+    blew_up: NDArray
     disk_steps: int
     seconds: float
 
@@ -82,7 +89,8 @@ class BasinMap:
 
     def summary(self) -> str:
         n = self.distance.size
-        r, s = int(self.reached.sum()), int(self.stuck.sum())
+        r, s, b = int(self.reached.sum()), int(self.stuck.sum()), int(self.blew_up.sum())
+        i = int(self.inside.sum())
         t = self.time[self.reached]
         tt = (
             f", time to reach median {np.median(t):.1f} s, p95 {np.percentile(t, 95):.1f} s"
@@ -91,14 +99,17 @@ class BasinMap:
         )
         return (
             f"{self.scenario}: {n} starts, reached the {self.target} (within {self.tol:g}) "
-            f"{r} ({100 * r / n:.1f} %), stuck {s}, still moving {n - r - s}{tt}; "
+            f"{r} ({100 * r / n:.1f} %), stuck {s}, still moving {n - r - s - b - i}"
+            + (f", inside a keep-out disc {i} (not run)" if i else "")
+            + (f", blew up {b}" if b else "")
+            + f"{tt}; "
             f"{self.disk_steps / 1e6:.1f} M disk-steps in {self.seconds:.1f} s"
         )
 
     def write_csv(self, path: Path) -> None:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["x", "y", "theta", "final_distance", "time_to_reach", "stuck"])
+            w.writerow(["x", "y", "theta", "final_distance", "time_to_reach", "stuck", "blew_up"])
             for h, th in enumerate(self.headings):
                 for i, y in enumerate(self.ys):
                     for j, x in enumerate(self.xs):
@@ -111,6 +122,8 @@ class BasinMap:
                                 f"{self.distance[h, i, j]:.6g}",
                                 "" if math.isnan(t) else f"{t:.3f}",
                                 int(self.stuck[h, i, j]),
+                                int(self.inside[h, i, j]),
+                                int(self.blew_up[h, i, j]),
                             ]
                         )
 
@@ -157,6 +170,15 @@ class BasinMap:
         plt.close(fig)
 
 
+def inside_keep_out(scenario: Scenario, x: NDArray, y: NDArray) -> NDArray:
+    """Which of the points lie inside one of the scenario's keep-out discs."""
+    out = np.zeros(np.shape(x), dtype=bool)
+    for t in scenario.terms:
+        if t.kind == "barrier":
+            out |= np.hypot(x - t.x_o, y - t.y_o) < t.radius
+    return out
+
+
 def check_mappable(scenario: Scenario) -> RollingDisk:
     """The disk to map, or :class:`BasinError` at once: no goal or path, or not the disk."""
     target_distance(scenario)
@@ -187,12 +209,15 @@ def basin_map(
     still: float = 1e-3,
     span: tuple[float, float, float, float] | None = None,
     dt: float = LIVE_DT,
+    jobs: int = 1,
     progress: Callable[[float], None] | None = None,
     cancel: Callable[[], bool] | None = None,
 ) -> BasinMap:
-    """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch."""
-    disk = check_mappable(scenario)
-    target, distance_to = target_distance(scenario)
+    """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch, or
+    in ``jobs`` batches on as many worker processes (every ``jobs``-th start each, so that
+    each gets its share of the quick and the slow regions)."""
+    check_mappable(scenario)
+    target, _ = target_distance(scenario)
     xs, ys = grid_axes(scenario, n, span)
     y0 = scenario.initial_state()
     ths = (
@@ -209,37 +234,30 @@ def basin_map(
     rho = scenario.vehicle.rho
     starts[:, 4] = rho * np.cos(starts[:, 2]) * starts[:, 7]
     starts[:, 5] = rho * np.sin(starts[:, 2]) * starts[:, 7]
-    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt)
-    last_phase = len(batch.strategy.phases) - 1
-    count = starts.shape[0]
-    last_out = np.zeros(count)  # the last checked time each start was farther than tol
-    active = np.arange(count)
     steps = round(t_end / dt)
-    disk_steps = 0
     t0 = time.perf_counter()
-    done = 0
-    while done < steps:
-        k = min(CHECK_EVERY, steps - done)
-        batch.step(k, active=active)
-        disk_steps += k * active.size
-        done += k
-        b = batch.b[:, active]
-        d = distance_to(b[0], b[1])
-        far = d > tol
-        last_out[active[far]] = batch.t
-        finished = (~far) & (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
-        finished &= batch.phase[active] == last_phase
-        active = active[~finished]
-        if progress is not None:
-            progress(done / steps)
-        if cancel is not None and cancel():
-            raise InterruptedError("basin map cancelled")
-        if active.size == 0:
-            break
-    b = batch.b
-    dist = distance_to(b[0], b[1])
+    jobs = max(1, min(jobs, starts.shape[0]))
+    if jobs == 1:
+        dist, last_out, still_now, blown, disk_steps = _outcomes(
+            (scenario, starts, steps, dt, tol, still), progress, cancel
+        )
+    else:
+        tasks = [(scenario, starts[k::jobs], steps, dt, tol, still) for k in range(jobs)]
+        done = [0]
+
+        def chunk_done() -> None:
+            done[0] += 1
+            if progress is not None:
+                progress(done[0] / jobs)
+
+        parts = run_pool(_outcomes, tasks, jobs=jobs, progress=chunk_done)
+        dist, last_out = np.empty(starts.shape[0]), np.empty(starts.shape[0])
+        still_now, blown = np.empty(starts.shape[0], bool), np.empty(starts.shape[0], bool)
+        for k, part in enumerate(parts):
+            dist[k::jobs], last_out[k::jobs], still_now[k::jobs], blown[k::jobs] = part[:4]
+        disk_steps = sum(part[4] for part in parts)
+    inside = inside_keep_out(scenario, starts[:, 0], starts[:, 1])
     reached = dist <= tol
-    still_now = (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
     time_to = np.where(reached, last_out + (CHECK_EVERY * dt) * (last_out > 0), np.nan)
     shape = H.shape
     return BasinMap(
@@ -252,7 +270,58 @@ def basin_map(
         tol=tol,
         distance=dist.reshape(shape),
         time=time_to.reshape(shape),
-        stuck=(~reached & still_now).reshape(shape),
+        stuck=(~reached & still_now & ~blown).reshape(shape),
+        inside=inside.reshape(shape),
+        blew_up=(blown & ~inside).reshape(shape),
         disk_steps=disk_steps,
         seconds=time.perf_counter() - t0,
     )
+
+
+def _outcomes(
+    task: tuple,
+    progress: Callable[[float], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> tuple[NDArray, NDArray, NDArray, NDArray, int]:
+    """One batch of starts: (final distance, the last checked time each was farther than
+    tol, stopped at the end, blew up, disk-steps). A start that has reached the goal and
+    stopped there leaves the batch, and so does one whose state is no longer finite."""
+    scenario, starts, steps, dt, tol, still = task
+    _, distance_to = target_distance(scenario)
+    rho = scenario.vehicle.rho
+    batch = DiskBatch(scenario.vehicle, scenario.strategy_object(), starts, dt=dt)
+    last_phase = len(batch.strategy.phases) - 1
+    count = starts.shape[0]
+    last_out = np.zeros(count)
+    blown = inside_keep_out(scenario, starts[:, 0], starts[:, 1])  # not run: infinite
+    active = np.flatnonzero(~blown)
+    disk_steps = 0
+    done = 0
+    while done < steps:
+        k = min(CHECK_EVERY, steps - done)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # blow-ups: below
+            batch.step(k, active=active)
+        disk_steps += k * active.size
+        done += k
+        b = batch.b[:, active]
+        bad = ~np.isfinite(b).all(axis=0)
+        blown[active[bad]] = True
+        with np.errstate(invalid="ignore"):
+            d = distance_to(b[0], b[1])
+        far = d > tol
+        last_out[active[far]] = batch.t
+        finished = (~far) & (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+        finished &= batch.phase[active] == last_phase
+        finished |= bad
+        active = active[~finished]
+        if progress is not None:
+            progress(done / steps)
+        if cancel is not None and cancel():
+            raise InterruptedError("basin map cancelled")
+        if active.size == 0:
+            break
+    b = batch.b
+    with np.errstate(invalid="ignore"):
+        still_now = (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+        dist = np.where(blown, np.inf, distance_to(b[0], b[1]))
+    return dist, last_out, still_now, blown, disk_steps

@@ -19,7 +19,7 @@ from app.experiments.bench_engine import (
     live_integrator,
     live_obstacles,
 )
-from app.experiments.bench_vehicles import live_fleet, live_paths, live_robot
+from app.experiments.bench_vehicles import basin_paths, live_fleet, live_paths, live_robot
 from app.experiments.measure import Figure, machine
 
 SECTIONS = {
@@ -35,6 +35,7 @@ SECTIONS = {
     "batch": lambda q: batch(3 if q else 5),
     "memory": lambda q: memory_hour(300.0 if q else 3600.0),
     "basins": basins,
+    "basin-paths": basin_paths,
     "browser": lambda q: browser_click(3 if q else 5),
 }
 

@@ -3,8 +3,11 @@ beside the same work done the slower way (a global closest-point search; the gen
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from app.experiments.basins import basin_map
 from app.experiments.bench_engine import live_cost
 from app.experiments.measure import Figure, per_call
 from app.live.simulation import run_for
@@ -102,6 +105,39 @@ def live_fleet(repeats: int, steps: int) -> list[Figure]:
                 LIVE_DT / slow,
                 "generic engine for every vehicle",
                 f"{fast * 1e6:.1f} us/step for all five",
+            )
+        )
+    return out
+
+
+def basin_paths(quick: bool) -> list[Figure]:
+    """Basin maps of the built-ins that follow paths (n x n starts, 60 s, on every core; quick:
+    the demo's alone, 30 x 30),
+    beside the global closest-point search at every stage in one process (its rate measured
+    on fewer starts, the same 60 s, and scaled to the map's disk-steps)."""
+    n, n_base = (30, 8) if quick else (100, 20)
+    jobs = os.cpu_count() or 1
+    out = []
+    for name in PATH_BUILTINS[:1] if quick else PATH_BUILTINS:
+        s = BUILTINS[name]
+        m = basin_map(s, n, t_end=60.0, jobs=jobs)
+        Curve.warm_start = False
+        try:
+            base = basin_map(s, n_base, t_end=60.0)
+        finally:
+            Curve.warm_start = True
+        base_seconds = m.disk_steps / (base.disk_steps / base.seconds)
+        out.append(
+            Figure(
+                f"basin map, {name}, {n} x {n} starts, 60 s, {jobs} processes",
+                m.seconds,
+                "s",
+                "<= 30" if n == 100 else "reported",
+                m.seconds <= 30 if n == 100 else None,
+                base_seconds,
+                f"global closest-point search at every stage, one process ({n_base}^2 starts)",
+                f"{m.disk_steps / 1e6:.0f} M disk-steps ({m.disk_steps / m.seconds / 1e6:.2f} M/s);"
+                f" reached {int(m.reached.sum())}/{m.distance.size}",
             )
         )
     return out

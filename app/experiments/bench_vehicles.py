@@ -112,24 +112,24 @@ def live_fleet(repeats: int, steps: int) -> list[Figure]:
 
 def basin_paths(quick: bool) -> list[Figure]:
     """Basin maps of the built-ins that follow paths (n x n starts, 60 s, on every core; quick:
-    the demo's alone, 30 x 30),
+    the demo's alone, 20 x 20 for 20 s),
     beside the global closest-point search at every stage in one process (its rate measured
-    on fewer starts, the same 60 s, and scaled to the map's disk-steps)."""
-    n, n_base = (30, 8) if quick else (100, 20)
+    on fewer starts over the same time, and scaled to the map's disk-steps)."""
+    n, n_base, t_end = (20, 6, 20.0) if quick else (100, 20, 60.0)
     jobs = os.cpu_count() or 1
     out = []
     for name in PATH_BUILTINS[:1] if quick else PATH_BUILTINS:
         s = BUILTINS[name]
-        m = basin_map(s, n, t_end=60.0, jobs=jobs)
+        m = basin_map(s, n, t_end=t_end, jobs=jobs)
         Curve.warm_start = False
         try:
-            base = basin_map(s, n_base, t_end=60.0)
+            base = basin_map(s, n_base, t_end=t_end)
         finally:
             Curve.warm_start = True
         base_seconds = m.disk_steps / (base.disk_steps / base.seconds)
         out.append(
             Figure(
-                f"basin map, {name}, {n} x {n} starts, 60 s, {jobs} processes",
+                f"basin map, {name}, {n} x {n} starts, {t_end:g} s, {jobs} processes",
                 m.seconds,
                 "s",
                 "<= 30" if n == 100 else "reported",

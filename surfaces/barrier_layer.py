@@ -12,6 +12,8 @@ and evaluates each group in one broadcast.
 from __future__ import annotations
 
 from collections import defaultdict
+from itertools import compress
+from operator import is_, is_not
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +24,47 @@ REBUILD_AFTER = 16
 """More barrier changes than this in one :meth:`BarrierLayer.sync` rebuild the layer."""
 
 
+def merged_boxes(boxes: list[tuple[float, float, float, float]]) -> list[tuple]:
+    """The boxes (x0, x1, y0, y1) with every overlapping pair replaced by their union, until
+    none overlap (a handful: an edit's squares)."""
+    out = list(boxes)
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]:
+                    out[i] = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return out
+
+
+def positional_diff(old: tuple, new: tuple) -> tuple[list, list] | None:
+    """(gone, added) from ``old`` to ``new`` by identity, position by position, when ``new`` is
+    ``old`` with some objects replaced in place, or one inserted or one removed; else None.
+    The comparisons run in C (``map`` of ``operator.is_not``): no Python loop over a thousand."""
+    n, m = len(old), len(new)
+    differ = list(compress(range(min(n, m)), map(is_not, old, new)))
+    if n == m:
+        gone, added = [old[i] for i in differ], [new[i] for i in differ]
+        same = {id(b) for b in gone} & {id(b) for b in added}  # moved along: not an edit
+        if same:
+            gone = [b for b in gone if id(b) not in same]
+            added = [b for b in added if id(b) not in same]
+        return gone, added
+    i = differ[0] if differ else min(n, m)
+    if m == n + 1 and all(map(is_, old[i:], new[i + 1 :])):
+        return [], [new[i]]
+    if n == m + 1 and all(map(is_, old[i + 1 :], new[i:])):
+        return [old[i]], []
+    return None
+
+
 class BarrierLayer:
     """V*, V*_x, V*_y of a set of barriers on a grid (``values``, shape (3, ny, nx))."""
 
@@ -29,6 +72,8 @@ class BarrierLayer:
         self.grid = grid
         self.xs, self.ys = grid.xs, grid.ys
         self.values: NDArray = np.zeros((3, grid.ny, grid.nx))
+        self._synced: tuple = ()
+        self._bar_alive: NDArray = np.zeros(0, dtype=bool)
         self._reset_barrier_slots(())
 
     def _add_barrier(self, b: BarrierObstacle, rows: slice, cols: slice) -> None:
@@ -75,46 +120,70 @@ class BarrierLayer:
 
     def sync(self, barriers: tuple) -> bool:
         """The barrier layer to show ``barriers``. They are diffed by identity (an edit keeps
-        every other barrier object; a new object equal to an old one is a remove and an add).
+        every other barrier object; a new object equal to an old one is a remove and an add),
+        first by position against the last barriers (:func:`positional_diff`), else as sets.
         An edit re-sums, on each changed barrier's square, the barriers that reach into it
         (no subtraction: a barrier's near-infinite values leave no rounding behind); many
         changes at once, or one object listed twice, rebuild the layer. True if it changed."""
-        new = {id(b): b for b in barriers}
-        old = self._bar_slot
-        gone = [i for i in old if i not in new]
-        added = [i for i in new if i not in old]
-        if not gone and not added and len(new) == len(barriers):
+        slot = self._bar_slot
+        diff = positional_diff(self._synced, barriers)
+        if diff is None:  # no simple edit of the last ones: as sets of identities
+            at = dict(zip(map(id, barriers), range(len(barriers)), strict=True))  # (in C)
+            twice = len(at) != len(barriers)
+            gone = [self._bar_objs[slot[i]] for i in slot.keys() - at.keys()]
+            added = [barriers[at[i]] for i in at.keys() - slot.keys()]
+        else:
+            gone, added = diff
+            gone_ids = {id(b) for b in gone}
+            twice = any(id(b) in slot and id(b) not in gone_ids for b in added)
+        self._synced = barriers
+        if not gone and not added and not twice:
             return False
-        if len(gone) + len(added) > REBUILD_AFTER or len(new) != len(barriers):
+        if len(gone) + len(added) > REBUILD_AFTER or twice:
             self._reset_barrier_slots(barriers)
             self.values = np.zeros((3, self.grid.ny, self.grid.nx))
             self._add_barriers(list(barriers), slice(0, self.grid.ny), slice(0, self.grid.nx))
-        else:
-            changed = [self._bar_objs[old[i]] for i in gone] + [new[i] for i in added]
-            for i in gone:
-                self._bar_alive[old.pop(i)] = False
-            for i in added:
-                self._add_slot(new[i])
-            boxes, alive = self._bar_boxes, self._bar_alive
-            for c in changed:
-                reach = c.radius + c.width
-                rows, cols = self.grid.window(c.x_o, c.y_o, reach)
-                self.values[:, rows, cols] = 0.0
-                n = len(self._bar_objs)
-                near = np.nonzero(
-                    alive[:n]
-                    & (np.abs(boxes[:n, 0] - c.x_o) < boxes[:n, 2] + reach)
-                    & (np.abs(boxes[:n, 1] - c.y_o) < boxes[:n, 2] + reach)
-                )[0]
-                for k in near:
-                    self._add_barrier(self._bar_objs[k], rows, cols)
+            return True
+        for b in gone:
+            self._bar_alive[slot.pop(id(b))] = False
+        for b in added:
+            self._add_slot(b)
+        for x0, x1, y0, y1 in merged_boxes(
+            [
+                (
+                    c.x_o - c.radius - c.width,
+                    c.x_o + c.radius + c.width,
+                    c.y_o - c.radius - c.width,
+                    c.y_o + c.radius + c.width,
+                )
+                for c in gone + added
+            ]
+        ):  # a move's old and new squares overlap: one re-sum over both
+            self._resum((x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2)
         return True
+
+    def _resum(self, x: float, y: float, hx: float, hy: float) -> None:
+        """Zero the grid points within (hx, hy) of (x, y) and add back every barrier that
+        reaches into that rectangle."""
+        rows, _ = self.grid.window(x, y, hy)
+        _, cols = self.grid.window(x, y, hx)
+        self.values[:, rows, cols] = 0.0
+        n = len(self._bar_objs)
+        boxes = self._bar_boxes[:n]
+        near = np.nonzero(
+            self._bar_alive[:n]
+            & (np.abs(boxes[:, 0] - x) < boxes[:, 2] + hx)
+            & (np.abs(boxes[:, 1] - y) < boxes[:, 2] + hy)
+        )[0]
+        for k in near.tolist():
+            self._add_barrier(self._bar_objs[k], rows, cols)
 
     def _reset_barrier_slots(self, barriers: tuple) -> None:
         # every object given a slot is held here (dead slots too, until the next rebuild), so
         # no id the diff compares can be reused by a new object meanwhile
         self._bar_objs: list = []
         self._bar_slot: dict[int, int] = {}
+        self._synced = tuple(barriers)
         self._bar_boxes = np.zeros((max(16, len(barriers)), 3))
         self._bar_alive = np.zeros(len(self._bar_boxes), dtype=bool)
         for b in barriers:

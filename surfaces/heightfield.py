@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from surfaces.barrier_layer import BarrierLayer
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
-from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
+from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
 
 REBUILD_AFTER = 16
 """More obstacle changes than this in one :meth:`HeightField.sync` rebuild the bumps instead."""
@@ -191,13 +191,10 @@ class HeightField:
     def sync(self, surface: Surface) -> None:
         """Make the grid show ``surface`` with the fewest edits (obstacles and barriers diffed
         as multisets)."""
-        base: list = []
-        barriers: list = []
-        for t in surface.base_terms:  # one pass: a keep-out field may hold a thousand
-            (barriers if type(t) is BarrierObstacle else base).append(t)
-        if tuple(base) != self._base_terms:
-            self.set_base(tuple(base))
-        if self._barrier_layer.sync(tuple(barriers)):
+        barriers, base = surface.barriers, surface.plain_terms
+        if base != self._base_terms:
+            self.set_base(base)
+        if self._barrier_layer.sync(barriers):
             self.version += 1
         self._base_order = surface.base_terms
         gone, new = self._diff(surface.obstacles)

@@ -18,7 +18,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
+from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
 
 FEW = 16
 """Up to this many bumps, a batch of points meets every bump (grouping them costs more)."""
@@ -133,6 +133,54 @@ class ObstacleIndex:
         return V, Gx, Gy
 
 
+def grid_axes(x: NDArray, y: NDArray) -> tuple[NDArray, NDArray] | None:
+    """(xs, ys) when x, y are a meshgrid (x[i, j] = xs[j], y[i, j] = ys[i], both increasing),
+    else None."""
+    if x.ndim != 2 or x.size < 4:
+        return None
+    xs, ys = x[0], y[:, 0]
+    if not (np.all(np.diff(xs) > 0) and np.all(np.diff(ys) > 0)):
+        return None
+    if not (
+        np.array_equal(x, np.broadcast_to(xs, x.shape))
+        and np.array_equal(y.T, np.broadcast_to(ys, y.T.shape))
+    ):
+        return None
+    return xs, ys
+
+
+def add_barriers(barriers: tuple, x: NDArray, y: NDArray, V, Gx, Gy) -> None:
+    """Add the barriers' V*, V*_x, V*_y (into the arrays given; None: not wanted), each only
+    where it is not zero: within R + width of its centre. On a meshgrid that square is a block
+    of rows and columns; elsewhere, the points inside its bounding box."""
+    axes = grid_axes(x, y)
+    fx, fy = x.ravel(), y.ravel()
+    for b in barriers:
+        reach = b.radius + b.width
+        if axes is not None:
+            xs, ys = axes
+            j0, j1 = np.searchsorted(xs, (b.x_o - reach, b.x_o + reach))
+            i0, i1 = np.searchsorted(ys, (b.y_o - reach, b.y_o + reach))
+            if i1 <= i0 or j1 <= j0:
+                continue
+            where: tuple | NDArray = (slice(i0, i1), slice(j0, j1))
+            px, py = x[where], y[where]
+        else:
+            where = np.flatnonzero((np.abs(fx - b.x_o) < reach) & (np.abs(fy - b.y_o) < reach))
+            if where.size == 0:
+                continue
+            px, py = fx[where], fy[where]
+        for out, part in (
+            (V, b.value(px, py) if V is not None else None),
+            *zip((Gx, Gy), b.gradient(px, py) if Gx is not None else (None, None), strict=True),
+        ):
+            if out is not None:
+                if axes is not None:
+                    out[where] += part
+                else:
+                    out.reshape(-1)[where] += part
+
+
 @dataclass(frozen=True)
 class Surface:
     """V*(x, y) as a sum of terms (the report's surfaces "added together")."""
@@ -143,13 +191,44 @@ class Surface:
         object.__setattr__(self, "terms", tuple(self.terms))
 
     @cached_property
-    def obstacles(self) -> tuple[GaussianObstacle, ...]:
-        return tuple(t for t in self.terms if isinstance(t, GaussianObstacle))
+    def _kinds(self) -> tuple[tuple, tuple, tuple, tuple]:
+        """(obstacle bumps, every other term, the keep-out barriers among them, the rest), in
+        order, by type (a keep-out field may hold a thousand terms, and an edit makes a new
+        surface)."""
+        terms = self.terms
+        kinds = set(map(type, terms))
+        if GaussianObstacle in kinds:
+            bumps = tuple([t for t in terms if type(t) is GaussianObstacle])
+            rest = tuple([t for t in terms if type(t) is not GaussianObstacle])
+        else:
+            bumps, rest = (), terms
+        kinds.discard(GaussianObstacle)
+        if BarrierObstacle not in kinds:
+            return bumps, rest, (), rest
+        if kinds == {BarrierObstacle}:
+            return bumps, rest, rest, ()
+        barriers = tuple([t for t in rest if type(t) is BarrierObstacle])
+        plain = tuple([t for t in rest if type(t) is not BarrierObstacle])
+        return bumps, rest, barriers, plain
 
-    @cached_property
+    @property
+    def obstacles(self) -> tuple[GaussianObstacle, ...]:
+        return self._kinds[0]
+
+    @property
     def base_terms(self) -> tuple:
         """Every term that is not an obstacle bump."""
-        return tuple(t for t in self.terms if not isinstance(t, GaussianObstacle))
+        return self._kinds[1]
+
+    @property
+    def barriers(self) -> tuple[BarrierObstacle, ...]:
+        """The keep-out barriers (among :attr:`base_terms`)."""
+        return self._kinds[2]
+
+    @property
+    def plain_terms(self) -> tuple:
+        """The terms that are neither bumps nor barriers (the rest of :attr:`base_terms`)."""
+        return self._kinds[3]
 
     @cached_property
     def _index(self) -> ObstacleIndex:
@@ -166,12 +245,17 @@ class Surface:
             V = V.reshape(shape)
         if want_gradient:
             Gx, Gy = Gx.reshape(shape), Gy.reshape(shape)
-        for term in self.base_terms:
+        for term in self.plain_terms:
             if want_value:
                 V = V + term.value(x, y)
             if want_gradient:
                 gx, gy = term.gradient(x, y)
                 Gx, Gy = Gx + gx, Gy + gy
+        if self.barriers:  # into arrays of their own (a sum of 0-d arrays is a numpy scalar)
+            V, Gx, Gy = (None if a is None else np.array(a, dtype=float) for a in (V, Gx, Gy))
+            add_barriers(self.barriers, x, y, V, Gx, Gy)
+            if shape == ():
+                V, Gx, Gy = (None if a is None else a[()] for a in (V, Gx, Gy))
         return V, Gx, Gy
 
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:

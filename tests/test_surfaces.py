@@ -438,15 +438,74 @@ def test_barriers_on_the_grid_cost_their_window_and_equal_the_whole_grid_evaluat
     ]
     grid = Grid(-10, 10, -10, 10, 90, 90)
     hf = HeightField(Surface((GoalBowl(1.0, 2.0), *barriers)), grid)
-    for k in range(25):  # edits: move one, remove one, add one
+    for k in range(25):  # edits: move one; remove one, at the end or inside; insert one inside
         barriers[k] = replace(barriers[k], x_o=barriers[k].x_o + 0.3)
         if k % 5 == 0:
             barriers.pop()
+        if k % 7 == 3:
+            barriers.pop(k)
+        if k % 7 == 5:
+            barriers.insert(k, BarrierObstacle(float(k) - 9.0, 0.5 * k - 6.0, 0.6, 1.0))
+        if k == 11:  # the order changed (each object kept): nothing to re-sum
+            barriers[2], barriers[3] = barriers[3], barriers[2]
         hf.sync(Surface((GoalBowl(1.0, 2.0), *barriers)))
     X, Y = np.meshgrid(grid.xs, grid.ys)
-    V, Gx, Gy = Surface((GoalBowl(1.0, 2.0), *barriers)).value_and_gradient(X, Y)
+    terms = (GoalBowl(1.0, 2.0), *barriers)
+    V = sum(t.value(X, Y) for t in terms)  # every term everywhere (no windows)
+    Gx = sum(t.gradient(X, Y)[0] for t in terms)
+    Gy = sum(t.gradient(X, Y)[1] for t in terms)
     scale = np.maximum(1.0, np.abs(V))
     assert np.max(np.abs(hf.V - V) / scale) < 1e-9
     assert np.max(np.abs(hf.gradient[0] - Gx) / np.maximum(1.0, np.abs(Gx))) < 1e-9
     assert np.max(np.abs(hf.gradient[1] - Gy) / np.maximum(1.0, np.abs(Gy))) < 1e-9
+    # Surface's own evaluation (each barrier on its square) gives the same numbers, on the
+    # grid, at the same points in another order, and at one point
+    Vs, Gxs, Gys = Surface(terms).value_and_gradient(X, Y)
+    assert np.max(np.abs(Vs - V) / scale) < 1e-12
+    assert np.max(np.abs(Gxs - Gx) / np.maximum(1.0, np.abs(Gx))) < 1e-12
+    flip = Surface(terms).value(X[::-1], Y[::-1])
+    assert np.max(np.abs(flip - V[::-1]) / scale[::-1]) < 1e-12
+    b = barriers[0]
+    x0, y0 = b.x_o + b.radius + 0.3 * b.width, b.y_o
+    one = Surface(terms).value_and_gradient(x0, y0)
+    assert np.allclose(
+        one,
+        [sum(t.value(x0, y0) for t in terms), *np.sum([t.gradient(x0, y0) for t in terms], axis=0)],
+        rtol=1e-12,
+    )
+    assert np.ndim(one[0]) == 0 and np.ndim(one[1]) == 0
+    hf.sync(Surface((GoalBowl(1.0, 2.0), *barriers, barriers[0])))  # one object twice: rebuilt
+    assert np.max(np.abs(hf.V - (V + barriers[0].value(X, Y))) / scale) < 1e-9
+    hf.sync(Surface((GoalBowl(1.0, 2.0), *barriers)))
     assert hf.surface.base_terms == (GoalBowl(1.0, 2.0), *barriers)  # in the surface's order
+
+
+@settings(max_examples=200)
+@given(
+    st.lists(st.floats(1e-3, 5.0), min_size=1, max_size=30),
+    st.floats(-5.0, 5.0),
+    st.lists(st.floats(-10.0, 60.0), min_size=1, max_size=50),
+)
+def test_piece_index_is_bisect(widths, start, us):
+    """The table lookup of a piece equals ``searchsorted(knots, u, 'right') − 1`` clipped to the
+    pieces, for any knots, at any u, on the knots themselves and next to them."""
+    from surfaces.curve import PieceIndex
+
+    knots = start + np.concatenate([[0.0], np.cumsum(widths)])
+    u = np.concatenate([us, knots, np.nextafter(knots, np.inf), np.nextafter(knots, -np.inf)])
+    expect = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, len(knots) - 2)
+    assert np.array_equal(PieceIndex(knots)(u), expect)
+
+
+def test_positional_diff_and_merged_boxes():
+    from surfaces.barrier_layer import merged_boxes, positional_diff
+
+    a, b, c, d, e = (object() for _ in range(5))
+    assert positional_diff((a, b, c), (a, d, c)) == ([b], [d])  # replaced in place
+    assert positional_diff((a, b, c), (a, b, c, d)) == ([], [d])  # added at the end
+    assert positional_diff((a, b, c), (a, d, b, c)) == ([], [d])  # inserted
+    assert positional_diff((a, b, c), (a, c)) == ([b], [])  # removed
+    assert positional_diff((a, b, c), (b, a, c)) == ([], [])  # reordered: no edit
+    assert positional_diff((a, b, c), (d, e)) is None  # not one simple edit: the set diff
+    boxes = merged_boxes([(0, 2, 0, 2), (1, 3, 1, 3), (10, 11, 10, 11)])
+    assert sorted(boxes) == [(0, 3, 0, 3), (10, 11, 10, 11)]

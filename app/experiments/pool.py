@@ -6,19 +6,21 @@ import math
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 def run_pool(
-    fn: Callable[[Any], dict],
+    fn: Callable[[Any], T],
     tasks: Iterable,
     jobs: int = 2,
     progress: Callable[[], None] | None = None,
     chunksize: int = 1,
-) -> list[dict]:
+) -> list[T]:
     """``fn`` of every task, in order, on ``jobs`` worker processes (in this one for 1 job);
     ``progress()`` after each result."""
-    results: list[dict] = []
+    results: list[T] = []
     tasks = list(tasks)
     jobs = min(jobs, len(tasks), 2 * (os.cpu_count() or 1))  # more workers than work: no use
     if jobs <= 1:

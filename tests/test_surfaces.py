@@ -463,6 +463,7 @@ def test_barriers_on_the_grid_cost_their_window_and_equal_the_whole_grid_evaluat
     Vs, Gxs, Gys = Surface(terms).value_and_gradient(X, Y)
     assert np.max(np.abs(Vs - V) / scale) < 1e-12
     assert np.max(np.abs(Gxs - Gx) / np.maximum(1.0, np.abs(Gx))) < 1e-12
+    assert np.max(np.abs(Gys - Gy) / np.maximum(1.0, np.abs(Gy))) < 1e-12
     flip = Surface(terms).value(X[::-1], Y[::-1])
     assert np.max(np.abs(flip - V[::-1]) / scale[::-1]) < 1e-12
     b = barriers[0]

@@ -72,7 +72,9 @@ class BarrierLayer:
         self.grid = grid
         self.xs, self.ys = grid.xs, grid.ys
         self.values: NDArray = np.zeros((3, grid.ny, grid.nx))
-        self._synced: tuple = ()
+        self._synced: tuple | None = ()
+        """The barriers of the last sync (None after an :meth:`edit`: the next sync diffs as
+        sets)."""
         self._bar_alive: NDArray = np.zeros(0, dtype=bool)
         self._reset_barrier_slots(())
 
@@ -84,12 +86,13 @@ class BarrierLayer:
         if r.stop > r.start and c.stop > c.start:
             dx = (self.xs[c] - b.x_o)[None, :]
             dy = (self.ys[r] - b.y_o)[:, None]
-            rr = np.hypot(dx, dy)
+            rr = np.sqrt(dx * dx + dy * dy)
             V, dV = barrier_profile(rr, b.radius, b.width, b.strength)  # as b.value, b.gradient
-            f = np.where(rr > 0, dV / np.where(rr > 0, rr, 1.0), 0.0)
-            self.values[0, r, c] += V
-            self.values[1, r, c] += f * dx
-            self.values[2, r, c] += f * dy
+            f = np.divide(dV, rr, out=np.zeros_like(rr), where=rr > 0)
+            block = self.values[:, r, c]
+            block[0] += V
+            block[1] += f * dx
+            block[2] += f * dy
 
     def _add_barriers(self, barriers: list, rows: slice, cols: slice) -> None:
         """Add many barriers at once: grouped by the shape of their squares (within (rows,
@@ -126,7 +129,7 @@ class BarrierLayer:
         (no subtraction: a barrier's near-infinite values leave no rounding behind); many
         changes at once, or one object listed twice, rebuild the layer. True if it changed."""
         slot = self._bar_slot
-        diff = positional_diff(self._synced, barriers)
+        diff = None if self._synced is None else positional_diff(self._synced, barriers)
         if diff is None:  # no simple edit of the last ones: as sets of identities
             at = dict(zip(map(id, barriers), range(len(barriers)), strict=True))  # (in C)
             twice = len(at) != len(barriers)
@@ -134,16 +137,30 @@ class BarrierLayer:
             added = [barriers[at[i]] for i in at.keys() - slot.keys()]
         else:
             gone, added = diff
-            gone_ids = {id(b) for b in gone}
-            twice = any(id(b) in slot and id(b) not in gone_ids for b in added)
+            twice = False
         self._synced = barriers
         if not gone and not added and not twice:
             return False
-        if len(gone) + len(added) > REBUILD_AFTER or twice:
+        if twice or not self.edit(gone, added):
             self._reset_barrier_slots(barriers)
             self.values = np.zeros((3, self.grid.ny, self.grid.nx))
             self._add_barriers(list(barriers), slice(0, self.grid.ny), slice(0, self.grid.nx))
-            return True
+        return True
+
+    def forget_order(self) -> None:
+        """After an :meth:`edit` made from outside: the next sync diffs as sets."""
+        self._synced = None
+
+    def edit(self, gone: list, added: list) -> bool:
+        """Remove the barriers ``gone`` and add ``added``, re-summing their squares; False
+        (nothing done) when they are too many, or an added one is held already (listed twice:
+        only a rebuild from the whole list can tell)."""
+        slot = self._bar_slot
+        gone_ids = {id(b) for b in gone}
+        if len(gone) + len(added) > REBUILD_AFTER or any(
+            id(b) in slot and id(b) not in gone_ids for b in added
+        ):
+            return False
         for b in gone:
             self._bar_alive[slot.pop(id(b))] = False
         for b in added:

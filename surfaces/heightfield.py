@@ -27,10 +27,10 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
-from surfaces.barrier_layer import BarrierLayer
+from surfaces.barrier_layer import BarrierLayer, positional_diff
 from surfaces.colormap import colormap
 from surfaces.surface import Surface
-from surfaces.terms import TRUNCATION_TOL, GaussianObstacle
+from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
 
 REBUILD_AFTER = 16
 """More obstacle changes than this in one :meth:`HeightField.sync` rebuild the bumps instead."""
@@ -134,8 +134,10 @@ class HeightField:
         self._obs = np.zeros((3, grid.ny, grid.nx))
         self._base = np.zeros((3, grid.ny, grid.nx))
         self._barrier_layer = BarrierLayer(grid)
-        self._base_order: tuple = ()
-        """The surface's non-obstacle terms as last synced, in its order."""
+        self._order_from = Surface()
+        """The surface last synced: its non-obstacle terms, in its order, are the grid's."""
+        self._synced_terms: tuple | None = None
+        """Its terms (held alive, so that an edit can be found by identity)."""
         self.version = 0
         """Increases with every change, so that a viewer can tell what it has shown."""
         self.sync(surface)
@@ -151,7 +153,7 @@ class HeightField:
 
     def add_obstacle(self, o: GaussianObstacle) -> tuple[slice, slice]:
         """Add one bump; return the (rows, cols) window that changed."""
-        self._synced = None
+        self._synced = self._synced_terms = None
         self._obstacles[o] += 1
         self.version += 1
         return self._apply(o, +1.0)
@@ -160,7 +162,7 @@ class HeightField:
         """Remove one bump equal to ``o``; KeyError if there is none."""
         if self._obstacles[o] <= 0:
             raise KeyError(f"no such obstacle: {o}")
-        self._synced = None
+        self._synced = self._synced_terms = None
         self._obstacles[o] -= 1
         if self._obstacles[o] == 0:
             del self._obstacles[o]
@@ -190,13 +192,17 @@ class HeightField:
 
     def sync(self, surface: Surface) -> None:
         """Make the grid show ``surface`` with the fewest edits (obstacles and barriers diffed
-        as multisets)."""
+        as multisets; a few barriers replaced, added or removed in the last surface's terms
+        are found by position, with no pass over the terms in Python)."""
+        if self._barriers_edited(surface):
+            return
+        self._synced_terms = surface.terms
         barriers, base = surface.barriers, surface.plain_terms
         if base != self._base_terms:
             self.set_base(base)
         if self._barrier_layer.sync(barriers):
             self.version += 1
-        self._base_order = surface.base_terms
+        self._order_from = surface
         gone, new = self._diff(surface.obstacles)
         if gone.total() + new.total() > REBUILD_AFTER:  # many at once (a load): rebuild
             self._obstacles = Counter(surface.obstacles)
@@ -210,6 +216,28 @@ class HeightField:
             for _ in range(count):
                 self.add_obstacle(o)
         self._synced = surface.obstacles
+
+    def _barriers_edited(self, surface: Surface) -> bool:
+        """True if ``surface`` is the last one synced with only a few barriers changed, and
+        those changes are made (nothing else differs, by identity, position by position)."""
+        last = self._synced_terms
+        if last is None or self._synced is None:
+            return False
+        diff = positional_diff(last, surface.terms)
+        if diff is None:
+            return False
+        gone, added = diff
+        if not gone and not added:
+            self._synced_terms, self._order_from = surface.terms, surface
+            return True
+        if any(type(t) is not BarrierObstacle for t in (*gone, *added)):
+            return False
+        if not self._barrier_layer.edit(gone, added):
+            return False
+        self._barrier_layer.forget_order()
+        self._synced_terms, self._order_from = surface.terms, surface
+        self.version += 1
+        return True
 
     def _diff(self, obstacles: tuple) -> tuple[Counter, Counter]:
         """(to remove, to add) to go from the bumps held to ``obstacles``, as multisets.
@@ -234,7 +262,7 @@ class HeightField:
     # -- reading ----------------------------------------------------------------------------
     @property
     def surface(self) -> Surface:
-        return Surface((*self._base_order, *self._obstacles.elements()))
+        return Surface((*self._order_from.base_terms, *self._obstacles.elements()))
 
     @property
     def V(self) -> NDArray:

@@ -14,6 +14,8 @@ from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import compress, repeat
+from operator import is_, is_not
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -133,6 +135,15 @@ class ObstacleIndex:
         return V, Gx, Gy
 
 
+def _split(terms: tuple, kind: type) -> tuple[tuple, tuple]:
+    """(the terms of exactly this type, the others), each in order, with no Python loop."""
+    types = list(map(type, terms))
+    return (
+        tuple(compress(terms, map(is_, types, repeat(kind)))),
+        tuple(compress(terms, map(is_not, types, repeat(kind)))),
+    )
+
+
 def grid_axes(x: NDArray, y: NDArray) -> tuple[NDArray, NDArray] | None:
     """(xs, ys) when x, y are a meshgrid (x[i, j] = xs[j], y[i, j] = ys[i], both increasing),
     else None."""
@@ -198,8 +209,7 @@ class Surface:
         terms = self.terms
         kinds = set(map(type, terms))
         if GaussianObstacle in kinds:
-            bumps = tuple([t for t in terms if type(t) is GaussianObstacle])
-            rest = tuple([t for t in terms if type(t) is not GaussianObstacle])
+            bumps, rest = _split(terms, GaussianObstacle)
         else:
             bumps, rest = (), terms
         kinds.discard(GaussianObstacle)
@@ -207,9 +217,7 @@ class Surface:
             return bumps, rest, (), rest
         if kinds == {BarrierObstacle}:
             return bumps, rest, rest, ()
-        barriers = tuple([t for t in rest if type(t) is BarrierObstacle])
-        plain = tuple([t for t in rest if type(t) is not BarrierObstacle])
-        return bumps, rest, barriers, plain
+        return (bumps, rest, *_split(rest, BarrierObstacle))
 
     @property
     def obstacles(self) -> tuple[GaussianObstacle, ...]:
@@ -251,8 +259,9 @@ class Surface:
             if want_gradient:
                 gx, gy = term.gradient(x, y)
                 Gx, Gy = Gx + gx, Gy + gy
-        if self.barriers:  # into arrays of their own (a sum of 0-d arrays is a numpy scalar)
-            V, Gx, Gy = (None if a is None else np.array(a, dtype=float) for a in (V, Gx, Gy))
+        if self.barriers:  # the sums above are fresh arrays (a sum of 0-d ones is a scalar)
+            if shape == ():
+                V, Gx, Gy = (None if a is None else np.array(a, dtype=float) for a in (V, Gx, Gy))
             add_barriers(self.barriers, x, y, V, Gx, Gy)
             if shape == ():
                 V, Gx, Gy = (None if a is None else a[()] for a in (V, Gx, Gy))

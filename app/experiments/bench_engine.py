@@ -26,6 +26,7 @@ from dynamics.integrate import rk4_step, vehicle_rhs
 from dynamics.simulate import LIVE_DT, Stepper, simulate
 from surfaces import BarrierObstacle, GaussianObstacle, GoalBowl, Surface
 from surfaces.heightfield import Grid, HeightField
+from surfaces.surface import add_barriers
 from surfaces.terms import TRUNCATION_TOL
 
 
@@ -93,16 +94,32 @@ def barrier_edits(repeats: int, n: int = 256, count: int = 1000) -> list[Figure]
     full = per_call(rebuild, 1, repeats)
     edits = []
     moved = list(barriers)
-    for k in range(max(20, 10 * repeats)):
+    for k in range(max(200, 40 * repeats)):
         moved[k] = replace(moved[k], x_o=moved[k].x_o + 0.5)
         t0 = time.perf_counter()
         hf.sync(Surface((*base, *moved)))
         edits.append(time.perf_counter() - t0)
     X, Y = np.meshgrid(grid.xs, grid.ys)
     t0 = time.perf_counter()
-    V = Surface((*base, *moved)).value(X, Y)  # every barrier over the whole grid (as before)
+    V = sum(t.value(X, Y) for t in (*base, *moved))  # every barrier over the whole grid
     naive = time.perf_counter() - t0
     err = float(np.max(np.abs(hf.V - V) / np.maximum(1.0, np.abs(V))))
+    # V* and its gradient of 40 barriers at arbitrary points: a 360^2 grid, as Surface sees it
+    forty = Surface((*base, *barriers[:40]))
+    gx, gy = np.meshgrid(np.linspace(-100, 100, 360), np.linspace(-100, 100, 360))
+    sums = [np.zeros_like(gx) for _ in range(3)]
+    on_grid = per_call(lambda: add_barriers(forty.barriers, gx, gy, *sums), 1, max(3, repeats))
+    scattered = (gx.ravel()[::-1].copy(), gy.ravel()[::-1].copy())  # not a meshgrid
+    flat = [np.zeros(gx.size) for _ in range(3)]
+    off_grid = per_call(lambda: add_barriers(forty.barriers, *scattered, *flat), 1, max(3, repeats))
+    with_bowl = per_call(lambda: forty.value_and_gradient(gx, gy), 1, max(3, repeats))
+
+    def every_barrier():
+        for t in forty.barriers:
+            t.value(gx, gy), t.gradient(gx, gy)
+
+    whole = per_call(every_barrier, 1, max(3, repeats))
+    grid_ms, off_ms = float(np.median(on_grid)) * 1e3, float(np.median(off_grid)) * 1e3
     full_ms, edit_ms = float(np.median(full)) * 1e3, float(np.percentile(edits, 95)) * 1e3
     return [
         Figure(
@@ -124,6 +141,18 @@ def barrier_edits(repeats: int, n: int = 256, count: int = 1000) -> list[Figure]
             full_ms,
             "full rebuild",
             f"median {float(np.median(edits)) * 1e3:.3f} ms",
+        ),
+        Figure(
+            "V* and gradient of 40 barriers on a 360^2 grid",
+            grid_ms,
+            "ms",
+            "a few",
+            None,
+            float(np.median(whole)) * 1e3,
+            "every barrier over the whole grid",
+            f"each on its block of rows and columns; the same points unordered (each on its "
+            f"bounding box) {off_ms:.1f} ms; Surface.value_and_gradient with a bowl "
+            f"{float(np.median(with_bowl)) * 1e3:.1f} ms",
         ),
     ]
 

@@ -101,7 +101,8 @@ def barrier_edits(repeats: int, n: int = 256, count: int = 1000) -> list[Figure]
         edits.append(time.perf_counter() - t0)
     X, Y = np.meshgrid(grid.xs, grid.ys)
     t0 = time.perf_counter()
-    V = sum(t.value(X, Y) for t in (*base, *moved))  # every barrier over the whole grid
+    terms: list = [*base, *moved]
+    V = sum(t.value(X, Y) for t in terms)  # every barrier over the whole grid
     naive = time.perf_counter() - t0
     err = float(np.max(np.abs(hf.V - V) / np.maximum(1.0, np.abs(V))))
     # V* and its gradient of 40 barriers at arbitrary points: a 360^2 grid, as Surface sees it

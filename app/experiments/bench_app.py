@@ -9,6 +9,7 @@ import math
 import shutil
 import threading
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from app.experiments.measure import (
     per_call,
     seconds_each,
 )
-from app.live.server import build, start
+from app.live.server import baseline_page, build, scene_tap, start
 from app.scenario.builtins import BUILTINS
 from surfaces.heightfield import HeightField
 
@@ -213,8 +214,10 @@ def memory_hour(sim_seconds: float = 3600.0, speed: float = 10.0) -> list[Figure
 
 
 def browser_click(clicks: int = 5) -> list[Figure]:
-    """Click to changed pixels in headless Chromium (software rendering here)."""
-    from PIL import Image
+    """Click to changed pixels in headless Chromium (software rendering here): the app, and
+    beside it a minimal viser page that replaces a mesh of the same vertex count on a click
+    (:class:`app.viewer.baseline.BaselinePage`), in the same browser, clicks alternating; with
+    what each click sends (scene messages, bytes)."""
     from playwright.sync_api import sync_playwright
 
     chromium = _chromium()
@@ -229,7 +232,9 @@ def browser_click(clicks: int = 5) -> list[Figure]:
                 note="not measured: no chromium on PATH",
             )
         ]
-    app = start(BUILTINS["line"], port=0, resolution=128)
+    resolution = 128
+    app = start(BUILTINS["line"], port=0, resolution=resolution)
+    base = baseline_page(resolution)
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(
@@ -237,46 +242,81 @@ def browser_click(clicks: int = 5) -> list[Figure]:
                 headless=True,
                 args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
             )
-            pg = browser.new_page(viewport={"width": 800, "height": 600})
-            pg.goto(f"http://127.0.0.1:{app.port}/")
-            pg.get_by_text("Connected").first.wait_for(timeout=120_000)
-            time.sleep(3.0)
-            boxes = [c.bounding_box() for c in pg.locator("canvas").all()]
-            box = max((b for b in boxes if b), key=lambda b: b["width"] * b["height"])
-
-            def pixels():
-                png = pg.screenshot(clip=box)
-                return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
-
-            times = []
+            pages = {
+                "app": _open_canvas(browser, app.port),
+                "baseline": _open_canvas(browser, base.port),
+            }
+            app.state.set_playing(False)  # paused: the pixels that change are the click's
+            time.sleep(1.0)
+            taps = {"app": scene_tap(app.server), "baseline": scene_tap(base.server)}
+            times: dict[str, list[float]] = {"app": [], "baseline": []}
+            sent: dict[str, list[tuple]] = {"app": [], "baseline": []}
             for k in range(clicks):
-                before = pixels()
-                count = len(app.state.obstacles())
-                t = time.perf_counter()
-                pg.mouse.click(
-                    box["x"] + box["width"] * (0.25 + 0.04 * k), box["y"] + box["height"] * 0.55
-                )
-                while time.perf_counter() - t < 20:
-                    if np.any(np.abs(pixels() - before) > 8):
-                        break
-                times.append(time.perf_counter() - t)
-                placed = len(app.state.obstacles()) - count
-                time.sleep(1.0)
+                for name, (pg, box) in pages.items():
+                    taps[name].mark()
+                    times[name].append(_click_to_pixels(pg, box, k))
+                    time.sleep(1.0)  # what the click set off has been sent
+                    sent[name].append(taps[name].since_mark())
             browser.close()
-        med = float(np.median(times)) * 1e3
+        placed = len(app.state.obstacles())
+        med = {n: float(np.median(t)) * 1e3 for n, t in times.items()}
+        ratio = med["app"] / med["baseline"]
         return [
             Figure(
                 "click to changed pixels, headless Chromium (median)",
-                med,
+                med["app"],
                 "ms",
-                "reported",
-                None,
-                note=f"{clicks} clicks, software rendering; last click placed {placed} "
-                "obstacle; includes one screenshot (~the resolution)",
+                "<= 1.5x base",
+                ratio <= 1.5,
+                med["baseline"],
+                f"a viser page replacing a {resolution}^2-vertex mesh (GLB, vertex colours)",
+                f"{clicks} clicks each, software rendering, {placed} obstacles placed; per "
+                f"click {_what_was_sent(sent['app'])} (the baseline "
+                f"{_what_was_sent(sent['baseline'])}); includes one screenshot a poll",
             )
         ]
     finally:
         app.stop()
+        base.stop()
+
+
+def _open_canvas(browser, port: int):
+    """A page on the server at ``port``, connected, with its largest canvas's box."""
+    pg = browser.new_page(viewport={"width": 800, "height": 600})
+    pg.goto(f"http://127.0.0.1:{port}/")
+    pg.get_by_text("Connected").first.wait_for(timeout=120_000)
+    time.sleep(3.0)
+    boxes = [c.bounding_box() for c in pg.locator("canvas").all()]
+    return pg, max((b for b in boxes if b), key=lambda b: b["width"] * b["height"])
+
+
+def _click_to_pixels(pg, box, k: int) -> float:
+    """Seconds from a click on the canvas to the first screenshot that differs from before."""
+    from PIL import Image
+
+    def pixels():
+        png = pg.screenshot(clip=box)
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+    before = pixels()
+    t = time.perf_counter()
+    pg.mouse.click(box["x"] + box["width"] * (0.25 + 0.04 * k), box["y"] + box["height"] * 0.55)
+    while time.perf_counter() - t < 20:
+        if np.any(np.abs(pixels() - before) > 8):
+            break
+    return time.perf_counter() - t
+
+
+def _what_was_sent(per_click: list[tuple]) -> str:
+    """The median click's scene messages (the three commonest types) and bytes."""
+    counts = [sum(kinds.values()) for kinds, _ in per_click]
+    nbytes = [b for _, b in per_click]
+    kinds: Counter = sum((k for k, _ in per_click), Counter())
+    top = ", ".join(f"{n} x{c / len(per_click):.0f}" for n, c in kinds.most_common(3))
+    return (
+        f"{np.median(counts):.0f} scene messages ({top}), "
+        f"{np.median(nbytes) / 1e3:.0f} kB of binary data"
+    )
 
 
 def _chromium() -> str | None:

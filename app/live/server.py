@@ -38,6 +38,7 @@ from app.live.autosave import Autosaver
 from app.live.state import AppState
 from app.scenario.model import Scenario
 from app.scenario.toml import MAX_BYTES
+from app.viewer.baseline import BaselinePage, SceneTap
 from app.viewer.viewer import Viewer
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -282,6 +283,16 @@ def check_port_free(host: str, port: int) -> None:
                     f"(or --port 0 for any free port)"
                 ) from None
             raise
+
+
+def baseline_page(n: int) -> BaselinePage:
+    """The click benchmark's minimal page (one n × n mesh a click raises), on a free port."""
+    return BaselinePage(n)
+
+
+def scene_tap(server: viser.ViserServer) -> SceneTap:
+    """Counts of what ``server`` sends to the scene from now on (for the benchmarks)."""
+    return SceneTap(server)
 
 
 @dataclass

@@ -148,8 +148,11 @@ class MovingBarriers:
         gx = gy = 0.0
         for cx, cy, R, w, k in zip(*self._lists, strict=True):
             dx, dy = x - cx, y - cy
-            r = math.hypot(dx, dy)
-            if r >= R + w or r == 0.0:
+            r2 = dx * dx + dy * dy
+            if r2 >= (R + w) * (R + w) or r2 == 0.0:  # beyond its reach (most are): zero
+                continue
+            r = math.sqrt(r2)
+            if r >= R + w:
                 continue
             u = max(r - R, 1e-3 * w)
             inv = 1.0 / u - 1.0 / w

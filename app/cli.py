@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from app import commands
 from app.commands import MAX_T_END, package_version
 from app.experiments import bench
+from app.study_command import cmd_study
 from dynamics.vehicles import VEHICLES
 
 
@@ -271,6 +272,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=_jobs, default=2, help="worker processes (default 2)")
     p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     p.set_defaults(func=commands.cmd_sweep)
+
+    p = sub.add_parser(
+        "study",
+        help="which gains work: vary fields over the same seeded starts (a pool or Dask)",
+        description=(
+            "Run every combination of the --vary values over the same starts; write "
+            "combinations.csv (a row per combination, as it finishes), success.png and "
+            "settle_p95.png over the first two fields, and best.toml. On Dask when it is "
+            "installed (a LocalCluster here, or --scheduler), else a local process pool."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a built-in name or a TOML file")
+    p.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="NAME=SPEC",
+        help="a field and its values: K_star=1:20:10, a=0.5,1,2, J_spin=x0.5,x1,x2, "
+        "goal.weight=..., surface[2].alpha=... (repeatable)",
+    )
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--starts", type=_count, default=None, help="random starts (default 200)")
+    group.add_argument("--grid", type=_whole(2, 300), default=None, help="a grid of N x N starts")
+    p.add_argument("--seed", type=_seed, default=0, help="of the random starts (default 0)")
+    p.add_argument("--t-end", type=_t_end, default=60.0, help="simulated seconds (default 60)")
+    p.add_argument("--tol", type=_positive_float, default=0.05, help="success distance (0.05)")
+    p.add_argument("--out", metavar="DIR", default=None, help="output folder (study-NAME)")
+    p.add_argument("--runs", action="store_true", help="also write runs.csv, a row per run")
+    p.add_argument("--resume", action="store_true", help="run only what DIR has no row for")
+    p.add_argument("--jobs", type=_jobs, default=None, help="local workers (default: cores)")
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler (needs the cluster extra)",
+    )
+    p.set_defaults(func=cmd_study)
 
     p = sub.add_parser(
         "bench",

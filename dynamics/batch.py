@@ -212,6 +212,20 @@ class DiskBatch:
                 self._check_switches(sub[fire])  # a new phase may end at once too
 
     # -- reading ------------------------------------------------------------------------------
+    def torques(self, idx: NDArray) -> tuple[NDArray, NDArray]:
+        """(τ_θ, τ_φ) now of the disks ``idx``, each under its own phase's law (as
+        :meth:`derivative` computes them)."""
+        tau_theta, tau_phi = np.empty(idx.size), np.empty(idx.size)
+        phases = self.phase[idx]
+        for p in np.unique(phases):
+            sel = phases == p
+            b = self.b[:, idx[sel]]
+            law = self._laws[int(p)]
+            Vx, Vy = law.surface.gradient(b[X], b[Y])
+            tau_theta[sel] = law.tau_star(b, Vx, Vy, self.rho) - law.a * b[THD]
+            tau_phi[sel] = -law.a * b[PHD] - self.rho * (Vx * b[C] + Vy * b[S])
+        return tau_theta, tau_phi
+
     def q_qdot(self, idx: NDArray | None = None) -> tuple[NDArray, NDArray]:
         """(q, q̇) of shape (k, 4) for the disks ``idx`` (all by default)."""
         b = self.b if idx is None else self.b[:, idx]

@@ -1,0 +1,283 @@
+"""Gain studies: the varied fields, the chunks, resuming, and the same numbers on a local pool,
+an in-process Dask cluster, and a real scheduler with two workers (one of them killed)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.experiments.study import Study, StudyError, parse_vary, run_chunk
+from app.experiments.study_run import FIGURES, run_study
+from app.scenario.builtins import BUILTINS
+from app.scenario.toml import dumps, load
+from dynamics.simulate import LIVE_DT, Stepper
+
+
+def small(**kw) -> Study:
+    """The report's line, K* and a varied (a as factors), a few seeded starts, 12 s."""
+    args: dict = {"starts": 12, "t_end": 12.0}
+    args.update(kw)
+    return Study(BUILTINS["line"], (parse_vary("K_star=2,6"), parse_vary("a=x0.5,x1")), **args)
+
+
+def rows_of(path: Path) -> dict[int, tuple]:
+    with open(path / "combinations.csv", newline="") as fh:
+        return {
+            int(r["combination"]): tuple(float(r[f]) for f in FIGURES) for r in csv.DictReader(fh)
+        }
+
+
+def test_vary_specs_and_refusals():
+    assert parse_vary("K_star=1:20:10").values[-1] == 20.0
+    assert len(parse_vary("K_star=1:20:10").values) == 10
+    v = parse_vary("J_spin=x0.5,x1,x2")
+    assert v.factor and v.values == (0.5, 1.0, 2.0) and v.labels == ["x0.5", "x1", "x2"]
+    assert parse_vary("goal.weight=0.1,0.2").values == (0.1, 0.2)
+    with pytest.raises(StudyError, match=r"K_star = '1:2': must be lo:hi:count"):
+        parse_vary("K_star=1:2")
+    with pytest.raises(StudyError, match="must be NAME=SPEC"):
+        parse_vary("K_star")
+    demo = BUILTINS["demo"]
+    with pytest.raises(
+        StudyError, match="Kstar: not a field of the strategy, the vehicle or a term"
+    ):
+        Study(demo, (parse_vary("Kstar=1,2"),))
+    with pytest.raises(
+        StudyError, match=r"weight: a field of several term kinds .* e.g. curve.weight"
+    ):
+        Study(demo, (parse_vary("weight=1,2"),))
+    with pytest.raises(StudyError, match=r"J_spin = x0: vehicle.J_spin = 0.0: must be a number in"):
+        Study(demo, (parse_vary("J_spin=x0,x1"),))
+    with pytest.raises(StudyError, match="varied twice"):
+        Study(demo, (parse_vary("a=1,2"), parse_vary("a=3")))
+
+
+def test_a_combination_sets_its_values_and_each_start_ends_as_in_the_live_loop():
+    s = small()
+    k = 3  # K* = 6, a = x1 (the report's gains)
+    scenario = s.scenario_of(k)
+    assert scenario.strategy.gains.K_star == 6.0
+    assert scenario.strategy.gains.a == BUILTINS["line"].strategy.gains.a
+    starts = s.start_states()
+    assert np.array_equal(starts, s.start_states())  # the same seeded starts every time
+    out = run_chunk((k, 0, dumps(scenario), starts[:3], s.t_end, s.tol, s.dt))
+    for i in range(3):
+        st = Stepper(scenario.vehicle, scenario.strategy_object(), starts[i], dt=LIVE_DT)
+        st.step(round(s.t_end / LIVE_DT))
+        assert out["final"][i] == pytest.approx(abs(st.y[1]), abs=1e-9)  # the line's distance
+
+
+def test_study_on_a_local_pool_writes_rows_heat_maps_and_the_best(tmp_path):
+    s = small()
+    r = run_study(s, tmp_path, jobs=2, use_dask=False)
+    assert sorted(r.rows) == [0, 1, 2, 3]
+    rows = rows_of(tmp_path)
+    assert sorted(rows) == [0, 1, 2, 3]
+    for k, row in r.rows.items():
+        assert row["runs"] == 12 and 0.0 <= row["success"] <= 1.0
+        assert rows[k] == pytest.approx(tuple(row[f] for f in FIGURES), rel=1e-11)
+    assert r.rows[3]["success"] == 1.0  # the report's K* = 6, a = 2 reaches the line
+    assert r.rows[0]["success"] < 1.0  # K* = 2 with half the damping: some do not in 12 s
+    assert r.best() == 3 or r.rows[r.best()]["success"] == 1.0
+    best = load(tmp_path / "best.toml")
+    assert best.strategy.gains.K_star == s.scenario_of(r.best()).strategy.gains.K_star
+    for name in ("success.png", "settle_p95.png"):
+        assert (tmp_path / name).stat().st_size > 5000
+
+
+def test_resume_runs_only_what_is_missing_and_refuses_another_study(tmp_path):
+    s = small()
+    full = run_study(s, tmp_path, jobs=1, use_dask=False)
+    lines = (tmp_path / "combinations.csv").read_text().splitlines()
+    (tmp_path / "combinations.csv").write_text("\n".join(lines[:3]) + "\n")  # 2 rows kept
+    seen = []
+    again = run_study(
+        s, tmp_path, jobs=1, use_dask=False, resume=True, progress=lambda d, t: seen.append(t)
+    )
+    assert seen and seen[-1] == 2  # only the two missing combinations ran
+    rows = rows_of(tmp_path)
+    assert sorted(rows) == [0, 1, 2, 3]  # each exactly once
+    with open(tmp_path / "combinations.csv") as fh:
+        assert len(fh.read().splitlines()) == 5
+    for k in range(4):
+        assert rows[k] == pytest.approx(tuple(full.rows[k][f] for f in FIGURES), rel=1e-11)
+        assert again.rows[k]["success"] == pytest.approx(full.rows[k]["success"])
+    with pytest.raises(StudyError, match="holds another study"):
+        run_study(small(starts=5), tmp_path, jobs=1, use_dask=False, resume=True)
+
+
+def test_an_in_process_dask_cluster_gives_the_same_numbers(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="needs the cluster extra (Dask)")
+    s = small()
+    local = run_study(s, None, jobs=1, use_dask=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        r = run_study(s, tmp_path, scheduler=cluster.scheduler_address)
+    assert r.engine == "dask"
+    for k in range(4):
+        assert r.rows[k] == pytest.approx(local.rows[k], rel=1e-12)
+
+
+def _scheduler_and_workers(tmp_path: Path, workers: int):
+    """A real ``dask scheduler`` and ``dask worker`` processes (no nanny) on 127.0.0.1."""
+    pytest.importorskip("distributed", reason="needs the cluster extra (Dask)")
+    file = tmp_path / "scheduler.json"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    sched = subprocess.Popen(
+        [
+            *dask,
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(file),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    t0 = time.time()
+    while not file.exists() and time.time() - t0 < 30:
+        time.sleep(0.1)
+    assert file.exists(), "the scheduler did not start"
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_worker",
+                "--scheduler-file",
+                str(file),
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+        for _ in range(workers)
+    ]
+    import json
+
+    from distributed import Client
+
+    address = json.loads(file.read_text())["address"]
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(workers, timeout=60)
+    return address, sched, procs
+
+
+def _stop(*procs) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_a_real_scheduler_and_two_workers_give_the_same_numbers(tmp_path):
+    address, sched, workers = _scheduler_and_workers(tmp_path, 2)
+    try:
+        s = small()
+        local = run_study(s, None, jobs=1, use_dask=False)
+        r = run_study(s, tmp_path / "out", scheduler=address)
+        for k in range(4):
+            assert r.rows[k] == pytest.approx(local.rows[k], rel=1e-12)
+    finally:
+        _stop(*workers, sched)
+
+
+def test_a_worker_killed_mid_study_loses_nothing(tmp_path):
+    """SIGKILL one of two workers once the first combination is back: the scheduler runs its
+    chunks again on the other; every combination is written exactly once, with the numbers of
+    a local run."""
+    address, sched, workers = _scheduler_and_workers(tmp_path, 2)
+    try:
+        s = Study(
+            BUILTINS["line"],
+            (parse_vary("K_star=2,4,6,8"), parse_vary("a=x0.5,x1")),
+            starts=30,
+            t_end=15.0,
+        )
+        out = tmp_path / "out"
+        killed = threading.Event()
+
+        def progress(done: int, total: int) -> None:
+            if done == 1 and not killed.is_set():
+                workers[0].send_signal(signal.SIGKILL)
+                killed.set()
+
+        r = run_study(s, out, scheduler=address, progress=progress)
+        assert killed.is_set() and workers[0].wait(timeout=10) == -signal.SIGKILL
+        rows = rows_of(out)
+        with open(out / "combinations.csv") as fh:
+            assert len(fh.read().splitlines()) == 1 + s.count  # header + each exactly once
+        local = run_study(s, None, jobs=2, use_dask=False)
+        for k in range(s.count):
+            assert rows[k] == pytest.approx(tuple(local.rows[k][f] for f in FIGURES), rel=1e-11)
+            assert r.rows[k] == pytest.approx(local.rows[k], rel=1e-12)
+    finally:
+        _stop(*workers, sched)
+
+
+def test_cli_study_prints_the_best_and_writes_its_files(tmp_path, capsys):
+    out = tmp_path / "st"
+    code = main(
+        [
+            "study",
+            "line",
+            "--vary",
+            "K_star=2,6",
+            "--vary",
+            "a=2",
+            "--starts",
+            "8",
+            "--t-end",
+            "10",
+            "--out",
+            str(out),
+            "--jobs",
+            "1",
+            "--runs",
+        ]
+    )
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "2 combinations x 8 starts x 10 s" in text and "best: K_star = 6, a = 2" in text
+    assert (out / "best.toml").exists() and (out / "success.png").exists()
+    with open(out / "runs.csv") as fh:
+        assert len(fh.read().splitlines()) == 1 + 2 * 8
+    code = main(["study", "line", "--vary", "K_star=-5000", "--starts", "3"])
+    assert code != 0
+    assert "K_star" in capsys.readouterr().err
+
+
+def test_scheduler_without_dask_says_which_extra(monkeypatch):
+    from app.experiments.study_run import MissingCluster, dask_client
+
+    monkeypatch.setitem(sys.modules, "dask", None)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    with pytest.raises(MissingCluster, match=r"pip install 'virtual-surfaces\[cluster\]'"):
+        dask_client("tcp://127.0.0.1:1", None)
+    assert dask_client(None, 1) is None  # no scheduler named: the local pool

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,16 @@ from app.experiments.study_run import FIGURES, run_study
 from app.scenario.builtins import BUILTINS
 from app.scenario.toml import dumps, load
 from dynamics.simulate import LIVE_DT, Stepper
+
+
+def need_dask():
+    """``distributed`` (the cluster extra, in the test extra): skipped locally without it,
+    never in CI."""
+    if os.environ.get("CI") == "true":
+        import distributed
+
+        return distributed
+    return pytest.importorskip("distributed", reason="needs the cluster extra (Dask)")
 
 
 def small(**kw) -> Study:
@@ -117,7 +128,7 @@ def test_resume_runs_only_what_is_missing_and_refuses_another_study(tmp_path):
 
 
 def test_an_in_process_dask_cluster_gives_the_same_numbers(tmp_path):
-    distributed = pytest.importorskip("distributed", reason="needs the cluster extra (Dask)")
+    distributed = need_dask()
     s = small()
     local = run_study(s, None, jobs=1, use_dask=False)
     with distributed.LocalCluster(
@@ -131,7 +142,7 @@ def test_an_in_process_dask_cluster_gives_the_same_numbers(tmp_path):
 
 def _scheduler_and_workers(tmp_path: Path, workers: int):
     """A real ``dask scheduler`` and ``dask worker`` processes (no nanny) on 127.0.0.1."""
-    pytest.importorskip("distributed", reason="needs the cluster extra (Dask)")
+    need_dask()
     file = tmp_path / "scheduler.json"
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
@@ -281,3 +292,71 @@ def test_scheduler_without_dask_says_which_extra(monkeypatch):
     with pytest.raises(MissingCluster, match=r"pip install 'virtual-surfaces\[cluster\]'"):
         dask_client("tcp://127.0.0.1:1", None)
     assert dask_client(None, 1) is None  # no scheduler named: the local pool
+
+
+def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
+    """The app's two-gain study (K*, a) of the scenario as it is: refusals in one line, the
+    heat map marks the gains now, adopting a cell is one undoable edit."""
+    from app.live.state import AppState, EditError
+
+    st = AppState(BUILTINS["line"], resolution=64)
+    with pytest.raises(EditError, match="study K_star: from 8 to 2: the first must be smaller"):
+        st.study.start((8.0, 2.0), (1.0, 3.0), 3, 20, 10.0)
+    with pytest.raises(EditError, match="values per gain = 50"):
+        st.study.start((2.0, 8.0), (1.0, 3.0), 50, 20, 10.0)
+    st.study.start((2.0, 6.0), (1.0, 2.0), 2, 10, 10.0)
+    with pytest.raises(EditError, match="already running"):
+        st.study.start((2.0, 6.0), (1.0, 2.0), 2, 10, 10.0)
+    deadline = time.time() + 120
+    while st.study.result is None and time.time() < deadline:
+        time.sleep(0.1)
+    result = st.study.result
+    assert result is not None and sorted(result.rows) == [0, 1, 2, 3]
+    assert "best" in st.study.status and st.study.current
+    img = st.study.heat_map()
+    assert img.shape == (2 * 36, 2 * 36, 3)
+    # K* = 6, a = 2 are the line's own gains: that cell (column 1, top row) is outlined white
+    assert (img[1, 36 + 10] == (255, 255, 255)).all()
+    st.study.adopt(0, 0)  # K* = 2, a = 1
+    g = st.scenario.strategy.gains
+    assert (g.K_star, g.a) == (2.0, 1.0)
+    assert st.study.current  # only its gains changed
+    st.undo()
+    g = st.scenario.strategy.gains
+    assert (g.K_star, g.a) == (6.0, 2.0)
+    st.add_obstacle(0.0, 0.0)
+    with pytest.raises(EditError, match="the scenario changed since this study"):
+        st.study.adopt(1, 1)
+
+
+def test_in_the_browser_the_study_panel_runs_and_a_cell_button_sets_the_gains(chromium):
+    """Basins tab → Gain study: Run study, the heat map appears, a cell's button sets K*, a."""
+    from app.live.server import start
+    from tests.conftest import wait_for
+
+    app = start(BUILTINS["line"], port=0, resolution=64)
+    ctx = chromium.new_context(viewport={"width": 1000, "height": 800})
+    try:
+        pg = ctx.new_page()
+        pg.goto(f"http://127.0.0.1:{app.port}/")
+        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+        pg.get_by_role("tab", name="Basins").click()
+        pg.get_by_text("Gain study (K*, a)").click()
+        assert pg.get_by_role("button", name="Run study").is_visible()
+        app.state.study.start((2.0, 6.0), (1.0, 2.0), 2, 10, 5.0)  # small, as the button would
+        assert wait_for(lambda: app.state.study.result is not None, 120)
+        cells = pg.get_by_role("button").filter(has_text="%")
+        cells.first.wait_for(timeout=30_000)
+        assert cells.count() == 4
+        pg.get_by_text("success rate (white: the gains now; red: the best)").wait_for()
+        pg.get_by_role("button", name=re.compile(r"^2: \d+%$")).first.click()  # a = 2 (top row)
+        assert wait_for(lambda: app.state.scenario.strategy.gains.K_star == 2.0, 20)
+        assert app.state.scenario.strategy.gains.a == 2.0
+        pg.get_by_role("button", name="Run study").click()  # the button starts one too
+        assert wait_for(
+            lambda: "starting" in app.state.study.status or app.state.study.job.running, 10
+        )
+        app.state.study.cancel()
+    finally:
+        ctx.close()
+        app.stop()

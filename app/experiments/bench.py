@@ -19,6 +19,7 @@ from app.experiments.bench_engine import (
     live_integrator,
     live_obstacles,
 )
+from app.experiments.bench_study import study_throughput
 from app.experiments.bench_vehicles import basin_paths, live_fleet, live_paths, live_robot
 from app.experiments.measure import Figure, machine
 
@@ -36,6 +37,7 @@ SECTIONS = {
     "memory": lambda q: memory_hour(300.0 if q else 3600.0),
     "basins": basins,
     "basin-paths": basin_paths,
+    "study": study_throughput,
     "browser": lambda q: browser_click(3 if q else 5),
 }
 

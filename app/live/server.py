@@ -312,6 +312,7 @@ class App:
 
     def stop(self) -> None:
         self.state.cancel_basins()  # a basin map being computed in its own process
+        self.state.study.cancel()  # and a gain study
         self.stop_event.set()
         self.thread.join(timeout=5)
         if self.autosave_thread is not None:

@@ -26,6 +26,7 @@ from app.live.display import Display, centre_lines, drive_is_a_wall
 from app.live.jobs import BasinJob
 from app.live.simulation import BlowUp, Moment, Simulation, columns_of
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
+from app.live.study import GainStudy
 from app.scenario import guide
 from app.scenario.fields import (
     FIELDS,
@@ -43,7 +44,7 @@ from app.scenario.fields import (
     field,
     start_field,
 )
-from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError
+from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError, StrategySpec
 from dynamics.engine import project_velocity
 from dynamics.geometry import controllability
 from surfaces import CurveDrive, CurveTrough, GaussianObstacle, Surface
@@ -143,6 +144,8 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self.basin_job: BasinJob | None = None
+        self.study = GainStudy(self, EditError)
+        """The app's two-gain study (K*, a) of the scenario as it is."""
         self._strategy_memory: dict[str, Any] = {}
         """The spec of each strategy kind as last used (its gains, its goal) in this scenario."""
         self._undo: list[tuple[Scenario, tuple[int, ...], str]] = []
@@ -451,6 +454,18 @@ class AppState:
                 spec = st.with_gain(phase, name, new_value)
             except ScenarioError as exc:
                 raise EditError(str(exc)) from None
+            self._apply(replace(self.scenario, strategy=spec))
+
+    def adopt_strategy(self, spec: StrategySpec, made_at: int) -> None:
+        """The strategy ``spec`` (a study's cell: its gains) as one edit, if the scenario is
+        still the one of edit ``made_at``; else an EditError (the study is out of date)."""
+        with self.lock:
+            if made_at != self.edit_version:
+                raise EditError("the scenario changed since this study: run the study again")
+            if type(spec) is not type(self.scenario.strategy):
+                raise EditError(
+                    f"strategy {spec.kind}: the scenario's is {self.scenario.strategy.kind}"
+                )
             self._apply(replace(self.scenario, strategy=spec))
 
     def set_strategy_kind(self, kind: str) -> None:

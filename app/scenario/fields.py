@@ -361,6 +361,8 @@ FIELDS: dict[str, Field] = {
         choices=("64", "128", "192", "256"),
     ),
     "basin_grid": Field("basin grid", 10, 200, "", "starts per side of the basin map"),
+    "study_values": Field("values per gain", 2, 8, "", "values of K* and of a in the study"),
+    "study_starts": Field("study starts", 10, 500, "", "seeded random starts per combination"),
     "basin_t_end": Field("basin duration", 1.0, 300.0, "s", "simulated time per start"),
 }
 """Every field, by name or by ``owner.name`` where an owner's field differs from the rest."""

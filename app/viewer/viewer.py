@@ -34,6 +34,7 @@ from app.viewer.panels.guide import GuidePanel
 from app.viewer.panels.obstacles import ObstaclesPanel
 from app.viewer.panels.plots import PlotsPanel
 from app.viewer.panels.run import RunPanel
+from app.viewer.panels.study import StudyPanel
 from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
 from app.viewer.surface_mesh import COLOUR_MODES, SurfaceMesh
@@ -130,6 +131,7 @@ class Viewer:
         self.files_panel = FilesPanel(bind, tab["Scenario"], save_dir)
         self.plots_panel = PlotsPanel(bind, tab["Plots"])
         self.basins_panel = BasinsPanel(bind, tab["Basins"])
+        self.study_panel = StudyPanel(bind, tab["Basins"])
 
     def _build_scene(self) -> None:
         s = self.server.scene
@@ -311,6 +313,7 @@ class Viewer:
             self.ghosts.draw(scenario, snap, src)
         self._draw_status(snap)
         self.basins_panel.draw()
+        self.study_panel.draw()
         if self._frame % 4 == 0:
             self.plots_panel.draw(self.run_panel.vehicle)
         self._frame += 1

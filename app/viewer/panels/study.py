@@ -1,0 +1,109 @@
+"""The Basins tab's gain study: K* and a over a grid, the success rate as a heat map with the
+current gains outlined, and a grid of cells (one row per a) whose buttons adopt their gains."""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from app.live.study import GAINS
+from app.viewer.binding import Binding
+
+
+class StudyPanel:
+    def __init__(self, bind: Binding, tab):
+        st, gui = bind.state, bind.server.gui
+        self.bind = bind
+        with tab, gui.add_folder("Gain study (K*, a)", expand_by_default=False) as folder:
+            self.folder = folder
+            gui.add_markdown(
+                "Which gains work from many starts? Runs every pair of K* and a below on the "
+                "same seeded random starts, in a background process. More: `virtual-surfaces "
+                "study` (any field, a Dask cluster)."
+            )
+            self.k_lo = gui.add_number("K* from", 1.0, step=0.5, hint="the smallest K* (6.4.2)")
+            self.k_hi = gui.add_number("K* to", 12.0, step=0.5, hint="the largest K*")
+            self.a_lo = gui.add_number("a from", 0.5, step=0.1, hint="the least damping (6.3.2)")
+            self.a_hi = gui.add_number("a to", 4.0, step=0.1, hint="the most damping")
+            self.count = gui.add_slider("values per gain", 2, 8, 1, 5)
+            self.starts = gui.add_slider("starts", 10, 500, 10, 50)
+            self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 40.0)
+            self.go = gui.add_button("Run study", icon=viser.Icon.GRID_DOTS)
+            self.cancel = gui.add_button("Cancel study")
+            self.info = gui.add_markdown(st.study.status)
+            self.image = gui.add_image(
+                st.study.heat_map() if st.study.result is not None else _blank(),
+                label="success rate (white: the gains now; red: the best)",
+                visible=False,
+            )
+            self.axes = gui.add_markdown("")
+        self._cells: list = []
+        self._key: tuple | None = None
+        self._cells_for = -1
+
+        def start() -> None:
+            st.study.start(
+                (float(self.k_lo.value), float(self.k_hi.value)),
+                (float(self.a_lo.value), float(self.a_hi.value)),
+                int(self.count.value),
+                int(self.starts.value),
+                float(self.t_end.value),
+            )
+
+        bind.on_click(self.go, start)
+        bind.on_click(self.cancel, st.study.cancel)
+
+    def draw(self) -> None:
+        study = self.bind.state.study
+        stale = study.result is not None and not study.current
+        text = study.status + ("  \n*(the scenario changed since this study)*" if stale else "")
+        if self.info.content != text:
+            self.info.content = text
+        key = (study.version, self.bind.state.edit_version)
+        if key == self._key or study.result is None:
+            return
+        self._key = key
+        self.image.image = study.heat_map()
+        self.image.visible = True
+        if study.version != self._cells_for:
+            self._cells_for = study.version
+            self._rebuild_cells()
+
+    def _rebuild_cells(self) -> None:
+        """One button group per value of a (the largest on top), a button per K*."""
+        for handle in self._cells:
+            handle.remove()
+        study = self.bind.state.study
+        result = study.result
+        assert result is not None
+        kv, av = (v.values for v in result.study.varies)
+        self.axes.content = (
+            f"Columns: {GAINS[0].replace('_star', '*')} = "
+            + ", ".join(f"{k:g}" for k in kv)
+            + f" (left to right); rows: a = {av[-1]:g} (top) to {av[0]:g}. Click a cell below to "
+            "use its gains (undoable)."
+        )
+        gui = self.bind.server.gui
+        self._cells = []
+        with self.folder:
+            for j in reversed(range(len(av))):
+                labels = [
+                    f"{kv[i]:g}: {100 * result.rows[i * len(av) + j]['success']:.0f}%"
+                    for i in range(len(kv))
+                ]
+                group = gui.add_button_group(f"a = {av[j]:g}", labels)
+                group.on_click(self._clicked(j, labels))
+                self._cells.append(group)
+
+    def _clicked(self, j: int, labels: list[str]):
+        def clicked(event) -> None:
+            label = event.target.value
+            if label in labels:
+                i = labels.index(label)
+                self.bind.edit(event, lambda: self.bind.state.study.adopt(i, j))
+
+        return clicked
+
+
+def _blank() -> np.ndarray:
+    return np.zeros((8, 8, 3), np.uint8)

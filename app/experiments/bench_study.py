@@ -6,12 +6,17 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from app.experiments.basins import check_mappable
 from app.experiments.measure import Figure
 from app.experiments.study import CHUNK, Study, parse_vary
 from app.experiments.study_run import run_study
 from app.scenario.builtins import BUILTINS
 from dynamics.batch import DiskBatch
+
+BARE = 10_000
+"""Disks in the bare batch the study is measured against (the ``batch`` figure's)."""
 
 
 def study_throughput(quick: bool) -> list[Figure]:
@@ -25,11 +30,12 @@ def study_throughput(quick: bool) -> list[Figure]:
     )
     scenario = study.scenario_of(0)
     disk = check_mappable(scenario)
-    batch = DiskBatch(disk, scenario.strategy_object(), study.start_states()[:CHUNK], dt=study.dt)
+    many = np.tile(study.start_states(), (-(-BARE // study.start_count), 1))[:BARE]
+    batch = DiskBatch(disk, scenario.strategy_object(), many, dt=study.dt)
     steps = round(min(t_end, 10.0) / study.dt)
     t0 = time.perf_counter()
     batch.step(steps)
-    bare = CHUNK * steps / (time.perf_counter() - t0) / 1e6
+    bare = BARE * steps / (time.perf_counter() - t0) / 1e6
     cores = os.cpu_count() or 1
     pool = run_study(study, None, jobs=cores, use_dask=False)
     pool_rate = pool.disk_steps / pool.seconds / 1e6
@@ -50,7 +56,7 @@ def study_throughput(quick: bool) -> list[Figure]:
                 ">= 0.8 x bare",
                 rate >= 0.8 * bare,
                 bare,
-                f"the bare batch: {CHUNK} disks stepped in this process (one core)",
+                f"the bare batch: {BARE} disks stepped in this process (one core), as `batch`",
                 f"{dask.disk_steps / 1e6:.0f} M disk-steps in {dask.seconds:.1f} s from the "
                 f"first chunk sent to the last row; with the cluster's start {whole:.1f} s; "
                 f"per core {rate / cores / bare:.0%} of the bare batch",

@@ -35,7 +35,7 @@ MAX_VALUES = 100
 """Values one varied field may take."""
 MAX_COMBINATIONS = 10_000
 MAX_STUDY_STARTS = 100_000
-CHUNK = 2000
+CHUNK = 5000
 """Starts in one chunk (one batch): big enough for numpy to pay, small enough to spread."""
 
 

@@ -14,6 +14,7 @@ The app itself is one process on one machine; only studies scale out.
 from __future__ import annotations
 
 import csv
+import logging
 import math
 import os
 import time
@@ -56,6 +57,14 @@ RUN_COLUMNS = (
 """The columns of ``runs.csv`` (``--runs``): one row per start of every combination."""
 
 
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+"""Dask settings for the workers of a cluster the study starts. Measured on the line: Dask's
+MALLOC_TRIM_THRESHOLD_ = 65536 for its workers (dropped too) makes glibc hand every batch's
+megabyte temporaries back to the OS and fault them in again (3.4 M disk-steps/s against 5.8
+without it), and its sampling profiler takes the GIL every 10 ms (about 10 %). Workers of an
+existing cluster keep their own settings: see the README."""
+
+
 class MissingCluster(StudyError):
     """``--scheduler`` named without the ``cluster`` extra installed."""
 
@@ -64,6 +73,7 @@ def dask_client(scheduler: str | None, workers: int | None):
     """A ``dask.distributed.Client``: on ``scheduler``, else on a new ``LocalCluster``; None
     when Dask is not installed and no scheduler was named."""
     try:
+        import dask
         from dask.distributed import Client, LocalCluster
     except ImportError:
         if scheduler:
@@ -74,8 +84,16 @@ def dask_client(scheduler: str | None, workers: int | None):
     if scheduler:
         return Client(scheduler, timeout="20s")
     n = workers or os.cpu_count() or 1
+    logging.getLogger("distributed").setLevel(logging.WARNING)  # its start-up chatter
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    dask.config.set(WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": environ})
     cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.WARNING,
     )
     return Client(cluster)
 

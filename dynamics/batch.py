@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.control import HeadingPotential, SurfaceLike, fade_factor
+from dynamics.numba_batch import kernel_for
 from dynamics.vehicles import RollingDisk
 
 X, Y, TH, PHI, THD, PHD, C, S = range(8)
@@ -99,7 +100,9 @@ class _PhaseLaw:
 class DiskBatch:
     """N rolling disks under one strategy, each with its own state and phase."""
 
-    def __init__(self, disk: RollingDisk, strategy, y0: NDArray, dt: float = 0.005):
+    def __init__(
+        self, disk: RollingDisk, strategy, y0: NDArray, dt: float = 0.005, compiled: bool = False
+    ):
         self.disk = disk
         self.strategy = strategy
         self.dt = float(dt)
@@ -124,6 +127,9 @@ class DiskBatch:
         ]
         self._switch = [strategy.switch_function(k) for k in range(len(self._laws))]
         self._check_switches(np.arange(self.n))
+        self.kernel = kernel_for(disk, strategy) if compiled else None
+        """The compiled loop (:mod:`dynamics.numba_batch`) when asked for, numba is there and
+        it writes this strategy; else None (numpy)."""
 
     # -- the right-hand side ------------------------------------------------------------------
     def derivative(self, b: NDArray, law: _PhaseLaw, out: NDArray) -> NDArray:
@@ -176,6 +182,12 @@ class DiskBatch:
     # -- stepping -----------------------------------------------------------------------------
     def step(self, count: int = 1, active: NDArray | None = None) -> None:
         """Advance ``count`` RK4 steps of size ``dt``; only the disks ``active`` (indices) move."""
+        if self.kernel is not None:  # one phase: no switches to check
+            idx = np.arange(self.n) if active is None else active
+            self.kernel.step(self.b, self.dt, count, idx)
+            for _ in range(count):
+                self.t += self.dt
+            return
         for _ in range(count):
             idx = np.arange(self.n) if active is None else active
             if idx.size == 0:

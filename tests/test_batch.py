@@ -1,5 +1,7 @@
 """The batch closed loop: the live loop's dynamics for many disks at once."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -122,3 +124,35 @@ def test_batch_follows_the_live_loop_under_a_path_heading_law(name):
         batch.step(50)
         live.step(50)
     np.testing.assert_allclose(batch.y[0], live.y, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["line", "sine", "bowl", "obstacles"])
+def test_the_numba_kernel_equals_the_numpy_batch_over_a_whole_run(name):
+    """The optional compiled batch (dynamics/numba_batch.py): the same states as the numpy
+    batch over the scenario's whole duration, for a thousand random starts."""
+    from dynamics.numba_batch import available, kernel_for
+
+    if not available():
+        if os.environ.get("CI") == "true":
+            raise AssertionError("numba (the numba extra, in the test extra) is missing in CI")
+        pytest.skip("needs numba (pip install 'virtual-surfaces[numba]')")
+    s = BUILTINS[name]
+    rng = np.random.default_rng(5)
+    n = 1000
+    y0 = np.tile(s.initial_state(), (n, 1))
+    y0[:, 0] += rng.uniform(-5, 5, n)
+    y0[:, 1] += rng.uniform(-5, 5, n)
+    y0[:, 2] += rng.uniform(-3, 3, n)
+    numpy_batch = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+    compiled = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT, compiled=True)
+    assert compiled.kernel is not None
+    steps = round(s.duration / LIVE_DT)
+    numpy_batch.step(steps)
+    compiled.step(steps // 2)
+    compiled.step(steps - steps // 2, active=np.arange(n))
+    assert np.max(np.abs(compiled.b - numpy_batch.b) / np.maximum(1, np.abs(numpy_batch.b))) < 1e-12
+    assert compiled.t == pytest.approx(numpy_batch.t, abs=1e-12)
+    # what it does not write goes to numpy: several phases, curves, heading laws
+    for other in ("park", "demo", "figure-eight"):
+        o = BUILTINS[other]
+        assert kernel_for(o.vehicle, o.strategy_object()) is None

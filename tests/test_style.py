@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("app", "dynamics", "surfaces")
-LAZY = {"viser", "matplotlib", "playwright", "PIL", "imageio_ffmpeg", "dask"}
+LAZY = {"viser", "matplotlib", "playwright", "PIL", "imageio_ffmpeg", "dask", "numba"}
 """What may be imported inside a function: heavy or optional, at the program's edge."""
 
 

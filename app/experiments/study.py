@@ -225,7 +225,7 @@ def run_chunk(task: tuple) -> dict:
     _, distance_to = target_distance(scenario)
     rho = disk.rho
     discs = [(t.x_o, t.y_o, t.radius) for t in scenario.terms if t.kind == "barrier"]
-    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt)
+    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt, compiled=True)
     last_phase = len(batch.strategy.phases) - 1
     n = starts.shape[0]
     last_out = np.zeros(n)

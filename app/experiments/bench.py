@@ -19,7 +19,7 @@ from app.experiments.bench_engine import (
     live_integrator,
     live_obstacles,
 )
-from app.experiments.bench_study import study_throughput
+from app.experiments.bench_study import numba_batch, study_throughput
 from app.experiments.bench_vehicles import basin_paths, live_fleet, live_paths, live_robot
 from app.experiments.measure import Figure, machine
 
@@ -38,6 +38,7 @@ SECTIONS = {
     "basins": basins,
     "basin-paths": basin_paths,
     "study": study_throughput,
+    "numba": numba_batch,
     "browser": lambda q: browser_click(3 if q else 5),
 }
 

@@ -3,6 +3,7 @@ bare batch (:class:`dynamics.batch.DiskBatch` stepping the same starts in this p
 
 from __future__ import annotations
 
+import math
 import os
 import time
 
@@ -75,3 +76,50 @@ def study_throughput(quick: bool) -> list[Figure]:
         )
     )
     return figures
+
+
+def numba_batch(quick: bool) -> list[Figure]:
+    """The optional compiled batch beside the numpy batch, 10000 disks on the line."""
+    from dynamics import numba_batch as nb
+
+    if not nb.available():
+        return [
+            Figure(
+                "numba batch, line",
+                math.nan,
+                "M disk-steps/s",
+                ">= 20",
+                None,
+                note="not measured: numba is not installed (the numba extra)",
+            )
+        ]
+    s = BUILTINS["line"]
+    disk = check_mappable(s)
+    rng = np.random.default_rng(3)
+    y0 = np.tile(s.initial_state(), (BARE, 1))
+    y0[:, 0] += rng.uniform(-5, 5, BARE)
+    y0[:, 1] += rng.uniform(-5, 5, BARE)
+    y0[:, 2] += rng.uniform(-np.pi, np.pi, BARE)
+    steps = 300 if quick else 1000
+    plain = DiskBatch(disk, s.strategy_object(), y0, dt=0.01)
+    compiled = DiskBatch(disk, s.strategy_object(), y0, dt=0.01, compiled=True)
+    t0 = time.perf_counter()
+    plain.step(steps)
+    numpy_rate = BARE * steps / (time.perf_counter() - t0) / 1e6
+    t0 = time.perf_counter()
+    compiled.step(steps)
+    rate = BARE * steps / (time.perf_counter() - t0) / 1e6
+    diff = float(np.max(np.abs(compiled.b - plain.b)))
+    return [
+        Figure(
+            f"numba batch, {BARE} disks, line, RK4 at 10 ms, {os.cpu_count()} threads",
+            rate,
+            "M disk-steps/s",
+            ">= 20",
+            rate >= 20,
+            numpy_rate,
+            "the numpy batch, the same disks (one core)",
+            f"compiled in {nb.compile_seconds:.1f} s; max abs(numba − numpy) after {steps} steps "
+            f"= {diff:.1e}",
+        )
+    ]

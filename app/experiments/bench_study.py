@@ -14,6 +14,7 @@ from app.experiments.measure import Figure
 from app.experiments.study import CHUNK, Study, parse_vary
 from app.experiments.study_run import run_study
 from app.scenario.builtins import BUILTINS
+from dynamics import numba_batch as nb
 from dynamics.batch import DiskBatch
 
 BARE = 10_000
@@ -80,8 +81,6 @@ def study_throughput(quick: bool) -> list[Figure]:
 
 def numba_batch(quick: bool) -> list[Figure]:
     """The optional compiled batch beside the numpy batch, 10000 disks on the line."""
-    from dynamics import numba_batch as nb
-
     if not nb.available():
         return [
             Figure(

@@ -283,11 +283,15 @@ def build_parser() -> argparse.ArgumentParser:
             "installed (a LocalCluster here, or --scheduler), else a local process pool."
         ),
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="a built-in name or a TOML file")
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="a built-in name, a scenario file, or a study file (a [study] table: scenario, "
+        "vary = ['K_star=1:20:10', ...], starts, grid, seed, t_end, tol)",
+    )
     p.add_argument(
         "--vary",
         action="append",
-        required=True,
         metavar="NAME=SPEC",
         help="a field and its values: K_star=1:20:10, a=0.5,1,2, J_spin=x0.5,x1,x2, "
         "goal.weight=..., surface[2].alpha=... (repeatable)",
@@ -295,9 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--starts", type=_count, default=None, help="random starts (default 200)")
     group.add_argument("--grid", type=_whole(2, 300), default=None, help="a grid of N x N starts")
-    p.add_argument("--seed", type=_seed, default=0, help="of the random starts (default 0)")
-    p.add_argument("--t-end", type=_t_end, default=60.0, help="simulated seconds (default 60)")
-    p.add_argument("--tol", type=_positive_float, default=0.05, help="success distance (0.05)")
+    p.add_argument("--seed", type=_seed, default=None, help="of the random starts (default 0)")
+    p.add_argument("--t-end", type=_t_end, default=None, help="simulated seconds (default 60)")
+    p.add_argument("--tol", type=_positive_float, default=None, help="success distance (0.05)")
     p.add_argument("--out", metavar="DIR", default=None, help="output folder (study-NAME)")
     p.add_argument("--runs", action="store_true", help="also write runs.csv, a row per run")
     p.add_argument("--resume", action="store_true", help="run only what DIR has no row for")

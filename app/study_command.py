@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tomllib
 from pathlib import Path
 
 from tqdm import tqdm
@@ -14,21 +15,55 @@ from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
 from app.experiments.study_run import run_study
 
+STUDY_KEYS = {"scenario", "vary", "starts", "grid", "seed", "t_end", "tol"}
+"""What a study file's ``[study]`` table may say (the command line's options win)."""
+
+
+def study_file(path: str) -> dict | None:
+    """A study file's ``[study]`` table (checked), or None when ``path`` is not one."""
+    if not path.endswith(".toml") or not Path(path).is_file():
+        return None
+    try:
+        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UsageError(f"study file {path}: {exc}") from None
+    table = doc.get("study")
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise UsageError(f"study file {path}: [study] must be a table")
+    unknown = set(table) - STUDY_KEYS
+    if unknown:
+        raise UsageError(
+            f"study file {path}: [study] has no {', '.join(sorted(unknown))} "
+            f"(it may hold {', '.join(sorted(STUDY_KEYS))})"
+        )
+    if not isinstance(table.get("scenario"), str):
+        raise UsageError(f"study file {path}: [study] scenario must be a built-in name or a file")
+    vary = table.get("vary", [])
+    if not isinstance(vary, list) or not all(isinstance(v, str) for v in vary):
+        raise UsageError(f"study file {path}: [study] vary must be a list of 'NAME=SPEC' strings")
+    return table
+
 
 def cmd_study(args: argparse.Namespace) -> int:
-    scenario = scenario_arg(args.scenario)
+    table = study_file(args.scenario) or {}
+    scenario = scenario_arg(table.get("scenario", args.scenario))
     try:
+        varies = tuple(parse_vary(v) for v in (args.vary or table.get("vary", [])))
         study = Study(
             scenario,
-            tuple(parse_vary(v) for v in args.vary),
-            starts=args.starts or 200,
-            grid=args.grid or 0,
-            seed=args.seed,
-            t_end=args.t_end,
-            tol=args.tol,
+            varies,
+            starts=args.starts or table.get("starts", 200),
+            grid=args.grid or table.get("grid", 0),
+            seed=args.seed if args.seed is not None else table.get("seed", 0),
+            t_end=args.t_end if args.t_end is not None else table.get("t_end", 60.0),
+            tol=args.tol if args.tol is not None else table.get("tol", 0.05),
         )
     except (StudyError, BasinError) as exc:
         raise UsageError(str(exc)) from None
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"study: {exc}") from None
     out = Path(args.out or f"study-{scenario.name}")
     jobs = args.jobs or os.cpu_count() or 1
     print(

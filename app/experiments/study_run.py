@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -139,7 +140,11 @@ def _pool_results(tasks: list[tuple], jobs: int) -> Iterator[dict]:
         for t in tasks:
             yield run_chunk(t)
         return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    # spawned, not forked: a fork of a process whose numba kernel has started its threads
+    # dies in the child (measured: BrokenProcessPool)
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
+    ) as pool:
         for fut in as_completed([pool.submit(run_chunk, t) for t in tasks]):
             yield fut.result()
 

@@ -7,6 +7,7 @@ import numpy as np
 import viser
 
 from app.live.study import GAINS
+from app.scenario.fields import field
 from app.viewer.binding import Binding
 
 
@@ -21,10 +22,15 @@ class StudyPanel:
                 "same seeded random starts, in a background process. More: `virtual-surfaces "
                 "study` (any field, a Dask cluster)."
             )
-            self.k_lo = gui.add_number("K* from", 1.0, step=0.5, hint="the smallest K* (6.4.2)")
-            self.k_hi = gui.add_number("K* to", 12.0, step=0.5, hint="the largest K*")
-            self.a_lo = gui.add_number("a from", 0.5, step=0.1, hint="the least damping (6.3.2)")
-            self.a_hi = gui.add_number("a to", 4.0, step=0.1, hint="the most damping")
+            k, a = field("descent", "K_star"), field("descent", "a")  # the ranges a file allows
+            self.k_lo = gui.add_number(
+                "K* from", 1.0, k.low, k.high, 0.5, hint="the smallest K* (6.4.2)"
+            )
+            self.k_hi = gui.add_number("K* to", 12.0, k.low, k.high, 0.5, hint="the largest K*")
+            self.a_lo = gui.add_number(
+                "a from", 0.5, a.low, a.high, 0.1, hint="the least damping (6.3.2)"
+            )
+            self.a_hi = gui.add_number("a to", 4.0, a.low, a.high, 0.1, hint="the most damping")
             self.count = gui.add_slider("values per gain", 2, 8, 1, 5)
             self.starts = gui.add_slider("starts", 10, 500, 10, 50)
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 40.0)

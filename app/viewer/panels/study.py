@@ -24,13 +24,17 @@ class StudyPanel:
             )
             k, a = field("descent", "K_star"), field("descent", "a")  # the ranges a file allows
             self.k_lo = gui.add_number(
-                "K* from", 1.0, k.low, k.high, 0.5, hint="the smallest K* (6.4.2)"
+                "K* from", 1.0, min=k.low, max=k.high, step=0.5, hint="the smallest K* (6.4.2)"
             )
-            self.k_hi = gui.add_number("K* to", 12.0, k.low, k.high, 0.5, hint="the largest K*")
+            self.k_hi = gui.add_number(
+                "K* to", 12.0, min=k.low, max=k.high, step=0.5, hint="the largest K*"
+            )
             self.a_lo = gui.add_number(
-                "a from", 0.5, a.low, a.high, 0.1, hint="the least damping (6.3.2)"
+                "a from", 0.5, min=a.low, max=a.high, step=0.1, hint="the least damping (6.3.2)"
             )
-            self.a_hi = gui.add_number("a to", 4.0, a.low, a.high, 0.1, hint="the most damping")
+            self.a_hi = gui.add_number(
+                "a to", 4.0, min=a.low, max=a.high, step=0.1, hint="the most damping"
+            )
             self.count = gui.add_slider("values per gain", 2, 8, 1, 5)
             self.starts = gui.add_slider("starts", 10, 500, 10, 50)
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 40.0)

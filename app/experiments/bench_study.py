@@ -23,7 +23,7 @@ BARE = 10_000
 
 def study_throughput(quick: bool) -> list[Figure]:
     """A 2 x 2 study of the line (K*, a) on every core, disk-steps per second end to end."""
-    starts, t_end = (2 * CHUNK, 10.0) if quick else (4 * CHUNK, 30.0)
+    starts, t_end = (CHUNK, 5.0) if quick else (4 * CHUNK, 30.0)
     study = Study(
         BUILTINS["line"],
         (parse_vary("K_star=4,6"), parse_vary("a=x1,x2")),

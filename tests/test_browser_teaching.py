@@ -146,6 +146,7 @@ def test_the_colour_bar_and_the_legend_are_there(page, live):
     )
     assert any(w >= 300 and h >= 40 for w, h in images), images  # the bar itself
     page.get_by_text("Legend").first.click()
+    assert wait_for(lambda: "Gaussian obstacle" in page.locator("body").inner_text())  # opened
     legend = page.locator("body").inner_text()
     for what in ("start", "Gaussian obstacle", "keep-out disk", "contours of V*", "trail"):
         assert what in legend
@@ -211,7 +212,11 @@ def test_the_timeline_looks_back_and_resumes_from_there(page, live):
     st = live.state
     st.set_playing(True)
     assert wait_for(lambda: st.stepper.t > 4.0)
+    # paused before the click: a click on the track while the run plays can meet the time the
+    # server pushes to the slider in the same moment (seen once in CI: the pushed time won)
+    st.set_playing(False)
     page.get_by_role("tab", name="Run").click()
+    time.sleep(0.5)
     track = page.locator(".mantine-Slider-root").first.bounding_box()
     end = st.scenario.duration
     target = st.stepper.t / 2

@@ -95,6 +95,12 @@ def test_a_click_raises_a_bump_seen_around_it_beyond_the_marker(page, live):
     st.remove_obstacle(st.obstacles()[-1][0])
 
 
+AXIS_TEXT = (
+    "() => Object.values((window.__viserTestpoints || {}).uplots || {})"
+    ".map(u => u.chart.axes[0]._values)"
+)
+
+
 def test_the_plots_read_t_in_seconds_not_a_date(page, live):
     st = live.state
     st.set_playing(True)
@@ -102,14 +108,15 @@ def test_the_plots_read_t_in_seconds_not_a_date(page, live):
     page.get_by_role("tab", name="Plots").click()
     plot = page.locator(".u-over").first
     plot.wait_for(timeout=20_000)
-    box = plot.bounding_box()
-    page.mouse.move(box["x"] + 0.6 * box["width"], box["y"] + 0.5 * box["height"])
-    time.sleep(0.5)
     legend = page.locator(".u-legend").first.inner_text()
-    assert "t [s]" in legend and "x [m]" in legend and "θ [rad]" in legend
-    value = page.locator(".u-legend .u-series").first.locator(".u-value").inner_text()
-    assert not re.search(r"[/:]|am|pm", value), value  # a date would read 1/1/70 12:00am
-    assert float(value.replace(",", "")) >= 0.0
+    assert "x [m]" in legend and "θ [rad]" in legend and "--" not in legend  # names, no "--"
+    # uPlot draws its axes on the canvas: the tick texts it drew, from viser's test hook
+    ticks = page.evaluate(AXIS_TEXT)[0]
+    assert ticks and not any(re.search(r"[/:]|am|pm", v) for v in ticks), ticks  # not 1/1/70
+    values = [float(v.replace(",", "")) for v in ticks]
+    assert values == sorted(values) and values[0] >= 0.0 and values[-1] <= st.scenario.duration
+    titles = page.evaluate(AXIS_TEXT.replace("axes[0]._values", "axes.map(a => a.label)"))
+    assert all(x == "t [s]" for x, _ in titles) and titles[0][1] == "x, y [m]; angles [rad]"
 
 
 PLOT_SCALES = (

@@ -164,7 +164,8 @@ def test_the_app_draws_plots_and_adds_ghosts():
         v, st = app.viewer, app.state
         assert wait_for(lambda: len(v.ghosts.models) == 1 and st.stepper.t > 0.5)
         assert v.ghosts.labels[0].text == "ghost: park"
-        assert wait_for(lambda: len(v.plots_panel.state_plot.data) == 5 + 2)  # + the ghost's x, y
+        # + the ghost's x, y and the phase-switch marker (the vehicle runs Orient-Settle)
+        assert wait_for(lambda: len(v.plots_panel.state_plot.data) == 5 + 2 + 1)
         assert wait_for(lambda: np.isfinite(v.plots_panel.state_plot.data[5]).sum() > 10)
         panel = v.run_panel.compare
         panel.vehicle.value = "robot"

@@ -214,6 +214,11 @@ class AppState:
         with self.lock:
             return self.sim.columns()
 
+    def phase_names(self) -> tuple[str, ...]:
+        """The names of the running strategy's phases (one for a strategy that never switches)."""
+        with self.lock:
+            return tuple(p.name for p in self.sim.stepper.strategy.phases)
+
     def csv(self, vehicle: int = 0) -> str:
         """The run so far of a vehicle as CSV, with the columns of ``virtual-surfaces simulate``."""
         with self.lock:

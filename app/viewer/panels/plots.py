@@ -4,8 +4,9 @@ Series are named after the vehicle's own coordinates and torques (the robot's re
 τ_L), with units; the x axis is t in seconds (uPlot's default would read it as a date). The
 whole run is kept (:class:`app.live.record.RunRecord`) and drawn decimated to about 1,500
 points over t from 0 to the duration; drag on a plot to zoom, double-click to zoom out. Phase
-switches are listed above the plots (and marked on the Run tab's timeline). Ghost runs are
-dashed. "Download CSV" sends the run so far with the columns of ``simulate``.
+switches are vertical grey lines on the configuration and torque plots, named above them (and
+marked on the Run tab's timeline). Ghost runs are dashed. "Download CSV" sends the run so far
+with the columns of ``simulate``.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ UNITS = {"x": "m", "y": "m"}
 COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
 POINTS = 1500
 """Points per series drawn (the whole run, decimated)."""
+SWITCH = "phase switch"
+SWITCH_SCALE = "switch"
+NO_VALUES = viser.uplot.Legend(live=False)
+"""Legends name the series only (values under the cursor would read "--" everywhere else)."""
 
 
 def symbol(name: str) -> str:
@@ -62,6 +67,22 @@ def _axes(y_label: str) -> tuple:
 
 def _dashed(label: str, colour: str, dash=(6.0, 4.0)):
     return viser.uplot.Series(label=label, stroke=colour, width=2, dash=dash)
+
+
+def with_switches(t, columns, switches):
+    """``t`` and ``columns`` with three rows at each switch time inside the run (the columns
+    interpolated there), and a marker column that is 1 on the middle one, 0 elsewhere: on a
+    scale over [0.001, 1] it draws a vertical line at each switch and nothing else (uPlot has
+    no vertical markers, and one NaN would empty a y range)."""
+    ts = np.array([s for s in switches if t[0] <= s <= t[-1]], dtype=float)
+    if len(ts) == 0:
+        return t, list(columns), np.zeros_like(t)
+    at = np.repeat(ts, 3)
+    order = np.argsort(np.concatenate([t, at]), kind="stable")
+    tt = np.concatenate([t, at])[order]
+    out = [np.concatenate([c, np.interp(at, t, c)])[order] for c in columns]
+    marker = np.concatenate([np.zeros_like(t), np.tile([0.0, 1.0, 0.0], len(ts))])[order]
+    return tt, out, marker
 
 
 def aligned(t, rows, column: int, before):
@@ -110,7 +131,8 @@ class PlotsPanel:
         s = self.bind.state.scenario
         v = s.vehicle
         ghosts = tuple((g.label, type(s.ghost(k).vehicle)) for k, g in enumerate(s.ghosts))
-        key = (type(v), ghosts, s.duration)
+        switching = len(self.bind.state.phase_names()) > 1
+        key = (type(v), ghosts, s.duration, switching)
         if key == self.key:
             return
         for h in self.handles:
@@ -125,7 +147,16 @@ class PlotsPanel:
         # t from 0 to the duration, like the timeline: the data fills it in as the run goes.
         # (An auto-ranged x lost its range in a tab that was hidden while data came: viser's
         # client kept the first range it saw. A fixed range also keeps the user's zoom.)
-        no_time = {"x": viser.uplot.Scale(time=False, range=(0.0, float(s.duration)))}
+        no_time = {
+            "x": viser.uplot.Scale(time=False, range=(0.0, float(s.duration))),
+            SWITCH_SCALE: viser.uplot.Scale(auto=False, range=(0.001, 1.0)),
+        }
+        marker = (
+            (viser.uplot.Series(label=SWITCH, stroke="#888888", width=1, scale=SWITCH_SCALE),)
+            if switching
+            else ()
+        )
+        self.switching = switching
         ghost_q, ghost_tau = [], []  # each ghost's x, y and torques, dashed in its colour
         for k, (label, kind) in enumerate(ghosts):
             colour = ghost_hex(k)
@@ -137,20 +168,27 @@ class PlotsPanel:
         self.ghost_columns = [("x", "y", *kind.torques) for _, kind in ghosts]
         with self.tab:
             self.state_plot = gui.add_uplot(
-                data=(empty,) * (5 + len(ghost_q)),
-                series=(*_series([labelled(c) for c in self.q_names], COLOURS), *ghost_q),
+                data=(empty,) * (5 + len(ghost_q) + len(marker)),
+                series=(
+                    *_series([labelled(c) for c in self.q_names], COLOURS),
+                    *ghost_q,
+                    *marker,
+                ),
                 scales=no_time,
+                legend=NO_VALUES,
                 axes=_axes("x, y [m]; angles [rad]"),
                 title="configuration",
                 aspect=1.5,
             )
             self.torque_plot = gui.add_uplot(
-                data=(empty,) * (3 + len(ghost_tau)),
+                data=(empty,) * (3 + len(ghost_tau) + len(marker)),
                 series=(
                     *_series([labelled(c) for c in self.tau_names], ("#9467bd", "#8c564b")),
                     *ghost_tau,
+                    *marker,
                 ),
                 scales=no_time,
+                legend=NO_VALUES,
                 axes=_axes("torque [N m]"),
                 title="torques",
                 aspect=1.5,
@@ -159,6 +197,7 @@ class PlotsPanel:
                 data=(empty,) * (1 + len(energies)),
                 series=_series(energies, ("#17becf", "#e377c2")),
                 scales=no_time,
+                legend=NO_VALUES,
                 axes=_axes("energy [J]"),
                 title="energy" + (" (W never increases)" if len(energies) > 1 else ""),
                 aspect=1.5,
@@ -185,14 +224,22 @@ class PlotsPanel:
             on_t = [aligned(t, g_rows, at[c], m) for c, m in zip(names, mine, strict=True)]
             ghost_q += on_t[:2]
             ghost_tau += on_t[2:]
-        self.state_plot.data = (t, *(rows[:, cols[c]] for c in self.q_names), *ghost_q)
-        taus = [rows[:, cols[c]] for c in self.tau_names]
-        self.torque_plot.data = (t, *taus, *ghost_tau)
         n = len(self.energy_plot.data)
         self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
+        q = [rows[:, cols[c]] for c in self.q_names]
+        taus = [rows[:, cols[c]] for c in self.tau_names]
+        at = [ts for ts, _, kind in marks if kind == "switch"]
+        if self.switching:
+            tq, q_cols, mark = with_switches(t, [*q, *ghost_q], at)
+            self.state_plot.data = (tq, *q_cols, mark)
+            tq, tau_cols, mark = with_switches(t, [*taus, *ghost_tau], at)
+            self.torque_plot.data = (tq, *tau_cols, mark)
+        else:
+            self.state_plot.data = (t, *q, *ghost_q)
+            self.torque_plot.data = (t, *taus, *ghost_tau)
         who = f"Vehicle {vehicle + 1}: the" if len(st.scenario.others) else "The"
         switches = [f"{what} at {ts:.2f} s" for ts, what, kind in marks if kind == "switch"]
-        said = f" Phase switches: {', '.join(switches[-6:])}." if switches else ""
+        said = f" Phase switches (grey lines): {', '.join(switches[-6:])}." if switches else ""
         self.info.content = (
             f"{who} whole run, {t[-1]:.1f} s ({len(t)} points shown).{said} Drag to zoom, "
             "double-click to zoom out."

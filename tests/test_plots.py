@@ -1,0 +1,52 @@
+"""The Plots tab: phase switches drawn as vertical lines, legends without '--'."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.live.server import start
+from app.scenario.builtins import BUILTINS, PARK
+from app.viewer.panels.plots import NO_VALUES, SWITCH, with_switches
+from tests.conftest import wait_for
+
+
+def test_a_switch_is_a_vertical_line_and_the_other_columns_run_through_it():
+    t = np.linspace(0.0, 10.0, 11)
+    x = t**2
+    tt, (xx,), mark = with_switches(t, [x], [2.5, 7.0, 12.0])  # 12 s is past the run: left out
+    assert len(tt) == len(t) + 6 and np.all(np.diff(tt) >= 0)
+    assert np.array_equal(tt[mark == 1.0], [2.5, 7.0])
+    assert set(np.unique(mark)) == {0.0, 1.0}
+    assert np.allclose(xx, np.interp(tt, t, x))  # the series are unchanged, only sampled more
+    # a 0, 1, 0 at the switch's own time (after a sample already there): up and down in one place
+    assert np.array_equal(mark[tt == 2.5], [0.0, 1.0, 0.0])
+    assert np.array_equal(mark[tt == 7.0], [0.0, 0.0, 1.0, 0.0])
+    same, cols, none = with_switches(t, [x], [])
+    assert same is t and cols[0] is x and not none.any()
+
+
+def test_parks_plots_draw_its_switches_and_name_them():
+    app = start(PARK, port=0, resolution=48, wait_for_browser=False)
+    try:
+        st, panel = app.state, app.viewer.plots_panel
+        while st.snapshot().t < 12.0:  # past both switches (8.55 s and 11.11 s)
+            st.advance_exactly(0.02)
+        at = [ts for ts, _, kind in st.marks_so_far() if kind == "switch"]
+        assert len(at) == 2
+        for plot in (panel.state_plot, panel.torque_plot):
+            assert plot.series[-1]["label"] == SWITCH
+            assert wait_for(lambda p=plot: np.allclose(p.data[0][p.data[-1] == 1.0], at))
+            assert plot.legend == NO_VALUES
+        assert wait_for(lambda: "Phase switches (grey lines): turn at 8.55 s" in panel.info.content)
+    finally:
+        app.stop()
+
+
+def test_a_strategy_that_never_switches_has_no_marker():
+    app = start(BUILTINS["line"], port=0, resolution=48, wait_for_browser=False)
+    try:
+        panel = app.viewer.plots_panel
+        assert wait_for(lambda: panel.key is not None)
+        assert all(s["label"] != SWITCH for s in panel.state_plot.series)
+    finally:
+        app.stop()

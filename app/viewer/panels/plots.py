@@ -228,11 +228,11 @@ class PlotsPanel:
         self.energy_plot.data = (t, rows[:, cols["E"]], rows[:, cols["W"]])[:n]
         q = [rows[:, cols[c]] for c in self.q_names]
         taus = [rows[:, cols[c]] for c in self.tau_names]
-        at = [ts for ts, _, kind in marks if kind == "switch"]
+        switch_at = [ts for ts, _, kind in marks if kind == "switch"]
         if self.switching:
-            tq, q_cols, mark = with_switches(t, [*q, *ghost_q], at)
+            tq, q_cols, mark = with_switches(t, [*q, *ghost_q], switch_at)
             self.state_plot.data = (tq, *q_cols, mark)
-            tq, tau_cols, mark = with_switches(t, [*taus, *ghost_tau], at)
+            tq, tau_cols, mark = with_switches(t, [*taus, *ghost_tau], switch_at)
             self.torque_plot.data = (tq, *tau_cols, mark)
         else:
             self.state_plot.data = (t, *q, *ghost_q)

@@ -25,6 +25,11 @@ def test_a_switch_is_a_vertical_line_and_the_other_columns_run_through_it():
     assert same is t and cols[0] is x and not none.any()
 
 
+def drawn_switches(plot) -> list[float]:
+    t, marker = plot.data[0], plot.data[-1]
+    return [float(v) for v in t[marker == 1.0]]
+
+
 def test_parks_plots_draw_its_switches_and_name_them():
     app = start(PARK, port=0, resolution=48, wait_for_browser=False)
     try:
@@ -35,7 +40,7 @@ def test_parks_plots_draw_its_switches_and_name_them():
         assert len(at) == 2
         for plot in (panel.state_plot, panel.torque_plot):
             assert plot.series[-1]["label"] == SWITCH
-            assert wait_for(lambda p=plot: np.allclose(p.data[0][p.data[-1] == 1.0], at))
+            assert wait_for(lambda p=plot: drawn_switches(p) == at)
             assert plot.legend == NO_VALUES
         assert wait_for(lambda: "Phase switches (grey lines): turn at 8.55 s" in panel.info.content)
     finally:

@@ -227,6 +227,8 @@ class DiskBatch:
     def torques(self, idx: NDArray) -> tuple[NDArray, NDArray]:
         """(τ_θ, τ_φ) now of the disks ``idx``, each under its own phase's law (as
         :meth:`derivative` computes them)."""
+        if self.kernel is not None:  # one phase, compiled
+            return self.kernel.torques(self.b, idx)
         tau_theta, tau_phi = np.empty(idx.size), np.empty(idx.size)
         phases = self.phase[idx]
         for p in np.unique(phases):

@@ -1,17 +1,19 @@
 """The batch closed loop: the live loop's dynamics for many disks at once."""
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from app.scenario.builtins import BUILTINS
+from app.scenario.model import DescentSpec
 from dynamics.batch import DiskBatch, pack, unpack
 from dynamics.control import Gains
 from dynamics.simulate import LIVE_DT, Stepper, simulate
 from dynamics.strategies import Descent
 from dynamics.vehicles import RollingDisk
-from surfaces import GaussianObstacle, GoalBowl, Surface
+from surfaces import GaussianObstacle, GoalBowl, LineTrough, Surface
 
 
 def test_pack_and_unpack_are_inverse_on_D():
@@ -126,17 +128,38 @@ def test_batch_follows_the_live_loop_under_a_path_heading_law(name):
     np.testing.assert_allclose(batch.y[0], live.y, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["line", "sine", "bowl", "obstacles"])
-def test_the_numba_kernel_equals_the_numpy_batch_over_a_whole_run(name):
-    """The optional compiled batch (dynamics/numba_batch.py): the same states as the numpy
-    batch over the scenario's whole duration, for a thousand random starts."""
-    from dynamics.numba_batch import available, kernel_for
+SLOPED = replace(
+    BUILTINS["line"],
+    name="sloped",
+    terms=(  # the slope-limited line trough and goal bowl, and the other saturation
+        LineTrough(1.0, -0.5, beta=0.4, weight=2.0, max_slope=1.5),
+        GoalBowl(3.0, 1.0, weight=0.5, max_slope=1.0),
+    ),
+    strategy=DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm", fade=0.2)),
+)
+
+
+def needs_numba() -> None:
+    from dynamics.numba_batch import available
 
     if not available():
         if os.environ.get("CI") == "true":
             raise AssertionError("numba (the numba extra, in the test extra) is missing in CI")
         pytest.skip("needs numba (pip install 'virtual-surfaces[numba]')")
-    s = BUILTINS[name]
+
+
+@pytest.mark.parametrize(
+    "name", ["line", "sine", "bowl", "obstacles", "compare-keep-out", "sloped"]
+)
+def test_the_numba_kernel_equals_the_numpy_batch_over_a_whole_run(name):
+    """The optional compiled batch (dynamics/numba_batch.py): the same states as the numpy
+    batch over the scenario's whole duration, for a thousand random starts (every term kind it
+    writes: bowls and line troughs plain and slope-limited, PT-1, PT-2, drives, bumps, barriers;
+    both saturations and the fade)."""
+    from dynamics.numba_batch import kernel_for
+
+    needs_numba()
+    s = SLOPED if name == "sloped" else BUILTINS[name]
     rng = np.random.default_rng(5)
     n = 1000
     y0 = np.tile(s.initial_state(), (n, 1))
@@ -152,7 +175,31 @@ def test_the_numba_kernel_equals_the_numpy_batch_over_a_whole_run(name):
     compiled.step(steps - steps // 2, active=np.arange(n))
     assert np.max(np.abs(compiled.b - numpy_batch.b) / np.maximum(1, np.abs(numpy_batch.b))) < 1e-12
     assert compiled.t == pytest.approx(numpy_batch.t, abs=1e-12)
+    some = np.arange(0, n, 3)  # the torques now, compiled too (studies check them)
+    for a, b in zip(compiled.torques(some), numpy_batch.torques(some), strict=True):
+        assert np.max(np.abs(a - b) / np.maximum(1, np.abs(b))) < 1e-12
     # what it does not write goes to numpy: several phases, curves, heading laws
     for other in ("park", "demo", "figure-eight"):
         o = BUILTINS[other]
         assert kernel_for(o.vehicle, o.strategy_object()) is None
+
+
+def test_the_numba_kernel_steps_only_the_active_disks():
+    """Blocks of 256: a set of active disks that is not a whole number of blocks, in no order."""
+    needs_numba()
+    s = BUILTINS["obstacles"]
+    rng = np.random.default_rng(8)
+    n = 700
+    y0 = np.tile(s.initial_state(), (n, 1))
+    y0[:, 0] += rng.uniform(-5, 5, n)
+    y0[:, 1] += rng.uniform(-5, 5, n)
+    numpy_batch = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+    compiled = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT, compiled=True)
+    active = rng.permutation(n)[:300]
+    numpy_batch.step(200, active=active)
+    compiled.step(200, active=active)
+    assert np.array_equal(compiled.b, numpy_batch.b)
+    still = np.setdiff1d(np.arange(n), active)
+    assert np.array_equal(
+        compiled.b[:, still], DiskBatch(s.vehicle, s.strategy_object(), y0).b[:, still]
+    )

@@ -81,11 +81,15 @@ def test_a_combination_sets_its_values_and_each_start_ends_as_in_the_live_loop()
     assert scenario.strategy.gains.a == BUILTINS["line"].strategy.gains.a
     starts = s.start_states()
     assert np.array_equal(starts, s.start_states())  # the same seeded starts every time
-    out = run_chunk((k, 0, dumps(scenario), starts[:3], s.t_end, s.tol, s.dt))
+    task = (k, 0, dumps(scenario), starts[:3], s.t_end, s.tol, s.dt)
+    out = run_chunk((*task, True))
     for i in range(3):
         st = Stepper(scenario.vehicle, scenario.strategy_object(), starts[i], dt=LIVE_DT)
         st.step(round(s.t_end / LIVE_DT))
         assert out["final"][i] == pytest.approx(abs(st.y[1]), abs=1e-9)  # the line's distance
+    numpy_out = run_chunk((*task, False))  # numpy, even with numba there: the same outcomes
+    for key in ("final", "settle", "peak_speed", "peak_torque"):
+        assert np.allclose(out[key], numpy_out[key], rtol=1e-12, atol=1e-12, equal_nan=True), key
 
 
 def test_study_on_a_local_pool_writes_rows_heat_maps_and_the_best(tmp_path):

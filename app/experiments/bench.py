@@ -46,7 +46,10 @@ SECTIONS = {
 def run(sections=None, quick: bool = False, echo=print) -> dict:
     info = machine()
     echo("machine: " + ", ".join(f"{k} {v}" for k, v in info.items() if v is not None))
-    echo("numba: not used (pure numpy / Python path)")
+    echo(
+        "numba: only in the `study` and `numba` sections (the optional kernel, where installed); "
+        "everything else is the pure numpy / Python path"
+    )
     figures: list[Figure] = []
     head = f"{'figure':<66} {'value':>10} {'unit':<15} {'target':<9} {'baseline':>10} {'ratio':>7}"
     echo(head)

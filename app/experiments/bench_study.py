@@ -21,61 +21,78 @@ BARE = 10_000
 """Disks in the bare batch the study is measured against (the ``batch`` figure's)."""
 
 
-def study_throughput(quick: bool) -> list[Figure]:
-    """A 2 x 2 study of the line (K*, a) on every core, disk-steps per second end to end."""
-    starts, t_end = (CHUNK, 5.0) if quick else (4 * CHUNK, 30.0)
-    study = Study(
-        BUILTINS["line"],
-        (parse_vary("K_star=4,6"), parse_vary("a=x1,x2")),
-        starts=starts,
-        t_end=t_end,
-    )
+def _bare(study: Study, compiled: bool) -> float:
+    """M disk-steps/s of the study's first combination as one bare batch of BARE disks."""
     scenario = study.scenario_of(0)
     disk = check_mappable(scenario)
     many = np.tile(study.start_states(), (-(-BARE // study.start_count), 1))[:BARE]
-    batch = DiskBatch(disk, scenario.strategy_object(), many, dt=study.dt)
-    steps = round(min(t_end, 10.0) / study.dt)
+    batch = DiskBatch(disk, scenario.strategy_object(), many, dt=study.dt, compiled=compiled)
+    steps = round(min(study.t_end, 10.0) / study.dt)
     t0 = time.perf_counter()
     batch.step(steps)
-    bare = BARE * steps / (time.perf_counter() - t0) / 1e6
+    return BARE * steps / (time.perf_counter() - t0) / 1e6
+
+
+def study_throughput(quick: bool) -> list[Figure]:
+    """A 2 x 2 study of the line (K*, a) on every core, disk-steps per second end to end: with
+    numpy beside the bare numpy batch on one core (the target), and with the numba kernel
+    (where installed) beside the bare kernel on as many threads as the study has workers."""
+    starts, t_end = (CHUNK, 5.0) if quick else (4 * CHUNK, 30.0)
     cores = os.cpu_count() or 1
-    pool = run_study(study, None, jobs=cores, use_dask=False)
-    pool_rate = pool.disk_steps / pool.seconds / 1e6
+    engines = [(False, "numpy")] + ([(True, "numba")] if nb.available() else [])
     figures = []
-    try:
-        t0 = time.perf_counter()
-        dask = run_study(study, None, jobs=cores, use_dask=True)
-        whole = time.perf_counter() - t0
-    except ImportError:
-        dask = None
-    if dask is not None:
-        rate = dask.disk_steps / dask.seconds / 1e6
+    for compiled, engine in engines:
+        study = Study(
+            BUILTINS["line"],
+            (parse_vary("K_star=4,6"), parse_vary("a=x1,x2")),
+            starts=starts,
+            t_end=t_end,
+            compiled=compiled,
+        )
+        if compiled:
+            bare = _bare(study, True)  # on every thread, as the study's workers together
+            bare_what = (
+                f"the bare numba batch: {BARE} disks in this process on {nb.threads()} threads"
+            )
+        else:
+            bare = _bare(study, False)
+            bare_what = (
+                f"the bare numpy batch: {BARE} disks stepped in this process (one core), as `batch`"
+            )
+        try:
+            t0 = time.perf_counter()
+            dask = run_study(study, None, jobs=cores, use_dask=True)
+            whole = time.perf_counter() - t0
+        except ImportError:
+            dask = None
+        if dask is not None:
+            rate = dask.disk_steps / dask.seconds / 1e6
+            figures.append(
+                Figure(
+                    f"study on Dask ({cores} workers), {engine}, line, 4 x {starts} x {t_end:g} s",
+                    rate,
+                    "M disk-steps/s",
+                    ">= 0.8 x bare" if not compiled else "reported",
+                    rate >= 0.8 * bare if not compiled else None,
+                    bare,
+                    bare_what,
+                    f"{dask.disk_steps / 1e6:.0f} M disk-steps in {dask.seconds:.1f} s from the "
+                    f"first chunk sent to the last row; with the cluster's start {whole:.1f} s",
+                )
+            )
+        pool = run_study(study, None, jobs=cores, use_dask=False)
         figures.append(
             Figure(
-                f"study on Dask (LocalCluster, {cores} workers), line, 4 x {starts} x {t_end:g} s",
-                rate,
+                f"study on the process pool ({cores}), {engine}, the same study",
+                pool.disk_steps / pool.seconds / 1e6,
                 "M disk-steps/s",
-                ">= 0.8 x bare",
-                rate >= 0.8 * bare,
+                "reported",
+                None,
                 bare,
-                f"the bare batch: {BARE} disks stepped in this process (one core), as `batch`",
-                f"{dask.disk_steps / 1e6:.0f} M disk-steps in {dask.seconds:.1f} s from the "
-                f"first chunk sent to the last row; with the cluster's start {whole:.1f} s; "
-                f"per core {rate / cores / bare:.0%} of the bare batch",
+                bare_what,
+                f"{pool.seconds:.1f} s",
             )
         )
-    figures.append(
-        Figure(
-            f"study on the process pool ({cores}), the same study",
-            pool_rate,
-            "M disk-steps/s",
-            "reported",
-            None,
-            bare,
-            "the bare batch (one core)",
-            f"{pool.seconds:.1f} s",
-        )
-    )
     return figures
 
 
@@ -109,16 +126,25 @@ def numba_batch(quick: bool) -> list[Figure]:
     compiled.step(steps)
     rate = BARE * steps / (time.perf_counter() - t0) / 1e6
     diff = float(np.max(np.abs(compiled.b - plain.b)))
+    cores = nb.threads()
+    nb.threads(1)
+    try:
+        t0 = time.perf_counter()
+        compiled.step(steps)
+        one = BARE * steps / (time.perf_counter() - t0) / 1e6
+    finally:
+        nb.threads(cores)
     return [
         Figure(
-            f"numba batch, {BARE} disks, line, RK4 at 10 ms, {os.cpu_count()} threads",
+            f"numba batch, {BARE} disks, line, RK4 at 10 ms, {cores} threads",
             rate,
             "M disk-steps/s",
             ">= 20",
             rate >= 20,
             numpy_rate,
             "the numpy batch, the same disks (one core)",
-            f"compiled in {nb.compile_seconds:.1f} s; max abs(numba − numpy) after {steps} steps "
-            f"= {diff:.1e}",
+            f"compiled in {nb.compile_seconds:.1f} s (about 0.3 s once numba's disk cache holds "
+            f"it); max abs(numba − numpy) after {steps} steps = {diff:.1e}; on one thread "
+            f"{one:.1f} M disk-steps/s",
         )
     ]

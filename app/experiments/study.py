@@ -132,6 +132,9 @@ class Study:
     t_end: float = 60.0
     tol: float = 0.05
     dt: float = LIVE_DT
+    compiled: bool = True
+    """Step with the numba kernel where it is installed and writes the scenario (False: numpy
+    always; the same numbers either way, to 1e-12)."""
 
     def __post_init__(self) -> None:
         check_mappable(self.scenario)
@@ -217,15 +220,16 @@ class Study:
 
 
 def run_chunk(task: tuple) -> dict:
-    """One chunk: (combination k, first start, scenario text, starts, t_end, tol, dt) → the
-    per-start outcomes (arrays). Runs anywhere: a pool process or a Dask worker."""
-    k, first, text, starts, t_end, tol, dt = task
+    """One chunk: (combination k, first start, scenario text, starts, t_end, tol, dt,
+    compiled) → the per-start outcomes (arrays). Runs anywhere: a pool process or a Dask
+    worker."""
+    k, first, text, starts, t_end, tol, dt, compiled = task
     scenario = loads(text)
     disk = check_mappable(scenario)
     _, distance_to = target_distance(scenario)
     rho = disk.rho
     discs = [(t.x_o, t.y_o, t.radius) for t in scenario.terms if t.kind == "barrier"]
-    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt, compiled=True)
+    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt, compiled=compiled)
     last_phase = len(batch.strategy.phases) - 1
     n = starts.shape[0]
     last_out = np.zeros(n)
@@ -239,7 +243,7 @@ def run_chunk(task: tuple) -> dict:
             batch.step(k_steps, active=active)
             done += k_steps
             b = batch.b[:, active]
-            bad = ~np.isfinite(b).all(axis=0)
+            bad = ~np.isfinite(b.sum(axis=0))  # a NaN or an infinity anywhere in the column
             blown[active[bad]] = True
             tt, tp = batch.torques(active)
             speed = np.abs(rho * b[PHD])

@@ -66,6 +66,15 @@ without it), and its sampling profiler takes the GIL every 10 ms (about 10 %). W
 existing cluster keep their own settings: see the README."""
 
 
+ONE_THREAD = {"NUMBA_NUM_THREADS": "1"}
+"""The environment of the workers the study starts: one worker a core, so the compiled batch
+(if numba is there) runs on one thread in each (two threads each on two cores: measured slower)."""
+
+
+def _one_thread() -> None:
+    os.environ.update(ONE_THREAD)
+
+
 class MissingCluster(StudyError):
     """``--scheduler`` named without the ``cluster`` extra installed."""
 
@@ -88,6 +97,7 @@ def dask_client(scheduler: str | None, workers: int | None):
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its start-up chatter
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    environ |= ONE_THREAD
     dask.config.set(WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": environ})
     cluster = LocalCluster(
         n_workers=n,
@@ -131,7 +141,7 @@ def _tasks(study: Study, skip: set[int]) -> list[tuple]:
         if k not in texts:
             texts[k] = dumps(study.scenario_of(k))
         block = starts[first : first + CHUNK]
-        out.append((k, first, texts[k], block, study.t_end, study.tol, study.dt))
+        out.append((k, first, texts[k], block, study.t_end, study.tol, study.dt, study.compiled))
     return out
 
 
@@ -143,7 +153,7 @@ def _pool_results(tasks: list[tuple], jobs: int) -> Iterator[dict]:
     # spawned, not forked: a fork of a process whose numba kernel has started its threads
     # dies in the child (measured: BrokenProcessPool)
     with ProcessPoolExecutor(
-        max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
+        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_one_thread
     ) as pool:
         for fut in as_completed([pool.submit(run_chunk, t) for t in tasks]):
             yield fut.result()

@@ -302,6 +302,7 @@ def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
     """The app's two-gain study (K*, a) of the scenario as it is: refusals in one line, the
     heat map marks the gains now, adopting a cell is one undoable edit."""
     from app.live.state import AppState, EditError
+    from app.live.study import HEAT_AREA, HEAT_SIZE, cell_box
 
     st = AppState(BUILTINS["line"], resolution=64)
     with pytest.raises(EditError, match="study K_star: from 8 to 2: the first must be smaller"):
@@ -318,9 +319,13 @@ def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
     assert result is not None and sorted(result.rows) == [0, 1, 2, 3]
     assert "best" in st.study.status and st.study.current
     img = st.study.heat_map()
-    assert img.shape == (2 * 36, 2 * 36, 3)
+    assert img.shape == (HEAT_SIZE[1], HEAT_SIZE[0], 3)
     # K* = 6, a = 2 are the line's own gains: that cell (column 1, top row) is outlined white
-    assert (img[1, 36 + 10] == (255, 255, 255)).all()
+    x0, y0, x1, y1 = cell_box(1, 1, 2, 2)
+    assert (img[y0 + 1, (x0 + x1) // 2] == (255, 255, 255)).all()
+    assert not (img[(y0 + y1) // 2, x0 + 6] == (255, 255, 255)).all()  # its inside is coloured
+    left, _, _, bottom = HEAT_AREA  # K* = 2, a = 1: the bottom-left cell
+    assert cell_box(0, 0, 2, 2)[0] == left and cell_box(0, 0, 2, 2)[3] == bottom
     st.study.adopt(0, 0)  # K* = 2, a = 1
     g = st.scenario.strategy.gains
     assert (g.K_star, g.a) == (2.0, 1.0)
@@ -333,9 +338,11 @@ def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
         st.study.adopt(1, 1)
 
 
-def test_in_the_browser_the_study_panel_runs_and_a_cell_button_sets_the_gains(chromium):
-    """Basins tab → Gain study: Run study, the heat map appears, a cell's button sets K*, a."""
+def test_in_the_browser_a_click_on_the_heat_map_or_a_cell_button_sets_the_gains(chromium):
+    """Basins tab → Gain study: Run study, the heat map appears, a cell's button sets K*, a, and
+    so does a click on a cell of the heat map."""
     from app.live.server import start
+    from app.viewer.panels.study import LABEL
     from tests.conftest import wait_for
 
     app = start(BUILTINS["line"], port=0, resolution=64)
@@ -352,10 +359,22 @@ def test_in_the_browser_the_study_panel_runs_and_a_cell_button_sets_the_gains(ch
         cells = pg.get_by_role("button").filter(has_text="%")
         cells.first.wait_for(timeout=30_000)
         assert cells.count() == 4
-        pg.get_by_text("success rate (white: the gains now; red: the best)").wait_for()
+        pg.get_by_text(LABEL).wait_for()
         pg.get_by_role("button", name=re.compile(r"^2: \d+%$")).first.click()  # a = 2 (top row)
         assert wait_for(lambda: app.state.scenario.strategy.gains.K_star == 2.0, 20)
         assert app.state.scenario.strategy.gains.a == 2.0
+        # a click on the heat map itself: its bottom-right cell is K* = 6, a = 1
+        heat = pg.locator("img[src^='blob:']").filter(visible=True).last
+        heat.scroll_into_view_if_needed()
+        box = heat.bounding_box()
+        assert box is not None and box["width"] > 20
+        w, h = box["width"], box["height"]
+        heat.click(position={"x": 0.75 * w, "y": 0.75 * h})  # where a person clicks it
+        assert wait_for(lambda: app.state.scenario.strategy.gains.K_star == 6.0, 20)
+        assert app.state.scenario.strategy.gains.a == 1.0
+        heat.click(position={"x": 0.25 * w, "y": 0.75 * h})
+        assert wait_for(lambda: app.state.scenario.strategy.gains.K_star == 2.0, 20)
+        assert app.state.scenario.strategy.gains.a == 1.0  # bottom-left: K* = 2, a = 1
         pg.get_by_role("button", name="Run study").click()  # the button starts one too
         assert wait_for(
             lambda: "starting" in app.state.study.status or app.state.study.job.running, 10

@@ -17,8 +17,11 @@ from surfaces.colormap import colormap
 
 GAINS = ("K_star", "a")
 """The two gains the app's study varies (any field: ``virtual-surfaces study``)."""
-CELL = 36
-"""Pixels a side of a heat map cell."""
+HEAT_SIZE = (340, 250)
+"""Width and height of the heat map image in pixels."""
+HEAT_AREA = (46, 8, 334, 214)
+"""Left, top, right, bottom of its cells in the image (K* values and title under them, a's to
+their left): the page script maps a click to a cell by these."""
 
 
 class GainStudy:
@@ -72,9 +75,10 @@ class GainStudy:
                         self.result, self.made_at = result, made_at
                         best = result.best()
                         row = result.rows[best]
+                        named = study.describe(best).replace("K_star", "K*")
                         self.status = (
                             f"{count} x {count} gains x {starts} starts x {t_end:g} s in "
-                            f"{result.seconds:.1f} s; best {study.describe(best)}: success "
+                            f"{result.seconds:.1f} s; best {named}: success "
                             f"{100 * row['success']:.0f} %, settle p95 {row['settle_p95']:.1f} s"
                         )
                     self.version += 1
@@ -109,33 +113,71 @@ class GainStudy:
             self.version += 1
 
     def heat_map(self) -> NDArray:
-        """The success rate as an image (rows: a, bottom to top; columns: K*), the cell of the
-        current gains outlined in white, the best one in red."""
+        """The success rate as an image: a cell per (K*, a) with its percentage, K* along the
+        bottom, a up the left; the cell of the current gains outlined in white, the best in red."""
         result = self.result
         assert result is not None
         success = np.nan_to_num(grids(result, "success"), nan=0.0)  # (n_a, n_K)
-        rows, cols = success.shape
-        img = colormap(success.ravel()).reshape(rows, cols, 3)[::-1]  # a grows upward
-        img = np.repeat(np.repeat(img, CELL, axis=0), CELL, axis=1).copy()
         study = result.study
         best = study.combination(result.best())
         kv, av = study.varies[0].values, study.varies[1].values
-        self._outline(img, kv.index(best[0]), rows - 1 - av.index(best[1]), (220, 40, 40))
         gains = self.state.scenario.strategy
         k_now, a_now = getattr(gains, "K_star", None), getattr(gains, "a", None)
         if hasattr(gains, "gains"):
             k_now, a_now = gains.gains.K_star, gains.gains.a
+        now = None
         if k_now is not None and a_now is not None:
             i = int(np.argmin(np.abs(np.array(kv) - k_now)))
             j = int(np.argmin(np.abs(np.array(av) - a_now)))
             if abs(kv[i] - k_now) < 1e-9 and abs(av[j] - a_now) < 1e-9:
-                self._outline(img, i, rows - 1 - j, (255, 255, 255))
-        return img
+                now = (i, j)
+        return heat_map_image(success, kv, av, (kv.index(best[0]), av.index(best[1])), now)
 
-    @staticmethod
-    def _outline(img: NDArray, col: int, row: int, colour: tuple[int, int, int]) -> None:
-        y0, x0, w = row * CELL, col * CELL, 3
-        img[y0 : y0 + CELL, x0 : x0 + w] = colour
-        img[y0 : y0 + CELL, x0 + CELL - w : x0 + CELL] = colour
-        img[y0 : y0 + w, x0 : x0 + CELL] = colour
-        img[y0 + CELL - w : y0 + CELL, x0 : x0 + CELL] = colour
+
+def cell_box(i: int, j: int, cols: int, rows: int) -> tuple[int, int, int, int]:
+    """Left, top, right, bottom (pixels) of cell (column i, row j; row 0 at the bottom)."""
+    left, top, right, bottom = HEAT_AREA
+    w, h = (right - left) / cols, (bottom - top) / rows
+    r = rows - 1 - j  # a grows upward
+    return (
+        round(left + i * w),
+        round(top + r * h),
+        round(left + (i + 1) * w),
+        round(top + (r + 1) * h),
+    )
+
+
+def heat_map_image(success: NDArray, kv, av, best: tuple[int, int], now) -> NDArray:
+    """The image of :meth:`GainStudy.heat_map`: ``success`` (n_a, n_K) in [0, 1]."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    rows, cols = success.shape
+    img = Image.new("RGB", HEAT_SIZE, (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    font = ImageFont.load_default(size=11)
+    ink = (30, 30, 30)
+    colours = colormap(success.ravel()).reshape(rows, cols, 3)
+    for j in range(rows):
+        for i in range(cols):
+            x0, y0, x1, y1 = cell_box(i, j, cols, rows)
+            c = tuple(int(v) for v in colours[j, i])
+            draw.rectangle((x0, y0, x1 - 1, y1 - 1), fill=c)
+            light = 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2] > 140
+            text = f"{100 * success[j, i]:.0f}%"
+            if x1 - x0 >= 26:
+                draw.text(((x0 + x1) / 2, (y0 + y1) / 2), text, fill=ink if light else (255,) * 3,
+                          font=font, anchor="mm")  # fmt: skip
+    for (i, j), colour in ((best, (220, 40, 40)), *(((now, (255, 255, 255)),) if now else ())):
+        x0, y0, x1, y1 = cell_box(i, j, cols, rows)
+        draw.rectangle((x0, y0, x1 - 1, y1 - 1), outline=colour, width=3)
+    left, top, right, bottom = HEAT_AREA
+    every = max(1, cols // 6)  # K* labels that fit
+    for i in range(0, cols, every):
+        x0, _, x1, _ = cell_box(i, 0, cols, rows)
+        draw.text(((x0 + x1) / 2, bottom + 3), f"{kv[i]:g}", fill=ink, font=font, anchor="ma")
+    draw.text(((left + right) / 2, HEAT_SIZE[1] - 3), "K*", fill=ink, font=font, anchor="md")
+    for j in range(rows):
+        _, y0, _, y1 = cell_box(0, j, cols, rows)
+        draw.text((left - 4, (y0 + y1) / 2), f"{av[j]:g}", fill=ink, font=font, anchor="rm")
+    draw.text((3, (top + bottom) / 2), "a", fill=ink, font=font, anchor="lm")
+    return np.asarray(img).copy()

@@ -1,14 +1,48 @@
 """The Basins tab's gain study: K* and a over a grid, the success rate as a heat map with the
-current gains outlined, and a grid of cells (one row per a) whose buttons adopt their gains."""
+current gains outlined; a click on a cell of the heat map adopts its gains, and so does the
+grid of buttons below it (one row per a)."""
 
 from __future__ import annotations
 
 import numpy as np
 import viser
 
-from app.live.study import GAINS
+from app.live.study import GAINS, HEAT_AREA, HEAT_SIZE
 from app.scenario.fields import field
 from app.viewer.binding import Binding
+
+LABEL = "success rate (white: the gains now; red: the best; click a cell to use it)"
+
+_L, _T, _R, _B = (
+    HEAT_AREA[0] / HEAT_SIZE[0],
+    HEAT_AREA[1] / HEAT_SIZE[1],
+    HEAT_AREA[2] / HEAT_SIZE[0],
+    HEAT_AREA[3] / HEAT_SIZE[1],
+)
+CLICKS = (
+    # viser's GUI images take no clicks: this page script (run once, by an image's onerror, as
+    # the Run tab's keys) turns a click on a cell of the heat map (its cells span HEAT_AREA of
+    # the image) into a click on that cell's button: the buttons are in the heat map's order
+    # (top row: the largest a), a group of buttons per row
+    '<img alt="" style="display:none" src="data:image/gif;base64," onerror="'
+    "if(!window.vsStudy){window.vsStudy=1;"
+    "var map=function(t){"
+    "var g=t&&t.tagName==='IMG'&&t.parentElement&&t.parentElement.parentElement;"
+    f"return g&&g.innerText.indexOf('{LABEL[:12]}')===0;}};"
+    "document.addEventListener('mouseover',function(e){"
+    "if(map(e.target))e.target.style.cursor='pointer';});"
+    "document.addEventListener('click',function(e){if(!map(e.target))return;"
+    "var re=/^\\S+: \\d+%$/;"  # a cell's button reads "6: 80%"
+    "var cells=Array.from(document.querySelectorAll('button')).filter(function(b){"
+    "return re.test(b.textContent.trim())});if(!cells.length)return;"
+    "var cols=cells.filter(function(b){return b.parentElement===cells[0].parentElement}).length;"
+    "var rows=Math.round(cells.length/cols),r=e.target.getBoundingClientRect();"
+    "var fx=(e.clientX-r.left)/r.width,fy=(e.clientY-r.top)/r.height;"
+    f"var u=(fx-{_L:.6f})/{_R - _L:.6f},v=(fy-{_T:.6f})/{_B - _T:.6f};"
+    "if(u<0||u>=1||v<0||v>=1)return;"
+    "cells[Math.floor(v*rows)*cols+Math.floor(u*cols)].click();});}"
+    '">'
+)
 
 
 class StudyPanel:
@@ -43,9 +77,10 @@ class StudyPanel:
             self.info = gui.add_markdown(st.study.status)
             self.image = gui.add_image(
                 st.study.heat_map() if st.study.result is not None else _blank(),
-                label="success rate (white: the gains now; red: the best)",
+                label=LABEL,
                 visible=False,
             )
+            gui.add_html(CLICKS)
             self.axes = gui.add_markdown("")
         self._cells: list = []
         self._key: tuple | None = None
@@ -90,8 +125,8 @@ class StudyPanel:
         self.axes.content = (
             f"Columns: {GAINS[0].replace('_star', '*')} = "
             + ", ".join(f"{k:g}" for k in kv)
-            + f" (left to right); rows: a = {av[-1]:g} (top) to {av[0]:g}. Click a cell below to "
-            "use its gains (undoable)."
+            + f" (left to right); rows: a = {av[-1]:g} (top) to {av[0]:g}. Click a cell of the "
+            "heat map, or its button below, to use its gains (undoable)."
         )
         gui = self.bind.server.gui
         self._cells = []

@@ -271,6 +271,7 @@ def run_chunk(task: tuple) -> dict:
         "entered": entered,
         "blown": blown,
         "disk_steps": int(n * steps),
+        "kernel": "numba" if batch.kernel is not None else "numpy",
     }
 
 

@@ -119,6 +119,8 @@ class StudyResult:
     disk_steps: int = 0
     seconds: float = 0.0
     engine: str = ""
+    kernels: set[str] = field(default_factory=set)
+    """What stepped the chunks: "numba" (the compiled batch), "numpy"."""
 
     def best(self) -> int:
         """The combination with the highest success, then the shortest p95 settle time."""
@@ -208,6 +210,7 @@ def run_study(
         stream = _dask_results(client, tasks) if client is not None else _pool_results(tasks, jobs)
         for n, part in enumerate(stream, 1):
             k = part["combination"]
+            result.kernels.add(part["kernel"])
             got.setdefault(k, {})[part["first"]] = part  # a chunk computed twice counts once
             if len(got[k]) == per_combination[k]:
                 parts = [got[k][f] for f in sorted(got[k])]

@@ -78,25 +78,34 @@ class BarrierLayer:
         self._bar_alive: NDArray = np.zeros(0, dtype=bool)
         self._reset_barrier_slots(())
 
-    def _add_barrier(self, b: BarrierObstacle, rows: slice, cols: slice) -> None:
-        """Add barrier ``b`` on the part of its square that lies in (rows, cols)."""
-        br, bc = self.grid.window(b.x_o, b.y_o, b.radius + b.width)
-        r = slice(max(br.start, rows.start), min(br.stop, rows.stop))
-        c = slice(max(bc.start, cols.start), min(bc.stop, cols.stop))
-        if r.stop > r.start and c.stop > c.start:
+    def _block(self, k: int) -> tuple[int, int, NDArray]:
+        """(first row, first column, V*, V*_x, V*_y over its square) of the barrier in slot k,
+        evaluated once (as b.value, b.gradient) and kept: a re-sum adds its neighbours' kept
+        blocks instead of evaluating them again."""
+        kept = self._bar_blocks[k]
+        if kept is None:
+            b = self._bar_objs[k]
+            r, c = self.grid.window(b.x_o, b.y_o, b.radius + b.width)
             dx = (self.xs[c] - b.x_o)[None, :]
             dy = (self.ys[r] - b.y_o)[:, None]
             rr = np.sqrt(dx * dx + dy * dy)
-            V, dV = barrier_profile(rr, b.radius, b.width, b.strength)  # as b.value, b.gradient
+            V, dV = barrier_profile(rr, b.radius, b.width, b.strength)
             f = np.divide(dV, rr, out=np.zeros_like(rr), where=rr > 0)
-            block = self.values[:, r, c]
-            block[0] += V
-            block[1] += f * dx
-            block[2] += f * dy
+            kept = self._bar_blocks[k] = (r.start, c.start, np.stack([V, f * dx, f * dy]))
+        return kept
+
+    def _add_barrier(self, k: int, rows: slice, cols: slice) -> None:
+        """Add the barrier in slot k on the part of its square that lies in (rows, cols)."""
+        r0, c0, block = self._block(k)
+        i0, i1 = max(r0, rows.start), min(r0 + block.shape[1], rows.stop)
+        j0, j1 = max(c0, cols.start), min(c0 + block.shape[2], cols.stop)
+        if i1 > i0 and j1 > j0:
+            self.values[:, i0:i1, j0:j1] += block[:, i0 - r0 : i1 - r0, j0 - c0 : j1 - c0]
 
     def _add_barriers(self, barriers: list, rows: slice, cols: slice) -> None:
         """Add many barriers at once: grouped by the shape of their squares (within (rows,
         cols)), each group evaluated in one broadcast and scattered with ``np.add.at``."""
+        whole = rows == slice(0, self.grid.ny) and cols == slice(0, self.grid.nx)
         groups: dict[tuple[int, int], list] = defaultdict(list)
         for b in barriers:
             br, bc = self.grid.window(b.x_o, b.y_o, b.radius + b.width)
@@ -117,9 +126,12 @@ class BarrierLayer:
             V, dV = barrier_profile(r, p[2], p[3], p[4])
             f = np.where(r > 0, dV / np.where(r > 0, r, 1.0), 0.0)
             I, J = np.broadcast_arrays(I, J)  # noqa: E741
-            np.add.at(self.values[0], (I, J), V)
-            np.add.at(self.values[1], (I, J), f * dx)
-            np.add.at(self.values[2], (I, J), f * dy)
+            blocks = np.stack([V, f * dx, f * dy], axis=1)  # (k, 3, nr, nc)
+            for q in range(3):
+                np.add.at(self.values[q], (I, J), blocks[:, q])
+            if whole:  # each item's square is its whole window: kept for the re-sums
+                for (r0, c0, b), block in zip(items, blocks, strict=True):
+                    self._bar_blocks[self._bar_slot[id(b)]] = (r0, c0, block)
 
     def sync(self, barriers: tuple) -> bool:
         """The barrier layer to show ``barriers``. They are diffed by identity (an edit keeps
@@ -162,7 +174,9 @@ class BarrierLayer:
         ):
             return False
         for b in gone:
-            self._bar_alive[slot.pop(id(b))] = False
+            k = slot.pop(id(b))
+            self._bar_alive[k] = False
+            self._bar_blocks[k] = None
         for b in added:
             self._add_slot(b)
         for x0, x1, y0, y1 in merged_boxes(
@@ -193,12 +207,13 @@ class BarrierLayer:
             & (np.abs(boxes[:, 1] - y) < boxes[:, 2] + hy)
         )[0]
         for k in near.tolist():
-            self._add_barrier(self._bar_objs[k], rows, cols)
+            self._add_barrier(k, rows, cols)
 
     def _reset_barrier_slots(self, barriers: tuple) -> None:
         # every object given a slot is held here (dead slots too, until the next rebuild), so
         # no id the diff compares can be reused by a new object meanwhile
         self._bar_objs: list = []
+        self._bar_blocks: list[tuple[int, int, NDArray] | None] = []
         self._bar_slot: dict[int, int] = {}
         self._synced = tuple(barriers)
         self._bar_boxes = np.zeros((max(16, len(barriers)), 3))
@@ -212,6 +227,7 @@ class BarrierLayer:
             self._bar_boxes = np.vstack([self._bar_boxes, np.zeros_like(self._bar_boxes)])
             self._bar_alive = np.concatenate([self._bar_alive, np.zeros(k, dtype=bool)])
         self._bar_objs.append(b)
+        self._bar_blocks.append(None)
         self._bar_boxes[k] = (b.x_o, b.y_o, b.radius + b.width)
         self._bar_alive[k] = True
         self._bar_slot[id(b)] = k

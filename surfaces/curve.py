@@ -80,7 +80,8 @@ class PieceIndex:
             return np.clip(k, 0, self.last, out=k)
         with np.errstate(invalid="ignore"):
             j = ((u - self.start) * self.inv_cell).astype(np.intp)
-        np.clip(j, 0, self.count - 1, out=j)
+        # (np.minimum/np.maximum: np.clip's wrapper costs ~10 µs a call, in a hot loop)
+        np.minimum(np.maximum(j, 0, out=j), self.count - 1, out=j)
         k = self.table[j]
         k += u >= self.next[k]
         return k
@@ -423,47 +424,46 @@ class Curve:
         sub, prev = parts, np.zeros(len(p))  # the last moves (none yet)
         left = np.full(len(p), newton_steps)  # Newton steps left; clipped ones besides:
         extra = np.full(len(p), 2 * self.window)
-        for _ in range(newton_steps + 2 * self.window if newton_steps > 0 else 0):
-            cx, cy, dx1, dy1, dx2, dy2 = sub
-            qx, qy = (px, py) if act is None else (px[act], py[act])
-            ex, ey = cx - qx, cy - qy
-            F = dx1 * ex + dy1 * ey
-            dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
-            with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):  # once: a blown-up member is NaN
+            for _ in range(newton_steps + 2 * self.window if newton_steps > 0 else 0):
+                cx, cy, dx1, dy1, dx2, dy2 = sub
+                qx, qy = (px, py) if act is None else (px[act], py[act])
+                ex, ey = cx - qx, cy - qy
+                F = dx1 * ex + dy1 * ey
+                dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
                 step = np.where(dF > 0, F / dF, 0.0)
-            clipped = np.abs(step) > h_max
-            np.clip(step, -h_max, h_max, out=step)  # stay in the basin the search found
-            free = clipped & (extra > 0)
-            extra -= free
-            left -= ~free
-            before = u if act is None else u[act]
-            ua = before - step
-            if self.closed:
-                ua = np.mod(ua, self.u_end)
-                moved = np.abs(step)
-            else:
-                np.clip(ua, 0.0, self.u_end, out=ua)
-                moved = np.abs(ua - before)
-            sub = self._eval_rows(ua)
-            if act is None:
-                u, parts = ua, sub
-            else:
-                u[act] = ua
-                for full, r in zip(parts, sub, strict=True):
-                    full[act] = r
-            with np.errstate(invalid="ignore"):
+                clipped = np.abs(step) > h_max
+                np.minimum(np.maximum(step, -h_max, out=step), h_max, out=step)  # stay in the basin
+                free = clipped & (extra > 0)
+                extra -= free
+                left -= ~free
+                before = u if act is None else u[act]
+                ua = before - step
+                if self.closed:
+                    ua = np.mod(ua, self.u_end)
+                    moved = np.abs(step)
+                else:
+                    np.minimum(np.maximum(ua, 0.0, out=ua), self.u_end, out=ua)
+                    moved = np.abs(ua - before)
+                sub = self._eval_rows(ua)
+                if act is None:
+                    u, parts = ua, sub
+                else:
+                    u[act] = ua
+                    for full, r in zip(parts, sub, strict=True):
+                        full[act] = r
                 quadratic = (moved <= 1e-3 * prev) & (prev < h_max)  # (a clipped step is not)
                 done = (moved < tol) | (quadratic & (moved * moved * moved < tol * prev * prev))
-            done |= left == 0
-            if done.any():
-                going = ~done
-                act = np.flatnonzero(going) if act is None else act[going]
-                if act.size == 0:
-                    break
-                sub, prev = tuple(r[going] for r in sub), moved[going]
-                left, extra = left[going], extra[going]
-            else:
-                prev = moved
+                done |= left == 0
+                if done.any():
+                    going = ~done
+                    act = np.flatnonzero(going) if act is None else act[going]
+                    if act.size == 0:
+                        break
+                    sub, prev = tuple(r[going] for r in sub), moved[going]
+                    left, extra = left[going], extra[going]
+                else:
+                    prev = moved
         result = (u, parts)
         if key is not None:
             self._last_u = (key, result)

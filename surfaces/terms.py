@@ -493,7 +493,7 @@ class CurveDrive(_CurveTerm):
         ell, L = self.ease_length, self.curve.length
         if ell == 0.0:
             return s, np.ones_like(s)
-        u = np.clip((s - (L - ell)) / ell, 0.0, 1.0)
+        u = np.minimum(np.maximum((s - (L - ell)) / ell, 0.0), 1.0)  # (np.clip costs ~10 µs)
         F = np.where(s < L - ell, s, (L - ell) + ell * (u - u**3 / 3.0))
         return F, 1.0 - u * u
 

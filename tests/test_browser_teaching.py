@@ -219,10 +219,7 @@ def test_the_timeline_looks_back_and_resumes_from_there(page, live):
     st = live.state
     st.set_playing(True)
     assert wait_for(lambda: st.stepper.t > 4.0)
-    # paused before the click: a click on the track while the run plays can meet the time the
-    # server pushes to the slider in the same moment (seen once in CI: the pushed time won)
-    st.set_playing(False)
-    page.get_by_role("tab", name="Run").click()
+    page.get_by_role("tab", name="Run").click()  # clicked while the run plays
     time.sleep(0.5)
     track = page.locator(".mantine-Slider-root").first.bounding_box()
     end = st.scenario.duration

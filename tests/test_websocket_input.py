@@ -169,3 +169,27 @@ def test_an_upload_larger_than_a_scenario_file_is_refused_before_it_arrives(app)
         time.sleep(0.5)
         assert "t-1" not in app.server.gui._current_file_upload_states
         assert app.thread.is_alive()
+
+
+def test_a_timeline_update_looks_at_the_time_sent_though_the_server_moved_the_slider_since(app):
+    """viser runs an input's callbacks later, on a thread pool; meanwhile the render thread
+    sets the timeline to the time now. The callback must look at the time the client sent:
+    here that order is made to happen (sent 2 s, the server sets 9 s, then the callback)."""
+    st = app.state
+    assert wait_for(lambda: st.snapshot().t > 0.5)  # something recorded to look back at
+    timeline = app.viewer.run_panel.timeline
+    with connect(app) as c:
+        assert wait_for(lambda: len(app.viewer.server.get_clients()) >= 1)
+        client = next(iter(app.viewer.server.get_clients().values()))
+        st.set_playing(False)
+        app.viewer.bind.quietly(lambda: setattr(timeline, "value", 0.3))
+        send_update(c, timeline._impl.uuid, 0.25)
+        assert wait_for(lambda: st.scrubbed is not None and abs(st.scrubbed - 0.25) < 0.03)
+        # as if a client sent 0.2, the render thread then set 0.45, and then viser's pool ran
+        # the callback (the order seen once in CI: the pushed time won)
+        guard = app.viewer.bind.sent.__self__  # the app's UpdateGuard, which records what came
+        guard.sent[timeline._impl.uuid] = 0.2
+        app.viewer.bind.quietly(lambda: setattr(timeline, "value", 0.45))
+        for cb in list(timeline._impl.update_cb):
+            cb(viser.GuiEvent(client=client, client_id=client.client_id, target=timeline))
+        assert wait_for(lambda: abs(st.scrubbed - 0.2) < 0.03), st.scrubbed

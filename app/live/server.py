@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
 import viser
@@ -165,6 +166,10 @@ class UpdateGuard:
         self.server, self.rate, self.burst = server, rate, burst
         self.buckets: dict[int, tuple[float, float]] = {}
         self.dropped: dict[int, float] = {}
+        self.sent: dict[str, Any] = {}
+        """The last value a client sent for each input (by uuid), as it came: viser runs an
+        input's callbacks later, on a thread pool, and by then the render thread may have set
+        the input again (the timeline follows t): the callback reads what was sent here."""
         gui = server.gui
         self._inputs = gui._gui_input_handle_from_uuid
         self._handle = gui._handle_gui_updates
@@ -175,6 +180,16 @@ class UpdateGuard:
         ws.unregister_handler(FileTransferStartUpload, self._upload)
         ws.register_handler(FileTransferStartUpload, self.upload)
         server.on_client_disconnect(self._forget)
+
+    def client_value(self, handle) -> object | None:
+        """What a client last sent for ``handle`` (cast as viser casts it), or None."""
+        if handle._impl.uuid not in self.sent:
+            return None
+        value, current = self.sent[handle._impl.uuid], handle._impl.value
+        if isinstance(current, tuple):
+            kinds = [type(c) for c in current] or [float]
+            return tuple(kinds[min(i, len(kinds) - 1)](v) for i, v in enumerate(value))
+        return type(current)(value)
 
     def _forget(self, client) -> None:
         self.buckets.pop(client.client_id, None)
@@ -231,6 +246,8 @@ class UpdateGuard:
                     self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
                     self._restore(handle)
                     return
+            if "value" in message.updates:
+                self.sent[message.uuid] = message.updates["value"]
         try:
             await self._handle(client_id, message)
         except Exception as exc:
@@ -348,11 +365,11 @@ def build(
         server = viser.ViserServer(host=host, port=port, verbose=False)
     if not share:
         disable_share(server)
-    UpdateGuard(server)
+    guard = UpdateGuard(server)
     state = AppState(scenario, resolution=resolution)
     if wait_for_browser:
         state.wait_for_viewer()
-    viewer = Viewer(server, state, save_dir=save_dir, share=share)
+    viewer = Viewer(server, state, save_dir=save_dir, share=share, sent=guard.client_value)
     # what is built so far lives as long as the app: keep the cyclic collector off it, so that
     # its full passes (which would walk all of it) do not pause the animation
     gc.freeze()

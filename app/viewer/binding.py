@@ -42,11 +42,21 @@ def step_for(lo: float, hi: float) -> float:
 class Binding:
     """What every panel shares: the server, the state, notifications and guarded edits."""
 
-    def __init__(self, server: viser.ViserServer, state: AppState, request_sync: Callable):
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        state: AppState,
+        request_sync: Callable,
+        sent: Callable[[Any], object | None] | None = None,
+    ):
         self.server = server
         self.state = state
         self.request_sync = request_sync
         """Ask the viewer to rebuild the inputs from the state on its next frame."""
+        self.sent = sent
+        """What a client last sent for an input (:meth:`app.live.server.UpdateGuard.client_value`),
+        or None: an update's callback runs on viser's thread pool, and meanwhile the render
+        thread may have set the input again (the timeline follows t)."""
         self._local = threading.local()
 
     # -- state to GUI --------------------------------------------------------------------------
@@ -151,7 +161,11 @@ class Binding:
         """Run ``on_change(handle.value)`` as a guarded edit on every update of ``handle``."""
 
         def changed(event) -> None:
-            self.edit(event, lambda: on_change(handle.value), self.request_sync)
+            value = handle.value
+            if event.client is not None and self.sent is not None:
+                sent = self.sent(handle)  # what the user set, not what the server set since
+                value = value if sent is None else sent
+            self.edit(event, lambda: on_change(value), self.request_sync)
 
         handle.on_update(changed)
 

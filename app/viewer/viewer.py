@@ -12,7 +12,9 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import viser
@@ -57,10 +59,11 @@ class Viewer:
         *,
         save_dir: Path | None = None,
         share: bool = False,
+        sent: Callable[[Any], object | None] | None = None,
     ):
         self.server = server
         self.state = state
-        self.bind = Binding(server, state, self.request_sync)
+        self.bind = Binding(server, state, self.request_sync, sent)
         self.frame_intervals = RingBuffer(1, 2000)
         """Wall time between rendered frames (seconds), for measurements."""
         self.mesh_handed = 0.0

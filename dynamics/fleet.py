@@ -88,19 +88,25 @@ class Fleet:
 
         In plain floats: a handful of points, every step (numpy's per-call cost dominated)."""
         P = [(float(st.y[0]), float(st.y[1])) for st in self.steppers]
-        M = [tuple(map(float, m.centre(self.t))) for m in self.movers]
+        M = [m.centre(self.t) for m in self.movers]
         for i, mb in enumerate(self.barriers):
             mb.set_points(P[:i] + P[i + 1 :] + M)
-        closest = self.closest
+        near2 = self.closest * self.closest  # compared squared: one square root a step
         for i, (xi, yi) in enumerate(P):
             for xj, yj in P[i + 1 :]:
-                closest = min(closest, math.hypot(xi - xj, yi - yj))
-        self.closest = closest
+                dx, dy = xi - xj, yi - yj
+                d2 = dx * dx + dy * dy
+                if d2 < near2:
+                    near2 = d2
+        self.closest = math.sqrt(near2)
         for m, (mx, my) in zip(self.movers, M, strict=True):
+            near2 = math.inf
             for xi, yi in P:
-                self.closest_mover = min(
-                    self.closest_mover, math.hypot(xi - mx, yi - my) - m.radius
-                )
+                dx, dy = xi - mx, yi - my
+                d2 = dx * dx + dy * dy
+                if d2 < near2:
+                    near2 = d2
+            self.closest_mover = min(self.closest_mover, math.sqrt(near2) - m.radius)
 
     def step(self, count: int = 1) -> None:
         """Advance every vehicle ``count`` steps; the barriers move between steps."""

@@ -217,7 +217,18 @@ class Stepper:
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
         self._fast = [fast_loop(self.vehicle, c) for c in self._ctrls]
+        self._plain = [
+            f is not None and self.strategy.switch_function(k) is None
+            for k, f in enumerate(self._fast)
+        ]
+        """By phase: closed form and no switch to watch (the tight loop of :meth:`step`)."""
         self._check_switch()
+
+    def use_generic(self) -> None:
+        """Step by the generic engine from now on (numpy RK4 of its rates, P_D after each
+        step) instead of the plain-float loop: the baseline the benchmarks and tests compare."""
+        self._fast = [None] * len(self._fast)
+        self._plain = [False] * len(self._plain)
 
     @property
     def controller(self) -> VirtualSurfaceController:
@@ -253,35 +264,62 @@ class Stepper:
         return new
 
     def step(self, count: int = 1) -> None:
-        """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""
-        n = self.vehicle.n
-        if self._fast[self.phase] is not None and self.strategy.switch_function(self.phase) is None:
-            # the common case (one phase, closed form): a tight loop in plain floats
-            y, t, f, h = self.y.tolist(), self.t, self._advance, self.dt
-            try:
-                for _ in range(count):
-                    self.t = t
-                    y = f(y, h)
-                    t += h
-            finally:
-                self.y = np.array(y)
-                self.t = t
-            return
-        for _ in range(count):
-            t0, y0 = self.t, self.y
-            y = np.asarray(self._advance(y0, self.dt))
+        """Advance ``count`` steps; a switch inside a step is located by bisection on its time.
+
+        Under a closed form the steps run in plain floats (no numpy call per step), watching
+        the phase's switch in plain floats too (:attr:`Switch.of_floats`) where it has them; the
+        step in which it fires is taken again with the switch located.
+        """
+        left = count
+        while left > 0:
+            fast = self._fast[self.phase]
+            if self._plain[self.phase]:  # one phase, closed form: the tight loop
+                self._run_floats(left, None)
+                return
             g = self.strategy.switch_function(self.phase)
-            if g is not None and g(y[:n], y[n:]) > 0:
-                lo, hi = 0.0, self.dt
-                for _ in range(40):
-                    mid = 0.5 * (lo + hi)
-                    ym = np.asarray(self._advance(y0, mid))
-                    lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
-                self.y, self.t = np.asarray(self._advance(y0, hi)), t0 + hi
-                self._check_switch()  # enters the next phase at the located time
-                y = np.asarray(self._advance(self.y, self.dt - hi))
-            self.y, self.t = y, t0 + self.dt
-            self._check_switch()
+            watch = getattr(g, "of_floats", None)
+            if fast is not None and watch is not None:
+                left -= self._run_floats(left, watch)
+                if left == 0:
+                    return
+            self._step_locating_switch()
+            left -= 1
+
+    def _run_floats(self, count: int, watch) -> int:
+        """Up to ``count`` plain-float steps, stopping before one at whose end ``watch`` (the
+        switch, if any) fires; returns the number taken."""
+        y, t, f, h, n = self.y.tolist(), self.t, self._advance, self.dt, self.vehicle.n
+        taken = 0
+        try:
+            while taken < count:
+                self.t = t
+                new = f(y, h)
+                if watch is not None and watch(new, n) > 0:
+                    break
+                y, t, taken = new, t + h, taken + 1
+        finally:
+            self.y = np.array(y)
+            self.t = t
+        return taken
+
+    def _step_locating_switch(self) -> None:
+        """One step; if the phase's switch fires in it, its time is located by bisection, the
+        next phase entered there and the step completed in it."""
+        n = self.vehicle.n
+        t0, y0 = self.t, self.y
+        y = np.asarray(self._advance(y0, self.dt))
+        g = self.strategy.switch_function(self.phase)
+        if g is not None and g(y[:n], y[n:]) > 0:
+            lo, hi = 0.0, self.dt
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                ym = np.asarray(self._advance(y0, mid))
+                lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
+            self.y, self.t = np.asarray(self._advance(y0, hi)), t0 + hi
+            self._check_switch()  # enters the next phase at the located time
+            y = np.asarray(self._advance(self.y, self.dt - hi))
+        self.y, self.t = y, t0 + self.dt
+        self._check_switch()
 
     def torques(self) -> NDArray:
         n = self.vehicle.n

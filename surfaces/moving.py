@@ -54,7 +54,10 @@ class Mover:
         """Where the centre is at time t."""
         if not self.waypoints:
             return self.x_o + self.v_x * t, self.y_o + self.v_y * t
-        curve = shared_curve(self.waypoints, self.closed)
+        curve = self.__dict__.get("_curve")  # kept: the live loop asks at every step
+        if curve is None:
+            curve = shared_curve(self.waypoints, self.closed)
+            object.__setattr__(self, "_curve", curve)
         length = curve.length
         s = self.speed * t
         if self.closed:
@@ -64,11 +67,22 @@ class Mover:
             s = s if s <= length else 2 * length - s
         return curve.point_at_arc(s)
 
+    def __getstate__(self) -> dict:
+        """Pickled without its curve (rebuilt from the waypoints)."""
+        state = dict(self.__dict__)
+        state.pop("_curve", None)
+        return state
+
     # a mover is not a static term: a surface at time t holds its barrier at centre(t)
     def value(self, x, y):
         raise TypeError("a Mover moves: evaluate it through MovingBarriers at a time")
 
     gradient = value
+
+
+NEAR = 0.5
+"""How far (m) a point may be from where :meth:`MovingBarriers.gradient_at` last listed the
+barriers in reach before it lists them again (a step's RK4 stages stay within a few cm)."""
 
 
 class MovingBarriers:
@@ -84,42 +98,30 @@ class MovingBarriers:
         self.radius = np.atleast_1d(np.asarray(radius, dtype=float))
         self.width = np.atleast_1d(np.asarray(width, dtype=float))
         self.strength = np.atleast_1d(np.asarray(strength, dtype=float))
-        self._points: list = []
+        self._shape = (self.radius.tolist(), self.width.tolist(), self.strength.tolist())
+        self._points: list[tuple[float, float]] = [(0.0, 0.0)] * len(self.radius)
+        """The centres as (x, y) floats: what the live loop sets and reads."""
         self._centres: NDArray | None = None
-        self.centres = np.zeros((len(self.radius), 2))
-        self._lists = self._as_lists()
-
-    def _as_lists(self):
-        return (
-            self.centres[:, 0].tolist(),
-            self.centres[:, 1].tolist(),
-            self.radius.tolist(),
-            self.width.tolist(),
-            self.strength.tolist(),
-        )
+        self._near: tuple | None = None
+        """(x0, y0, the barriers that can reach within NEAR of (x0, y0)) for gradient_at."""
 
     def set(self, centres: NDArray) -> None:
-        self.centres = np.asarray(centres, dtype=float).reshape(len(self.radius), 2)
-        self._lists = self._as_lists()
+        c = np.asarray(centres, dtype=float).reshape(len(self.radius), 2)
+        self.set_points([(x, y) for x, y in c.tolist()])
 
     def set_points(self, points: list[tuple[float, float]]) -> None:
         """:meth:`set` from (x, y) pairs of floats (the live loop's path: no numpy per step)."""
         if len(points) != len(self.radius):
             raise ValueError(f"{len(points)} centres given for {len(self.radius)} barriers")
         self._points = points
-        xs, ys = [p[0] for p in points], [p[1] for p in points]
-        self._lists = (xs, ys, *self._lists[2:])
         self._centres = None
+        self._near = None
 
     @property
     def centres(self) -> NDArray:
         if self._centres is None:
             self._centres = np.array(self._points, dtype=float).reshape(len(self.radius), 2)
         return self._centres
-
-    @centres.setter
-    def centres(self, value: NDArray) -> None:
-        self._centres = value
 
     def value(self, x, y):
         x, y = as_xy(x, y)
@@ -144,19 +146,34 @@ class MovingBarriers:
             gx, gy = gx + f * dx, gy + f * dy
         return gx, gy
 
+    def _near_list(self, x: float, y: float) -> list[tuple[float, ...]]:
+        """The barriers whose reach R + w comes within NEAR of (x, y), as (c_x, c_y, R, R + w,
+        ε, 1/w, −2 strength): from any point within NEAR of (x, y) the others are out of
+        reach."""
+        out: list[tuple[float, ...]] = []
+        for (cx, cy), R, w, k in zip(self._points, *self._shape, strict=True):
+            reach = R + w
+            if (x - cx) ** 2 + (y - cy) ** 2 < (reach + NEAR) ** 2:
+                out.append((cx, cy, R, reach, 1e-3 * w, 1.0 / w, -2.0 * k))
+        return out
+
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
+        near = self._near
+        if near is None or (x - near[0]) ** 2 + (y - near[1]) ** 2 > NEAR * NEAR:
+            near = self._near = (x, y, self._near_list(x, y))
         gx = gy = 0.0
-        for cx, cy, R, w, k in zip(*self._lists, strict=True):
+        for cx, cy, R, reach, eps, inv_w, k2 in near[2]:  # often none: the others are far
             dx, dy = x - cx, y - cy
             r2 = dx * dx + dy * dy
-            if r2 >= (R + w) * (R + w) or r2 == 0.0:  # beyond its reach (most are): zero
+            if r2 >= reach * reach or r2 == 0.0:  # beyond its reach: zero
                 continue
             r = math.sqrt(r2)
-            if r >= R + w:
+            if r >= reach:
                 continue
-            u = max(r - R, 1e-3 * w)
-            inv = 1.0 / u - 1.0 / w
-            f = -2.0 * k * inv / (u * u) / r
+            u = r - R
+            if u < eps:  # inside R + ε the profile continues as its tangent line
+                u = eps
+            f = k2 * (1.0 / u - inv_w) / (u * u) / r
             gx += f * dx
             gy += f * dy
         return gx, gy

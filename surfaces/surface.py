@@ -267,11 +267,18 @@ class Surface:
                 V, Gx, Gy = (None if a is None else a[()] for a in (V, Gx, Gy))
         return V, Gx, Gy
 
+    @cached_property
+    def _gradients_at(self) -> tuple:
+        """The bound ``gradient_at`` of the bumps' index (if any bumps) and of every other term:
+        the live loop calls them at every stage."""
+        bumps = (self._index.gradient_at,) if self.obstacles else ()
+        return bumps + tuple(term.gradient_at for term in self.base_terms)
+
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         """(∂V*/∂x, ∂V*/∂y) at one point as floats: the same numbers as :meth:`gradient`."""
-        gx, gy = self._index.gradient_at(x, y)
-        for term in self.base_terms:
-            tx, ty = term.gradient_at(x, y)
+        gx = gy = 0.0
+        for f in self._gradients_at:
+            tx, ty = f(x, y)
             gx += tx
             gy += ty
         return gx, gy

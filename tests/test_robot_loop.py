@@ -75,7 +75,7 @@ def test_the_stepper_takes_it_for_the_robot_and_runs_as_the_generic_path():
     fast = Stepper(robot, strategy, y0)
     slow = Stepper(robot, strategy, y0)
     assert isinstance(fast_loop(robot, fast.controller), RobotLoop)
-    slow._fast = [None]  # the numpy RK4 of the engine's rates with P_D after each step
+    slow.use_generic()  # the numpy RK4 of the engine's rates with P_D after each step
     fast.step(500)
     slow.step(500)
     np.testing.assert_allclose(fast.y, slow.y, rtol=0, atol=1e-9)

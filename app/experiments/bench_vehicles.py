@@ -56,7 +56,7 @@ def _stepper_cost(scenario, repeats: int, steps: int, generic: bool = False) -> 
     members = fleet.steppers if fleet is not None else [stepper]
     if generic:
         for st in members:
-            st._fast = [None] * len(st._fast)
+            st.use_generic()
     advance = fleet.step if fleet is not None else stepper.step
     advance(10)
     return float(np.median(per_call(lambda: advance(steps), 1, repeats))) / steps

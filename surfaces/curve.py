@@ -281,6 +281,12 @@ class Curve:
         self._near = (px, py, 0.5 * (d_far - math.sqrt(float(d2[i]))), i)
         return float(self._u_dense[i])
 
+    def unique_radius(self, px: float, py: float) -> float:
+        """A radius about (px, py) within which the closest point stays on one stretch of the
+        curve (the one Newton converges on from the nearest dense sample, see
+        :meth:`_start_u`): there it moves continuously, and so do a path's terms."""
+        return float(self._global_batch(np.array([[px, py]], dtype=float))[1][0])
+
     def closest_global(self, px: float, py: float) -> tuple[float, ...]:
         """:meth:`_closest_scalar`'s answer from a global search (no warm start): for tests."""
         self._near = self._warm_u = self._last_scalar = None

@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.experiments.basins import BasinError, basin_map, target_distance
+from app.experiments.basins import BasinError, basin_map, target_distance, trap_level
 from app.scenario.builtins import BUILTINS
+from dynamics.batch import PHD, DiskBatch
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.vehicles import TwoWheeledRobot
+from surfaces import CurveDrive
 
 
 @pytest.mark.parametrize("name", ["line", "demo", "figure-eight"])
@@ -144,3 +146,49 @@ def test_a_start_inside_a_keep_out_disc_is_not_run():
     assert "inside a keep-out disc 9 (not run)" in m.summary()
     outside = basin_map(s, n=2, t_end=2.0, span=(-12.0, -11.0, 5.0, 6.0))
     assert not outside.inside.any() and np.all(np.isfinite(outside.distance))
+
+
+def test_a_start_trapped_at_the_goal_stays_there():
+    """Below the trapping level a disk within tol of the goal never leaves the disc (its
+    rolling energy W = V* + ½Mφ̇² cannot rise back to the rim's least V*): run on 30 s."""
+    s = BUILTINS["demo"]
+    strategy = s.strategy_object()
+    tol = 0.05
+    level = trap_level(s, strategy, tol)
+    assert level is not None
+    gx, gy = s.goal()
+    xs, ys = np.meshgrid(np.linspace(-14, 14, 8), np.linspace(-4, 4, 4))
+    y0 = np.tile(s.initial_state(), (xs.size, 1))
+    y0[:, 0], y0[:, 1] = xs.ravel(), ys.ravel()
+    batch = DiskBatch(s.vehicle, strategy, y0, dt=LIVE_DT)
+    half_M = 0.5 * s.vehicle.rolling_inertia()
+    trapped = np.zeros(xs.size, dtype=bool)
+    for _ in range(60):
+        batch.step(100)
+        b = batch.b
+        W = strategy.phases[-1].surface.value(b[0], b[1]) + half_M * b[PHD] ** 2
+        trapped |= (np.hypot(b[0] - gx, b[1] - gy) <= tol) & (W < level)
+    assert trapped.sum() >= 8  # the check is not vacuous
+    idx = np.flatnonzero(trapped)
+    for _ in range(300):
+        batch.step(10, active=idx)
+        assert np.all(np.hypot(batch.b[0, idx] - gx, batch.b[1, idx] - gy) <= tol)
+
+
+def test_trapped_starts_leave_the_batch_with_the_same_outcomes():
+    s = BUILTINS["demo"]
+    kept = basin_map(s, n=6, t_end=50.0, trap=False)
+    left = basin_map(s, n=6, t_end=50.0)
+    assert left.disk_steps < 0.8 * kept.disk_steps  # they leave, so they cost nothing
+    np.testing.assert_array_equal(left.reached, kept.reached)
+    np.testing.assert_array_equal(left.time, kept.time)
+    assert np.all(left.distance[left.reached] <= left.tol)
+
+
+def test_no_trapping_without_a_single_valued_potential_or_a_goal():
+    assert trap_level(BUILTINS["line"], BUILTINS["line"].strategy_object(), 0.05) is None
+    fig8 = BUILTINS["figure-eight"]  # no goal: it follows a closed path
+    assert trap_level(fig8, fig8.strategy_object(), 0.05) is None
+    loop = CurveDrive(waypoints=((0, 0), (4, 0), (4, 4), (0, 4)), closed=True)  # s jumps
+    demo = replace(BUILTINS["demo"], terms=(*BUILTINS["demo"].terms, loop))
+    assert trap_level(demo, demo.strategy_object(), 0.05) is None

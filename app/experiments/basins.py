@@ -12,7 +12,10 @@ seconds with the live loop's RK4 step (:class:`dynamics.batch.DiskBatch`). The o
 Both have an infinite distance.
 
 A start that has reached the goal and stopped there is taken out of the batch (it sits at the
-bottom of the surface: nothing moves it again), so finished starts cost nothing.
+bottom of the surface: nothing moves it again), and so is one trapped within ``tol`` of the goal
+(its rolling energy is below the least V* on that circle, which it can never climb again: see
+:func:`trap_level`), so finished starts cost nothing. For these the ``distance`` is the one when
+they left (within ``tol``); the time they reached it is exact.
 """
 
 from __future__ import annotations
@@ -170,6 +173,44 @@ class BasinMap:
         plt.close(fig)
 
 
+POTENTIALS = {"goal", "line", "path", "drive", "obstacle", "barrier", "curve", "curve_drive"}
+"""Term kinds that are the gradient of a single-valued V* (a closed path's drive is not: its
+arc length jumps at the seam)."""
+RIM = 4096
+"""Points on the rim of the goal's disc at which the trapping level is sampled."""
+
+
+def trap_level(scenario: Scenario, strategy, tol: float) -> float | None:
+    """The energy below which a disk within ``tol`` of the goal, in the last phase, stays there.
+
+    Along the disk's closed loop the rolling energy W = V* + ½(mρ² + J_roll)φ̇² never increases
+    (dW/dt = −aφ̇², whatever the heading law does with τ_θ), and V*(p) ≤ W. If W is below the
+    least V* on the circle of radius tol about the goal, the contact point can never cross that
+    circle: the start has reached the goal for good. That least value is sampled at RIM points
+    and lowered by the most V* can dip between two of them (|∇V*| · half their spacing, twice
+    over) and by 1e-9 for rounding. None where the argument does not hold: no goal, a term that
+    is not a single-valued potential, or a path whose closest point could jump inside the disc.
+    """
+    goal = scenario.goal()
+    if goal is None:
+        return None
+    surface = strategy.phases[-1].surface
+    gx, gy = goal
+    for t in surface.terms:
+        if t.kind not in POTENTIALS or (t.kind == "curve_drive" and t.closed):
+            return None
+        if t.kind in ("curve", "curve_drive") and t.curve.unique_radius(gx, gy) <= tol:
+            return None
+    a = np.linspace(0.0, 2 * np.pi, RIM, endpoint=False)
+    x, y = gx + tol * np.cos(a), gy + tol * np.sin(a)
+    V, Gx, Gy = surface.value_and_gradient(x, y)
+    dip = 2.0 * float(np.max(np.hypot(Gx, Gy))) * (np.pi * tol / RIM)
+    least = float(np.min(V))
+    if not math.isfinite(least + dip):
+        return None
+    return least - dip - 1e-9 * (1.0 + abs(least))
+
+
 def inside_keep_out(scenario: Scenario, x: NDArray, y: NDArray) -> NDArray:
     """Which of the points lie inside one of the scenario's keep-out discs."""
     out = np.zeros(np.shape(x), dtype=bool)
@@ -212,10 +253,12 @@ def basin_map(
     jobs: int = 1,
     progress: Callable[[float], None] | None = None,
     cancel: Callable[[], bool] | None = None,
+    trap: bool = True,
 ) -> BasinMap:
     """Simulate an n x n grid of starts (times ``headings`` start headings) in one batch, or
     in ``jobs`` batches on as many worker processes (every ``jobs``-th start each, so that
-    each gets its share of the quick and the slow regions)."""
+    each gets its share of the quick and the slow regions). ``trap=False``: starts leave the
+    batch only when they have stopped within ``tol`` (for tests of the trapping)."""
     check_mappable(scenario)
     target, _ = target_distance(scenario)
     xs, ys = grid_axes(scenario, n, span)
@@ -239,10 +282,10 @@ def basin_map(
     jobs = max(1, min(jobs, starts.shape[0]))
     if jobs == 1:
         dist, last_out, still_now, blown, disk_steps = _outcomes(
-            (scenario, starts, steps, dt, tol, still), progress, cancel
+            (scenario, starts, steps, dt, tol, still, trap), progress, cancel
         )
     else:
-        tasks = [(scenario, starts[k::jobs], steps, dt, tol, still) for k in range(jobs)]
+        tasks = [(scenario, starts[k::jobs], steps, dt, tol, still, trap) for k in range(jobs)]
         done = [0]
 
         def chunk_done() -> None:
@@ -285,12 +328,17 @@ def _outcomes(
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, int]:
     """One batch of starts: (final distance, the last checked time each was farther than
     tol, stopped at the end, blew up, disk-steps). A start that has reached the goal and
-    stopped there leaves the batch, and so does one whose state is no longer finite."""
-    scenario, starts, steps, dt, tol, still = task
+    stopped there, or is trapped there (:func:`trap_level`), leaves the batch, and so does one
+    whose state is no longer finite."""
+    scenario, starts, steps, dt, tol, still, trap = task
     _, distance_to = target_distance(scenario)
     rho = scenario.vehicle.rho
-    batch = DiskBatch(scenario.vehicle, scenario.strategy_object(), starts, dt=dt)
+    strategy = scenario.strategy_object()
+    batch = DiskBatch(scenario.vehicle, strategy, starts, dt=dt)
     last_phase = len(batch.strategy.phases) - 1
+    level = trap_level(scenario, strategy, tol) if trap else None
+    last_surface = strategy.phases[-1].surface
+    half_M = 0.5 * scenario.vehicle.rolling_inertia()
     count = starts.shape[0]
     last_out = np.zeros(count)
     blown = inside_keep_out(scenario, starts[:, 0], starts[:, 1])  # not run: infinite
@@ -312,6 +360,11 @@ def _outcomes(
         last_out[active[far]] = batch.t
         finished = (~far) & (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
         finished &= batch.phase[active] == last_phase
+        if level is not None:  # within tol with too little energy to leave: trapped there
+            near = np.flatnonzero((~far) & (batch.phase[active] == last_phase) & ~finished)
+            if near.size:
+                W = last_surface.value(b[0, near], b[1, near]) + half_M * b[PHD, near] ** 2
+                finished[near[W < level]] = True
         finished |= bad
         active = active[~finished]
         if progress is not None:

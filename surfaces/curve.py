@@ -223,6 +223,12 @@ class Curve:
             (3 * ay * h + 2 * by) * h + cy,
         )
 
+    def u_short_of(self, s: float) -> float:
+        """A u below which the arc length is certainly less than s: the last dense sample more
+        than 0.01 short of s (between samples the arc-length spline strays far less)."""
+        k = bisect.bisect_left(self._s_dense_list, s - 0.01)
+        return self._u_dense_list[max(k - 1, 0)]
+
     def _arc_scalar_u(self, u: float) -> float:
         """s(u) on the curve itself (no extension behind an open start), in plain floats."""
         knots = self._s_knots

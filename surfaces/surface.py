@@ -49,6 +49,7 @@ class ObstacleIndex:
             buckets[key].append(k)
         self._buckets = {c: np.array(v) for c, v in buckets.items()}
         self._near_cache: dict[tuple[int, int], NDArray] = {}
+        self._rows_cache: dict[tuple[int, int], list[tuple[float, ...]]] = {}
         self._lists = tuple(a.tolist() for a in (self.xo, self.yo, self.amp, self.beta, self.R2))
 
     def _cell_of(self, x: float, y: float) -> tuple[int, int]:
@@ -69,18 +70,30 @@ class ObstacleIndex:
             self._near_cache[cell] = hit
         return hit
 
+    def _rows_near(self, cell: tuple[int, int]) -> list[tuple[float, ...]]:
+        """(x_o, y_o, R², β, −2·amplitude/β) of the bumps that can reach ``cell``, as floats."""
+        rows = self._rows_cache.get(cell)
+        if rows is None:
+            xo, yo, amp, beta, R2 = self._lists
+            rows = [
+                (xo[i], yo[i], R2[i], beta[i], -2.0 * amp[i] / beta[i])
+                for i in self.near(cell).tolist()
+            ]
+            self._rows_cache[cell] = rows
+        return rows
+
     def gradient_at(self, x: float, y: float) -> tuple[float, float]:
         """Sum of the bumps' gradients at one point, in plain floats (the live loop's path)."""
         if self.count == 0:
             return 0.0, 0.0
-        k = self.near((math.floor(x / self.cell), math.floor(y / self.cell)))
         gx = gy = 0.0
-        xo, yo, amp, beta, R2 = self._lists
-        for i in k.tolist():
-            dx, dy = x - xo[i], y - yo[i]
+        for xo, yo, R2, beta, g0 in self._rows_near(
+            (math.floor(x / self.cell), math.floor(y / self.cell))
+        ):
+            dx, dy = x - xo, y - yo
             r2 = dx * dx + dy * dy
-            if r2 < R2[i]:
-                g = -2.0 * amp[i] / beta[i] * math.exp(-r2 / beta[i])
+            if r2 < R2:
+                g = g0 * math.exp(-r2 / beta)
                 gx += g * dx
                 gy += g * dy
         return gx, gy

@@ -484,9 +484,11 @@ class CurveDrive(_CurveTerm):
         return 0.0 if self.closed else min(self.ease, 0.5 * self.curve.length)
 
     @cached_property
-    def _easing(self) -> tuple[float, float]:
-        """(ease length, the arc length where easing starts), once: the live loop asks often."""
-        return self.ease_length, self.curve.length - self.ease_length
+    def _easing(self) -> tuple[float, float, float]:
+        """(ease length, the arc length where easing starts, a u short of it), once: the live
+        loop asks often, and before that u it need not find the arc length."""
+        ease_from = self.curve.length - self.ease_length
+        return self.ease_length, ease_from, self.curve.u_short_of(ease_from)
 
     def _fade(self, s):
         """(F(s), f(s)): the eased arc length and its slope (see the class docstring)."""
@@ -513,8 +515,8 @@ class CurveDrive(_CurveTerm):
         curve = self.curve
         u, _, _, tx, ty, scale, _, _ = curve.nearest_at(x, y)
         k = -self.weight * self.c * scale
-        ell, ease_from = self._easing
-        if ell > 0.0:
+        ell, ease_from, u_from = self._easing
+        if ell > 0.0 and u >= u_from:
             w = (curve.arc_of(u, x, y) - ease_from) / ell
             if w > 0.0:
                 w = min(w, 1.0)

@@ -101,3 +101,26 @@ def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name, table)
     if table:  # the table answered most of the points whose warm start expired
         assert warm._grid is not None
         assert warm.global_searches - len(p) < 0.5 * warm._searched_again  # (first: global)
+
+
+@pytest.mark.parametrize("name", ["demo", "keep-out"])
+def test_the_drive_skips_the_arc_length_only_where_easing_cannot_start(name):
+    """Short of u_short_of(s) the arc length is below s (so the drive's easing, from L − ease
+    on, need not be looked at there); the drive's gradient is the array path's to rounding."""
+    drive = next(
+        t
+        for t in BUILTINS[name].strategy_object().phases[-1].surface.terms
+        if t.kind == "curve_drive"
+    )
+    c = drive.curve
+    ease_from = c.length - drive.ease_length
+    u_from = c.u_short_of(ease_from)
+    assert 0.5 * c.u_end < u_from < c.u_end  # it skips most of the path, not the end
+    u = np.linspace(0.0, u_from, 20001)[:-1]
+    assert max(c.arc_of(float(v), 0.0, 0.0) for v in u[u > 0]) < ease_from
+    rng = np.random.default_rng(5)
+    pts = c.points(400) + rng.normal(scale=0.3, size=(400, 2))
+    gx, gy = drive.gradient(pts[:, 0], pts[:, 1])
+    for (x, y), ax, ay in zip(pts, gx, gy, strict=True):
+        bx, by = drive.gradient_at(float(x), float(y))
+        assert bx == pytest.approx(ax, abs=1e-9) and by == pytest.approx(ay, abs=1e-9)

@@ -572,7 +572,7 @@ class Curve:
         margin = max(2.0, 0.25 * float(np.max(hi - lo)))
         lo, hi = lo - margin, hi + margin
         cell = float(np.max(hi - lo)) / (GRID_CELLS - 1)
-        nx, ny = (math.ceil(float(w) / cell) + 1 for w in hi - lo)
+        nx, ny = (int(math.ceil(float(w) / cell)) + 1 for w in hi - lo)
         gx, gy = np.meshgrid(lo[0] + cell * np.arange(nx), lo[1] + cell * np.arange(ny))
         searched = self.global_searches
         u, r = self._global_batch(np.stack([gx.ravel(), gy.ravel()], axis=1))

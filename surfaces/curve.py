@@ -30,8 +30,6 @@ WARM_SIZES = 4
 """How many batch sizes keep a warm start at once."""
 BRUTE_FORCE = 200_000
 """Points × dense samples up to which a batch's global search meets every sample."""
-GRID_CELLS = 256
-"""Cells along the longer side of a curve's table of certified starts (:meth:`Curve._cold`)."""
 
 
 @dataclass(frozen=True)
@@ -95,9 +93,6 @@ class Curve:
     warm_start = True
     """One-point closest points start from the last answer where that is certified (False:
     always the global search; the benchmark's baseline)."""
-    grid_after = GRID_CELLS**2
-    """Batch points searched again (their warm start expired) after which the table of
-    certified starts is built: it costs about as much as searching that many points."""
 
     def __init__(self, waypoints: NDArray, closed: bool = False):
         P = np.asarray(waypoints, dtype=float)
@@ -189,8 +184,6 @@ class Curve:
         self._warm_u: tuple | None = None
         self.global_searches = 0
         """How many closest points were searched globally (the rest started warm)."""
-        self._searched_again = 0
-        self._grid: tuple | None = None
         self._warm_batch: dict[int, tuple] = {}
         """(u, anchors, radii, the curve at u) of the last batch of K points, by K, for the
         last few sizes (see :meth:`_start_u_batch`): a batch's stages ask with its size, a
@@ -526,58 +519,11 @@ class Curve:
         u0, parts = u_warm.copy(), tuple(r.copy() for r in parts_warm)
         if cold.any():
             k = np.nonzero(cold)[0]
-            u0[k], radius[k] = self._cold(p[k])
+            u0[k], radius[k] = self._global_batch(p[k])
             anchors[k] = p[k]
             for full, r in zip(parts, self._eval_rows(u0[k]), strict=True):
                 full[k] = r
         return u0, parts
-
-    def _cold(self, p: NDArray) -> tuple[NDArray, NDArray]:
-        """:meth:`_global_batch`'s (start u, trusted radius) for points whose warm start has
-        expired, from a table once enough have been searched again (:attr:`grid_after`).
-
-        The table holds, for the centre g of each cell of a grid around the curve, the global
-        search's answer: the nearest dense sample's u and the radius r(g) within which the
-        nearest sample stays within the window of it. A point p in the cell with |p − g| < r(g)
-        has the same guarantee within r(g) − |p − g| of it: it starts Newton from g's sample,
-        in the same stretch, as a warm start does. Points elsewhere (outside the grid, near a
-        place where two stretches are about as near) are searched globally.
-        """
-        self._searched_again += len(p)
-        grid = self._grid
-        if grid is None:
-            if self._searched_again < self.grid_after:
-                return self._global_batch(p)
-            grid = self._grid = self._start_table()
-        x0, y0, cell, nx, ny, u_table, r_table = grid
-        with np.errstate(invalid="ignore"):  # a point that blew up: outside, searched below
-            fi, fj = np.rint((p[:, 0] - x0) / cell), np.rint((p[:, 1] - y0) / cell)
-            inside = (fi >= 0) & (fi < nx) & (fj >= 0) & (fj < ny)
-        i = np.where(inside, fi, 0).astype(np.intp)
-        j = np.where(inside, fj, 0).astype(np.intp)
-        flat = j * nx + i
-        radius = r_table[flat] - np.hypot(p[:, 0] - (x0 + i * cell), p[:, 1] - (y0 + j * cell))
-        u = u_table[flat]
-        off = ~(inside & (radius > 0))
-        if off.any():
-            k = np.flatnonzero(off)
-            u[k], radius[k] = self._global_batch(p[k])
-        return u, radius
-
-    def _start_table(self) -> tuple:
-        """(x0, y0, cell, nx, ny, u, r) of :meth:`_cold`'s table: GRID_CELLS along the longer
-        side of the curve's bounding box widened by a quarter of its size (at least 2) each
-        way."""
-        lo, hi = self._c_dense.min(axis=0), self._c_dense.max(axis=0)
-        margin = max(2.0, 0.25 * float(np.max(hi - lo)))
-        lo, hi = lo - margin, hi + margin
-        cell = float(np.max(hi - lo)) / (GRID_CELLS - 1)
-        nx, ny = (int(math.ceil(float(w) / cell)) + 1 for w in hi - lo)
-        gx, gy = np.meshgrid(lo[0] + cell * np.arange(nx), lo[1] + cell * np.arange(ny))
-        searched = self.global_searches
-        u, r = self._global_batch(np.stack([gx.ravel(), gy.ravel()], axis=1))
-        self.global_searches = searched  # the table's own searches are not the points'
-        return float(lo[0]), float(lo[1]), cell, nx, ny, u, r
 
     def _global_batch(self, p: NDArray) -> tuple[NDArray, NDArray]:
         """(u of the nearest dense sample, the radius within which the nearest sample stays

@@ -65,11 +65,9 @@ def test_a_jump_falls_back_to_the_global_search():
     assert c.global_searches == before + 1
 
 
-@pytest.mark.parametrize("table", [False, True])
 @pytest.mark.parametrize("name", ["demo", "figure-eight"])
-def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name, table):
-    """The batch path (basin maps): each point warm within its trusted radius, else started
-    from the table of certified starts (``table``: built at once) or searched globally."""
+def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name):
+    """The batch path (basin maps): each point warm within its trusted radius, else global."""
     from app.scenario.builtins import lemniscate
 
     wp = (
@@ -80,8 +78,6 @@ def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name, table)
     closed = name == "figure-eight"
     warm, cold = Curve(np.array(wp), closed), Curve(np.array(wp), closed)
     cold.warm_start = False
-    if table:
-        warm.grid_after = 0
     rng = np.random.default_rng(11)
     p = rng.uniform(-12, 12, (400, 2)) * (0.6 if closed else 1.0)
     v = rng.normal(size=(400, 2)) * 0.01  # about what a batch step moves (10 ms at 1 m/s)
@@ -98,9 +94,6 @@ def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name, table)
     # the trusted radius is half the gap to the samples beyond 8 of the nearest: wide on the
     # demo's long segments, narrow on the figure-eight's dense samples away from the curve
     assert warm.global_searches < (0.98 if closed else 0.3) * cold.global_searches
-    if table:  # the table answered most of the points whose warm start expired
-        assert warm._grid is not None
-        assert warm.global_searches - len(p) < 0.5 * warm._searched_again  # (first: global)
 
 
 @pytest.mark.parametrize("name", ["demo", "keep-out"])

@@ -29,12 +29,12 @@ def page(chromium, live):
     ctx = chromium.new_context(viewport={"width": 800, "height": 600})
     pg = ctx.new_page()
     pg.goto(f"http://127.0.0.1:{live.port}/")
-    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    pg.get_by_text("Connected").first.wait_for(timeout=60_000)
     yield pg
     ctx.close()
 
 
-def wait_for(cond, timeout=20.0):
+def wait_for(cond, timeout=60.0):  # an upper bound: software WebGL on a slow day
     return _wait_for(cond, timeout)
 
 

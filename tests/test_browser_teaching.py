@@ -19,7 +19,7 @@ from tests.test_browser import canvas_box, canvas_pixels, pixel_ray, quat_matrix
 pytestmark = pytest.mark.browser
 
 
-def wait_for(cond, timeout=30.0):
+def wait_for(cond, timeout=60.0):  # an upper bound: software WebGL on a slow day
     return _wait_for(cond, timeout)
 
 
@@ -35,7 +35,7 @@ def page(chromium, live):
     ctx = chromium.new_context(viewport={"width": 1000, "height": 640})
     pg = ctx.new_page()
     pg.goto(f"http://127.0.0.1:{live.port}/")
-    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    pg.get_by_text("Connected").first.wait_for(timeout=60_000)
     yield pg
     ctx.close()
 

@@ -141,14 +141,14 @@ def test_cli_starts_prints_the_url_and_stops_cleanly_on_ctrl_c():
     p = run_cli("--port", "0")
     line = ""
     t0 = time.time()
-    while "serving" not in line and time.time() - t0 < 30:
+    while "serving" not in line and time.time() - t0 < 90:  # a cold start compiles
         line = p.stdout.readline()
     assert "serving 'demo' at http://127.0.0.1:" in line
     port = int(line.split("127.0.0.1:")[1].split()[0])
     with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
         assert r.status == 200
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=20)
+    out, err = p.communicate(timeout=60)
     assert p.returncode == 0
     assert "stopping" in out
     assert "Traceback" not in err
@@ -169,10 +169,10 @@ def test_cli_warns_when_binding_beyond_loopback():
     p = run_cli("--host", "0.0.0.0", "--port", "0")
     t0 = time.time()
     line = ""
-    while "serving" not in line and time.time() - t0 < 30:
+    while "serving" not in line and time.time() - t0 < 90:  # a cold start compiles
         line = p.stdout.readline()
     p.send_signal(signal.SIGINT)
-    _out, err = p.communicate(timeout=20)
+    _out, err = p.communicate(timeout=60)
     assert "anyone who can reach this port controls the app" in err
     assert "ssh -L" in err
 

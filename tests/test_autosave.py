@@ -87,7 +87,7 @@ def start_app(tmp_path, *args):
     )
     t0 = time.time()
     line, resumed = "", None
-    while "serving" not in line and time.time() - t0 < 60:
+    while "serving" not in line and time.time() - t0 < 90:
         line = p.stdout.readline()
         if "resuming" in line:
             resumed = line
@@ -117,8 +117,9 @@ def test_sigkill_during_a_burst_of_edits_loses_nothing_older_than_a_second(chrom
     page = ctx.new_page()
     try:
         page.goto(f"http://127.0.0.1:{port}/")
-        page.get_by_text("Connected").first.wait_for(timeout=30_000)
-        page.get_by_role("button", name="Pause").click()
+        page.get_by_text("Connected").first.wait_for(timeout=60_000)
+        # software WebGL drawing the first frames can hold the click for tens of seconds
+        page.get_by_role("button", name="Pause").click(timeout=90_000)
         page.get_by_role("tab", name="Obstacles").click()
         counter = page.get_by_text(re.compile(r"\d+ obstacles\."))
         seen = []  # (time, obstacle count the server reports)

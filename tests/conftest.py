@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import time
 
 import pytest
@@ -29,6 +30,12 @@ BROWSER_ARGS = [
     "--no-first-run",
     "--disable-quic",
 ]
+
+
+def ctrl_c_as_at_a_terminal() -> None:
+    """In a CLI test's child before exec: SIGINT as a terminal gives it (a shell's background
+    job starts with SIGINT ignored, and then Ctrl-C, which the tests send, would do nothing)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def wait_for(cond, timeout: float = 10.0, poll: float = 0.02) -> bool:

@@ -16,6 +16,7 @@ import viser
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from tests.conftest import ctrl_c_as_at_a_terminal
 from tests.conftest import wait_for as _wait_for
 
 
@@ -134,6 +135,7 @@ def run_cli(*args, timeout=20):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1", "XDG_STATE_HOME": tmp, "XDG_DATA_HOME": tmp},
+        preexec_fn=ctrl_c_as_at_a_terminal,
     )
 
 

@@ -17,6 +17,7 @@ from app.live.state import AppState
 from app.scenario import ScenarioError, dumps, load
 from app.scenario.builtins import BUILTINS, DEFAULT
 from app.scenario.toml import as_saved
+from tests.conftest import ctrl_c_as_at_a_terminal
 
 
 def test_autosave_writes_each_change_within_a_second(tmp_path):
@@ -84,6 +85,7 @@ def start_app(tmp_path, *args):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ctrl_c_as_at_a_terminal,
     )
     t0 = time.time()
     line, resumed = "", None

@@ -195,13 +195,20 @@ def test_a_refused_obstacle_edit_is_undone_in_the_inputs():
         panel = v.obstacles_panel
         assert panel.selected is None  # nothing highlighted until one is picked
         panel.select(st.obstacles()[0][0])
-        assert wait_for(lambda: panel._selected_widgets)
         oid = panel.selected
-        alpha = next(
-            h
-            for h in gui_inputs(app.server)
-            if h.label == "alpha" and h.value == dict(st.obstacles())[oid].alpha
-        )
+
+        def selected_alpha():  # the render thread builds the selected obstacle's inputs
+            return next(
+                (
+                    h
+                    for h in gui_inputs(app.server)
+                    if h.label == "alpha" and h.value == dict(st.obstacles())[oid].alpha
+                ),
+                None,
+            )
+
+        assert wait_for(lambda: selected_alpha() is not None)
+        alpha = selected_alpha()
         alpha.value = 555.0  # what a browser sends: refused, and the input must show 8 again
         assert dict(st.obstacles())[oid].alpha == 8.0
         assert wait_for(

@@ -78,7 +78,6 @@ class ObstaclesPanel:
                 oid: int = self.selected
                 with self.selected_slot:
                     f = gui.add_folder(f"obstacle #{oid}")
-                self._selected_widgets.append(f)
                 with f:
                     for name in ("x_o", "y_o", "alpha", "beta"):
                         bind.number(
@@ -86,6 +85,7 @@ class ObstaclesPanel:
                             getattr(sel, name),
                             lambda v, n=name: st.update_term(oid, **{n: v}),
                         )
+                self._selected_widgets = [f]  # listed once its inputs are all there
         # the list: buttons added and removed by id, relabelled when an obstacle changes
         want = {
             oid: f"✕ #{oid} at ({o.x_o:.2f}, {o.y_o:.2f}) a={o.alpha:g} b={o.beta:g}"

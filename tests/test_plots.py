@@ -53,5 +53,10 @@ def test_a_strategy_that_never_switches_has_no_marker():
         panel = app.viewer.plots_panel
         assert wait_for(lambda: panel.key is not None)
         assert all(s["label"] != SWITCH for s in panel.state_plot.series)
+        # room above the y range and right of t's end: a round top tick (10 on park's
+        # configuration plot at 1280 x 900) was drawn half under the title with uPlot's default
+        for plot in panel.handles:
+            top, right, _, _ = plot.padding
+            assert top >= 12 and right >= 12
     finally:
         app.stop()

@@ -34,6 +34,9 @@ POINTS = 1500
 """Points per series drawn (the whole run, decimated)."""
 SWITCH = "phase switch"
 SWITCH_SCALE = "switch"
+PADDING = (14, 18, 0, 0)
+"""Room (px; top, right, bottom, left) beyond the plotting area, so that a tick label at the
+top of the y range or the end of t is drawn whole, not half under the title."""
 NO_VALUES = viser.uplot.Legend(live=False)
 """Legends name the series only (values under the cursor would read "--" everywhere else)."""
 
@@ -179,6 +182,7 @@ class PlotsPanel:
                 axes=_axes("x, y [m]; angles [rad]"),
                 title="configuration",
                 aspect=1.5,
+                padding=PADDING,
             )
             self.torque_plot = gui.add_uplot(
                 data=(empty,) * (3 + len(ghost_tau) + len(marker)),
@@ -192,6 +196,7 @@ class PlotsPanel:
                 axes=_axes("torque [N m]"),
                 title="torques",
                 aspect=1.5,
+                padding=PADDING,
             )
             self.energy_plot = gui.add_uplot(
                 data=(empty,) * (1 + len(energies)),
@@ -201,6 +206,7 @@ class PlotsPanel:
                 axes=_axes("energy [J]"),
                 title="energy" + (" (W never increases)" if len(energies) > 1 else ""),
                 aspect=1.5,
+                padding=PADDING,
             )
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
         self.key = key

@@ -112,6 +112,12 @@ def build_parser() -> argparse.ArgumentParser:
         "default: anyone with the URL controls the app)",
     )
     app_opts.add_argument(
+        "--paused",
+        action="store_true",
+        help="hold the run at t = 0 until Play is pressed (default: it starts when the first "
+        "browser connects)",
+    )
+    app_opts.add_argument(
         "--resume",
         action="store_true",
         help="start from the automatically saved scenario of the last session",

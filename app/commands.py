@@ -392,4 +392,5 @@ def cmd_app(args: argparse.Namespace) -> int:
         autosave=path,
         allow_origins=args.allow_origin,
         share=args.share,
+        paused=args.paused,
     )

@@ -26,11 +26,18 @@ def main() -> None:
     p.add_argument("--crop", default="", help="x,y,w,h of the page to save as well")
     p.add_argument("--size", default="1100x700")
     p.add_argument("--resolution", type=int, default=96)
+    p.add_argument("--paused", action="store_true", help="start as `virtual-surfaces --paused`")
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     w, h = (int(v) for v in a.size.split("x"))
-    app = start(resolve(a.scenario), port=0, resolution=a.resolution, save_dir=out / "saved")
+    app = start(
+        resolve(a.scenario),
+        port=0,
+        resolution=a.resolution,
+        save_dir=out / "saved",
+        paused=a.paused,
+    )
     from playwright.sync_api import sync_playwright
 
     try:

@@ -47,6 +47,23 @@ def test_the_loop_runs_the_simulation_and_renders(app):
     assert "t = " in app.viewer.status.content
 
 
+def test_paused_holds_at_zero_through_a_browser_connecting_until_play(tmp_path):
+    from app.cli import build_parser
+
+    assert build_parser().parse_args(["--paused"]).paused
+    assert not build_parser().parse_args([]).paused
+    a = start(BUILTINS[DEFAULT], port=0, resolution=64, save_dir=tmp_path, paused=True)
+    try:
+        a.state.viewer_connected()  # a page connecting does not start it
+        time.sleep(0.5)
+        assert a.state.stepper.t == 0.0 and not a.state.playing
+        assert wait_for(lambda: "press Play" in a.viewer.status.content)
+        a.state.set_playing(True)
+        assert wait_for(lambda: a.state.stepper.t > 0.2)
+    finally:
+        a.stop()
+
+
 def test_gui_inputs_drive_the_state(app):
     v = app.viewer
     v.run_panel.speed.value = 3.0  # what a browser's slider change does, through viser's own handle

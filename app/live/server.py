@@ -352,10 +352,12 @@ def build(
     allow_origins: Sequence[str] = (),
     share: bool = False,
     wait_for_browser: bool = True,
+    paused: bool = False,
 ):
     """The viser server, the state and the viewer, with no loop running yet.
 
-    With ``wait_for_browser`` the run holds at t = 0 until the first browser connects.
+    With ``wait_for_browser`` the run holds at t = 0 until the first browser connects; with
+    ``paused`` it holds there until Play is pressed.
     """
     check_host(host)
     check_port_free(host, port)
@@ -367,7 +369,9 @@ def build(
         disable_share(server)
     guard = UpdateGuard(server)
     state = AppState(scenario, resolution=resolution)
-    if wait_for_browser:
+    if paused:
+        state.hold_paused()
+    elif wait_for_browser:
         state.wait_for_viewer()
     viewer = Viewer(server, state, save_dir=save_dir, share=share, sent=guard.client_value)
     # what is built so far lives as long as the app: keep the cyclic collector off it, so that
@@ -388,6 +392,7 @@ def start(
     allow_origins: Sequence[str] = (),
     share: bool = False,
     wait_for_browser: bool = True,
+    paused: bool = False,
 ) -> App:
     """Start the server and the render loop in a thread; return the running :class:`App`."""
     server, state, viewer = build(
@@ -399,6 +404,7 @@ def start(
         allow_origins=allow_origins,
         share=share,
         wait_for_browser=wait_for_browser,
+        paused=paused,
     )
     stop_event = threading.Event()
     thread = threading.Thread(
@@ -423,6 +429,7 @@ def serve(
     *,
     allow_origins: Sequence[str] = (),
     share: bool = False,
+    paused: bool = False,
 ) -> int:
     """Run until Ctrl-C (or SIGTERM). Returns the exit status."""
     try:
@@ -436,7 +443,13 @@ def serve(
         print(SHARE_WARNING, file=sys.stderr)
     try:
         app = start(
-            scenario, host, port, autosave=autosave, allow_origins=allow_origins, share=share
+            scenario,
+            host,
+            port,
+            autosave=autosave,
+            allow_origins=allow_origins,
+            share=share,
+            paused=paused,
         )
     except PortInUse as exc:
         print(f"virtual-surfaces: error: {exc}", file=sys.stderr)

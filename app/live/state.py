@@ -1010,6 +1010,13 @@ class AppState:
             self.playing, self.waiting = False, True
             self.status = "waiting for a browser: the run starts when the first one connects"
 
+    def hold_paused(self) -> None:
+        """Hold the run at t = 0 until Play is pressed (``--paused``: for a lecture, or a
+        machine whose browser takes seconds to draw the first frame)."""
+        with self.lock:
+            self.playing, self.waiting = False, False
+            self.status = f"{self.scenario.name}: paused at t = 0; press Play to start"
+
     def viewer_connected(self) -> None:
         """A browser connected: the first one starts the run from t = 0."""
         with self.lock:

@@ -169,44 +169,38 @@ class PlotsPanel:
             ]
             ghost_tau += [_dashed(f"{label}: {labelled(c)}", colour) for c in kind.torques]
         self.ghost_columns = [("x", "y", *kind.torques) for _, kind in ghosts]
-        with self.tab:
-            self.state_plot = gui.add_uplot(
-                data=(empty,) * (5 + len(ghost_q) + len(marker)),
-                series=(
-                    *_series([labelled(c) for c in self.q_names], COLOURS),
-                    *ghost_q,
-                    *marker,
-                ),
+
+        def plot(series: tuple, y_label: str, title: str):
+            return gui.add_uplot(
+                data=(empty,) * len(series),  # filled in by draw()
+                series=series,
                 scales=no_time,
                 legend=NO_VALUES,
-                axes=_axes("x, y [m]; angles [rad]"),
-                title="configuration",
+                axes=_axes(y_label),
+                title=title,
                 aspect=1.5,
                 padding=PADDING,
             )
-            self.torque_plot = gui.add_uplot(
-                data=(empty,) * (3 + len(ghost_tau) + len(marker)),
-                series=(
+
+        with self.tab:
+            self.state_plot = plot(
+                (*_series([labelled(c) for c in self.q_names], COLOURS), *ghost_q, *marker),
+                "x, y [m]; angles [rad]",
+                "configuration",
+            )
+            self.torque_plot = plot(
+                (
                     *_series([labelled(c) for c in self.tau_names], ("#9467bd", "#8c564b")),
                     *ghost_tau,
                     *marker,
                 ),
-                scales=no_time,
-                legend=NO_VALUES,
-                axes=_axes("torque [N m]"),
-                title="torques",
-                aspect=1.5,
-                padding=PADDING,
+                "torque [N m]",
+                "torques",
             )
-            self.energy_plot = gui.add_uplot(
-                data=(empty,) * (1 + len(energies)),
-                series=_series(energies, ("#17becf", "#e377c2")),
-                scales=no_time,
-                legend=NO_VALUES,
-                axes=_axes("energy [J]"),
-                title="energy" + (" (W never increases)" if len(energies) > 1 else ""),
-                aspect=1.5,
-                padding=PADDING,
+            self.energy_plot = plot(
+                _series(energies, ("#17becf", "#e377c2")),
+                "energy [J]",
+                "energy" + (" (W never increases)" if len(energies) > 1 else ""),
             )
         self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
         self.key = key

@@ -192,3 +192,27 @@ def test_no_trapping_without_a_single_valued_potential_or_a_goal():
     loop = CurveDrive(waypoints=((0, 0), (4, 0), (4, 4), (0, 4)), closed=True)  # s jumps
     demo = replace(BUILTINS["demo"], terms=(*BUILTINS["demo"].terms, loop))
     assert trap_level(demo, demo.strategy_object(), 0.05) is None
+
+
+def test_the_basin_and_study_buttons_follow_their_jobs():
+    """Compute / Run wait while their job runs; Cancel acts only then."""
+    from app.live.server import start
+    from tests.conftest import wait_for
+
+    app = start(BUILTINS["line"], port=0, resolution=48, wait_for_browser=False)
+    try:
+        st, v = app.state, app.viewer
+        basins, study = v.basins_panel, v.study_panel
+        for panel in (basins, study):
+            assert wait_for(lambda p=panel: not p.go.disabled and p.cancel.disabled)
+        st.start_basins(200, 300.0)  # minutes of work
+        assert wait_for(lambda: basins.go.disabled and not basins.cancel.disabled)
+        assert not study.go.disabled  # the other job's buttons are its own
+        st.cancel_basins()
+        assert wait_for(lambda: not basins.go.disabled and basins.cancel.disabled)
+        st.study.start((2.0, 6.0), (1.0, 2.0), 8, 500, 120.0)  # minutes of work
+        assert wait_for(lambda: study.go.disabled and not study.cancel.disabled)
+        st.study.cancel()
+        assert wait_for(lambda: not study.go.disabled and study.cancel.disabled)
+    finally:
+        app.stop()

@@ -917,6 +917,12 @@ class AppState:
                 raise EditError(str(exc)) from None
             self.basin_status = f"basin map: {n} x {n} starts, starting"
 
+    @property
+    def basins_running(self) -> bool:
+        """A basin map is being computed (its Compute button waits, its Cancel can act)."""
+        job = self.basin_job
+        return job is not None and job.running
+
     def cancel_basins(self) -> None:
         job = self.basin_job
         if job is not None and job.running:

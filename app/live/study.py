@@ -94,6 +94,12 @@ class GainStudy:
             self.version += 1
 
     @property
+    def running(self) -> bool:
+        """The study is being computed (its Run button waits, its Cancel can act)."""
+        job = self.job
+        return job is not None and job.running
+
+    @property
     def current(self) -> bool:
         return self.result is not None and self.made_at == self.state.edit_version
 

@@ -214,6 +214,15 @@ class Binding:
         return h
 
 
+def show_running(go, cancel, running: bool) -> None:
+    """A background job's buttons: ``go`` waits while it runs, ``cancel`` acts only then (set
+    only when they change: each frame asks)."""
+    if go.disabled != running:
+        go.disabled = running
+    if cancel.disabled == running:
+        cancel.disabled = not running
+
+
 def parse_points(text: str) -> list[tuple[float, ...]]:
     """``"x,y; x,y"`` as a list of pairs, else :class:`EditError` naming the text.
 

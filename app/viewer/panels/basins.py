@@ -6,7 +6,7 @@ from __future__ import annotations
 import viser
 
 from app.live.state import EditError
-from app.viewer.binding import Binding
+from app.viewer.binding import Binding, show_running
 from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.surface_mesh import COLOUR_MODES, basin_scale
 
@@ -25,7 +25,7 @@ class BasinsPanel:
             self.starts = gui.add_dropdown("starts per side", STARTS_PER_SIDE, initial_value="50")
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 60.0)
             self.go = gui.add_button("Compute basin map", icon=viser.Icon.MAP)
-            self.cancel = gui.add_button("Cancel")
+            self.cancel = gui.add_button("Cancel", disabled=True)
             self.colour_by = gui.add_dropdown(
                 "Colour the surface by", COLOUR_MODES, initial_value=COLOUR_MODES[0]
             )
@@ -56,6 +56,7 @@ class BasinsPanel:
 
     def draw(self) -> None:
         st = self.bind.state
+        show_running(self.go, self.cancel, st.basins_running)
         stale = st.basin is not None and not st.basin_current
         text = st.basin_status + ("  \n*(the scenario changed since this map)*" if stale else "")
         if self.info.content != text:

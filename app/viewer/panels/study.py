@@ -9,7 +9,7 @@ import viser
 
 from app.live.study import GAINS, HEAT_AREA, HEAT_SIZE
 from app.scenario.fields import field
-from app.viewer.binding import Binding
+from app.viewer.binding import Binding, show_running
 
 LABEL = "success rate (white: the gains now; red: the best; click a cell to use it)"
 
@@ -73,7 +73,7 @@ class StudyPanel:
             self.starts = gui.add_slider("starts", 10, 500, 10, 50)
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 40.0)
             self.go = gui.add_button("Run study", icon=viser.Icon.GRID_DOTS)
-            self.cancel = gui.add_button("Cancel study")
+            self.cancel = gui.add_button("Cancel study", disabled=True)
             self.info = gui.add_markdown(st.study.status)
             self.image = gui.add_image(
                 st.study.heat_map() if st.study.result is not None else _blank(),
@@ -100,6 +100,7 @@ class StudyPanel:
 
     def draw(self) -> None:
         study = self.bind.state.study
+        show_running(self.go, self.cancel, study.running)
         stale = study.result is not None and not study.current
         text = study.status + ("  \n*(the scenario changed since this study)*" if stale else "")
         if self.info.content != text:

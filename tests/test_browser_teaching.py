@@ -185,6 +185,29 @@ def test_undo_in_the_page_brings_back_a_removed_obstacle(page, live):
     assert wait_for(lambda: st.obstacles() == before)
 
 
+def test_space_plays_and_pauses_and_the_full_stop_steps(page, live):
+    st = live.state
+    page.locator("canvas").last.click(position={"x": 5, "y": 5}, force=True)  # focus the page
+    playing = st.playing
+    page.keyboard.press(" ")
+    assert wait_for(lambda: st.playing != playing)
+    if st.playing:  # it was paused (the run had ended): Space again pauses it
+        page.keyboard.press(" ")
+        assert wait_for(lambda: not st.playing)
+    t0 = st.stepper.t
+    page.keyboard.press(".")
+    assert wait_for(lambda: st.stepper.t > t0)
+    assert not st.playing  # a step, not play
+    page.get_by_role("tab", name="Run").click()  # on a focused tab Space is the tab's own
+    page.get_by_role("tab", name="Run").focus()
+    page.keyboard.press(" ")
+    time.sleep(1.0)
+    assert not st.playing
+    page.locator("canvas").last.click(position={"x": 5, "y": 5}, force=True)
+    page.keyboard.press(" ")
+    assert wait_for(lambda: st.playing)
+
+
 def test_the_top_view_looks_straight_down(page, live):
     client = newest_client(live)
     page.get_by_role("tab", name="Run").click()

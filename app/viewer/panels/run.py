@@ -23,16 +23,22 @@ BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
 
 KEYS = (
     # viser has no keyboard events for Python: this page script (run once, by an image's onerror
-    # since HTML set as innerHTML runs no <script>) clicks the Undo / Redo buttons on Ctrl-Z /
-    # Ctrl-Y (or Ctrl-Shift-Z), except while typing in an input
+    # since HTML set as innerHTML runs no <script>) clicks the button a key names, as a media
+    # player's keys do: Space Play / Pause, '.' Step, Ctrl-Z Undo, Ctrl-Y (or Ctrl-Shift-Z)
+    # Redo. Never while typing in an input; Space not on a focused button, tab or slider (Space
+    # is theirs there).
     '<img alt="" style="display:none" src="data:image/gif;base64," onerror="'
     "if(!window.vsKeys){window.vsKeys=1;document.addEventListener('keydown',function(e){"
-    "if(!(e.ctrlKey||e.metaKey)||(e.target.closest&&e.target.closest('input,textarea')))return;"
-    "var k=e.key.toLowerCase(),n=k==='z'&&!e.shiftKey?'Undo':(k==='y'||k==='z')?'Redo':'';"
-    "if(!n)return;var b=Array.from(document.querySelectorAll('button')).find(function(x){"
-    "return x.textContent.trim()===n});if(b){e.preventDefault();b.click();}});}"
+    "var t=e.target,on=function(s){return t.closest&&t.closest(s)};"
+    "if(on('input,textarea,select,[contenteditable]'))return;var k=e.key.toLowerCase(),n=[];"
+    "if(e.ctrlKey||e.metaKey){n=k==='z'&&!e.shiftKey?['Undo']:(k==='y'||k==='z')?['Redo']:[]}"
+    "else if(!e.altKey&&k===' '&&!on('button,[role=tab],[role=slider]'))n=['Play','Pause'];"
+    "else if(!e.altKey&&k==='.')n=['Step'];"
+    "if(!n.length)return;var b=Array.from(document.querySelectorAll('button')).find(function(x){"
+    "return n.indexOf(x.textContent.trim())>=0});if(b){e.preventDefault();b.click();}});}"
     '">'
 )
+"""Keys, and the buttons they click (the buttons' hints name them)."""
 
 
 def timeline_marks(marks: list[tuple[float, str, str]], end: float, most: int = 40) -> tuple:
@@ -59,8 +65,10 @@ class RunPanel:
         self._on_drawn = on_drawn
         self._bar_key: tuple | None = None
         with tab:
-            self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
-            self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
+            self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="key: Space")
+            self.step_button = gui.add_button(
+                "Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one step of the run (key: .)"
+            )
             self.reset_button = gui.add_button("Reset", icon=viser.Icon.REFRESH)
             spec = FIELDS["timeline"]
             self.timeline = gui.add_slider(

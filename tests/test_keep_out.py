@@ -74,3 +74,34 @@ def test_a_bump_is_rolled_over_where_a_barrier_holds():
         )
         tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 20.0, 0.01)
         assert (np.min(np.hypot(tr.q[:, 0], tr.q[:, 1])) < 0.5) == enters
+
+
+def test_a_keep_out_ring_is_drawn_level_and_never_under_the_mesh(tmp_path):
+    """On a barrier's steep wall the mesh's height along a circle swings between its cells'
+    corners; the ring (just outside R) is drawn level at the highest of them, not as a zig-zag."""
+    import numpy as np
+
+    from app.live.server import build
+    from app.scenario.builtins import BUILTINS
+    from app.viewer.markers import circle
+
+    server, state, viewer = build(BUILTINS["keep-out"], port=0, resolution=96, save_dir=tmp_path)
+    try:
+        viewer.render()
+        src, rings = viewer._src, state.marks().rings
+        seg = np.asarray(viewer.markers.rings.points)
+        assert len(rings) == 5 and seg.shape == (5 * 128, 2, 3)
+        g = src.grid
+        lift = 0.006 * max(g.x_max - g.x_min, g.y_max - g.y_min)
+        for k, (x, y, R) in enumerate(rings):
+            ring = seg[128 * k : 128 * (k + 1)]
+            r = np.hypot(ring[..., 0] - x, ring[..., 1] - y)
+            assert np.allclose(r, 1.02 * R, rtol=1e-5)
+            z = ring[..., 2]
+            assert np.ptp(z) < 1e-4  # level
+            P = circle(x, y, 1.02 * R, 2048)
+            mesh = src.height(P[:, 0], P[:, 1])
+            assert np.ptp(mesh) > 1.0  # the wall the ring goes round is steep (a zig-zag before)
+            assert z.min() >= mesh.max() + 0.5 * lift  # above the mesh all the way round
+    finally:
+        server.stop()

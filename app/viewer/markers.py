@@ -73,14 +73,29 @@ def segments(scene, name: str, colour, thickness: float):
     )
 
 
+def joined(polylines) -> np.ndarray:
+    """Segments (N, 2, 3) joining the consecutive points of 3D polylines (K, 3)."""
+    out = [np.stack([Q[:-1], Q[1:]], axis=1) for Q in polylines]
+    return np.concatenate(out).astype(np.float32) if out else np.zeros((1, 2, 3), np.float32)
+
+
 def on_mesh(polylines, heights, lift: float) -> np.ndarray:
     """Segments (N, 2, 3) of polylines (K, 2) laid on the mesh ``lift`` above it."""
-    out = []
-    for P in polylines:
-        P = np.asarray(P, dtype=float)
-        Q = np.column_stack([P, heights(P[:, 0], P[:, 1]) + lift])
-        out.append(np.stack([Q[:-1], Q[1:]], axis=1))
-    return np.concatenate(out).astype(np.float32) if out else np.zeros((1, 2, 3), np.float32)
+    lines = [np.asarray(P, dtype=float) for P in polylines]
+    return joined([np.column_stack([P, heights(P[:, 0], P[:, 1]) + lift]) for P in lines])
+
+
+def level_rings(rings, heights, lift: float, n: int = 128) -> np.ndarray:
+    """Segments (N, 2, 3) of circles (x, y, r) of ``n`` segments, each level at the highest
+    the mesh reaches on it (sampled 8 times as densely), ``lift`` above: on a barrier's steep
+    wall the mesh's height along the circle swings between its cells' corners (a zig-zag up
+    and down the wall), and a level ring is never under the mesh."""
+    lines = []
+    for x, y, r in rings:
+        top = float(np.max(heights(*circle(x, y, r, 8 * n).T)))
+        P = circle(x, y, r, n)
+        lines.append(np.column_stack([P, np.full(len(P), top + lift)]))
+    return joined(lines)
 
 
 def circle(x: float, y: float, r: float, n: int = 64) -> np.ndarray:
@@ -154,9 +169,9 @@ class Markers:
             self.paths.points = on_mesh(m.paths, src.height, lift)
         self.paths.visible = bool(m.paths)
         if m.rings:
-            # drawn at the rim's height seen from outside (inside, V* is unbounded)
-            rims = [circle(x, y, r * 1.02) for x, y, r in m.rings]
-            self.rings.points = on_mesh(rims, src.height, lift)
+            # just outside the rim (inside, V* is unbounded), level around the barrier's wall
+            rims = [(x, y, r * 1.02) for x, y, r in m.rings]
+            self.rings.points = level_rings(rims, src.height, lift)
         self.rings.visible = bool(m.rings)
 
     def draw_waypoints(self, points: list[tuple[float, float]], heights) -> None:

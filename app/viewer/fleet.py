@@ -10,7 +10,7 @@ import numpy as np
 
 from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.model import Scenario
-from app.viewer.markers import circle, on_mesh
+from app.viewer.markers import circle, on_mesh, segments
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
 
 PALETTE = (
@@ -60,23 +60,11 @@ class FleetView:
                 f"/others_goal/{k}", radius=0.3, color=colour, position=(*o.goal, 0.0)
             )
             others.append((model, flag, o.goal))
-            trails.append(
-                self.scene.add_line_segments(
-                    f"/others_trail/{k}",
-                    np.zeros((1, 2, 3), np.float32),
-                    colour,
-                    thickness=2.0,
-                    thickness_units="screen",
-                )
-            )
+            trails.append(segments(self.scene, f"/others_trail/{k}", colour, 2.0, visible=True))
         self.rings = None
         if s.others:
-            self.rings = self.scene.add_line_segments(
-                "/keep_out_rings",
-                np.zeros((1, 2, 3), np.float32),
-                np.zeros((1, 2, 3), np.uint8),
-                thickness=2.0,
-                thickness_units="screen",
+            self.rings = segments(
+                self.scene, "/keep_out_rings", np.zeros((1, 2, 3), np.uint8), 2.0, visible=True
             )
         for k, m in enumerate(s.movers):
             movers.append(

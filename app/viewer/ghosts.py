@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from app.live.ghosts import ghost_colour
 from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.model import Scenario
-from app.viewer.markers import on_mesh
+from app.viewer.markers import on_mesh, segments
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
 
 GHOST_OPACITY = 0.45
@@ -34,15 +32,7 @@ class GhostView:
             colour = ghost_colour(k)
             vehicle = s.ghost(k).vehicle
             models.append(vehicle_model(self.scene, f"/ghosts/{k}", vehicle, colour, GHOST_OPACITY))
-            trails.append(
-                self.scene.add_line_segments(
-                    f"/ghost_trails/{k}",
-                    np.zeros((1, 2, 3), np.float32),
-                    colour,
-                    thickness=3.0,
-                    thickness_units="screen",
-                )
-            )
+            trails.append(segments(self.scene, f"/ghost_trails/{k}", colour, 3.0, visible=True))
             labels.append(self.scene.add_label(f"/ghost_labels/{k}", f"ghost: {g.label}"))
         self.models, self.trails, self.labels = models, trails, labels
 

@@ -61,15 +61,16 @@ def points(scene, name: str, colour, size: float, shape: str, visible: bool = Tr
     )
 
 
-def segments(scene, name: str, colour, thickness: float):
-    """An (updatable, first hidden) set of line segments in one colour, ``thickness`` px wide."""
+def segments(scene, name: str, colour, thickness: float, visible: bool = False):
+    """An updatable set of line segments in one colour (or one per segment's end, (N, 2, 3)),
+    ``thickness`` px wide, first empty (and hidden unless ``visible``)."""
     return scene.add_line_segments(
         name,
         np.zeros((1, 2, 3), np.float32),
         colour,
         thickness=thickness,
         thickness_units="screen",
-        visible=False,
+        visible=visible,
     )
 
 

@@ -19,6 +19,7 @@ from scipy.interpolate import RegularGridInterpolator
 from app.live.snapshot import MeshSource
 from app.viewer.colour_bar import label, nice_ticks
 from app.viewer.glb import mesh_glb, srgb_to_linear
+from app.viewer.markers import segments
 from surfaces import Grid
 from surfaces.colormap import colormap, lut, lut_index
 from surfaces.heightfield import bilinear
@@ -244,13 +245,7 @@ class SurfaceMesh:
         self.show_contours = True
         self.show_arrows = False
         self.handle = scene.add_glb("/surface", surface_glb(src, mode))
-        self.contours = scene.add_line_segments(
-            "/contours",
-            np.zeros((1, 2, 3), np.float32),
-            CONTOUR_COLOUR,
-            thickness=1.2,
-            thickness_units="screen",
-        )
+        self.contours = segments(scene, "/contours", CONTOUR_COLOUR, 1.2, visible=True)
         self.arrows = scene.add_arrows(
             "/gradient_arrows",
             np.zeros((1, 2, 3), np.float32),

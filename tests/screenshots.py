@@ -27,12 +27,16 @@ def main() -> None:
     p.add_argument("--size", default="1100x700")
     p.add_argument("--resolution", type=int, default=96)
     p.add_argument("--paused", action="store_true", help="start as `virtual-surfaces --paused`")
+    p.add_argument("--vehicle", choices=("disk", "robot"), help="drive it with this vehicle")
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     w, h = (int(v) for v in a.size.split("x"))
+    scenario = resolve(a.scenario)
+    if a.vehicle:
+        scenario = scenario.with_vehicle_kind(a.vehicle)
     app = start(
-        resolve(a.scenario),
+        scenario,
         port=0,
         resolution=a.resolution,
         save_dir=out / "saved",

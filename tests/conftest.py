@@ -31,6 +31,11 @@ BROWSER_ARGS = [
     "--disable-quic",
 ]
 
+PRESS_MS = 60.0
+"""How long a click on the 3D view holds the button, as a person's does: viser's client lost
+about one in ten (up to three in four with several pages on software WebGL) of Playwright's
+zero-length clicks on the canvas, and none held 5 ms or more (measured, tests/stress_browsers.py)."""
+
 
 def ctrl_c_as_at_a_terminal() -> None:
     """In a CLI test's child before exec: SIGINT as a terminal gives it (a shell's background

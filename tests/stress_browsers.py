@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
-from tests.conftest import BROWSER_ARGS, CHROMIUM
+from tests.conftest import BROWSER_ARGS, CHROMIUM, PRESS_MS
 
 
 class Collect(logging.Handler):
@@ -147,7 +147,7 @@ def main() -> int:
             t0 = time.time()
             while time.time() - t0 < args.seconds:
                 for j, pg in enumerate(pages[: args.placers]):
-                    pg.mouse.click(*targets[j][(k + 3 * j) % len(targets[j])])
+                    pg.mouse.click(*targets[j][(k + 3 * j) % len(targets[j])], delay=PRESS_MS)
                     clicks += 1
                 k += 1
                 time.sleep(max(0.0, t0 + k - time.time()))  # one click per placer per second

@@ -11,6 +11,7 @@ import pytest
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from tests.conftest import PRESS_MS
 from tests.conftest import wait_for as _wait_for
 
 pytestmark = pytest.mark.browser
@@ -111,7 +112,7 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     assert expected is not None, "the chosen pixel must look at the surface"
     n0 = len(st.obstacles())
     glb0 = v.mesh.handle.glb_data
-    page.mouse.click(px, py)
+    page.mouse.click(px, py, delay=PRESS_MS)
     assert wait_for(lambda: len(st.obstacles()) == n0 + 1)
     time.sleep(0.5)
     assert len(st.obstacles()) == n0 + 1  # exactly one

@@ -13,6 +13,7 @@ import pytest
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from tests.conftest import PRESS_MS
 from tests.conftest import wait_for as _wait_for
 from tests.test_browser import canvas_box, canvas_pixels, pixel_ray, quat_matrix
 
@@ -76,7 +77,7 @@ def test_a_click_raises_a_bump_seen_around_it_beyond_the_marker(page, live):
     assert hit is not None
     before = canvas_pixels(page)
     n0 = len(st.obstacles())
-    page.mouse.click(b["x"] + u * b["width"], b["y"] + w * b["height"])
+    page.mouse.click(b["x"] + u * b["width"], b["y"] + w * b["height"], delay=PRESS_MS)
     assert wait_for(lambda: len(st.obstacles()) == n0 + 1)
     time.sleep(3.0)  # the mesh, the contours and the marker arrive; software rendering is slow
     after = canvas_pixels(page)

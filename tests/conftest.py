@@ -32,9 +32,9 @@ BROWSER_ARGS = [
 ]
 
 PRESS_MS = 60.0
-"""How long a click on the 3D view holds the button, as a person's does: viser's client lost
-about one in ten (up to three in four with several pages on software WebGL) of Playwright's
-zero-length clicks on the canvas, and none held 5 ms or more (measured, tests/stress_browsers.py)."""
+"""How long a click on the 3D view holds the button, as a person's does. Measured on software
+WebGL: viser's client lost 1-3 in 12 of Playwright's zero-length clicks on the canvas with one
+page (15 of 20 in tests/stress_browsers.py), and none of 24 held 5 or 20 ms."""
 
 
 def ctrl_c_as_at_a_terminal() -> None:

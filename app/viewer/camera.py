@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 PANEL_PX = 410.0
 """Width of viser's control panel (control_width="large") and its margin, in CSS pixels."""
 MOBILE_PX = 750.0
@@ -36,29 +38,38 @@ def fit_view(
     fov: float = math.radians(50.0),
     elevation: float = math.radians(55.0),
     margin: float = 1.2,
+    points: np.ndarray | None = None,
 ) -> View:
     """The camera that shows ``box`` = (x0, x1, y0, y1, z0, z1) in the canvas left of the panel.
 
     ``fov`` is the vertical field of view, ``aspect`` the canvas's width over height. The
-    camera looks north, down at ``elevation``; its look-at point is shifted right so that the
-    box's centre lands in the middle of the visible part.
+    camera looks north, down at ``elevation``, at the box's centre shifted right so that the
+    centre lands in the middle of the visible part; it stands back just far enough that every
+    one of ``points`` (N, 3; default the box's eight corners: a sloped surface fills far less
+    of its box) falls within the visible part, shrunk by ``margin``.
     """
     x0, x1, y0, y1, z0, z1 = box
-    cx, cy, cz = (x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2
-    w, d, h = x1 - x0, y1 - y0, z1 - z0
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2])
+    if points is None:
+        points = np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
     visible = 1.0
     if width_px >= MOBILE_PX:
         visible = max(0.35, (width_px - PANEL_PX) / width_px)
     tan_v = math.tan(fov / 2)
     tan_h = tan_v * aspect
     se, ce = math.sin(elevation), math.cos(elevation)
-    # the box seen along the view: its width across, its depth and height foreshortened
-    across = w / 2
-    upward = (d * se + h * ce) / 2
-    near_extra = (d * ce + h * se) / 2  # the near half of the box comes closer to the camera
-    dist = margin * max(across / (visible * tan_h), upward / tan_v) + near_extra
-    # shift the look-at right so the centre projects to the middle of the visible part
+    # the camera's right, up and forward axes, and each point's offsets along them
+    a = np.asarray(points, dtype=float).reshape(-1, 3) - centre
+    right, up, forward = a[:, 0], a[:, 1] * se + a[:, 2] * ce, a[:, 1] * ce - a[:, 2] * se
+    # at distance D a point lands at x/depth = (right + (1 - v) tan_h forward) / (D + forward)
+    # from the visible part's middle (with the look-at shifted (1 - v) D tan_h to the right),
+    # and at y/depth = up / (D + forward): each bound is linear in D
+    across = np.abs(right + (1.0 - visible) * tan_h * forward) * margin / (visible * tan_h)
+    upward = np.abs(up) * margin / tan_v
+    dist = float(np.max(np.maximum(across, upward) - forward))
+    dist = max(dist, float(np.max(-forward)) + 1e-3, 1e-3)  # every point in front
     shift = (1.0 - visible) * dist * tan_h
+    cx, cy, cz = centre.tolist()
     look = (cx + shift, cy, cz)
     pos = (look[0], cy - dist * ce, cz + dist * se)
     return View(pos, look)

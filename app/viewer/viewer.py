@@ -175,6 +175,10 @@ class Viewer:
         src = self._src
         g = src.grid
         box = (g.x_min, g.x_max, g.y_min, g.y_max, float(src.Z.min()), float(src.Z.max()))
+        # the mesh's own vertices (every few, and its edges), not its box's corners
+        rows, cols = (np.unique(np.r_[0 : n : max(1, n // 40), n - 1]) for n in src.Z.shape)
+        X, Y = np.meshgrid(g.xs[cols], g.ys[rows])
+        points = np.column_stack([X.ravel(), Y.ravel(), src.Z[np.ix_(rows, cols)].ravel()])
         kwargs = {}
         if client is not None:
             cam = client.camera
@@ -183,7 +187,7 @@ class Viewer:
         elevation = TOP if self.top_view else ELEVATION
         if not panel:  # a recording's replay has no panel over the canvas
             kwargs["width_px"] = 0.0
-        view = fit_view(box, elevation=elevation, **kwargs)
+        view = fit_view(box, elevation=elevation, points=points, **kwargs)
         return view.position, view.look_at
 
     def hit_point(self, origin, direction):

@@ -45,8 +45,8 @@ def fit_view(
     ``fov`` is the vertical field of view, ``aspect`` the canvas's width over height. The
     camera looks north, down at ``elevation``, at the box's centre shifted right so that the
     centre lands in the middle of the visible part; it stands back just far enough that every
-    one of ``points`` (N, 3; default the box's eight corners: a sloped surface fills far less
-    of its box) falls within the visible part, shrunk by ``margin``.
+    one of ``points`` (N, 3; default the box's eight corners: tall pillars fill little of
+    theirs) falls within the visible part, shrunk by ``margin``.
     """
     x0, x1, y0, y1, z0, z1 = box
     centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2])

@@ -56,6 +56,8 @@ def test_the_whole_mesh_fills_the_canvas_left_of_the_panel(name, top, tmp_path):
         across, up = np.abs(x - mid) / visible, np.abs(y)
         assert across.max() <= 1 / 1.2 + 1e-6 and up.max() <= 1 / 1.2 + 1e-6
         assert max(across.max(), up.max()) >= 1 / 1.2 - 1e-3  # and touches it: tight
+        offset = (0.5 * (x.max() + x.min()) - mid) / visible
+        assert abs(offset) < 0.01  # centred across (perspective widens the near edge)
         # the app's own pose (from every few vertices) keeps every vertex inside too
         pos, look = viewer.camera_pose()
         x, y = project(pos, look, P, aspect=1100 / 700)

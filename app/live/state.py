@@ -894,7 +894,7 @@ class AppState:
         n = int(check("run", "basin_grid", n, "basin grid"))
         t_end = check("run", "basin_t_end", t_end, "basin duration")
         with self.lock:
-            if self.basin_job is not None and self.basin_job.running:
+            if self.basins_running:
                 raise EditError("a basin map is already being computed: wait or cancel it")
             g, edit = self.display.grid, self.edit_version
             span = (g.x_min, g.x_max, g.y_min, g.y_max)

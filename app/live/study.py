@@ -52,7 +52,7 @@ class GainStudy:
         starts = int(field("run", "study_starts").parse(starts, "study starts", EditError))
         t_end = field("run", "basin_t_end").parse(t_end, "study duration", EditError)
         with self._lock:
-            if self.job is not None and self.job.running:
+            if self.running:
                 raise EditError("a study is already running: wait or cancel it")
             scenario, made_at = self.state.scenario, self.state.edit_version
             varies = tuple(

@@ -1,6 +1,6 @@
 """The fitted view: every vertex of the mesh inside the part of the canvas left of the panel,
-and the mesh as large there as the margin allows (a sloped surface fills far less of its box,
-so the fit is to the mesh's own vertices, not the box's corners)."""
+and the mesh as large there as the margin allows and centred across it (tall pillars fill
+little of their box, so the fit is to the mesh's own vertices, not the box's corners)."""
 
 from __future__ import annotations
 

@@ -2,8 +2,8 @@
 
 viser's control panel sits over the right of the canvas (about 400 px at the "large" control
 width): a view centred on the canvas hides the right of the surface under it. :func:`fit_view`
-puts the camera so that the region's box (with its heights) fits the visible part left of the
-panel, seen from the south at ``elevation`` above the horizon (90° looks straight down).
+puts the camera so that the mesh's vertices fit the visible part left of the panel, centred
+across it, seen from the south at ``elevation`` above the horizon (90° looks straight down).
 """
 
 from __future__ import annotations

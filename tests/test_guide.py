@@ -8,6 +8,7 @@ from app.scenario import guide
 from app.scenario.builtins import BUILTINS, REPORT_SCENARIOS
 from app.scenario.fields import FIELDS
 from app.scenario.model import Scenario
+from app.text import plain
 from dynamics.vehicles import VEHICLES
 
 
@@ -15,7 +16,7 @@ from dynamics.vehicles import VEHICLES
 def test_every_builtin_has_a_guide_with_its_description_and_V_star(name):
     s = BUILTINS[name]
     text = guide.guide_text(s)
-    md = guide.markdown
+    md = plain
     assert md(s.description) in text
     assert md(guide.NOTES[name].try_) in text and md(guide.NOTES[name].notice) in text
     if s.terms:

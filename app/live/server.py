@@ -14,12 +14,16 @@ lacks (origin, share, input updates): they reach into viser's internals, which o
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import errno
 import gc
+import hashlib
+import html.parser
 import http
 import ipaddress
 import logging
+import re
 import signal
 import socket
 import sys
@@ -40,6 +44,8 @@ from app.live.state import AppState
 from app.scenario.model import Scenario
 from app.scenario.toml import MAX_BYTES
 from app.viewer.baseline import BaselinePage, SceneTap
+from app.viewer.panels.run import KEYS
+from app.viewer.panels.study import CLICKS
 from app.viewer.viewer import Viewer
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -89,9 +95,69 @@ def origin_refusal(headers, loopback: bool, allowed: Sequence[str] = ()) -> str 
     return None
 
 
+def content_security_policy(page: str, handlers: Sequence[str]) -> str:
+    """The Content-Security-Policy served with viser's page ``page`` (its HTML).
+
+    Scripts: only the page's own inline loader (by its hash) and what it starts
+    (``'strict-dynamic'``: the bundle it unpacks), WebAssembly (its zstd decoder), and the app's
+    own inline handlers ``handlers`` (by their hashes, ``'unsafe-hashes'``: the keys and the
+    heat map's clicks). So a ``<script>``, an ``onerror`` or an ``<iframe srcdoc>`` that reached
+    the page by any other way (which :func:`app.text.plain` is there to stop) does not run, and
+    no frame, plugin, form target or ``<base>`` is allowed. ``'unsafe-eval'`` is there because
+    viser's bundle builds functions from strings (the Gaussian splats' sorter at start, its
+    Plotly loader): without it the page logs an error at every start; it lets no text in, since
+    eval needs a script running first. Styles stay open (the client's components set them
+    inline); images may be data: and blob: URLs (colour bars, the heat map).
+    """
+    scripts = re.findall(r"<script\b[^>]*>(.*?)</script>", page, flags=re.DOTALL)
+    hashes = " ".join(f"'sha256-{_sha256(code)}'" for code in [*scripts, *handlers])
+    return "; ".join(
+        (
+            "default-src 'self'",
+            "script-src 'strict-dynamic' 'unsafe-eval' 'wasm-unsafe-eval' 'unsafe-hashes' "
+            + hashes,
+            "style-src 'self' 'unsafe-inline'",
+            "img-src 'self' data: blob:",
+            "font-src 'self' data:",
+            "connect-src 'self' ws: wss: data: blob:",
+            "worker-src 'self' blob: data:",
+            "frame-src 'none'",
+            "object-src 'none'",
+            "base-uri 'none'",
+            "form-action 'none'",
+        )
+    )
+
+
+def _sha256(code: str) -> str:
+    return base64.b64encode(hashlib.sha256(code.encode()).digest()).decode()
+
+
+def inline_handlers(*fragments: str) -> list[str]:
+    """The JavaScript of every ``on...`` attribute in the HTML ``fragments`` (decoded, as the
+    browser hashes it)."""
+    found: list[str] = []
+
+    class Collect(html.parser.HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            found.extend(v for k, v in attrs if k.startswith("on") and v)
+
+    for fragment in fragments:
+        Collect().feed(fragment)
+    return found
+
+
+def viser_page() -> str:
+    """The HTML of viser's client page, as its HTTP server serves it."""
+    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_text()
+
+
 @contextlib.contextmanager
-def origin_checked(refusal: Callable[[object], str | None]) -> Iterator[None]:
-    """Within: every websocket server viser starts refuses a handshake that ``refusal`` names.
+def origin_checked(
+    refusal: Callable[[object], str | None], policy: str | None = None
+) -> Iterator[None]:
+    """Within: every websocket server viser starts refuses a handshake that ``refusal`` names,
+    and serves its HTML with the Content-Security-Policy ``policy``.
 
     viser offers no hook for the handshake, so this wraps the ``process_request`` it passes to
     ``websockets`` while a server is being started (viser starts it, and waits, in its
@@ -106,7 +172,14 @@ def origin_checked(refusal: Callable[[object], str | None]) -> Iterator[None]:
                 if why is not None:
                     log.warning("refused a websocket: %s", why)
                     return connection.respond(http.HTTPStatus.FORBIDDEN, f"refused: {why}\n")
-            return process_request(connection, request) if process_request else None
+            response = process_request(connection, request) if process_request else None
+            if (
+                policy
+                and response is not None
+                and "html" in response.headers.get("Content-Type", "")
+            ):
+                response.headers["Content-Security-Policy"] = policy
+            return response
 
         return original(*args, process_request=guarded, **kwargs)
 
@@ -363,7 +436,8 @@ def build(
     check_port_free(host, port)
     loopback = is_loopback(host)
     allowed = tuple(o.rstrip("/") for o in allow_origins)
-    with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed)):
+    policy = content_security_policy(viser_page(), inline_handlers(KEYS, CLICKS))
+    with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed), policy):
         server = viser.ViserServer(host=host, port=port, verbose=False)
     if not share:
         disable_share(server)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from app.scenario.model import Scenario
+from app.text import plain
 
 
 def _n(v: float) -> str:
@@ -30,11 +31,6 @@ def _shift(sym: str, v: float) -> str:
 def _square(sym: str, v: float) -> str:
     """'x²' or '(x − 3)²'."""
     return f"{sym}²" if v == 0 else f"({_shift(sym, v)})²"
-
-
-def markdown(text: str) -> str:
-    """``text`` safe in Markdown: K*, V_x and the like are not emphasis."""
-    return text.replace("\\", "\\\\").replace("*", "\\*").replace("_", "\\_")
 
 
 def _w(weight: float) -> str:
@@ -310,13 +306,18 @@ HIDDEN_DRIVE = (
 )
 
 
+def _list_line(line: str) -> str:
+    """One line of our own list as Markdown: its "- " a list item, the rest shown literally."""
+    return "- " + plain(line[2:]) if line.startswith("- ") else plain(line)
+
+
 def guide_text(s: Scenario, hidden_drive: bool = False) -> str:
     """The Guide tab's Markdown for scenario ``s`` (``hidden_drive``: the mesh leaves out a
     drive along a path, and the text says why)."""
     note = NOTES.get(s.name)
-    m = markdown
+    m = plain
     parts = [f"### {m(note.title if note else s.name)}", m(s.description or "(no description)")]
-    parts.append(m(formula(s)))
+    parts.append("\n".join(_list_line(line) for line in formula(s).split("\n")))
     parts.append(m(STRATEGY_TEXT.get(s.strategy.kind, "")))
     if note:
         parts.append(f"**Try:** {m(note.try_)}")

@@ -23,7 +23,7 @@ from app.live.simulation import wrapped
 from app.live.snapshot import MeshSource, RingBuffer, Snapshot, Versions
 from app.live.state import AppState
 from app.paths import scenarios_folder
-from app.scenario.guide import markdown
+from app.text import plain
 from app.viewer.binding import Binding
 from app.viewer.camera import TOP, fit_view
 from app.viewer.clicks import Clicks
@@ -357,7 +357,7 @@ class Viewer:
         text = (
             f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}  \n"
             f"{who}x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n"
-            f"{markdown(snap.status)}"
+            f"{plain(snap.status)}"
         )
         if self.status.content != text:
             self.status.content = text

@@ -6,6 +6,7 @@ from __future__ import annotations
 import viser
 
 from app.live.state import EditError
+from app.text import plain
 from app.viewer.binding import Binding, show_running
 from app.viewer.colour_bar import colour_bar, linear_ticks
 from app.viewer.surface_mesh import COLOUR_MODES, basin_scale
@@ -58,7 +59,9 @@ class BasinsPanel:
         st = self.bind.state
         show_running(self.go, self.cancel, st.basins_running)
         stale = st.basin is not None and not st.basin_current
-        text = st.basin_status + ("  \n*(the scenario changed since this map)*" if stale else "")
+        text = plain(st.basin_status) + (
+            "  \n*(the scenario changed since this map)*" if stale else ""
+        )
         if self.info.content != text:
             self.info.content = text
         basin, mode = st.basin, self.mode

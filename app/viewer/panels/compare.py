@@ -7,6 +7,7 @@ import viser
 
 from app.live.state import EditError
 from app.scenario.fields import STRATEGIES, VEHICLE_KINDS, field
+from app.text import plain
 from app.viewer.binding import Binding
 
 EXAMPLES = "compare-park, compare-keep-out, compare-gains"
@@ -79,7 +80,7 @@ class ComparePanel:
         self.bind.set(self.K_star, float(K))
         labels = tuple(g.label for g in s.ghosts)
         self.listing.content = (
-            "\n".join(f"- ghost **{label}**" for label in labels) if labels else "no ghosts"
+            "\n".join(f"- ghost **{plain(label)}**" for label in labels) if labels else "no ghosts"
         )
         options = labels or ("-",)
         if tuple(self.pick.options) != options:

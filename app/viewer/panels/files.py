@@ -9,6 +9,7 @@ from pathlib import Path
 from app.scenario.builtins import BUILTINS
 from app.scenario.model import ScenarioError
 from app.scenario.toml import decode, dumps, load, save
+from app.text import plain
 from app.viewer.binding import Binding
 
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -122,4 +123,4 @@ class FilesPanel:
             self.bind.set(self.builtin, s.name)
         if SAFE_NAME.match(s.name):  # "Save as" follows the scenario loaded
             self.bind.set(self.save_name, s.name)
-        self.about.content = f"**{s.name}**: {s.description or '(no description)'}"
+        self.about.content = f"**{plain(s.name)}**: {plain(s.description or '(no description)')}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from app.scenario import guide
 from app.scenario.builtins import BUILTINS
+from app.text import plain
 from app.viewer.binding import Binding
 
 
@@ -52,7 +53,7 @@ class GuidePanel:
             )
         else:
             self.lesson_text.content = (
-                f"*{s.name}* is not on the lesson path: press Next to start it."
+                f"*{plain(s.name)}* is not on the lesson path: press Next to start it."
             )
         shown = {id(t) for t in self.bind.state.display_surface().terms}
         hidden = any(t.kind == "curve_drive" and id(t) not in shown for t in s.terms)

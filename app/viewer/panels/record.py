@@ -7,6 +7,7 @@ import viser
 
 from app.live.state import EditError, check
 from app.scenario.fields import FIELDS
+from app.text import plain
 from app.viewer.binding import Binding
 from app.viewer.recorder import Recorder
 
@@ -69,10 +70,10 @@ class RecordPanel:
             if client is not None:
                 client.send_file_download(done.name, done.data, save_immediately=True)
                 self.info.content = (
-                    f"recorded {done.seconds:.1f} s ({done.why}): {done.name}, {size}"
+                    f"recorded {done.seconds:.1f} s ({plain(done.why)}): {plain(done.name)}, {size}"
                 )
             else:
                 self.info.content = (
-                    f"recorded {done.seconds:.1f} s ({done.why}), {size}; the browser that asked "
-                    "for it has gone, so it was not sent"
+                    f"recorded {done.seconds:.1f} s ({plain(done.why)}), {size}; the browser that "
+                    "asked for it has gone, so it was not sent"
                 )

@@ -9,6 +9,7 @@ import viser
 
 from app.live.study import GAINS, HEAT_AREA, HEAT_SIZE
 from app.scenario.fields import field
+from app.text import plain
 from app.viewer.binding import Binding, show_running
 
 LABEL = "success rate (white: the gains now; red: the best; click a cell to use it)"
@@ -102,7 +103,9 @@ class StudyPanel:
         study = self.bind.state.study
         show_running(self.go, self.cancel, study.running)
         stale = study.result is not None and not study.current
-        text = study.status + ("  \n*(the scenario changed since this study)*" if stale else "")
+        text = plain(study.status) + (
+            "  \n*(the scenario changed since this study)*" if stale else ""
+        )
         if self.info.content != text:
             self.info.content = text
         key = (study.version, self.bind.state.edit_version)

@@ -193,3 +193,41 @@ def test_a_timeline_update_looks_at_the_time_sent_though_the_server_moved_the_sl
         for cb in list(timeline._impl.update_cb):
             cb(viser.GuiEvent(client=client, client_id=client.client_id, target=timeline))
         assert wait_for(lambda: abs(st.scrubbed - 0.2) < 0.03), st.scrubbed
+
+
+def test_an_update_of_anything_but_the_value_is_refused_and_the_app_serves_on(app):
+    """Round 3, item 2: ``{"props": 0}`` on the basin map's button paused the run for every
+    browser (every later frame failed), and ``{"update_cb": []}`` on the Speed slider silently
+    disabled it for everyone. Only ``{"value": v}`` passes now."""
+    st = app.state
+    compute = next(h for h in gui_inputs(app.server) if h.label == "Compute basin map")
+    speed = next(h for h in gui_inputs(app.server) if h.label.startswith("Speed"))
+    with connect(app) as other, connect(app) as hostile:
+        assert wait_for(lambda: len(app.server.get_clients()) == 2, timeout=20)
+        time.sleep(1.0)
+        n0, t0 = other.received, time.time()
+        time.sleep(2.0)
+        quiet = (other.received - n0) / (time.time() - t0)
+        for uuid, updates in (
+            (compute._impl.uuid, {"props": 0}),
+            (speed._impl.uuid, {"update_cb": []}),
+            (speed._impl.uuid, {"value": 2.0, "props": None}),
+            (speed._impl.uuid, {"label": "pwned"}),
+            (speed._impl.uuid, {}),
+        ):
+            hostile.send(
+                msgspec.msgpack.encode(
+                    {"type": "GuiUpdateMessage", "uuid": uuid, "updates": updates}
+                )
+            )
+            time.sleep(0.1)
+        n0, t0 = other.received, time.time()
+        time.sleep(2.0)
+        busy = (other.received - n0) / (time.time() - t0)
+        assert quiet > 10 and busy >= 0.5 * quiet, (quiet, busy)  # still served, no pause
+        assert st.playing and app.viewer._last_fault == "", app.viewer._last_fault
+        assert speed.label.startswith("Speed") and len(speed._impl.update_cb) > 0
+        # and the slider still works, for the other client too
+        send_update(other, speed._impl.uuid, 2.0)
+        assert wait_for(lambda: abs(st.speed - 2.0) < 1e-9, timeout=10), st.speed
+    assert app.thread.is_alive()

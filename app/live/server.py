@@ -304,23 +304,27 @@ class UpdateGuard:
         self._upload(client_id, message)
 
     async def checked(self, client_id, message: GuiUpdateMessage) -> None:
+        """An input's update passes only as a person's browser sends it: ``{"value": v}`` on an
+        input of this app, of the input's type and within its range. Anything else (another
+        property, such as ``props`` or ``update_cb``, which viser would set on the handle for
+        every client) is refused and told."""
         if not self._admit(client_id):
             return
         handle = self._inputs.get(message.uuid)
-        if handle is not None:
-            for prop, value in message.updates.items():
-                if not hasattr(handle._impl, prop):
-                    self._tell(client_id, f"{handle.label}: no property {str(prop)[:40]!r}")
-                    return
-                why = wrong_type(getattr(handle._impl, prop), value) if prop == "value" else None
-                if why is None and prop == "value":
-                    why = outside(handle._impl.props, value)
-                if why is not None:
-                    self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
-                    self._restore(handle)
-                    return
-            if "value" in message.updates:
-                self.sent[message.uuid] = message.updates["value"]
+        updates = message.updates
+        if handle is None:
+            return  # an input that is gone (or never was): nothing to change
+        if not isinstance(updates, dict) or list(updates) != ["value"]:
+            names = ", ".join(repr(str(k)[:30]) for k in list(updates)[:3]) if updates else "none"
+            self._tell(client_id, f"{handle.label}: only its value can be changed (sent {names})")
+            return
+        value = updates["value"]
+        why = wrong_type(handle._impl.value, value) or outside(handle._impl.props, value)
+        if why is not None:
+            self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
+            self._restore(handle)
+            return
+        self.sent[message.uuid] = value
         try:
             await self._handle(client_id, message)
         except Exception as exc:

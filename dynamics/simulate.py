@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics import engine
+from dynamics import compiled, engine
 from dynamics.control import VirtualSurfaceController
 from dynamics.fastloop import DiskLoop, RobotLoop
 from dynamics.integrate import (
@@ -174,6 +174,10 @@ def simulate_fixed(
     )
 
 
+ENGINES = ("compiled", "reference")
+ENGINE = "compiled"
+"""The engine a :class:`Stepper` takes unless told (``--engine reference`` sets it)."""
+
 LIVE_DT = 0.01
 """The live loop's RK4 step (s): within 1e-6 of a tight adaptive solve over 20 s on the report's
 scenarios and the demo (10x smaller than that on ``line``), and a 1000x-real-time budget."""
@@ -211,9 +215,19 @@ class Stepper:
     """(time, name of the phase that starts) for every switch."""
     switch_points: list = field(default_factory=list)
     """(x, y) where each switch happened, for markers."""
+    engine: str = field(default_factory=lambda: ENGINE)
+    """"compiled": steps by :mod:`dynamics.compiled` where it writes the strategy (else as
+    "reference"); "reference": the generic engine (or its plain-float closed form), for
+    checking. :data:`ENGINE` is the default."""
 
     def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ValueError(f"Stepper.engine = {self.engine!r}: must be one of {ENGINES}")
         self.y = np.array(self.y, dtype=float)
+        self._law = (
+            compiled.law_for(self.vehicle, self.strategy) if self.engine == "compiled" else None
+        )
+        self._compiled: compiled.Engine | None = None
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
         self._fast = [fast_loop(self.vehicle, c) for c in self._ctrls]
@@ -229,6 +243,15 @@ class Stepper:
         step) instead of the plain-float loop: the baseline the benchmarks and tests compare."""
         self._fast = [None] * len(self._fast)
         self._plain = [False] * len(self._plain)
+        self._law = None
+
+    @property
+    def loop(self) -> str:
+        """Which closed loop steps this run: "compiled", "reference", or "reference
+        (compiling)" while the compiled one is being prepared."""
+        if self._law is None:
+            return "reference"
+        return "compiled" if compiled.ready() else "reference (compiling)"
 
     @property
     def controller(self) -> VirtualSurfaceController:
@@ -270,6 +293,9 @@ class Stepper:
         the phase's switch in plain floats too (:attr:`Switch.of_floats`) where it has them; the
         step in which it fires is taken again with the switch located.
         """
+        if self._law is not None and count > 0 and compiled.prepare(background=True):
+            self._step_compiled(count)
+            return
         left = count
         while left > 0:
             fast = self._fast[self.phase]
@@ -284,6 +310,31 @@ class Stepper:
                     return
             self._step_locating_switch()
             left -= 1
+
+    def _step_compiled(self, count: int) -> None:
+        """``count`` steps of the compiled loop from the state, time and phase now (whoever set
+        them last); a step that would blow up is taken again here, which raises."""
+        law = self._law
+        assert law is not None
+        eng = self._compiled
+        if eng is None:
+            eng = self._compiled = compiled.Engine(self.vehicle, law, self.y[None, :], self.dt)
+        eng.load(self.y, self.t, self.phase)
+        eng.advance(count)
+        for p in range(self.phase + 1, int(eng.phase[0]) + 1):
+            t, x, y = eng.switch_t[0, p]
+            self.switches.append((float(t), self.strategy.phases[p].name))
+            self.switch_points.append((float(x), float(y)))
+        self.phase = int(eng.phase[0])
+        self.y = eng.y[0]
+        bad = int(eng.status[0])
+        self.t = self.t + (bad - 1 if bad else count) * self.dt
+        if bad:  # the reference's step from the last good state says why, and raises
+            self._law = None
+            try:
+                self._step_locating_switch()
+            finally:
+                self._law = law
 
     def _run_floats(self, count: int, watch) -> int:
         """Up to ``count`` plain-float steps, stopping before one at whose end ``watch`` (the

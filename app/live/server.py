@@ -47,6 +47,7 @@ from app.viewer.baseline import BaselinePage, SceneTap
 from app.viewer.panels.run import KEYS
 from app.viewer.panels.study import CLICKS
 from app.viewer.viewer import Viewer
+from dynamics import compiled
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
 log = logging.getLogger(__name__)
@@ -446,6 +447,7 @@ def build(
     if not share:
         disable_share(server)
     guard = UpdateGuard(server)
+    compiled.prepare(background=True)  # serves at once; steps compiled once they are ready
     state = AppState(scenario, resolution=resolution)
     if paused:
         state.hold_paused()

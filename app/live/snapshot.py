@@ -56,6 +56,8 @@ class Snapshot:
     ghost_trails: tuple[NDArray, ...] = ()
     other_trails: tuple[NDArray, ...] | None = None
     """While looking back on the timeline: the other vehicles' trails up to that time."""
+    loop: str = ""
+    """Which closed loop steps the run: "compiled", "reference" or "reference (compiling)"."""
 
 
 class RingBuffer:

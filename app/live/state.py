@@ -1144,6 +1144,7 @@ class AppState:
                 switches=len(st.switch_points),
                 ghosts=tuple(g.q.copy() for g in sim.ghosts),
                 ghost_trails=tuple(g.trail.rows() for g in sim.ghosts),
+                loop=st.loop,
             )
 
     def _status_lines(self) -> str:

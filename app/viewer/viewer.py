@@ -355,7 +355,8 @@ class Viewer:
         )
         duration = self.state.scenario.duration
         text = (
-            f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}  \n"
+            f"**t = {snap.t:.2f} s** of {duration:g} · phase *{snap.phase}* · {speed}"
+            f"{' · ' + snap.loop + ' loop' if snap.loop else ''}  \n"
             f"{who}x = {q[0]:.3f}, y = {q[1]:.3f}, θ = {wrapped(float(q[2])):.3f}  \n"
             f"{plain(snap.status)}"
         )

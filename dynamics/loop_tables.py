@@ -1,0 +1,186 @@
+"""The tables the compiled closed loop (:mod:`dynamics.compiled`) reads, made from a vehicle
+and a strategy: the vehicle's row (P_v, P_ω, c_G, c_T, M), each phase's terms and law, its
+switch; and the engine's state rows, to and from the live loop's (q, q̇).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.control import HeadingPotential
+from dynamics.strategies import Descent, OrientSettle, Park
+from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+
+X, Y, TH, A1, A2, U1, U2, C, S = range(9)
+ROWS = 9
+"""The engine's state rows: x, y, θ, a₁, a₂, u₁, u₂, cos θ, sin θ."""
+
+GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER = range(7)
+WIDTH = 8
+"""Numbers per term in a surface's table: its kind, then up to seven parameters."""
+
+NO_SWITCH, ALIGNED, ON_LINE_STOPPED, ALIGNED_STILL = range(4)
+"""Switching functions g of a phase (its rise through zero ends the phase): none (the last
+phase), Orient-Settle's cos(θ − θ_f) − cos ε, park's approach and turn ends."""
+
+LAW = 16
+"""Numbers per phase in the law table (see :func:`law_row`)."""
+
+
+def term_table(surface) -> NDArray | None:
+    """The surface's terms as rows of the table, or None if one is not supported."""
+    names = ("obstacles", "plain_terms", "barriers")
+    if not all(hasattr(surface, name) for name in names):
+        return None  # not a sum of terms
+    rows: list[tuple] = []
+    for t in (term for name in names for term in getattr(surface, name)):
+        kind = t.kind
+        if kind == "goal":
+            rows.append((GOAL, t.x_f, t.y_f, t.weight, t.max_slope))
+        elif kind == "line":  # sin β, cos β once (as gradient_at computes them)
+            b = t.beta
+            rows.append((LINE, t.x_f, t.y_f, t.weight, t.max_slope, 0.0, math.sin(b), math.cos(b)))
+        elif kind == "path" and t.shape == "line":
+            rows.append((PATH_LINE, t.y0, t.weight))
+        elif kind == "path":
+            rows.append((PATH_SINE, t.y0, t.amplitude, t.wavenumber, t.weight))
+        elif kind == "drive":  # its constant gradient, as gradient_at computes it
+            k = t.weight * t.c
+            rows.append((DRIVE, -k * math.cos(t.gamma), -k * math.sin(t.gamma)))
+        elif kind == "obstacle":  # truncated at the radius the obstacle index uses
+            h = abs(t.weight * t.alpha)
+            R = type(t)(alpha=2 * h, beta=t.beta).radius()  # its default tolerance, as there
+            rows.append((BUMP, t.x_o, t.y_o, 0.5 * t.weight * t.alpha, t.beta, R * R))
+        elif kind == "barrier":
+            rows.append((BARRIER, t.x_o, t.y_o, t.radius, t.width, t.strength))
+        else:
+            return None
+    out = np.zeros((len(rows), WIDTH))
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
+
+
+def vehicle_row(vehicle) -> NDArray | None:
+    """(P_v, P_ω, c_G, c_T, M) of the vehicle as 12 numbers, or None for another vehicle."""
+    if isinstance(vehicle, RollingDisk):
+        rho = vehicle.rho
+        P_v, P_w, c_G, c_T = (0.0, rho), (1.0, 0.0), (0.0, -rho), (1.0, 0.0)
+        M = (1.0 / vehicle.J_spin, 0.0, 0.0, 1.0 / vehicle.rolling_inertia())
+        return np.array([*P_v, *P_w, *c_G, *c_T, *M])
+    if isinstance(vehicle, TwoWheeledRobot):
+        m, rho, Ib, J, d = vehicle.m, vehicle.rho, vehicle.I_body, vehicle.J_roll, vehicle.d
+        k = rho / d
+        den = 2 * (m * rho**2 + 2 * J) * (2 * Ib * rho**2 + J * d**2)
+        A = (4 * J * d**2 + rho**2 * (m * d**2 + 4 * Ib)) / den
+        B = rho**2 * (m * d**2 - 4 * Ib) / den
+        return np.array([0.5 * rho, 0.5 * rho, k, -k, -0.5 * rho, -0.5 * rho, k, -k, A, -B, -B, A])
+    return None
+
+
+def law_row(phase, switch: tuple[float, ...]) -> NDArray | None:
+    """One phase's law as :data:`LAW` numbers: K*, a, norm saturation, fade², heading kind
+    (0: (6.4.2), 1: a heading potential), K_θ, θ_f, then its switch (kind and parameters)."""
+    g, h = phase.gains, phase.heading
+    if h is not None and not isinstance(h, HeadingPotential):
+        return None  # a path's heading law needs the curve's frame
+    out = np.zeros(LAW)
+    out[:4] = g.K_star, g.a, 1.0 if g.saturation == "norm" else 0.0, g.fade * g.fade
+    if h is not None:
+        out[4:7] = 1.0, h.K_theta, h.theta_f
+    out[8 : 8 + len(switch)] = switch
+    return out
+
+
+def switch_row(strategy, k: int) -> tuple[float, ...] | None:
+    """The switch that ends phase ``k`` of ``strategy`` as numbers, () for none, None if it is
+    one the engine does not write."""
+    if strategy.switch_function(k) is None:
+        return (NO_SWITCH,)
+    if isinstance(strategy, OrientSettle) and k == 0:
+        t = strategy.theta_f
+        return (ALIGNED, math.cos(t), math.sin(t), math.cos(strategy.epsilon))
+    if isinstance(strategy, Park) and k in (0, 1):
+        t = strategy.theta_f
+        if k == 0:
+            return (
+                ON_LINE_STOPPED,
+                strategy.x_f,
+                strategy.y_f,
+                math.cos(t),
+                math.sin(t),
+                strategy.tol_n,
+                strategy.tol_v,
+            )
+        return (ALIGNED_STILL, t, strategy.tol_theta, strategy.tol_omega)
+    return None
+
+
+class Law:
+    """A strategy on a vehicle as the engine's tables: phases' terms, laws and the vehicle."""
+
+    def __init__(self, vehicle_row: NDArray, tables: list[NDArray], laws: list[NDArray]):
+        self.vehicle = np.ascontiguousarray(vehicle_row)
+        self.start = np.cumsum([0] + [len(t) for t in tables]).astype(np.int64)
+        """Phase p's terms are rows start[p] to start[p + 1] of :attr:`terms`."""
+        self.terms = np.ascontiguousarray(
+            np.concatenate(tables) if sum(len(t) for t in tables) else np.zeros((0, WIDTH))
+        )
+        self.laws = np.ascontiguousarray(np.array(laws))
+        self.phases = len(laws)
+
+
+def law_for(vehicle, strategy) -> Law | None:
+    """The engine's tables for ``vehicle`` under ``strategy``, or None where it writes some part
+    of them not (curves, a path's heading law, another switch, another vehicle)."""
+    row = vehicle_row(vehicle)
+    if row is None or not isinstance(strategy, Descent | OrientSettle | Park):
+        return None
+    tables, laws = [], []
+    for k, phase in enumerate(strategy.phases):
+        table, switch = term_table(phase.surface), switch_row(strategy, k)
+        law = law_row(phase, switch) if switch is not None else None
+        if table is None or law is None:
+            return None
+        tables.append(table)
+        laws.append(law)
+    return Law(row, tables, laws)
+
+
+def pack(vehicle, y: NDArray) -> NDArray:
+    """Engine states (ROWS, N) from the live loop's (N, 2n) states (q, q̇)."""
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    out = np.zeros((ROWS, y.shape[0]))
+    out[X], out[Y], out[TH] = y[:, 0], y[:, 1], y[:, 2]
+    if isinstance(vehicle, RollingDisk):  # q = (x, y, θ, φ), q̇ = (ẋ, ẏ, θ̇, φ̇)
+        out[A1], out[A2], out[U1], out[U2] = y[:, 2], y[:, 3], y[:, 6], y[:, 7]
+    else:  # q = (x, y, θ, ψ_R, ψ_L), q̇ = (ẋ, ẏ, θ̇, ψ̇_R, ψ̇_L)
+        out[A1], out[A2], out[U1], out[U2] = y[:, 3], y[:, 4], y[:, 8], y[:, 9]
+    out[C], out[S] = np.cos(y[:, 2]), np.sin(y[:, 2])
+    return out
+
+
+def unpack(vehicle, b: NDArray, row: NDArray) -> NDArray:
+    """The live loop's (N, 2n) states from engine states; ẋ, ẏ, θ̇ from u (they lie on D)."""
+    v = row[0] * b[U1] + row[1] * b[U2]
+    w = row[2] * b[U1] + row[3] * b[U2]
+    if isinstance(vehicle, RollingDisk):
+        cols = [b[X], b[Y], b[TH], b[A2], v * b[C], v * b[S], w, b[U2]]
+    else:
+        cols = [b[X], b[Y], b[TH], b[A1], b[A2], v * b[C], v * b[S], w, b[U1], b[U2]]
+    return np.stack(cols, axis=1)
+
+
+def translational_mass(vehicle) -> float:
+    """m_v with v̇ = −(G + c v)/m_v for both vehicles (G = ∇V*·heading): W = V* + ½ m_v v²
+    never increases along the closed loop, whatever τ* does (it cancels in v̇)."""
+    row = vehicle_row(vehicle)
+    assert row is not None
+    # v̇ = P_v·M (c_G G + ...): the G coefficient is −1/m_v
+    coefficient = row[0] * (row[8] * row[4] + row[9] * row[5]) + row[1] * (
+        row[10] * row[4] + row[11] * row[5]
+    )
+    return -1.0 / coefficient

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics import compiled
 from dynamics.control import HeadingPotential, SurfaceLike, fade_factor
 from dynamics.numba_batch import kernel_for
 from dynamics.vehicles import RollingDisk
@@ -110,6 +111,7 @@ class DiskBatch:
         self.n = self.b.shape[1]
         self.t = 0.0
         self.phase = np.zeros(self.n, dtype=np.int64)
+        self.status = np.zeros(self.n, dtype=np.int64)
         self._work: NDArray | None = None
         self.rho = disk.rho
         self._inv_J = 1.0 / disk.J_spin
@@ -252,3 +254,31 @@ class DiskBatch:
     def y(self) -> NDArray:
         """States (N, 8) in the live loop's coordinates."""
         return unpack(self.b, self.rho)
+
+    # -- as the compiled engine is seen (dynamics.compiled.Engine) ----------------------------
+    def advance(self, count: int, lanes: NDArray) -> None:
+        """:meth:`step` of the disks ``lanes``; one whose state stops being finite gets a
+        nonzero :attr:`status` (as the engine's blown-up vehicles)."""
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            self.step(count, active=lanes)
+        bad = ~np.isfinite(self.b[:, lanes]).all(axis=0)
+        self.status[lanes[bad]] = 1
+
+    def speed(self, lanes: NDArray) -> NDArray:
+        """v = ρ φ̇ of the disks ``lanes``."""
+        return self.rho * self.b[PHD, lanes]
+
+    def turn_rate(self, lanes: NDArray) -> NDArray:
+        """θ̇ of the disks ``lanes``."""
+        return self.b[THD, lanes]
+
+
+def batch_for(vehicle, strategy, starts: NDArray, dt: float):
+    """Many starts under one strategy: the compiled engine (either vehicle) where it writes the
+    strategy, else the disk's numpy batch (curves, path heading laws). Both have ``b`` (rows x,
+    y first), ``phase``, ``status``, ``t``, ``advance(count, lanes)``, ``speed(lanes)`` and
+    ``turn_rate(lanes)``."""
+    law = compiled.law_for(vehicle, strategy)
+    if law is not None and compiled.prepare():
+        return compiled.Engine(vehicle, law, starts, dt)
+    return DiskBatch(vehicle, strategy, starts, dt=dt)

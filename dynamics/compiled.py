@@ -352,6 +352,13 @@ def _torques_now(veh, terms, start, laws, state, phase, lanes, out):
         out[1, q] = t2
 
 
+def _rates_now(veh, terms, start, laws, p, z, out):
+    """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at the state ``z`` (9 rows) under phase ``p``, into ``out``."""
+    r = _rates(veh, terms, start, laws, p, z[0], z[1], z[2], z[7], z[8], z[5], z[6])
+    for j in range(5):
+        out[j] = r[j]
+
+
 _compiled: dict[str, Any] = {}
 compile_seconds: float | None = None
 """How long the kernels took to compile or load from numba's cache (None: not yet)."""
@@ -362,7 +369,7 @@ def _build() -> tuple[Any, Any]:
     """Compile the kernel once per process (numba caches the machine code on disk: another
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, prange, _cos_sin, _gradient, _torques, _rates, _rk4, _switch, _bad
-    global _advance, _torques_now, _mark
+    global _advance, _torques_now, _mark, _rates_now
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -378,14 +385,27 @@ def _build() -> tuple[Any, Any]:
     _cos_sin, _gradient, _torques, _rates, _mark = map(
         inlined, (_cos_sin, _gradient, _torques, _rates, _mark)
     )
-    _rk4, _switch, _bad = map(kernel, (_rk4, _switch, _bad))
+    _rk4, _switch, _bad, _rates_now = map(kernel, (_rk4, _switch, _bad, _rates_now))
     prange = numba.prange  # type: ignore[assignment]
+    serial = kernel(_advance), kernel(_torques_now)  # a few vehicles: no threads to wake
     _advance = kernel(_advance, parallel=True)
     _torques_now = kernel(_torques_now, parallel=True)
+    _warm(*serial)
     _warm(_advance, _torques_now)
     compile_seconds = time.perf_counter() - t0
     _compiled["advance"], _compiled["torques"] = _advance, _torques_now
+    _compiled["advance_serial"], _compiled["torques_serial"] = serial
     return _advance, _torques_now
+
+
+PARALLEL_FROM = 64
+"""Vehicles from which a call spreads them over the cores (fewer: one thread, no wake-up).
+numba's threads (OpenMP here) do not survive a fork: process pools spawn their workers."""
+
+
+def _kernel(name: str, lanes: int):
+    """The kernel ``name`` for a call over ``lanes`` vehicles."""
+    return _compiled[f"{name}_serial" if lanes < PARALLEL_FROM else name]
 
 
 def _warm(advance, torques) -> None:
@@ -402,6 +422,24 @@ def _warm(advance, torques) -> None:
     phase, status, sw = one.copy(), one.copy(), np.zeros((1, 1, 3))
     advance(law.vehicle, law.terms, law.start, law.laws, b, phase, status, 0.0, 0.01, 1, sw, one)
     torques(law.vehicle, law.terms, law.start, law.laws, b, phase, one, np.empty((2, 1)))
+    _rates_now(law.vehicle, law.terms, law.start, law.laws, 0, b[:, 0].copy(), np.empty(5))
+
+
+def rates(law: Law, phase: int, z: NDArray) -> NDArray:
+    """The compiled (ẋ, ẏ, θ̇, u̇₁, u̇₂) of one engine state ``z`` (:data:`ROWS` numbers) under
+    ``phase`` of ``law`` (for tests against the generic engine)."""
+    _build()
+    out = np.empty(5)
+    _rates_now(
+        law.vehicle,
+        law.terms,
+        law.start,
+        law.laws,
+        int(phase),
+        np.ascontiguousarray(z, dtype=float),
+        out,
+    )
+    return out
 
 
 COMPILING = "compiling the closed loop (once: later runs load it from the cache)..."
@@ -484,7 +522,7 @@ class Engine:
     """
 
     def __init__(self, vehicle, law: Law, y0: NDArray, dt: float, t0: float = 0.0):
-        self.advance_fn, self.torques_fn = _build()
+        _build()
         self.vehicle, self.law, self.dt = vehicle, law, float(dt)
         self.b = pack(vehicle, y0)
         self.n = self.b.shape[1]
@@ -528,7 +566,7 @@ class Engine:
         if count == 0:  # only the switches that hold now
             self._settle(idx)
             return
-        self.advance_fn(
+        _kernel("advance", idx.size)(
             L.vehicle,
             L.terms,
             L.start,
@@ -536,9 +574,9 @@ class Engine:
             self.b,
             self.phase,
             self.status,
-            self.t,
-            self.dt,
-            count,
+            float(self.t),
+            float(self.dt),
+            int(count),
             self.switch_t,
             idx,
         )
@@ -560,7 +598,9 @@ class Engine:
         idx = self._all if lanes is None else np.asarray(lanes, dtype=np.int64)
         out = np.empty((2, idx.size))
         L = self.law
-        self.torques_fn(L.vehicle, L.terms, L.start, L.laws, self.b, self.phase, idx, out)
+        _kernel("torques", idx.size)(
+            L.vehicle, L.terms, L.start, L.laws, self.b, self.phase, idx, out
+        )
         return out.T
 
     @property

@@ -53,9 +53,28 @@ def test_headings_multiply_the_starts():
 def test_unmappable_scenarios_are_refused():
     with pytest.raises(BasinError, match="no goal or path"):
         basin_map(BUILTINS["obstacles"], n=3, t_end=1.0)
-    robot = replace(BUILTINS["line"], vehicle=TwoWheeledRobot())
+    robot = replace(BUILTINS["demo"], vehicle=TwoWheeledRobot())  # curves: the disk's batch only
     with pytest.raises(BasinError, match="TwoWheeledRobot"):
         basin_map(robot, n=3, t_end=1.0)
+
+
+@pytest.mark.parametrize("name", ["park", "line", "bowl"])
+def test_the_robot_has_basin_maps_and_each_start_is_its_live_run(name):
+    """On the compiled loop: every start's end is that start's own run by the live Stepper."""
+    s = BUILTINS[name].with_vehicle_kind("robot")
+    m = basin_map(s, n=4, t_end=12.0, trap=False)
+    assert m.distance.shape == (1, 4, 4) and np.isfinite(m.distance).all()
+    _, distance_to = target_distance(s)
+    for j, i in ((0, 0), (1, 2), (3, 3)):
+        y0 = s.initial_state()
+        y0[0], y0[1] = m.xs[i], m.ys[j]
+        live = Stepper(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+        live.step(round(12.0 / LIVE_DT))
+        end = float(distance_to(live.y[0], live.y[1]))
+        if m.reached[0, j, i]:  # left the batch at rest within tol: the live run is there too
+            assert end <= m.tol, (name, i, j, end)
+        else:  # ran to the end: the same end as the live run
+            assert abs(m.distance[0, j, i] - end) < 1e-9, (name, i, j, end)
 
 
 def test_sweep_scenario_writes_png_and_csv(tmp_path, capsys):

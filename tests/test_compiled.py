@@ -55,10 +55,16 @@ def test_the_engine_writes_the_built_ins_of_the_term_table():
     assert compiled.law_for(BUILTINS["demo"].vehicle, BUILTINS["demo"].strategy_object()) is None
 
 
+def python(f):
+    """The Python source of a kernel's part (the same code numba compiles; calling a compiled
+    part from Python would compile it again for Python's types)."""
+    return getattr(f, "py_func", f)
+
+
 def cos_sin_exact():
     worst = 0.0
     for d in np.linspace(-0.6, 0.6, 20001):
-        c, s = compiled._cos_sin(float(d))
+        c, s = python(compiled._cos_sin)(float(d))
         worst = max(worst, abs(c - math.cos(d)), abs(s - math.sin(d)))
     return worst
 
@@ -93,9 +99,7 @@ def test_rates_equal_the_generic_engine_under_the_reference_controller(vs, surfa
     assert law is not None
     compiled._build()
     b = compiled.pack(vehicle, np.concatenate([q, qdot])[None, :])[:, 0]
-    rates = compiled._rates(
-        law.vehicle, law.terms, law.start, law.laws, 0, b[0], b[1], b[2], b[7], b[8], b[5], b[6]
-    )
+    rates = compiled.rates(law, 0, b)
     n = vehicle.n
     u_dd = generic[[2, 3]] if isinstance(vehicle, RollingDisk) else generic[[3, 4]]
     want = np.array([qdot[0], qdot[1], qdot[2], *u_dd])

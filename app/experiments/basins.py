@@ -1,7 +1,9 @@
 """Basins of attraction: a grid of starts for a scenario, simulated in one vectorized batch.
 
 Each start (x, y, and optionally several headings) runs the scenario's strategy for ``t_end``
-seconds with the live loop's RK4 step (:class:`dynamics.batch.DiskBatch`). The outcome of each:
+seconds with the live loop's RK4 step: on the compiled closed loop (:mod:`dynamics.compiled`,
+either vehicle) where it writes the strategy, else on the disk's numpy batch
+(:class:`dynamics.batch.DiskBatch`: curves and path heading laws). The outcome of each:
 
 * ``distance``: the final distance to the goal, or to the path when the scenario has no goal;
 * ``time``: the time after which it stayed within ``tol`` of it (NaN if it does not end there);
@@ -13,7 +15,8 @@ Both have an infinite distance.
 
 A start that has reached the goal and stopped there is taken out of the batch (it sits at the
 bottom of the surface: nothing moves it again), and so is one trapped within ``tol`` of the goal
-(its rolling energy is below the least V* on that circle, which it can never climb again: see
+(its translational energy is below the least V* on that circle, which it can never climb
+again: see
 :func:`trap_level`), so finished starts cost nothing. For these the ``distance`` is the one when
 they left (within ``tol``); the time they reached it is exact.
 """
@@ -34,7 +37,9 @@ from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
 from app.live.display import fit_region
 from app.scenario.model import Scenario
-from dynamics.batch import PHD, THD, DiskBatch
+from dynamics import compiled
+from dynamics.batch import batch_for
+from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
 from dynamics.vehicles import RollingDisk
 
@@ -183,8 +188,9 @@ RIM = 4096
 def trap_level(scenario: Scenario, strategy, tol: float) -> float | None:
     """The energy below which a disk within ``tol`` of the goal, in the last phase, stays there.
 
-    Along the disk's closed loop the rolling energy W = V* + ½(mρ² + J_roll)φ̇² never increases
-    (dW/dt = −aφ̇², whatever the heading law does with τ_θ), and V*(p) ≤ W. If W is below the
+    Along either vehicle's closed loop the translational energy W = V* + ½ m_v v² never
+    increases (:func:`dynamics.loop_tables.translational_mass`: τ* cancels in v̇; for the disk
+    ½ m_v v² = ½(mρ² + J_roll)φ̇²), and V*(p) ≤ W. If W is below the
     least V* on the circle of radius tol about the goal, the contact point can never cross that
     circle: the start has reached the goal for good. That least value is sampled at RIM points
     and lowered by the most V* can dip between two of them (|∇V*| · half their spacing, twice
@@ -220,16 +226,18 @@ def inside_keep_out(scenario: Scenario, x: NDArray, y: NDArray) -> NDArray:
     return out
 
 
-def check_mappable(scenario: Scenario) -> RollingDisk:
-    """The disk to map, or :class:`BasinError` at once: no goal or path, or not the disk."""
+def check_mappable(scenario: Scenario):
+    """The vehicle to map, or :class:`BasinError` at once: no goal or path, or the robot under
+    a strategy only the disk's numpy batch writes (a curve, a path's heading law)."""
     target_distance(scenario)
-    disk = scenario.vehicle
-    if not isinstance(disk, RollingDisk):
+    vehicle = scenario.vehicle
+    written = compiled.law_for(vehicle, scenario.strategy_object()) is not None
+    if not written and not isinstance(vehicle, RollingDisk):
         raise BasinError(
-            "basin maps run the rolling disk's batch loop; this vehicle is "
-            f"{type(scenario.vehicle).__name__}"
+            "this scenario's strategy (a curve or a path's heading law) runs only on the "
+            f"disk's batch loop; this vehicle is {type(vehicle).__name__}"
         )
-    return disk
+    return vehicle
 
 
 def grid_axes(scenario: Scenario, n: int, span: tuple[float, float, float, float] | None):
@@ -271,12 +279,10 @@ def basin_map(
     H, Yg, Xg = np.meshgrid(ths, ys, xs, indexing="ij")
     starts = np.tile(y0, (H.size, 1))
     starts[:, 0], starts[:, 1], starts[:, 2] = Xg.ravel(), Yg.ravel(), H.ravel()
-    starts[:, 4:] = 0.0
-    starts[:, 6] = y0[6]
-    starts[:, 7] = y0[7]
-    rho = scenario.vehicle.rho
-    starts[:, 4] = rho * np.cos(starts[:, 2]) * starts[:, 7]
-    starts[:, 5] = rho * np.sin(starts[:, 2]) * starts[:, 7]
+    vehicle = scenario.vehicle  # the start's wheel rates, with ẋ, ẏ, θ̇ from them (on D)
+    row = vehicle_row(vehicle)
+    assert row is not None  # both vehicles have one
+    starts = unpack(vehicle, pack(vehicle, starts), row)
     steps = round(t_end / dt)
     t0 = time.perf_counter()
     jobs = max(1, min(jobs, starts.shape[0]))
@@ -327,18 +333,17 @@ def _outcomes(
     cancel: Callable[[], bool] | None = None,
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, int]:
     """One batch of starts: (final distance, the last checked time each was farther than
-    tol, stopped at the end, blew up, disk-steps). A start that has reached the goal and
+    tol, stopped at the end, blew up, vehicle-steps). A start that has reached the goal and
     stopped there, or is trapped there (:func:`trap_level`), leaves the batch, and so does one
-    whose state is no longer finite."""
+    that blew up."""
     scenario, starts, steps, dt, tol, still, trap = task
     _, distance_to = target_distance(scenario)
-    rho = scenario.vehicle.rho
     strategy = scenario.strategy_object()
-    batch = DiskBatch(scenario.vehicle, strategy, starts, dt=dt)
-    last_phase = len(batch.strategy.phases) - 1
+    batch = batch_for(scenario.vehicle, strategy, starts, dt)
+    last_phase = len(strategy.phases) - 1
     level = trap_level(scenario, strategy, tol) if trap else None
     last_surface = strategy.phases[-1].surface
-    half_M = 0.5 * scenario.vehicle.rolling_inertia()
+    half_m = 0.5 * translational_mass(scenario.vehicle)
     count = starts.shape[0]
     last_out = np.zeros(count)
     blown = inside_keep_out(scenario, starts[:, 0], starts[:, 1])  # not run: infinite
@@ -347,23 +352,23 @@ def _outcomes(
     done = 0
     while done < steps:
         k = min(CHECK_EVERY, steps - done)
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # blow-ups: below
-            batch.step(k, active=active)
+        batch.advance(k, active)
         disk_steps += k * active.size
         done += k
         b = batch.b[:, active]
-        bad = ~np.isfinite(b).all(axis=0)
+        bad = batch.status[active] != 0
         blown[active[bad]] = True
         with np.errstate(invalid="ignore"):
             d = distance_to(b[0], b[1])
         far = d > tol
         last_out[active[far]] = batch.t
-        finished = (~far) & (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+        v, w = batch.speed(active), batch.turn_rate(active)
+        finished = (~far) & (np.abs(v) < still) & (np.abs(w) < still)
         finished &= batch.phase[active] == last_phase
         if level is not None:  # within tol with too little energy to leave: trapped there
             near = np.flatnonzero((~far) & (batch.phase[active] == last_phase) & ~finished)
             if near.size:
-                W = last_surface.value(b[0, near], b[1, near]) + half_M * b[PHD, near] ** 2
+                W = last_surface.value(b[0, near], b[1, near]) + half_m * v[near] ** 2
                 finished[near[W < level]] = True
         finished |= bad
         active = active[~finished]
@@ -373,8 +378,10 @@ def _outcomes(
             raise InterruptedError("basin map cancelled")
         if active.size == 0:
             break
+    every = np.arange(count)
     b = batch.b
     with np.errstate(invalid="ignore"):
-        still_now = (np.abs(rho * b[PHD]) < still) & (np.abs(b[THD]) < still)
+        v, w = batch.speed(every), batch.turn_rate(every)
+        still_now = (np.abs(v) < still) & (np.abs(w) < still)
         dist = np.where(blown, np.inf, distance_to(b[0], b[1]))
     return dist, last_out, still_now, blown, disk_steps

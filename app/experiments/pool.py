@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -29,12 +30,26 @@ def run_pool(
             if progress:
                 progress()
         return results
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    # spawned, not forked: numba's threads do not survive a fork (GNU OpenMP aborts the child)
+    # and each worker gets its share of the cores as one thread
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=one_thread
+    ) as pool:
         for r in pool.map(fn, tasks, chunksize=chunksize):
             results.append(r)
             if progress:
                 progress()
     return results
+
+
+ONE_THREAD = {"NUMBA_NUM_THREADS": "1"}
+"""The environment of a worker: one worker a core, so the compiled loop runs on one thread in
+each (two threads each on two cores: measured slower)."""
+
+
+def one_thread() -> None:
+    """A worker's initializer: :data:`ONE_THREAD`."""
+    os.environ.update(ONE_THREAD)
 
 
 def to_json(out: Any) -> Any:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from app.experiments.plotting import pyplot
+from app.experiments.pool import ONE_THREAD, one_thread
 from app.experiments.study import CHUNK, Study, StudyError, run_chunk, summary
 from app.scenario.toml import dumps
 
@@ -64,15 +65,6 @@ MALLOC_TRIM_THRESHOLD_ = 65536 for its workers (dropped too) makes glibc hand ev
 megabyte temporaries back to the OS and fault them in again (3.4 M disk-steps/s against 5.8
 without it), and its sampling profiler takes the GIL every 10 ms (about 10 %). Workers of an
 existing cluster keep their own settings: see the README."""
-
-
-ONE_THREAD = {"NUMBA_NUM_THREADS": "1"}
-"""The environment of the workers the study starts: one worker a core, so the compiled batch
-(if numba is there) runs on one thread in each (two threads each on two cores: measured slower)."""
-
-
-def _one_thread() -> None:
-    os.environ.update(ONE_THREAD)
 
 
 class MissingCluster(StudyError):
@@ -155,7 +147,7 @@ def _pool_results(tasks: list[tuple], jobs: int) -> Iterator[dict]:
     # spawned, not forked: a fork of a process whose numba kernel has started its threads
     # dies in the child (measured: BrokenProcessPool)
     with ProcessPoolExecutor(
-        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_one_thread
+        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=one_thread
     ) as pool:
         for fut in as_completed([pool.submit(run_chunk, t) for t in tasks]):
             yield fut.result()

@@ -524,6 +524,8 @@ class Engine:
     def __init__(self, vehicle, law: Law, y0: NDArray, dt: float, t0: float = 0.0):
         _build()
         self.vehicle, self.law, self.dt = vehicle, law, float(dt)
+        self.disk = isinstance(vehicle, RollingDisk)
+        self._row = law.vehicle.tolist()
         self.b = pack(vehicle, y0)
         self.n = self.b.shape[1]
         self.t0 = self.t = float(t0)
@@ -538,7 +540,13 @@ class Engine:
 
     def load(self, y: NDArray, t: float, phase: int) -> None:
         """One vehicle's state, time and phase, to go on from (the live loop's Stepper)."""
-        self.b[:, :] = pack(self.vehicle, y[None, :])
+        v = y.tolist()
+        th = v[2]
+        if self.disk:  # b = (x, y, θ, θ, φ, θ̇, φ̇, cos θ, sin θ)
+            col = [v[0], v[1], th, th, v[3], v[6], v[7], math.cos(th), math.sin(th)]
+        else:  # b = (x, y, θ, ψ_R, ψ_L, ψ̇_R, ψ̇_L, cos θ, sin θ)
+            col = [v[0], v[1], th, v[3], v[4], v[8], v[9], math.cos(th), math.sin(th)]
+        self.b[:, 0] = col
         self.t0 = self.t = float(t)
         self.steps = 0
         self.phase[:] = phase
@@ -607,6 +615,15 @@ class Engine:
     def y(self) -> NDArray:
         """(N, 2n): the states in the live loop's coordinates (q, q̇)."""
         return unpack(self.vehicle, self.b, self.law.vehicle)
+
+    def y1(self) -> NDArray:
+        """The first vehicle's state (2n,), as :attr:`y` [0] (cheaper: no arrays between)."""
+        x, y, th, a1, a2, u1, u2, c, s = self.b[:, 0].tolist()
+        r = self._row
+        v, w = r[0] * u1 + r[1] * u2, r[2] * u1 + r[3] * u2
+        if self.disk:
+            return np.array([x, y, th, a2, v * c, v * s, w, u2])
+        return np.array([x, y, th, a1, a2, v * c, v * s, w, u1, u2])
 
 
 def _switch_py(law: Law, p: int, z: NDArray) -> float:

@@ -228,6 +228,9 @@ class Stepper:
             compiled.law_for(self.vehicle, self.strategy) if self.engine == "compiled" else None
         )
         self._compiled: compiled.Engine | None = None
+        self._left: tuple = ()
+        """(y, t, phase) as the compiled loop left them: unless they were set since, it goes on
+        from its own state (no conversion)."""
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
         self._fast = [fast_loop(self.vehicle, c) for c in self._ctrls]
@@ -319,16 +322,21 @@ class Stepper:
         eng = self._compiled
         if eng is None:
             eng = self._compiled = compiled.Engine(self.vehicle, law, self.y[None, :], self.dt)
-        eng.load(self.y, self.t, self.phase)
+        left = self._left
+        if left != (self.y.tolist(), self.t, self.phase):
+            eng.load(self.y, self.t, self.phase)  # set since: go on from there
+        phase = self.phase
         eng.advance(count)
-        for p in range(self.phase + 1, int(eng.phase[0]) + 1):
-            t, x, y = eng.switch_t[0, p]
-            self.switches.append((float(t), self.strategy.phases[p].name))
-            self.switch_points.append((float(x), float(y)))
-        self.phase = int(eng.phase[0])
-        self.y = eng.y[0]
+        if eng.phase[0] != phase:
+            for p in range(phase + 1, int(eng.phase[0]) + 1):
+                t, x, y = eng.switch_t[0, p]
+                self.switches.append((float(t), self.strategy.phases[p].name))
+                self.switch_points.append((float(x), float(y)))
+            self.phase = int(eng.phase[0])
+        self.y = eng.y1()
         bad = int(eng.status[0])
         self.t = self.t + (bad - 1 if bad else count) * self.dt
+        self._left = (self.y.tolist(), self.t, self.phase)
         if bad:  # the reference's step from the last good state says why, and raises
             self._law = None
             try:

@@ -11,6 +11,7 @@ import json
 import math
 from dataclasses import asdict
 
+from app.experiments import bench_compiled
 from app.experiments.bench_app import basins, browser_click, click_to_mesh, frame_time, memory_hour
 from app.experiments.bench_engine import (
     barrier_edits,
@@ -40,6 +41,10 @@ SECTIONS = {
     "study": study_throughput,
     "numba": numba_batch,
     "browser": lambda q: browser_click(3 if q else 5),
+    "compiled-live": bench_compiled.live,
+    "compiled-batch": bench_compiled.batch,
+    "compiled-basins": bench_compiled.basins,
+    "compiled-start": bench_compiled.compile_times,
 }
 
 
@@ -47,8 +52,8 @@ def run(sections=None, quick: bool = False, echo=print) -> dict:
     info = machine()
     echo("machine: " + ", ".join(f"{k} {v}" for k, v in info.items() if v is not None))
     echo(
-        "numba: only in the `study` and `numba` sections (the optional kernel, where installed); "
-        "everything else is the pure numpy / Python path"
+        "compiled loop (dynamics.compiled): the `compiled-*` sections, and every live run, basin "
+        "map and Stepper it writes; `numba` and `study` are the older disk kernel"
     )
     figures: list[Figure] = []
     head = f"{'figure':<66} {'value':>10} {'unit':<15} {'target':<9} {'baseline':>10} {'ratio':>7}"

@@ -1,0 +1,194 @@
+"""``bench --only compiled``: the compiled closed loop (:mod:`dynamics.compiled`) beside the
+path it replaces, in the same run: the plain-float closed forms (the live loop before it) and
+the disk's numpy batch (basin maps before it).
+
+* live: one vehicle, every built-in the engine writes, disk and robot, in × real time (a
+  Stepper stepping 60 s of simulated time in calls of 100 steps, as the app's frames do);
+* batch: vehicle-steps a second, 10,000 vehicles, both cores;
+* basin maps 100² × 60 s of the built-ins with a goal or a path that it writes;
+* the compile: cold (numba's cache emptied, a fresh process) and warm (a fresh process).
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.experiments.basins import basin_map
+from app.experiments.measure import Figure
+from app.scenario.builtins import BUILTINS
+from dynamics import compiled
+from dynamics.batch import DiskBatch
+from dynamics.simulate import LIVE_DT, Stepper
+
+LIVE_TARGET = 10_000.0
+BATCH_TARGET = 40e6
+"""Vehicle-steps a second the issue asks on the built-ins without curves (20 M with them)."""
+
+
+def _written() -> list[str]:
+    return [
+        n
+        for n, s in BUILTINS.items()
+        if not s.others and compiled.law_for(s.vehicle, s.strategy_object()) is not None
+    ]
+
+
+def _live_rate(name: str, kind: str, engine: str, seconds: float, repeats: int) -> float:
+    """× real time of one Stepper over ``seconds`` of simulated time (median of repeats)."""
+    s = BUILTINS[name].with_vehicle_kind(kind)
+    rates = []
+    for _ in range(repeats):
+        st = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), LIVE_DT, engine=engine)
+        steps = round(seconds / LIVE_DT)
+        t0 = time.perf_counter()
+        for _ in range(steps // 100):
+            st.step(100)
+        rates.append(seconds / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def live(quick: bool) -> list[Figure]:
+    compiled.prepare()
+    seconds, repeats = (20.0, 3) if quick else (60.0, 5)
+    out = []
+    for name in _written():
+        for kind in ("disk", "robot"):
+            fast = _live_rate(name, kind, "compiled", seconds, repeats)
+            base = _live_rate(name, kind, "reference", min(seconds, 10.0), 3)
+            out.append(
+                Figure(
+                    f"live {name}, {kind}, compiled loop",
+                    fast,
+                    "x real time",
+                    f">= {LIVE_TARGET:,.0f}",
+                    fast >= LIVE_TARGET,
+                    base,
+                    "the plain-float closed form (the live loop before it), same run",
+                )
+            )
+    return out
+
+
+def _starts(name: str, kind: str, n: int) -> tuple:
+    s = BUILTINS[name].with_vehicle_kind(kind)
+    rng = np.random.default_rng(0)
+    y0 = np.tile(s.initial_state(), (n, 1))
+    y0[:, 0] += rng.uniform(-4, 4, n)
+    y0[:, 1] += rng.uniform(-4, 4, n)
+    return s, y0
+
+
+def batch(quick: bool) -> list[Figure]:
+    compiled.prepare()
+    n, steps = 10_000, (200 if quick else 1000)
+    out = []
+    for name in _written():
+        rates = {}
+        for kind in ("disk", "robot"):
+            s, y0 = _starts(name, kind, n)
+            law = compiled.law_for(s.vehicle, s.strategy_object())
+            eng = compiled.Engine(s.vehicle, law, y0, LIVE_DT)
+            eng.advance(10)  # the threads up
+            times = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                eng.advance(steps)
+                times.append(time.perf_counter() - t0)
+            rates[kind] = n * steps / statistics.median(times)
+        s, y0 = _starts(name, "disk", n)
+        numpy_batch = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+        t0 = time.perf_counter()
+        numpy_batch.step(max(20, steps // 10))
+        base = n * max(20, steps // 10) / (time.perf_counter() - t0)
+        disk = rates["disk"]
+        out.append(
+            Figure(
+                f"batch {name}, disk, 10,000, compiled",
+                disk / 1e6,
+                "M steps/s",
+                f">= {BATCH_TARGET / 1e6:.0f}",
+                disk >= BATCH_TARGET,
+                base / 1e6,
+                "the disk's numpy batch, same starts, same run",
+            )
+        )
+        out.append(
+            Figure(
+                f"batch {name}, robot, 10,000, compiled",
+                rates["robot"] / 1e6,
+                "M steps/s",
+                ">= disk/2",
+                rates["robot"] >= 0.5 * disk,
+                disk / 1e6,
+                "the disk's compiled figure beside it",
+            )
+        )
+    return out
+
+
+def basins(quick: bool) -> list[Figure]:
+    compiled.prepare()
+    n = 50 if quick else 100
+    out = []
+    for name in _written():
+        s = BUILTINS[name]
+        if s.goal() is None and not any(t.kind in ("path", "line") for t in s.terms):
+            continue
+        for kind in ("disk", "robot"):
+            sk = s.with_vehicle_kind(kind)
+            t0 = time.perf_counter()
+            basin_map(sk, n=n, t_end=60.0)
+            seconds = time.perf_counter() - t0
+            out.append(
+                Figure(
+                    f"basin map {name}, {kind}, {n}² x 60 s, compiled",
+                    seconds,
+                    "s",
+                    "<= 3",
+                    seconds <= 3.0,
+                    note="the numpy batch's figures beside it: bench --only basins",
+                )
+            )
+    return out
+
+
+def compile_times(quick: bool) -> list[Figure]:
+    """A fresh process that makes the kernels ready: with numba's cache emptied, and again."""
+    cache = Path(compiled.__file__).parent / "__pycache__"
+    saved = {p: p.read_bytes() for p in cache.glob("compiled.*.nb*")}
+    timed = "import time; t = time.perf_counter(); {}; print(time.perf_counter() - t)"
+    code = timed.format("from dynamics import compiled; compiled.prepare()")
+    base = timed.format("import dynamics.simulate")
+
+    def fresh(src: str) -> float:
+        done = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True)
+        return float(done.stdout.strip().splitlines()[-1])
+
+    try:
+        for p in saved:
+            p.unlink()
+        cold = fresh(code)
+        warm = statistics.median(fresh(code) for _ in range(3))
+        plain = statistics.median(fresh(base) for _ in range(3))
+    finally:
+        for p, data in saved.items():
+            if not p.exists():
+                p.write_bytes(data)
+    return [
+        Figure("compile the loop, cold (no cache)", cold, "s", "<= 20", cold <= 20.0),
+        Figure(
+            "load the loop, warm (numba's cache)",
+            warm,
+            "s",
+            "<= 1 extra",
+            warm - plain <= 1.0,
+            plain,
+            "importing the simulation alone, a fresh process",
+        ),
+    ]

@@ -93,6 +93,7 @@ def batch(quick: bool) -> list[Figure]:
         for kind in ("disk", "robot"):
             s, y0 = _starts(name, kind, n)
             law = compiled.law_for(s.vehicle, s.strategy_object())
+            assert law is not None  # _written() holds only these
             eng = compiled.Engine(s.vehicle, law, y0, LIVE_DT)
             eng.advance(10)  # the threads up
             times = []

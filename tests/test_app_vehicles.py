@@ -76,3 +76,30 @@ def test_cli_drives_a_scenario_with_the_robot(tmp_path):
     assert header[-2:] == ["tau_R", "tau_L"]
     with pytest.raises(SystemExit):
         main(["simulate", "park", "--vehicle", "tricycle"])
+
+
+def test_a_basin_map_is_taken_off_the_surface_once_the_scenario_moves_on(app):
+    """Improvising, seen 1: park's map (time to reach) stayed painted on bowl after a load."""
+    v, st = app.viewer, app.state
+    st.load(BUILTINS["park"])
+    st.start_basins(10, 3.0)
+    assert wait_for(lambda: st.basin is not None and st.basin_current, timeout=120)
+    plain_park = v.mesh.handle.glb_data
+    v.basins_panel.colour_by.value = "basin: time to reach"
+    assert wait_for(lambda: v.mesh.handle.glb_data != plain_park)
+    assert st.mesh_source().basin is st.basin
+    st.load(BUILTINS["bowl"])  # the scenario moves on
+    assert st.mesh_source().basin is None and not st.basin_current
+    from app.viewer.surface_mesh import surface_glb
+
+    want = surface_glb(st.mesh_source(), "basin: time to reach")  # as V*: no map to show
+    assert want == surface_glb(st.mesh_source(), "V*")
+    assert wait_for(lambda: v.mesh.handle.glb_data == want), "the stale map is still drawn"
+    assert wait_for(lambda: "changed since this map" in v.basins_panel.info.content)
+    # a gain edit that leaves V* as it is takes the map off too
+    st.load(BUILTINS["park"])
+    st.start_basins(10, 3.0)
+    assert wait_for(lambda: st.basin is not None and st.basin_current, timeout=120)
+    assert wait_for(lambda: v.mesh.handle.glb_data != surface_glb(st.mesh_source(), "V*"))
+    st.add_obstacle(3.0, 3.0)
+    assert st.mesh_source().basin is None

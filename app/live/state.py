@@ -234,7 +234,8 @@ class AppState:
         with self.lock:
             d = self.display
             hf = d.heightfield
-            return MeshSource(d.grid, hf.V, hf.gradient, d.shape, self.basin, self.surface_version)
+            basin = self.basin if self.basin_current else None  # a stale map is not drawn
+            return MeshSource(d.grid, hf.V, hf.gradient, d.shape, basin, self.surface_version)
 
     def marks(self) -> Marks:
         """Where the obstacles, the goal, the start, the goal pose and the switches are."""
@@ -299,7 +300,14 @@ class AppState:
             self.status = f"loaded {scenario.name}"
             self.structure_version += 1
             self.obstacle_version += 1
-            self.edit_version += 1
+            self._edited()
+
+    def _edited(self) -> None:
+        """The scenario moved on: a basin map computed for it is no longer current, and the
+        mesh is drawn again without its colours (never shown as if current)."""
+        self.edit_version += 1
+        if self.basin is not None:
+            self.surface_version += 1
 
     def _fit(self) -> None:
         self.display.fit(self.scenario, self.display_surface())
@@ -376,7 +384,7 @@ class AppState:
         if what is not None:
             self._remember(previous, previous_ids, what)
         self.sim.run_record.mark(self.sim.stepper.t, what or "undo")
-        self.edit_version += 1
+        self._edited()
         self._sync_display()
         if obstacles:
             self.obstacle_version += 1
@@ -907,9 +915,9 @@ class AppState:
                     if result is None:
                         self.basin_status = f"basin map failed: {error}"
                         return
-                    self.basin, self.basin_edit = result, edit
+                    self.surface_version += 1  # first: who sees the map sees it drawn
                     self.basin_status = result.summary()
-                    self.surface_version += 1
+                    self.basin, self.basin_edit = result, edit
 
             try:
                 self.basin_job = BasinJob(self.scenario, n, t_end, span, progress, done)

@@ -287,7 +287,8 @@ class Viewer:
             self.mesh_handed = time.perf_counter()
             self.mesh.draw_overlays()
         basin_mode = self.basins_panel.mode
-        self.run_panel.draw_colour_bar(src, None if basin_mode == COLOUR_MODES[0] else basin_mode)
+        shown = src.basin is not None and basin_mode != COLOUR_MODES[0]  # a current map only
+        self.run_panel.draw_colour_bar(src, basin_mode if shown else None)
         snap = self.state.snapshot()
         v, seen = snap.versions, self._seen
         if seen is None or v.structure != seen.structure:

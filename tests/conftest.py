@@ -37,6 +37,16 @@ WebGL: viser's client lost 1-3 in 12 of Playwright's zero-length clicks on the c
 page (15 of 20 in tests/stress_browsers.py), and none of 24 held 5 or 20 ms."""
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_loop():
+    """The compiled closed loop made ready once, before any test: on a fresh clone the first
+    app would otherwise compile it in the background (~20 s of a core) while browser tests
+    wait on a page; with it ready every later process loads it from numba's cache."""
+    from dynamics import compiled
+
+    compiled.prepare(say=print)
+
+
 def ctrl_c_as_at_a_terminal() -> None:
     """In a CLI test's child before exec: SIGINT as a terminal gives it (a shell's background
     job starts with SIGINT ignored, and then Ctrl-C, which the tests send, would do nothing)."""

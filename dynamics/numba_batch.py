@@ -22,14 +22,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.loop_tables import WIDTH, term_table
 from dynamics.vehicles import RollingDisk
 
 ROWS = 8
 """The batch state's rows as :mod:`dynamics.batch` lays them out (X, Y, TH, PHI, THD, PHD, C, S)."""
 
-GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER = range(7)
-WIDTH = 8
-"""Numbers per term in the kernel's table: (kind, then up to seven parameters)."""
 
 _compiled: dict[str, Any] = {}
 compile_seconds: float | None = None
@@ -51,42 +49,6 @@ def threads(n: int | None = None) -> int:
     if n is not None:
         numba.set_num_threads(n)
     return numba.get_num_threads()
-
-
-def term_table(surface) -> NDArray | None:
-    """The surface's terms as rows of the kernel's table, or None if one is not supported; in
-    the order :class:`surfaces.surface.Surface` sums them (bumps, the other terms, barriers), so
-    that the sums round alike."""
-    names = ("obstacles", "plain_terms", "barriers")
-    if not all(hasattr(surface, name) for name in names):
-        return None  # not a sum of terms
-    rows: list[tuple] = []
-    for t in (term for name in names for term in getattr(surface, name)):
-        kind = t.kind
-        if kind == "goal":
-            rows.append((GOAL, t.x_f, t.y_f, t.weight, t.max_slope, 0.0))
-        elif kind == "line":  # sin β, cos β once (as gradient_at computes them)
-            b = t.beta
-            rows.append((LINE, t.x_f, t.y_f, t.weight, t.max_slope, 0.0, math.sin(b), math.cos(b)))
-        elif kind == "path" and t.shape == "line":
-            rows.append((PATH_LINE, t.y0, t.weight, 0.0, 0.0, 0.0))
-        elif kind == "path":
-            rows.append((PATH_SINE, t.y0, t.amplitude, t.wavenumber, t.weight, 0.0))
-        elif kind == "drive":  # its constant gradient, as gradient_at computes it
-            k = t.weight * t.c
-            rows.append((DRIVE, -k * math.cos(t.gamma), -k * math.sin(t.gamma), 0.0, 0.0, 0.0))
-        elif kind == "obstacle":  # truncated at the radius the obstacle index uses
-            h = abs(t.weight * t.alpha)
-            R = type(t)(alpha=2 * h, beta=t.beta).radius()  # its default tolerance, as there
-            rows.append((BUMP, t.x_o, t.y_o, 0.5 * t.weight * t.alpha, t.beta, R * R))
-        elif kind == "barrier":
-            rows.append((BARRIER, t.x_o, t.y_o, t.radius, t.width, t.strength))
-        else:
-            return None
-    out = np.zeros((len(rows), WIDTH))
-    for i, r in enumerate(rows):
-        out[i, : len(r)] = r
-    return out
 
 
 def prange(n: int) -> range:

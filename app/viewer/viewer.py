@@ -39,7 +39,7 @@ from app.viewer.panels.run import RunPanel
 from app.viewer.panels.study import StudyPanel
 from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
-from app.viewer.surface_mesh import COLOUR_MODES, SurfaceMesh
+from app.viewer.surface_mesh import SurfaceMesh
 from app.viewer.vehicle_model import Overlays, vehicle_model
 
 log = logging.getLogger(__name__)
@@ -286,9 +286,7 @@ class Viewer:
         if self.mesh.redraw(src, self.basins_panel.mode):  # first: what a click waits to see
             self.mesh_handed = time.perf_counter()
             self.mesh.draw_overlays()
-        basin_mode = self.basins_panel.mode
-        shown = src.basin is not None and basin_mode != COLOUR_MODES[0]  # a current map only
-        self.run_panel.draw_colour_bar(src, basin_mode if shown else None)
+        self.run_panel.draw_colour_bar(src, self.basins_panel.shown_mode(src))
         snap = self.state.snapshot()
         v, seen = snap.versions, self._seen
         if seen is None or v.structure != seen.structure:

@@ -55,6 +55,11 @@ class BasinsPanel:
         mode = self.colour_by.value
         return mode if mode in COLOUR_MODES else COLOUR_MODES[0]
 
+    def shown_mode(self, src) -> str | None:
+        """The basin colour mode the surface shows, or None: V*'s colours (the mode is V*, or
+        no map current for the scenario is drawn, as ``src``, the mesh's source, says)."""
+        return None if src.basin is None or self.mode == COLOUR_MODES[0] else self.mode
+
     def draw(self) -> None:
         st = self.bind.state
         show_running(self.go, self.cancel, st.basins_running)

@@ -176,7 +176,8 @@ def simulate_fixed(
 
 ENGINES = ("compiled", "reference")
 ENGINE = "compiled"
-"""The engine a :class:`Stepper` takes unless told (``--engine reference`` sets it)."""
+"""The engine a :class:`Stepper` takes unless told (``Stepper(..., engine="reference")``
+runs one on the reference path; a command-line flag for it is still to come)."""
 
 LIVE_DT = 0.01
 """The live loop's RK4 step (s): within 1e-6 of a tight adaptive solve over 20 s on the report's

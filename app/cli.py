@@ -15,6 +15,7 @@ from app import commands
 from app.commands import MAX_T_END, package_version
 from app.experiments import bench
 from app.study_command import cmd_study
+from dynamics import compiled, simulate
 from dynamics.vehicles import VEHICLES
 
 
@@ -122,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="start from the automatically saved scenario of the last session",
     )
+    _engine_option(parser, "compiled")
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND")
 
     p = sub.add_parser(
@@ -346,13 +348,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder (default ./reproduction)",
     )
     p.set_defaults(func=commands.cmd_reproduce)
+    for name in STEPPING:  # also after the subcommand (it keeps the value given before it)
+        _engine_option(sub.choices[name], argparse.SUPPRESS)
     return parser
+
+
+STEPPING = ("record", "sweep")
+"""The subcommands that step runs by the live loop's engine (and take ``--engine``; the app
+takes it too; ``simulate`` and ``reproduce`` solve adaptively, ``study`` on its own batch)."""
+
+
+def _engine_option(parser: argparse.ArgumentParser, default) -> None:
+    parser.add_argument(
+        "--engine",
+        choices=simulate.ENGINES,
+        default=default,
+        help="the closed loop that steps every run: compiled (default; numba, compiled once "
+        "and cached) or reference (the generic engine's, ~20-50x slower: for checking)",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    simulate.ENGINE = args.engine
+    if args.engine == "compiled" and args.command in STEPPING:  # one line while it compiles
+        compiled.prepare(say=lambda line: print(line, file=sys.stderr, flush=True))
     try:
         if args.command is None:
             return commands.cmd_app(args)

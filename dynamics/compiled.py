@@ -17,20 +17,22 @@ disk: τ = (τ_θ, τ_φ) with c_G = (0, −ρ), c_T = (1, 0), M = diag(1/J_spin
 ((6.3.1)-(6.3.2) with (5.4.6)); robot: c_G = (−ρ/2, −ρ/2), c_T = (ρ/d, −ρ/d) (the matching
 (6.2.7) in closed form, :mod:`dynamics.fastloop`) and M the inverse of its reduced inertia
 ((5.4.9) with ψ̈_L as corrected in ERRATA item 1). τ* is (6.4.2) with its saturation and fade,
-or a heading potential −K_θ sin(θ − θ_f) (conclusion 4).
+a heading potential −K_θ sin(θ − θ_f) (conclusion 4), or the path heading law of
+:class:`dynamics.control.PathHeading` (its sin(θ − θ_d) by the angle addition formulas).
 
-**cos θ and sin θ, exactly.** The reference evaluates cos θ at every stage; eight libm calls a
-step would cap the loop. Here cos θ and sin θ are carried beside θ and moved by the angle
-addition formulas with cos δ, sin δ of the step's (or a stage's) increment δ from their Taylor
-series where |δ| ≤ 1/2 (to 1 ulp: the first term left out is below 2e-17), libm beyond. So
-they stay cos θ and sin θ to rounding (a test holds them to libm's after whole runs), not a
-discretisation of their own.
+**cos θ and sin θ** are libm's of each stage's θ, as the reference evaluates them, and are
+carried beside θ in the state (the switches and the conversion to (q, q̇) read them).
 
-**Surfaces** are tables of terms (:func:`term_table`): goal bowls, line troughs, path troughs
-PT-1 and PT-2, drives, Gaussian bumps (truncated as :class:`surfaces.surface.ObstacleIndex`
-truncates them) and keep-out barriers, summed in the order :class:`surfaces.surface.Surface`
-sums them. Curves, path heading laws, moving barriers and the other vehicles are not in the
-table yet: :func:`law_for` returns None for them and the caller takes the Python loop.
+**Surfaces** are tables of terms (:func:`dynamics.loop_tables.term_table`): goal bowls, line
+troughs, path troughs PT-1 and PT-2, drives, Gaussian bumps (truncated as
+:class:`surfaces.surface.ObstacleIndex` truncates them), keep-out barriers, and the curve
+terms (a trough and an eased drive along a smooth curve), summed in the order
+:class:`surfaces.surface.Surface` sums them. A curve's closest point is found as
+:class:`surfaces.curve.Curve` finds it for one point: Newton from the vehicle's last answer
+where a bound certifies that it gives the global search's answer, else from the nearest dense
+sample (:func:`_closest`); each vehicle keeps its own warm starts. The path heading law reads
+the same closest point. Moving barriers and the other vehicles are not in the tables yet:
+:func:`law_for` returns None for them and the caller takes the reference path.
 
 The file is long because the kernel's parts (gradient, torques, rates, RK4, switches, the
 loop) are compiled together and are read together; the tables it reads are
@@ -72,25 +74,156 @@ def prange(n: int) -> range:
     return range(n)
 
 
-_S3, _S5, _S7, _S9, _S11, _S13 = ((-1) ** k / math.factorial(2 * k + 1) for k in range(1, 7))
-_C2, _C4, _C6, _C8, _C10, _C12, _C14 = ((-1) ** k / math.factorial(2 * k) for k in range(1, 8))
-"""Taylor coefficients of sin and cos: with |δ| ≤ 1/2 the first left out is below 2e-17."""
+def _piece(flat, off, n, u, guess):
+    """``bisect_right(knots, u) − 1`` clipped to the pieces, knots ``flat[off : off + n]``:
+    ``guess`` if u lies in its piece (Newton's next u mostly does), else by bisection."""
+    if 0 <= guess <= n - 2:
+        if (guess == 0 or flat[off + guess] <= u) and (guess == n - 2 or u < flat[off + guess + 1]):
+            return guess
+    lo = 0
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if u < flat[off + mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    if k < 0:
+        return 0
+    if k > n - 2:
+        return n - 2
+    return k
 
 
-def _cos_sin(d):
-    """(cos δ, sin δ) to 1 ulp: Taylor series for |δ| ≤ 1/2, libm beyond."""
-    if abs(d) > 0.5:
-        return math.cos(d), math.sin(d)
-    d2 = d * d
-    s = d * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * (_S9 + d2 * (_S11 + d2 * _S13))))))
-    c = 1.0 + d2 * (
-        _C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * (_C10 + d2 * (_C12 + d2 * _C14)))))
-    )
-    return c, s
+def _nearest(flat, od, a, b, px, py):
+    """The least squared distance from (px, py) to the dense samples a to b − 1 (inf: none)."""
+    best = math.inf
+    for j in range(max(a, 0), b):
+        ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
+        d2 = ex * ex + ey * ey
+        if d2 < best:
+            best = d2
+    return best
 
 
-def _gradient(terms, lo, hi, x, y):
-    """∇V* of the table's rows lo to hi at one point, term by term in the table's order."""
+def _closest(curves, c, flat, warm, px, py, cp):
+    """The closest point on curve ``c`` (header ``curves[c]``, numbers ``flat``, see
+    :meth:`surfaces.curve.Curve.kernel_tables`) to (px, py) into ``cp[c]``: (u, c_x, c_y, t_x,
+    t_y, arc-gradient scale, κ, signed offset, s), as ``Curve._closest_scalar`` finds it.
+
+    ``warm[c]`` = (u, x₀, y₀, r) is the vehicle's last answer and where its last global search
+    was: within r of (x₀, y₀) Newton starts from u (r < 0: none yet), else from the nearest
+    dense sample, and r is the certified radius of that search (``Curve._start_u``)."""
+    closed = curves[c, 0] != 0.0
+    u_end, window, h_max, tol = curves[c, 1], int(curves[c, 2]), curves[c, 3], curves[c, 4]
+    nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
+    ex, ey = px - warm[c, 1], py - warm[c, 2]
+    if warm[c, 3] >= 0.0 and ex * ex + ey * ey < warm[c, 3] * warm[c, 3]:
+        u = warm[c, 0]
+    else:  # the global search: the nearest dense sample, and the nearest beyond its window
+        m, od = int(curves[c, 8]), int(curves[c, 9])
+        best = math.inf
+        i = 0
+        for j in range(m):
+            ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, i = d2, j
+        lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
+        if closed and lo < 0:
+            far = _nearest(flat, od, hi + 1, lo + m, px, py)
+        elif closed and hi >= m:
+            far = _nearest(flat, od, hi - m + 1, lo, px, py)
+        else:
+            far = min(_nearest(flat, od, 0, lo, px, py), _nearest(flat, od, hi + 1, m, px, py))
+        warm[c, 1], warm[c, 2] = px, py
+        warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
+        u = flat[od + 3 * i + 2]
+    left, extra = 6, 2 * window  # Newton steps; clipped ones besides
+    final = False
+    prev = 0.0
+    k = -1
+    while True:  # c(u), c'(u), c''(u) by Horner on the spline's piece
+        k = _piece(flat, ok, nk, u, k)
+        h = u - flat[ok + k]
+        b = op + 8 * k
+        ax, bx, cx_, dx_ = flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
+        ay, by, cy_, dy_ = flat[b + 4], flat[b + 5], flat[b + 6], flat[b + 7]
+        cx = ((ax * h + bx) * h + cx_) * h + dx_
+        cy = ((ay * h + by) * h + cy_) * h + dy_
+        dx1 = (3 * ax * h + 2 * bx) * h + cx_
+        dy1 = (3 * ay * h + 2 * by) * h + cy_
+        dx2 = 6 * ax * h + 2 * bx
+        dy2 = 6 * ay * h + 2 * by
+        if final or left == 0:
+            break
+        ex, ey = cx - px, cy - py
+        F = dx1 * ex + dy1 * ey
+        dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
+        step = F / dF if dF > 0 else 0.0
+        if step > h_max or step < -h_max:  # a long way to go along the stretch
+            step = h_max if step > 0 else -h_max
+            if extra:
+                extra -= 1
+            else:
+                left -= 1
+        else:
+            left -= 1
+        if closed:  # (u − step) mod u_end, as Python's % gives it (|step| ≤ h_max < u_end)
+            u = u - step
+            if u < 0.0:
+                u += u_end
+            elif u >= u_end:
+                u -= u_end
+            moved = abs(step)
+        else:
+            new = u - step
+            new = 0.0 if new < 0.0 else u_end if new > u_end else new
+            moved, u = abs(new - u), new
+        if moved == 0.0:
+            break
+        if moved < tol or (
+            moved <= 1e-3 * prev and prev < h_max and moved * moved * moved < tol * prev * prev
+        ):
+            final = True
+        prev = moved
+    speed2 = dx1 * dx1 + dy1 * dy1
+    denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
+    scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
+    if not closed:
+        if u >= u_end:
+            scale = 0.0
+        elif u <= 0.0:
+            scale = 1.0
+    speed = math.sqrt(speed2)
+    tx, ty = dx1 / speed, dy1 / speed
+    if not closed and u <= 0.0:  # behind the start s runs on along the start's tangent
+        s = (px - curves[c, 13]) * curves[c, 15] + (py - curves[c, 14]) * curves[c, 16]
+    else:
+        ns, osk, osc = int(curves[c, 10]), int(curves[c, 11]), int(curves[c, 12])
+        k = _piece(flat, osk, ns, u, -1)
+        h = u - flat[osk + k]
+        b = osc + 4 * k
+        s = ((flat[b] * h + flat[b + 1]) * h + flat[b + 2]) * h + flat[b + 3]
+    warm[c, 0] = u
+    cp[c, 0], cp[c, 1], cp[c, 2], cp[c, 3], cp[c, 4] = u, cx, cy, tx, ty
+    cp[c, 5] = scale
+    cp[c, 6] = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
+    cp[c, 7] = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
+    cp[c, 8] = s
+
+
+def _closest_all(curves, flat, warm, x, y, cp):
+    """Every curve's closest point to (x, y) into the rows of ``cp`` (the path terms and the
+    path heading law of a stage all read them)."""
+    for c in range(curves.shape[0]):
+        _closest(curves, c, flat, warm, x, y, cp)
+
+
+def _gradient(terms, lo, hi, x, y, cp):
+    """∇V* of the table's rows lo to hi at one point, term by term in the table's order
+    (``cp``: the curves' closest points to it, by :func:`_closest_all`)."""
     gx = 0.0
     gy = 0.0
     for r in range(lo, hi):
@@ -132,6 +265,20 @@ def _gradient(terms, lo, hi, x, y):
                 g = -2.0 * p3 / p4 * math.exp(-r2 / p4)
                 gx += g * dx
                 gy += g * dy
+        elif kind == 7:  # curve trough (curve, w): w (p − c(p))
+            c = int(p1)
+            gx += p2 * (x - cp[c, 1])
+            gy += p2 * (y - cp[c, 2])
+        elif kind == 8:  # curve drive (curve, −w c, ease, where easing starts, a u short of it)
+            c = int(p1)
+            k = p2 * cp[c, 5]
+            if p3 > 0.0 and cp[c, 0] >= p5:
+                w = (cp[c, 8] - p4) / p3
+                if w > 0.0:
+                    w = min(w, 1.0)
+                    k *= 1.0 - w * w
+            gx += k * cp[c, 3]
+            gy += k * cp[c, 4]
         else:  # keep-out barrier (x_o, y_o, R, width, strength)
             dx, dy = x - p1, y - p2
             rr = math.hypot(dx, dy)
@@ -144,31 +291,52 @@ def _gradient(terms, lo, hi, x, y):
     return gx, gy
 
 
-def _torques(veh, terms, start, laws, p, x, y, th, c, s, u1, u2):
-    """(τ₁, τ₂) of phase ``p``'s law at one state."""
-    Vx, Vy = _gradient(terms, start[p], start[p + 1], x, y)
-    law = laws[p]
-    if law[4] == 0.0:  # τ* of (6.4.2)
-        if law[2] != 0.0:
+def _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
+    """(τ₁, τ₂) of phase ``p``'s law at one state (``warm``: the vehicle's warm starts on the
+    curves, ``cp`` room for their closest points)."""
+    if curves.shape[0]:
+        _closest_all(curves, flat, warm, x, y, cp)
+    Vx, Vy = _gradient(terms, start[p], start[p + 1], x, y, cp)
+    if laws[p, 4] == 0.0:  # τ* of (6.4.2)
+        if laws[p, 2] != 0.0:
             k = 1.0 / math.sqrt(Vx * Vx + Vy * Vy + 1.0)
-            tau = law[0] * (s * (Vx * k) - c * (Vy * k))
+            tau = laws[p, 0] * (s * (Vx * k) - c * (Vy * k))
         else:
-            tau = law[0] * (
+            tau = laws[p, 0] * (
                 s * (Vx / math.sqrt(Vx * Vx + 1.0)) - c * (Vy / math.sqrt(Vy * Vy + 1.0))
             )
-        if law[3] != 0.0:
+        if laws[p, 3] != 0.0:
             g2 = Vx * Vx + Vy * Vy
-            tau = tau * (g2 / (g2 + law[3]))
-    else:  # a heading potential: −K_θ sin(θ − θ_f)
-        tau = -law[5] * math.sin(th - law[6])
+            tau = tau * (g2 / (g2 + laws[p, 3]))
+    elif laws[p, 4] == 1.0:  # a heading potential: −K_θ sin(θ − θ_f)
+        tau = -laws[p, 5] * math.sin(th - laws[p, 6])
+    else:  # the path heading law on curve laws[p, 16] (K_θ, b, k_n, a at 5, 17, 18, 19)
+        k = int(laws[p, 16])
+        kappa = cp[k, 6]
+        directed = True
+        if curves[k, 0] == 0.0 and cp[k, 0] >= curves[k, 1]:  # past an open path's end
+            kappa = 0.0
+            directed = False
+        rate = (veh[0] * u1 + veh[1] * u2) * kappa
+        # sin(θ − θ_d), θ_d = θ_t − atan(k_n n), by the angle addition formulas: with
+        # (cos θ_t, sin θ_t) = t and cos atan z = 1/√(1 + z²), sin atan z = z/√(1 + z²)
+        tx, ty = cp[k, 3], cp[k, 4]
+        z = laws[p, 18] * cp[k, 7]
+        r = 1.0 / math.sqrt(1.0 + z * z)
+        sin_t, cos_t = s * tx - c * ty, c * tx + s * ty  # of θ − θ_t
+        sin_e = (sin_t + cos_t * z) * r
+        if not directed and cos_t - sin_t * z < 0.0:  # aiming at a point: either way will do
+            sin_e = -sin_e  # (the error wrapped to [−π/2, π/2) is off by π)
+        w = veh[2] * u1 + veh[3] * u2
+        tau = -laws[p, 5] * sin_e - laws[p, 17] * (w - rate) + laws[p, 19] * rate
     G = Vx * c + Vy * s
-    a = law[1]
+    a = laws[p, 1]
     return veh[4] * G + veh[6] * tau - a * u1, veh[5] * G + veh[7] * tau - a * u2
 
 
-def _rates(veh, terms, start, laws, p, x, y, th, c, s, u1, u2):
+def _rates(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at one state under phase ``p``."""
-    t1, t2 = _torques(veh, terms, start, laws, p, x, y, th, c, s, u1, u2)
+    t1, t2 = _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2)
     v = veh[0] * u1 + veh[1] * u2
     return (
         v * c,
@@ -179,92 +347,104 @@ def _rates(veh, terms, start, laws, p, x, y, th, c, s, u1, u2):
     )
 
 
-def _rk4(veh, terms, start, laws, p, z, h, out):
+def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
     """One RK4 step of size h of the state ``z`` (9 rows) under phase ``p``, into ``out``."""
     x, y, th, a1, a2, u1, u2, c, s = z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], z[8]
     h2 = 0.5 * h
-    ax, ay, at, a1r, a2r = _rates(veh, terms, start, laws, p, x, y, th, c, s, u1, u2)
-    cd, sd = _cos_sin(h2 * at)
+    ax, ay, at, a1r, a2r = _rates(
+        veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2
+    )
+    t = th + h2 * at
     b1, b2 = u1 + h2 * a1r, u2 + h2 * a2r
     bx, by, bt, b1r, b2r = _rates(
         veh,
         terms,
         start,
         laws,
+        curves,
+        flat,
+        warm,
+        cp,
         p,
         x + h2 * ax,
         y + h2 * ay,
-        th + h2 * at,
-        c * cd - s * sd,
-        s * cd + c * sd,
+        t,
+        math.cos(t),
+        math.sin(t),
         b1,
         b2,
     )
-    cd, sd = _cos_sin(h2 * bt)
+    t = th + h2 * bt
     c1, c2 = u1 + h2 * b1r, u2 + h2 * b2r
     cx, cy, ct, c1r, c2r = _rates(
         veh,
         terms,
         start,
         laws,
+        curves,
+        flat,
+        warm,
+        cp,
         p,
         x + h2 * bx,
         y + h2 * by,
-        th + h2 * bt,
-        c * cd - s * sd,
-        s * cd + c * sd,
+        t,
+        math.cos(t),
+        math.sin(t),
         c1,
         c2,
     )
-    cd, sd = _cos_sin(h * ct)
+    t = th + h * ct
     d1, d2 = u1 + h * c1r, u2 + h * c2r
     dx, dy, dt, d1r, d2r = _rates(
         veh,
         terms,
         start,
         laws,
+        curves,
+        flat,
+        warm,
+        cp,
         p,
         x + h * cx,
         y + h * cy,
-        th + h * ct,
-        c * cd - s * sd,
-        s * cd + c * sd,
+        t,
+        math.cos(t),
+        math.sin(t),
         d1,
         d2,
     )
     q = h / 6.0
-    dth = q * (at + 2.0 * (bt + ct) + dt)
     out[0] = x + q * (ax + 2.0 * (bx + cx) + dx)
     out[1] = y + q * (ay + 2.0 * (by + cy) + dy)
-    out[2] = th + dth
+    out[2] = th + q * (at + 2.0 * (bt + ct) + dt)
     out[3] = a1 + q * (u1 + 2.0 * (b1 + c1) + d1)
     out[4] = a2 + q * (u2 + 2.0 * (b2 + c2) + d2)
     out[5] = u1 + q * (a1r + 2.0 * (b1r + c1r) + d1r)
     out[6] = u2 + q * (a2r + 2.0 * (b2r + c2r) + d2r)
-    cd, sd = _cos_sin(dth)
-    cn, sn = c * cd - s * sd, s * cd + c * sd
-    r = 1.0 / math.sqrt(cn * cn + sn * sn)
-    out[7] = cn * r
-    out[8] = sn * r
+    out[7] = math.cos(out[2])
+    out[8] = math.sin(out[2])
 
 
 def _switch(veh, laws, p, z):
     """g of phase ``p``'s switch at the state ``z`` (−1 where it has none)."""
-    law = laws[p]
-    kind = int(law[8])
+    kind = int(laws[p, 8])
     if kind == 0:
         return -1.0
     c, s = z[7], z[8]
     if kind == 1:  # Orient-Settle: cos(θ − θ_f) − cos ε
-        return c * law[9] + s * law[10] - law[11]
+        return c * laws[p, 9] + s * laws[p, 10] - laws[p, 11]
     if kind == 2:  # park's approach: on the line and stopped
-        off = abs((z[1] - law[10]) * law[11] - (z[0] - law[9]) * law[12]) / law[13]
+        off = (
+            abs((z[1] - laws[p, 10]) * laws[p, 11] - (z[0] - laws[p, 9]) * laws[p, 12])
+            / laws[p, 13]
+        )
         v = veh[0] * z[5] + veh[1] * z[6]
-        return 1.0 - max(off, math.hypot(v * c, v * s) / law[14])
+        return 1.0 - max(off, math.hypot(v * c, v * s) / laws[p, 14])
     # park's turn: aligned and still
-    e = (z[2] - law[9] + math.pi) % (2.0 * math.pi) - math.pi
+    e = (z[2] - laws[p, 9] + math.pi) % (2.0 * math.pi) - math.pi
     w = veh[2] * z[5] + veh[3] * z[6]
-    return 1.0 - max(abs(e) / law[10], abs(w) / law[11])
+    return 1.0 - max(abs(e) / laws[p, 10], abs(w) / laws[p, 11])
 
 
 def _mark(switch_t, i, p, t, z):
@@ -281,7 +461,9 @@ def _bad(z):
     return False
 
 
-def _advance(veh, terms, start, laws, state, phase, status, t0, h, count, switch_t, lanes):
+def _advance(
+    veh, terms, start, laws, curves, flat, warm, state, phase, status, t0, h, count, switch_t, lanes
+):
     """``count`` steps of size h of the vehicles ``lanes`` of ``state`` (ROWS, N), each in
     its own phase; a phase's switch inside a step is located by bisection on the step's time,
     the next phase entered there (its time into ``switch_t``) and the step completed in it.
@@ -296,27 +478,29 @@ def _advance(veh, terms, start, laws, state, phase, status, t0, h, count, switch
         z = np.empty(9)
         new = np.empty(9)
         mid = np.empty(9)
+        cp = np.empty((curves.shape[0], 9))
+        wi = warm[i]
         for j in range(9):
             z[j] = state[j, i]
         p = phase[i]
         for k in range(count):
-            _rk4(veh, terms, start, laws, p, z, h, new)
+            _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, h, new)
             if p < nphase - 1 and _switch(veh, laws, p, new) > 0.0:
                 lo, hi = 0.0, h
                 for _ in range(40):
                     m = 0.5 * (lo + hi)
-                    _rk4(veh, terms, start, laws, p, z, m, mid)
+                    _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, m, mid)
                     if _switch(veh, laws, p, mid) > 0.0:
                         hi = m
                     else:
                         lo = m
-                _rk4(veh, terms, start, laws, p, z, hi, mid)
+                _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, hi, mid)
                 p += 1
                 _mark(switch_t, i, p, t0 + k * h + hi, mid)
                 while p < nphase - 1 and _switch(veh, laws, p, mid) > 0.0:
                     p += 1  # a new phase may end at once too
                     _mark(switch_t, i, p, t0 + k * h + hi, mid)
-                _rk4(veh, terms, start, laws, p, mid, h - hi, new)
+                _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, mid, h - hi, new)
             if _bad(new):
                 status[i] = k + 1
                 break
@@ -330,15 +514,20 @@ def _advance(veh, terms, start, laws, state, phase, status, t0, h, count, switch
         phase[i] = p
 
 
-def _torques_now(veh, terms, start, laws, state, phase, lanes, out):
+def _torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lanes, out):
     """(τ₁, τ₂) now of the vehicles ``lanes`` into out (2, len(lanes))."""
     for q in prange(lanes.shape[0]):
         i = lanes[q]
+        cp = np.empty((curves.shape[0], 9))
         t1, t2 = _torques(
             veh,
             terms,
             start,
             laws,
+            curves,
+            flat,
+            warm[i],
+            cp,
             phase[i],
             state[0, i],
             state[1, i],
@@ -352,9 +541,12 @@ def _torques_now(veh, terms, start, laws, state, phase, lanes, out):
         out[1, q] = t2
 
 
-def _rates_now(veh, terms, start, laws, p, z, out):
+def _rates_now(veh, terms, start, laws, curves, flat, warm, p, z, out):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at the state ``z`` (9 rows) under phase ``p``, into ``out``."""
-    r = _rates(veh, terms, start, laws, p, z[0], z[1], z[2], z[7], z[8], z[5], z[6])
+    cp = np.empty((curves.shape[0], 9))
+    r = _rates(
+        veh, terms, start, laws, curves, flat, warm, cp, p, z[0], z[1], z[2], z[7], z[8], z[5], z[6]
+    )
     for j in range(5):
         out[j] = r[j]
 
@@ -368,8 +560,8 @@ _preparing: dict[str, Any] = {}
 def _build() -> tuple[Any, Any]:
     """Compile the kernel once per process (numba caches the machine code on disk: another
     process loads it); the time goes to :data:`compile_seconds`."""
-    global compile_seconds, prange, _cos_sin, _gradient, _torques, _rates, _rk4, _switch, _bad
-    global _advance, _torques_now, _mark, _rates_now
+    global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
+    global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -382,10 +574,11 @@ def _build() -> tuple[Any, Any]:
     def kernel(f, parallel: bool = False):
         return numba.njit(cache=True, error_model="numpy", parallel=parallel)(f)
 
-    _cos_sin, _gradient, _torques, _rates, _mark = map(
-        inlined, (_cos_sin, _gradient, _torques, _rates, _mark)
-    )
-    _rk4, _switch, _bad, _rates_now = map(kernel, (_rk4, _switch, _bad, _rates_now))
+    _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
+    _piece, _nearest = map(inlined, (_piece, _nearest))
+    _closest, _closest_all = map(kernel, (_closest, _closest_all))
+    _switch, _bad = map(inlined, (_switch, _bad))
+    _rk4, _rates_now = map(kernel, (_rk4, _rates_now))
     prange = numba.prange  # type: ignore[assignment]
     serial = kernel(_advance), kernel(_torques_now)  # a few vehicles: no threads to wake
     _advance = kernel(_advance, parallel=True)
@@ -419,10 +612,10 @@ def _warm(advance, torques) -> None:
     law = Law(row, [terms], [np.zeros(LAW)])
     b = pack(disk, np.zeros((1, 8)))
     one = np.zeros(1, dtype=np.int64)
-    phase, status, sw = one.copy(), one.copy(), np.zeros((1, 1, 3))
-    advance(law.vehicle, law.terms, law.start, law.laws, b, phase, status, 0.0, 0.01, 1, sw, one)
-    torques(law.vehicle, law.terms, law.start, law.laws, b, phase, one, np.empty((2, 1)))
-    _rates_now(law.vehicle, law.terms, law.start, law.laws, 0, b[:, 0].copy(), np.empty(5))
+    phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
+    advance(*law.arrays, warm, b, phase, status, 0.0, 0.01, 1, sw, one)
+    torques(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
+    _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -430,15 +623,8 @@ def rates(law: Law, phase: int, z: NDArray) -> NDArray:
     ``phase`` of ``law`` (for tests against the generic engine)."""
     _build()
     out = np.empty(5)
-    _rates_now(
-        law.vehicle,
-        law.terms,
-        law.start,
-        law.laws,
-        int(phase),
-        np.ascontiguousarray(z, dtype=float),
-        out,
-    )
+    z = np.ascontiguousarray(z, dtype=float)
+    _rates_now(*law.arrays, law.warm_starts(1)[0], int(phase), z, out)
     return out
 
 
@@ -535,6 +721,8 @@ class Engine:
         """0 while a vehicle runs; else the step (from 1) at which it would have blown up."""
         self.switch_t = np.full((self.n, law.phases, 3), np.nan)
         """switch_t[i, p]: (t, x, y) where vehicle i entered phase p (NaN: not yet)."""
+        self.warm = law.warm_starts(self.n)
+        """Each vehicle's warm start on each curve (see :func:`_closest`)."""
         self._all = np.arange(self.n, dtype=np.int64)
         self.check_switches()
 
@@ -552,6 +740,7 @@ class Engine:
         self.phase[:] = phase
         self.status[:] = 0
         self.switch_t[:] = np.nan
+        self.warm[...] = self.law.warm_starts(1)
 
     def speed(self, lanes: NDArray | None = None) -> NDArray:
         """v, each vehicle's velocity along its heading."""
@@ -575,10 +764,8 @@ class Engine:
             self._settle(idx)
             return
         _kernel("advance", idx.size)(
-            L.vehicle,
-            L.terms,
-            L.start,
-            L.laws,
+            *L.arrays,
+            self.warm,
             self.b,
             self.phase,
             self.status,
@@ -606,9 +793,7 @@ class Engine:
         idx = self._all if lanes is None else np.asarray(lanes, dtype=np.int64)
         out = np.empty((2, idx.size))
         L = self.law
-        _kernel("torques", idx.size)(
-            L.vehicle, L.terms, L.start, L.laws, self.b, self.phase, idx, out
-        )
+        _kernel("torques", idx.size)(*L.arrays, self.warm, self.b, self.phase, idx, out)
         return out.T
 
     @property

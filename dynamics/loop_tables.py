@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.control import HeadingPotential
+from dynamics.control import HeadingPotential, PathHeading
 from dynamics.strategies import Descent, OrientSettle, Park
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 
@@ -18,7 +18,7 @@ X, Y, TH, A1, A2, U1, U2, C, S = range(9)
 ROWS = 9
 """The engine's state rows: x, y, θ, a₁, a₂, u₁, u₂, cos θ, sin θ."""
 
-GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER = range(7)
+GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE = range(9)
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 
@@ -26,18 +26,63 @@ NO_SWITCH, ALIGNED, ON_LINE_STOPPED, ALIGNED_STILL = range(4)
 """Switching functions g of a phase (its rise through zero ends the phase): none (the last
 phase), Orient-Settle's cos(θ − θ_f) − cos ε, park's approach and turn ends."""
 
-LAW = 16
+LAW = 20
 """Numbers per phase in the law table (see :func:`law_row`)."""
 
+HEADER = 20
+"""Numbers in a curve's header (:meth:`surfaces.curve.Curve.kernel_tables`)."""
 
-def term_table(surface) -> NDArray | None:
-    """The surface's terms as rows of the table, or None if one is not supported."""
+
+class Curves:
+    """The curves a strategy's terms and heading laws use, each once (a path's trough, drive
+    and heading law share one), numbered in the order first met."""
+
+    def __init__(self) -> None:
+        self.found: list = []
+
+    def index(self, curve) -> int | None:
+        """The curve's number (None: it gives no tables for the compiled loop)."""
+        for k, c in enumerate(self.found):
+            if c is curve:
+                return k
+        if not hasattr(curve, "kernel_tables"):
+            return None
+        self.found.append(curve)
+        return len(self.found) - 1
+
+    def tables(self) -> tuple[NDArray, NDArray]:
+        """(headers (curves, HEADER), every curve's numbers in one array), offsets shifted."""
+        headers, flats, at = [], [], 0
+        for curve in self.found:
+            header, flat = curve.kernel_tables()
+            header = header.copy()
+            header[[6, 7, 9, 11, 12]] += at  # its offsets into the one array
+            headers.append(header)
+            flats.append(flat)
+            at += len(flat)
+        head = np.array(headers) if headers else np.zeros((0, HEADER))
+        return np.ascontiguousarray(head), np.concatenate([np.zeros(1), *flats])[1:].copy()
+
+
+def term_table(surface, curves: Curves | None = None) -> NDArray | None:
+    """The surface's terms as rows of the table, or None if one is not supported (curve
+    terms need ``curves``, which numbers their curves)."""
     names = ("obstacles", "plain_terms", "barriers")
     if not all(hasattr(surface, name) for name in names):
         return None  # not a sum of terms
     rows: list[tuple] = []
     for t in (term for name in names for term in getattr(surface, name)):
         kind = t.kind
+        if kind in ("curve", "curve_drive"):
+            k = None if curves is None else curves.index(t.curve)
+            if k is None:
+                return None
+            if kind == "curve":
+                rows.append((CURVE, k, t.weight))
+            else:  # (−w c, ease length, where easing starts, a u short of it)
+                ell, ease_from, u_from = t._easing
+                rows.append((CURVE_DRIVE, k, -t.weight * t.c, ell, ease_from, u_from))
+            continue
         if kind == "goal":
             rows.append((GOAL, t.x_f, t.y_f, t.weight, t.max_slope))
         elif kind == "line":  # sin β, cos β once (as gradient_at computes them)
@@ -81,16 +126,23 @@ def vehicle_row(vehicle) -> NDArray | None:
     return None
 
 
-def law_row(phase, switch: tuple[float, ...]) -> NDArray | None:
+def law_row(phase, switch: tuple[float, ...], curves: Curves) -> NDArray | None:
     """One phase's law as :data:`LAW` numbers: K*, a, norm saturation, fade², heading kind
-    (0: (6.4.2), 1: a heading potential), K_θ, θ_f, then its switch (kind and parameters)."""
+    (0: (6.4.2), 1: a heading potential, 2: the path heading law), K_θ, θ_f; its switch (kind
+    and parameters) from 8; the path heading law's curve, b, k_n and a from 16."""
     g, h = phase.gains, phase.heading
-    if h is not None and not isinstance(h, HeadingPotential):
-        return None  # a path's heading law needs the curve's frame
     out = np.zeros(LAW)
     out[:4] = g.K_star, g.a, 1.0 if g.saturation == "norm" else 0.0, g.fade * g.fade
-    if h is not None:
+    if isinstance(h, HeadingPotential):
         out[4:7] = 1.0, h.K_theta, h.theta_f
+    elif isinstance(h, PathHeading):  # its frame is a curve's frame_at
+        k = curves.index(getattr(h.frame, "__self__", None))
+        if k is None:
+            return None
+        out[4:6] = 2.0, h.K_theta
+        out[16:20] = k, h.b, h.k_n, h.a
+    elif h is not None:
+        return None
     out[8 : 8 + len(switch)] = switch
     return out
 
@@ -122,7 +174,15 @@ def switch_row(strategy, k: int) -> tuple[float, ...] | None:
 class Law:
     """A strategy on a vehicle as the engine's tables: phases' terms, laws and the vehicle."""
 
-    def __init__(self, vehicle_row: NDArray, tables: list[NDArray], laws: list[NDArray]):
+    def __init__(
+        self,
+        vehicle_row: NDArray,
+        tables: list[NDArray],
+        laws: list[NDArray],
+        curves: Curves | None = None,
+    ):
+        self.curves, self.flat = (curves or Curves()).tables()
+        """The curves' headers and numbers (:meth:`Curves.tables`)."""
         self.vehicle = np.ascontiguousarray(vehicle_row)
         self.start = np.cumsum([0] + [len(t) for t in tables]).astype(np.int64)
         """Phase p's terms are rows start[p] to start[p + 1] of :attr:`terms`."""
@@ -132,22 +192,33 @@ class Law:
         self.laws = np.ascontiguousarray(np.array(laws))
         self.phases = len(laws)
 
+    @property
+    def arrays(self) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+        """The tables as the kernels take them: vehicle, terms, start, laws, curves, flat."""
+        return self.vehicle, self.terms, self.start, self.laws, self.curves, self.flat
+
+    def warm_starts(self, n: int) -> NDArray:
+        """(n, curves, 4) warm starts (u, x₀, y₀, r), none yet (r = −1)."""
+        out = np.zeros((n, len(self.curves), 4))
+        out[..., 3] = -1.0
+        return out
+
 
 def law_for(vehicle, strategy) -> Law | None:
     """The engine's tables for ``vehicle`` under ``strategy``, or None where it writes some part
-    of them not (curves, a path's heading law, another switch, another vehicle)."""
+    of them not (moving barriers, another switch, another vehicle)."""
     row = vehicle_row(vehicle)
     if row is None or not isinstance(strategy, Descent | OrientSettle | Park):
         return None
-    tables, laws = [], []
+    tables, laws, curves = [], [], Curves()
     for k, phase in enumerate(strategy.phases):
-        table, switch = term_table(phase.surface), switch_row(strategy, k)
-        law = law_row(phase, switch) if switch is not None else None
+        table, switch = term_table(phase.surface, curves), switch_row(strategy, k)
+        law = law_row(phase, switch, curves) if switch is not None else None
         if table is None or law is None:
             return None
         tables.append(table)
         laws.append(law)
-    return Law(row, tables, laws)
+    return Law(row, tables, laws, curves)
 
 
 def pack(vehicle, y: NDArray) -> NDArray:

@@ -30,6 +30,8 @@ WARM_SIZES = 4
 """How many batch sizes keep a warm start at once."""
 BRUTE_FORCE = 200_000
 """Points × dense samples up to which a batch's global search meets every sample."""
+HEADER = 20
+"""Numbers in a curve's header for the compiled loop (:meth:`Curve.kernel_tables`)."""
 
 
 @dataclass(frozen=True)
@@ -188,6 +190,25 @@ class Curve:
         """(u, anchors, radii, the curve at u) of the last batch of K points, by K, for the
         last few sizes (see :meth:`_start_u_batch`): a batch's stages ask with its size, a
         check of its outcomes with another."""
+
+    def kernel_tables(self) -> tuple[NDArray, NDArray]:
+        """The curve as numbers for a compiled closest point (:mod:`dynamics.compiled`): a
+        header of :data:`HEADER` numbers (offsets into the second array) and one flat array of
+        the knots, the pieces' (a_x, b_x, c_x, d_x, a_y, b_y, c_y, d_y), the dense samples'
+        (x, y, u), the arc-length spline's knots and its pieces' (a, b, c, d). The same search,
+        windows and Newton iteration as :meth:`_closest_scalar` read them."""
+        knots, pieces = self._knots, np.array(self._pieces, dtype=float)
+        dense = np.column_stack([self._c_dense, self._u_dense])
+        s_knots, s_coef = np.asarray(self._s.x, dtype=float), np.asarray(self._s.c).T
+        parts = [knots, pieces.ravel(), dense.ravel(), s_knots, s_coef.ravel()]
+        offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
+        (x0, y0), (t0x, t0y) = self.waypoints[0], self._t0
+        header = np.zeros(HEADER)
+        sizes = (len(knots), offsets[0], offsets[1], len(dense), offsets[2])
+        arc = (len(s_knots), offsets[3], offsets[4], x0, y0, t0x, t0y)
+        shape = (float(self.closed), self.u_end, self.window, self._h_max, self._tol)
+        header[:17] = (*shape, *sizes, *arc)
+        return header, np.concatenate(parts)
 
     def point_at_arc(self, s: float) -> tuple[float, float]:
         """The point at arc length s from the start (clamped to [0, length]), in plain floats

@@ -13,7 +13,6 @@ from app.experiments.basins import BasinError, basin_map, target_distance, trap_
 from app.scenario.builtins import BUILTINS
 from dynamics.batch import PHD, DiskBatch
 from dynamics.simulate import LIVE_DT, Stepper
-from dynamics.vehicles import TwoWheeledRobot
 from surfaces import CurveDrive
 
 
@@ -53,12 +52,9 @@ def test_headings_multiply_the_starts():
 def test_unmappable_scenarios_are_refused():
     with pytest.raises(BasinError, match="no goal or path"):
         basin_map(BUILTINS["obstacles"], n=3, t_end=1.0)
-    robot = replace(BUILTINS["demo"], vehicle=TwoWheeledRobot())  # curves: the disk's batch only
-    with pytest.raises(BasinError, match="TwoWheeledRobot"):
-        basin_map(robot, n=3, t_end=1.0)
 
 
-@pytest.mark.parametrize("name", ["park", "line", "bowl"])
+@pytest.mark.parametrize("name", ["park", "line", "bowl", "demo", "figure-eight"])
 def test_the_robot_has_basin_maps_and_each_start_is_its_live_run(name):
     """On the compiled loop: every start's end is that start's own run by the live Stepper."""
     s = BUILTINS[name].with_vehicle_kind("robot")

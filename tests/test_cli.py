@@ -176,3 +176,20 @@ def test_sweep_random_parking_prints_rates_and_writes_json(tmp_path):
 def test_sweep_rejects_unknown_strategies():
     out = run("sweep", "random-parking", "--strategy", "teleport", "--starts", "1")
     assert out.returncode == 2 and "--strategy 'teleport'" in out.stderr
+
+
+def test_engine_reference_maps_the_same_basins_as_the_compiled_engine(tmp_path):
+    """``--engine reference`` (before or after the subcommand) steps every start on the
+    reference path; its map is the compiled engine's to the digits the CSV keeps."""
+    tables = []
+    for where, engine in (("before", "reference"), ("after", "reference"), ("after", "compiled")):
+        out = tmp_path / f"{where}-{engine}"
+        args = ["sweep", "demo", "--grid", "3", "--t-end", "3", "--jobs", "1", "--out", str(out)]
+        args = ["--engine", engine, *args] if where == "before" else [*args, "--engine", engine]
+        done = run(*args)
+        assert done.returncode == 0, done.stderr
+        tables.append((out.parent / (out.name + ".csv")).read_text())
+    assert tables[0] == tables[1] == tables[2]
+    assert len(tables[0].splitlines()) >= 9
+    bad = run("--engine", "fast", "sweep", "demo")
+    assert bad.returncode == 2 and "--engine: invalid choice: 'fast'" in bad.stderr

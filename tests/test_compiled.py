@@ -5,7 +5,8 @@
 * whole runs of every built-in it writes, on both vehicles, equal the reference's plain-float
   closed form (the same RK4 on D) to 1e-11, with switch times to 1e-9, and the generic engine
   (RK4 of all of q, q̇, projected onto D) to its own discretisation (see the bound below);
-* random surfaces, gains, strategies and vehicles (hypothesis) the same;
+* random surfaces (curves open and closed among them), gains, strategies (the path heading
+  law among them) and vehicles (hypothesis) the same;
 * N vehicles at once are N single runs; a blow-up is the reference's.
 """
 
@@ -18,8 +19,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.scenario.builtins import BUILTINS
-from dynamics import compiled, engine
+from app.scenario.build import path_heading
+from app.scenario.builtins import BUILTINS, lemniscate
+from dynamics import compiled, engine, loop_tables
 from dynamics.control import Gains, HeadingPotential, VirtualSurfaceController
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
@@ -27,6 +29,8 @@ from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 from surfaces import (
     BarrierObstacle,
+    CurveDrive,
+    CurveTrough,
     Drive,
     GaussianObstacle,
     GoalBowl,
@@ -50,9 +54,10 @@ WRITTEN = [
 ]
 
 
-def test_the_engine_writes_the_built_ins_of_the_term_table():
-    assert {"bowl", "line", "sine", "obstacles", "park", "orient-settle"} <= set(WRITTEN)
-    assert compiled.law_for(BUILTINS["demo"].vehicle, BUILTINS["demo"].strategy_object()) is None
+def test_the_engine_writes_every_built_in_of_one_vehicle():
+    one = {name for name, s in BUILTINS.items() if not s.others and not s.movers}
+    assert one <= set(WRITTEN), one - set(WRITTEN)
+    assert {"demo", "figure-eight", "keep-out", "park"} <= set(WRITTEN)
 
 
 def python(f):
@@ -61,17 +66,15 @@ def python(f):
     return getattr(f, "py_func", f)
 
 
-def cos_sin_exact():
-    worst = 0.0
-    for d in np.linspace(-0.6, 0.6, 20001):
-        c, s = python(compiled._cos_sin)(float(d))
-        worst = max(worst, abs(c - math.cos(d)), abs(s - math.sin(d)))
-    return worst
-
-
-def test_cos_and_sin_of_an_increment_are_libms_to_an_ulp():
-    compiled._build()
-    assert cos_sin_exact() <= 2.3e-16
+@pytest.mark.parametrize("name", ["figure-eight", "park"])
+def test_cos_and_sin_rows_are_libms_of_theta(name):
+    s = BUILTINS[name]
+    law = compiled.law_for(s.vehicle, s.strategy_object())
+    eng = compiled.Engine(s.vehicle, law, s.initial_state()[None, :], LIVE_DT)
+    eng.advance(3000)
+    th = eng.b[loop_tables.TH]
+    assert np.array_equal(eng.b[loop_tables.C], np.cos(th))
+    assert np.array_equal(eng.b[loop_tables.S], np.sin(th))
 
 
 def surfaces_():
@@ -140,7 +143,9 @@ closed form differs from the generic engine by the same amounts)."""
 
 
 @pytest.mark.parametrize("kind", ["disk", "robot"])
-@pytest.mark.parametrize("name", ["bowl", "park", "orient-settle", "compare-keep-out"])
+@pytest.mark.parametrize(
+    "name", ["bowl", "park", "orient-settle", "compare-keep-out", "demo", "figure-eight"]
+)
 def test_runs_equal_the_generic_engine_to_its_discretisation(name, kind):
     fast = runs(name, kind, 20.0, "compiled")
     s = BUILTINS[name].with_vehicle_kind(kind)
@@ -155,6 +160,15 @@ def test_runs_equal_the_generic_engine_to_its_discretisation(name, kind):
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
 positive = st.floats(0.2, 5.0, allow_nan=False)
+
+
+PATHS = [
+    (((-3.0, 0.0), (0.0, 1.0), (3.0, -1.0)), False),
+    (BUILTINS["demo"].path().waypoints, False),
+    (tuple((2.5 * math.cos(a), 1.5 * math.sin(a)) for a in np.linspace(0, 6, 7)), True),
+    (lemniscate(3.0, 24), True),
+]
+"""Open and closed curves (an ellipse, a figure eight that crosses itself)."""
 
 
 @st.composite
@@ -173,7 +187,8 @@ def table_scenarios(draw):
             ),
         )
     )
-    kinds = draw(st.lists(st.sampled_from(range(7)), min_size=1, max_size=5))
+    kinds = draw(st.lists(st.sampled_from(range(9)), min_size=1, max_size=5))
+    path = draw(st.sampled_from(PATHS))
     terms = []
     for k in kinds:
         if k == 0:
@@ -205,16 +220,24 @@ def table_scenarios(draw):
             terms.append(
                 GaussianObstacle(draw(finite), draw(finite), draw(positive), draw(positive))
             )
+        elif k == 7:
+            terms.append(CurveTrough(*path, weight=draw(positive)))
+        elif k == 8:
+            ease = draw(st.sampled_from([0.0, 1.0, 3.0]))
+            terms.append(CurveDrive(*path, weight=draw(positive), c=draw(positive), ease=ease))
         else:
             # away from every start (x, y in [-3, 3]): a start inside a keep-out disc is
             # flung out chaotically, and rounding alone then parts any two runs
             terms.append(BarrierObstacle(draw(finite) + 15.0, draw(finite), draw(positive)))
     surface = Surface(tuple(terms))
     gains = Gains(draw(st.floats(0.0, 8.0)), draw(st.floats(0.1, 4.0)), draw(st.sampled_from(["componentwise", "norm"])), draw(st.sampled_from([0.0, 0.3])))  # fmt: skip
-    which = draw(st.sampled_from(["descent", "heading", "orient-settle", "park"]))
+    which = draw(st.sampled_from(["descent", "heading", "orient-settle", "park", "follow"]))
     theta_f = draw(finite)
     if which == "descent":
         strategy = Descent(surface, gains)
+    elif which == "follow":  # the path heading law on the path (it need not be a term)
+        law = path_heading(CurveTrough(*path).curve, 100.0 * draw(positive), 14.0, 2.0, 2.0)
+        strategy = Descent(surface, gains, law)
     elif which == "heading":
         strategy = Descent(surface, gains, HeadingPotential(theta_f, draw(positive)))
     elif which == "orient-settle":

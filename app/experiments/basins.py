@@ -37,7 +37,7 @@ from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
 from app.live.display import fit_region
 from app.scenario.model import Scenario
-from dynamics import compiled
+from dynamics import compiled, simulate
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
@@ -228,14 +228,14 @@ def inside_keep_out(scenario: Scenario, x: NDArray, y: NDArray) -> NDArray:
 
 def check_mappable(scenario: Scenario):
     """The vehicle to map, or :class:`BasinError` at once: no goal or path, or the robot under
-    a strategy only the disk's numpy batch writes (a curve, a path's heading law)."""
+    a strategy the compiled loop does not write (only the disk has the numpy batch besides)."""
     target_distance(scenario)
     vehicle = scenario.vehicle
     written = compiled.law_for(vehicle, scenario.strategy_object()) is not None
     if not written and not isinstance(vehicle, RollingDisk):
         raise BasinError(
-            "this scenario's strategy (a curve or a path's heading law) runs only on the "
-            f"disk's batch loop; this vehicle is {type(vehicle).__name__}"
+            "this scenario's strategy is not one the compiled loop writes, and only the "
+            f"disk has a batch loop besides; this vehicle is {type(vehicle).__name__}"
         )
     return vehicle
 
@@ -288,10 +288,13 @@ def basin_map(
     jobs = max(1, min(jobs, starts.shape[0]))
     if jobs == 1:
         dist, last_out, still_now, blown, disk_steps = _outcomes(
-            (scenario, starts, steps, dt, tol, still, trap), progress, cancel
+            (scenario, starts, steps, dt, tol, still, trap, simulate.ENGINE), progress, cancel
         )
     else:
-        tasks = [(scenario, starts[k::jobs], steps, dt, tol, still, trap) for k in range(jobs)]
+        tasks = [
+            (scenario, starts[k::jobs], steps, dt, tol, still, trap, simulate.ENGINE)
+            for k in range(jobs)
+        ]
         done = [0]
 
         def chunk_done() -> None:
@@ -336,10 +339,10 @@ def _outcomes(
     tol, stopped at the end, blew up, vehicle-steps). A start that has reached the goal and
     stopped there, or is trapped there (:func:`trap_level`), leaves the batch, and so does one
     that blew up."""
-    scenario, starts, steps, dt, tol, still, trap = task
+    scenario, starts, steps, dt, tol, still, trap, engine = task
     _, distance_to = target_distance(scenario)
     strategy = scenario.strategy_object()
-    batch = batch_for(scenario.vehicle, strategy, starts, dt)
+    batch = batch_for(scenario.vehicle, strategy, starts, dt, engine)
     last_phase = len(strategy.phases) - 1
     level = trap_level(scenario, strategy, tol) if trap else None
     last_surface = strategy.phases[-1].surface

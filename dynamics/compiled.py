@@ -279,6 +279,16 @@ def _gradient(terms, lo, hi, x, y, cp):
                     k *= 1.0 - w * w
             gx += k * cp[c, 3]
             gy += k * cp[c, 4]
+        elif kind == 9:  # a moving barrier (R, R + w, 10⁻³ w, 1/w, −2 strength, centre)
+            dx, dy = x - terms[r, 6], y - terms[r, 7]
+            r2 = dx * dx + dy * dy
+            if r2 < p2 * p2 and r2 != 0.0:  # as MovingBarriers.gradient_at
+                rr = math.sqrt(r2)
+                if rr < p2:
+                    u = max(rr - p1, p3)
+                    f = p5 * (1.0 / u - p4) / (u * u) / rr
+                    gx += f * dx
+                    gy += f * dy
         else:  # keep-out barrier (x_o, y_o, R, width, strength)
             dx, dy = x - p1, y - p2
             rr = math.hypot(dx, dy)
@@ -461,57 +471,199 @@ def _bad(z):
     return False
 
 
-def _advance(
-    veh, terms, start, laws, curves, flat, warm, state, phase, status, t0, h, count, switch_t, lanes
+def _lane(
+    veh,
+    terms,
+    start,
+    laws,
+    curves,
+    flat,
+    warm,
+    last,
+    state,
+    out,
+    phase,
+    i,
+    t0,
+    h,
+    count,
+    switch_t,
+    z,
+    new,
+    mid,
+    cp,
 ):
-    """``count`` steps of size h of the vehicles ``lanes`` of ``state`` (ROWS, N), each in
-    its own phase; a phase's switch inside a step is located by bisection on the step's time,
-    the next phase entered there (its time into ``switch_t``) and the step completed in it.
-    A vehicle whose state would leave the finite or pass MAX_ABS stops where it was, with its
-    status set to the number of the step that would have (counted from 1)."""
-    n = lanes.shape[0]
-    nphase = laws.shape[0]
-    for q in prange(n):
+    """``count`` steps of size h of vehicle i from ``state[:, i]`` in ``phase[i]`` (up to its
+    ``last`` phase) into ``out[:, i]`` and ``phase[i]``; a phase's switch inside a step is
+    located by bisection on the step's time, the next phase entered there (its time into
+    ``switch_t``) and the step completed in it. Returns 0, or the step (from 1) whose state
+    would leave the finite or pass MAX_ABS (then ``out[:, i]`` is the last good one). ``z``,
+    ``new``, ``mid`` (9 each) and ``cp`` are room to work in."""
+    for j in range(9):
+        z[j] = state[j, i]
+    p = phase[i]
+    bad = 0
+    for k in range(count):
+        _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, new)
+        if p < last and _switch(veh, laws, p, new) > 0.0:
+            lo, hi = 0.0, h
+            for _ in range(40):
+                m = 0.5 * (lo + hi)
+                _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, m, mid)
+                if _switch(veh, laws, p, mid) > 0.0:
+                    hi = m
+                else:
+                    lo = m
+            _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, hi, mid)
+            p += 1
+            _mark(switch_t, i, p, t0 + k * h + hi, mid)
+            while p < last and _switch(veh, laws, p, mid) > 0.0:
+                p += 1  # a new phase may end at once too
+                _mark(switch_t, i, p, t0 + k * h + hi, mid)
+            _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, mid, h - hi, new)
+        if _bad(new):
+            bad = k + 1
+            break
+        for j in range(9):
+            z[j] = new[j]
+        while p < last and _switch(veh, laws, p, z) > 0.0:
+            p += 1  # as the reference checks after each step
+            _mark(switch_t, i, p, t0 + (k + 1) * h, z)
+    for j in range(9):
+        out[j, i] = z[j]
+    phase[i] = p
+    return bad
+
+
+def _advance(
+    veh,
+    terms,
+    start,
+    laws,
+    curves,
+    flat,
+    warm,
+    last,
+    state,
+    phase,
+    status,
+    t0,
+    h,
+    count,
+    switch_t,
+    lanes,
+):
+    """``count`` steps of size h of the vehicles ``lanes`` of ``state`` (ROWS, N), each in its
+    own phase (:func:`_lane`); one that would blow up stops where it was, its status set to
+    the number of that step."""
+    for q in prange(lanes.shape[0]):
         i = lanes[q]
         if status[i] != 0:
             continue
-        z = np.empty(9)
-        new = np.empty(9)
-        mid = np.empty(9)
+        z, new, mid = np.empty(9), np.empty(9), np.empty(9)
         cp = np.empty((curves.shape[0], 9))
-        wi = warm[i]
-        for j in range(9):
-            z[j] = state[j, i]
-        p = phase[i]
-        for k in range(count):
-            _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, h, new)
-            if p < nphase - 1 and _switch(veh, laws, p, new) > 0.0:
-                lo, hi = 0.0, h
-                for _ in range(40):
-                    m = 0.5 * (lo + hi)
-                    _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, m, mid)
-                    if _switch(veh, laws, p, mid) > 0.0:
-                        hi = m
-                    else:
-                        lo = m
-                _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, z, hi, mid)
-                p += 1
-                _mark(switch_t, i, p, t0 + k * h + hi, mid)
-                while p < nphase - 1 and _switch(veh, laws, p, mid) > 0.0:
-                    p += 1  # a new phase may end at once too
-                    _mark(switch_t, i, p, t0 + k * h + hi, mid)
-                _rk4(veh, terms, start, laws, curves, flat, wi, cp, p, mid, h - hi, new)
-            if _bad(new):
-                status[i] = k + 1
-                break
-            for j in range(9):
-                z[j] = new[j]
-            while p < nphase - 1 and _switch(veh, laws, p, z) > 0.0:
-                p += 1  # as the reference checks after each step
-                _mark(switch_t, i, p, t0 + (k + 1) * h, z)
-        for j in range(9):
-            state[j, i] = z[j]
-        phase[i] = p
+        status[i] = _lane(
+            veh,
+            terms,
+            start,
+            laws,
+            curves,
+            flat,
+            warm[i],
+            last[i],
+            state,
+            state,
+            phase,
+            i,
+            t0,
+            h,
+            count,
+            switch_t,
+            z,
+            new,
+            mid,
+            cp,
+        )
+
+
+def _fleet(
+    veh,
+    terms,
+    start,
+    laws,
+    curves,
+    flat,
+    warm,
+    last,
+    moving,
+    centres,
+    radii,
+    state,
+    phase,
+    status,
+    t0,
+    h,
+    count,
+    switch_t,
+    near,
+):
+    """``count`` steps of a fleet: before each step the moving barriers' centres are set to
+    the other vehicles' positions and the movers' ``centres[k]`` (every vehicle sees the
+    others where they were at the step's start: zero-order hold, as
+    :class:`dynamics.fleet.Fleet`), then every vehicle takes the step. A step in which one
+    would blow up is not taken (its status becomes 1) and the steps taken are returned.
+    ``near`` = (least squared distance between two vehicles, least clearance to a mover of
+    ``radii``) after any step, at the movers' ``centres[k + 1]``."""
+    n = state.shape[1]
+    out, ph = np.empty_like(state), np.empty_like(phase)
+    z, new, mid = np.empty(9), np.empty(9), np.empty(9)
+    cp = np.empty((curves.shape[0], 9))
+    for k in range(count):
+        for r in range(moving.shape[1]):
+            row, j = moving[0, r], moving[1, r]
+            if j >= 0:
+                terms[row, 6], terms[row, 7] = state[0, j], state[1, j]
+            else:
+                terms[row, 6], terms[row, 7] = centres[k, -1 - j, 0], centres[k, -1 - j, 1]
+        ph[:] = phase
+        for i in range(n):
+            if _lane(
+                veh,
+                terms,
+                start,
+                laws,
+                curves,
+                flat,
+                warm[i],
+                last[i],
+                state,
+                out,
+                ph,
+                i,
+                t0 + k * h,
+                h,
+                1,
+                switch_t,
+                z,
+                new,
+                mid,
+                cp,
+            ):
+                status[i] = 1
+                return k
+        state[:, :] = out
+        phase[:] = ph
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx, dy = state[0, i] - state[0, j], state[1, i] - state[1, j]
+                near[0] = min(near[0], dx * dx + dy * dy)
+        for m in range(radii.shape[0]):
+            d2 = math.inf
+            for i in range(n):
+                dx, dy = state[0, i] - centres[k + 1, m, 0], state[1, i] - centres[k + 1, m, 1]
+                d2 = min(d2, dx * dx + dy * dy)
+            near[1] = min(near[1], math.sqrt(d2) - radii[m])
+    return count
 
 
 def _torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lanes, out):
@@ -562,6 +714,7 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
+    global _lane, _fleet
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -577,17 +730,18 @@ def _build() -> tuple[Any, Any]:
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
     _piece, _nearest = map(inlined, (_piece, _nearest))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
-    _switch, _bad = map(inlined, (_switch, _bad))
-    _rk4, _rates_now = map(kernel, (_rk4, _rates_now))
+    _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
     prange = numba.prange  # type: ignore[assignment]
     serial = kernel(_advance), kernel(_torques_now)  # a few vehicles: no threads to wake
     _advance = kernel(_advance, parallel=True)
     _torques_now = kernel(_torques_now, parallel=True)
+    _fleet = kernel(_fleet)
     _warm(*serial)
     _warm(_advance, _torques_now)
     compile_seconds = time.perf_counter() - t0
     _compiled["advance"], _compiled["torques"] = _advance, _torques_now
     _compiled["advance_serial"], _compiled["torques_serial"] = serial
+    _compiled["fleet"] = _fleet
     return _advance, _torques_now
 
 
@@ -613,9 +767,13 @@ def _warm(advance, torques) -> None:
     b = pack(disk, np.zeros((1, 8)))
     one = np.zeros(1, dtype=np.int64)
     phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
-    advance(*law.arrays, warm, b, phase, status, 0.0, 0.01, 1, sw, one)
+    advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
     torques(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
     _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
+    if advance is _advance:  # (once: the fleet's kernel is serial)
+        centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
+        mv = (law.last, law.moving, centres, radii, b, phase, status)
+        _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -716,7 +874,10 @@ class Engine:
         self.n = self.b.shape[1]
         self.t0 = self.t = float(t0)
         self.steps = 0
-        self.phase = np.zeros(self.n, dtype=np.int64)
+        self.first = np.broadcast_to(law.first, (self.n,)).copy()
+        self.last = np.broadcast_to(law.last, (self.n,)).copy()
+        """Each vehicle's first and last phase (a fleet's law holds every member's)."""
+        self.phase = self.first.copy()
         self.status = np.zeros(self.n, dtype=np.int64)
         """0 while a vehicle runs; else the step (from 1) at which it would have blown up."""
         self.switch_t = np.full((self.n, law.phases, 3), np.nan)
@@ -737,7 +898,7 @@ class Engine:
         self.b[:, 0] = col
         self.t0 = self.t = float(t)
         self.steps = 0
-        self.phase[:] = phase
+        self.phase[:] = self.first + phase
         self.status[:] = 0
         self.switch_t[:] = np.nan
         self.warm[...] = self.law.warm_starts(1)
@@ -766,6 +927,7 @@ class Engine:
         _kernel("advance", idx.size)(
             *L.arrays,
             self.warm,
+            self.last,
             self.b,
             self.phase,
             self.status,
@@ -779,14 +941,38 @@ class Engine:
         self.t = self.t0 + self.steps * self.dt
 
     def _settle(self, idx: NDArray) -> None:
-        last = self.law.phases - 1
         for i in idx:
-            while self.phase[i] < last:
+            while self.phase[i] < self.last[i]:
                 g = _switch_py(self.law, int(self.phase[i]), self.b[:, i])
                 if g <= 0.0:
                     break
                 self.phase[i] += 1
                 self.switch_t[i, self.phase[i]] = (self.t, self.b[X, i], self.b[Y, i])
+
+    def advance_fleet(self, count: int, centres: NDArray, radii: NDArray, near: NDArray) -> int:
+        """``count`` steps of the vehicles as one fleet (:func:`_fleet`): the movers at
+        ``centres`` (count + 1, M, 2) by step, of keep-out ``radii``; ``near`` is updated.
+        Returns the steps taken (fewer: a vehicle would have blown up, its status says)."""
+        L = self.law
+        done = _compiled["fleet"](
+            *L.arrays,
+            self.warm,
+            self.last,
+            L.moving,
+            np.ascontiguousarray(centres, dtype=float),
+            np.ascontiguousarray(radii, dtype=float),
+            self.b,
+            self.phase,
+            self.status,
+            float(self.t),
+            float(self.dt),
+            int(count),
+            self.switch_t,
+            near,
+        )
+        self.steps += done
+        self.t = self.t0 + self.steps * self.dt
+        return int(done)
 
     def torques(self, lanes: NDArray | None = None) -> NDArray:
         """(N, 2): each vehicle's two torques now (disk (τ_θ, τ_φ), robot (τ_R, τ_L))."""

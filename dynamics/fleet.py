@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dynamics import compiled, simulate
+from dynamics.loop_tables import fleet_law, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.strategies import with_terms
 
@@ -74,7 +76,35 @@ class Fleet:
         """Least centre-to-centre distance between two vehicles seen at any step."""
         self.closest_mover = math.inf
         """Least clearance r − R from a vehicle to a mover's keep-out disk at any step."""
+        self._law = self._compiled_law(members)
+        self._engine: compiled.Engine | None = None
+        self._left: tuple = ()
+        """The fleet's (states, phases, t) as the compiled loop left them."""
         self._update()
+
+    def _compiled_law(self, members: Sequence):
+        """The whole fleet as one law of the compiled loop (None: the reference path, for
+        ``engine="reference"`` or members of different vehicles)."""
+        if simulate.ENGINE != "compiled" or not self.steppers:
+            return None
+        vehicle = self.steppers[0].vehicle
+        rows = [vehicle_row(st.vehicle) for st in self.steppers]
+        first = rows[0]
+        if first is None or any(r is None or not np.array_equal(r, first) for r in rows):
+            return None
+        n, movers = len(self.steppers), len(self.movers)
+        sources = {
+            id(mb): [j for j in range(n) if j != i] + [-1 - m for m in range(movers)]
+            for i, mb in enumerate(self.barriers)
+        }
+        return fleet_law(vehicle, [st.strategy for st in self.steppers], sources)
+
+    @property
+    def loop(self) -> str:
+        """Which closed loop steps the fleet (as :attr:`dynamics.simulate.Stepper.loop`)."""
+        if self._law is None:
+            return "reference"
+        return "compiled" if compiled.ready() else "reference (compiling)"
 
     def positions(self) -> np.ndarray:
         return np.array([(st.y[0], st.y[1]) for st in self.steppers])
@@ -110,8 +140,56 @@ class Fleet:
 
     def step(self, count: int = 1) -> None:
         """Advance every vehicle ``count`` steps; the barriers move between steps."""
+        if self._law is not None and count > 0 and compiled.prepare(background=True):
+            self._step_compiled(count)
+            return
         for _ in range(count):
             for st in self.steppers:
                 st.step()
             self.t += self.dt
             self._update()
+
+    def _state(self) -> tuple:
+        return tuple(st.y.tolist() for st in self.steppers), self.phases(), self.t
+
+    def phases(self) -> tuple[int, ...]:
+        return tuple(st.phase for st in self.steppers)
+
+    def _step_compiled(self, count: int) -> None:
+        """``count`` steps of the whole fleet in one call of the compiled loop (each vehicle's
+        Stepper then holds its state, phase and switches); a step in which a vehicle would
+        blow up is taken again by its Stepper on the reference path, which raises."""
+        law = self._law
+        assert law is not None
+        eng = self._engine
+        if eng is None or self._left != self._state():  # set since: go on from there
+            y = np.array([st.y for st in self.steppers])
+            eng = self._engine = compiled.Engine(self.steppers[0].vehicle, law, y, self.dt, self.t)
+            eng.phase[:] = eng.first + np.array(self.phases())
+        times, t = [], self.t
+        for _ in range(count + 1):  # the movers at the start of each step and after the last
+            times.append(t)
+            t += self.dt
+        centres = np.zeros((count + 1, len(self.movers), 2))
+        for k, m in enumerate(self.movers):
+            centres[:, k] = m.centres(np.array(times))
+        radii = np.array([m.radius for m in self.movers], dtype=float)
+        near = np.array([self.closest**2, self.closest_mover])
+        done = eng.advance_fleet(count, centres, radii, near)
+        y = unpack(eng.vehicle, eng.b, law.vehicle)
+        for i, st in enumerate(self.steppers):
+            old, new = st.phase, int(eng.phase[i] - eng.first[i])
+            for p in range(old + 1, new + 1):
+                ts, xs, ys = eng.switch_t[i, eng.first[i] + p]
+                st.switches.append((float(ts), st.strategy.phases[p].name))
+                st.switch_points.append((float(xs), float(ys)))
+            st.phase, st.y, st.t = new, y[i].copy(), st.t + done * self.dt
+        self.t = times[done]
+        self.closest, self.closest_mover = math.sqrt(near[0]), float(near[1])
+        self._update()
+        self._left = self._state()
+        if done < count:  # the vehicle's own step from the last good state says why
+            bad = int(np.flatnonzero(eng.status)[0])
+            eng.status[:] = 0
+            self._left = ()
+            self.steppers[bad].step()

@@ -18,7 +18,7 @@ X, Y, TH, A1, A2, U1, U2, C, S = range(9)
 ROWS = 9
 """The engine's state rows: x, y, θ, a₁, a₂, u₁, u₂, cos θ, sin θ."""
 
-GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE = range(9)
+GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE, MOVING = range(10)
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 
@@ -64,15 +64,51 @@ class Curves:
         return np.ascontiguousarray(head), np.concatenate([np.zeros(1), *flats])[1:].copy()
 
 
-def term_table(surface, curves: Curves | None = None) -> NDArray | None:
+class Moving:
+    """The moving barriers of a fleet's surfaces (:class:`surfaces.moving.MovingBarriers`,
+    one barrier a row) and where each row's centre comes from: ``sources[id(term)]`` gives,
+    barrier by barrier, the vehicle (its lane, ≥ 0) or the mover (−1 − its number)."""
+
+    def __init__(self, sources: dict[int, list[int]] | None = None) -> None:
+        self.sources = sources or {}
+        self.rows: list[tuple] = []
+        self.source: list[int] = []
+        """By row: the vehicle lane or −1 − mover number its centre is set from."""
+
+    def add(self, term) -> list[tuple] | None:
+        """The term's rows (R, R + w, 10⁻³ w, 1/w, −2 strength, centre), None if its sources
+        are unknown (a moving barrier outside a fleet)."""
+        src = self.sources.get(id(term))
+        if src is None:
+            return None
+        shape = zip(
+            term.radius.tolist(), term.width.tolist(), term.strength.tolist(), src, strict=True
+        )
+        out = []
+        for R, w, k, j in shape:
+            out.append((MOVING, R, R + w, 1e-3 * w, 1.0 / w, -2.0 * k, 0.0, 0.0))
+            self.source.append(j)
+        return out
+
+
+def term_table(
+    surface, curves: Curves | None = None, moving: Moving | None = None
+) -> NDArray | None:
     """The surface's terms as rows of the table, or None if one is not supported (curve
-    terms need ``curves``, which numbers their curves)."""
+    terms need ``curves``, which numbers their curves; moving barriers ``moving``, which
+    knows their sources)."""
     names = ("obstacles", "plain_terms", "barriers")
     if not all(hasattr(surface, name) for name in names):
         return None  # not a sum of terms
     rows: list[tuple] = []
     for t in (term for name in names for term in getattr(surface, name)):
         kind = t.kind
+        if kind == "moving":
+            more = None if moving is None else moving.add(t)
+            if more is None:
+                return None
+            rows.extend(more)
+            continue
         if kind in ("curve", "curve_drive"):
             k = None if curves is None else curves.index(t.curve)
             if k is None:
@@ -172,7 +208,10 @@ def switch_row(strategy, k: int) -> tuple[float, ...] | None:
 
 
 class Law:
-    """A strategy on a vehicle as the engine's tables: phases' terms, laws and the vehicle."""
+    """A strategy on a vehicle as the engine's tables: phases' terms, laws and the vehicle.
+
+    A fleet's law holds each member's strategy: member i's phases are ``first[i]`` to
+    ``last[i]`` (one member: all of them)."""
 
     def __init__(
         self,
@@ -180,9 +219,15 @@ class Law:
         tables: list[NDArray],
         laws: list[NDArray],
         curves: Curves | None = None,
+        members: list[int] | None = None,
+        moving: Moving | None = None,
     ):
         self.curves, self.flat = (curves or Curves()).tables()
         """The curves' headers and numbers (:meth:`Curves.tables`)."""
+        counts = np.array(members or [len(laws)], dtype=np.int64)
+        self.first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        self.last = (self.first + counts - 1).astype(np.int64)
+        """Each member's first and last phase (rows of :attr:`laws`)."""
         self.vehicle = np.ascontiguousarray(vehicle_row)
         self.start = np.cumsum([0] + [len(t) for t in tables]).astype(np.int64)
         """Phase p's terms are rows start[p] to start[p + 1] of :attr:`terms`."""
@@ -191,6 +236,10 @@ class Law:
         )
         self.laws = np.ascontiguousarray(np.array(laws))
         self.phases = len(laws)
+        rows = np.flatnonzero(self.terms[:, 0] == MOVING).astype(np.int64)
+        self.moving = np.stack([rows, np.array(moving.source if moving else [], np.int64)])
+        """(2, K): the terms' rows of moving barriers, and each one's source (see
+        :class:`Moving`): the fleet's kernel sets their centres before each step."""
 
     @property
     def arrays(self) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
@@ -206,19 +255,30 @@ class Law:
 
 def law_for(vehicle, strategy) -> Law | None:
     """The engine's tables for ``vehicle`` under ``strategy``, or None where it writes some part
-    of them not (moving barriers, another switch, another vehicle)."""
+    of them not (another switch, another vehicle; moving barriers: see :func:`fleet_law`)."""
+    return fleet_law(vehicle, [strategy], {})
+
+
+def fleet_law(vehicle, strategies, sources: dict[int, list[int]]) -> Law | None:
+    """One law for a fleet of ``vehicle`` s, member i under ``strategies[i]``; their moving
+    barriers' centres come from ``sources`` (see :class:`Moving`). None as :func:`law_for`."""
     row = vehicle_row(vehicle)
-    if row is None or not isinstance(strategy, Descent | OrientSettle | Park):
+    if row is None:
         return None
-    tables, laws, curves = [], [], Curves()
-    for k, phase in enumerate(strategy.phases):
-        table, switch = term_table(phase.surface, curves), switch_row(strategy, k)
-        law = law_row(phase, switch, curves) if switch is not None else None
-        if table is None or law is None:
+    tables, laws, curves, moving, members = [], [], Curves(), Moving(sources), []
+    for strategy in strategies:
+        if not isinstance(strategy, Descent | OrientSettle | Park):
             return None
-        tables.append(table)
-        laws.append(law)
-    return Law(row, tables, laws, curves)
+        for k, phase in enumerate(strategy.phases):
+            table = term_table(phase.surface, curves, moving)
+            switch = switch_row(strategy, k)
+            law = law_row(phase, switch, curves) if switch is not None else None
+            if table is None or law is None:
+                return None
+            tables.append(table)
+            laws.append(law)
+        members.append(len(strategy.phases))
+    return Law(row, tables, laws, curves, members, moving)
 
 
 def pack(vehicle, y: NDArray) -> NDArray:

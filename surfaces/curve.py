@@ -177,6 +177,7 @@ class Curve:
         self._u_dense_list = self._u_dense.tolist()
         self._s_coef = np.asarray(self._s.c).T.tolist()
         self._s_piece_of = PieceIndex(self._s.x)
+        self._s_knots_array = np.asarray(self._s.x, dtype=float)
         self._s_table = np.ascontiguousarray(self._s.c, dtype=float)
         start_tangent = self._d1(0.0)
         self._t0 = (start_tangent / np.linalg.norm(start_tangent)).tolist()
@@ -223,6 +224,37 @@ class Curve:
             u -= (self._arc_scalar_u(u) - s) / max(math.hypot(dx1, dy1), 1e-12)
         x, y, _, _ = self._piece_at(min(max(u, 0.0), self.u_end))
         return x, y
+
+    def points_at_arc(self, s: NDArray) -> NDArray:
+        """:meth:`point_at_arc` of each of the arc lengths ``s`` (1-D), as (len, 2): the same
+        steps in numpy (a fleet's movers, at every step of a call at once)."""
+        s = np.minimum(np.maximum(np.asarray(s, dtype=float), 0.0), self.length)
+        sd, ud = self._s_dense, self._u_dense
+        k = np.minimum(np.maximum(np.searchsorted(sd, s, side="left"), 1), len(ud) - 1)
+        s0, s1 = sd[k - 1], sd[k]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = np.where(s1 > s0, (s - s0) / (s1 - s0), 0.0)
+        u = ud[k - 1] + (ud[k] - ud[k - 1]) * frac
+        knots, last, s_knots = self._knots, len(self._knots) - 2, self._s_knots_array
+        for step in range(4):  # three Newton steps on s(u) = s, then the point
+            j = np.minimum(np.maximum(np.searchsorted(knots, u, side="right") - 1, 0), last)
+            h = u - knots[j]
+            ax, bx, cx, dx, ay, by, cy, dy = np.take(self._table, j, axis=1)
+            if step == 3:
+                return np.stack(
+                    [((ax * h + bx) * h + cx) * h + dx, ((ay * h + by) * h + cy) * h + dy], axis=1
+                )
+            dx1 = (3 * ax * h + 2 * bx) * h + cx
+            dy1 = (3 * ay * h + 2 * by) * h + cy
+            js = np.searchsorted(s_knots, u, side="right") - 1
+            js = np.minimum(np.maximum(js, 0), len(s_knots) - 2)
+            hs = u - s_knots[js]
+            a, b, c, d = np.take(self._s_table, js, axis=1)
+            arc = ((a * hs + b) * hs + c) * hs + d
+            u = u - (arc - s) / np.maximum(np.hypot(dx1, dy1), 1e-12)
+            if step == 2:
+                u = np.minimum(np.maximum(u, 0.0), self.u_end)
+        raise AssertionError  # (the loop returns)
 
     def _piece_at(self, u: float) -> tuple[float, float, float, float]:
         """(c_x, c_y, c'_x, c'_y) at u, in plain floats."""

@@ -67,6 +67,22 @@ class Mover:
             s = s if s <= length else 2 * length - s
         return curve.point_at_arc(s)
 
+    def centres(self, t: NDArray) -> NDArray:
+        """:meth:`centre` at each of the times ``t`` (1-D), as (len, 2)."""
+        t = np.asarray(t, dtype=float)
+        if not self.waypoints:
+            return np.stack([self.x_o + self.v_x * t, self.y_o + self.v_y * t], axis=1)
+        self.centre(0.0)  # keeps the curve
+        curve = self.__dict__["_curve"]
+        length = curve.length
+        s = self.speed * t
+        if self.closed:
+            s = np.mod(s, length)
+        else:  # back and forth
+            s = np.mod(s, 2 * length)
+            s = np.where(s <= length, s, 2 * length - s)
+        return curve.points_at_arc(s)
+
     def __getstate__(self) -> dict:
         """Pickled without its curve (rebuilt from the waypoints)."""
         state = dict(self.__dict__)

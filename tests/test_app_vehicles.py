@@ -103,3 +103,49 @@ def test_a_basin_map_is_taken_off_the_surface_once_the_scenario_moves_on(app):
     assert wait_for(lambda: v.mesh.handle.glb_data != surface_glb(st.mesh_source(), "V*"))
     st.add_obstacle(3.0, 3.0)
     assert st.mesh_source().basin is None
+
+
+def test_reset_takes_the_old_trail_off_the_screen(app):
+    """Improvising, seen 9: the previous run's trail stayed drawn after Reset."""
+    v, st = app.viewer, app.state
+    st.set_playing(True)
+    assert wait_for(lambda: len(st.sim.trail.rows()) > 20, timeout=30)
+    assert wait_for(lambda: np.ptp(np.asarray(v.trail.points)[:, :, 0]) > 0.1)
+    st.set_playing(False)
+    st.reset()
+
+    # every segment collapses to the vehicle at its start: nothing of the old run is drawn
+    def collapsed():
+        P = np.asarray(v.trail.points).reshape(-1, 3)
+        return np.ptp(P[:, 0]) < 1e-6 and np.ptp(P[:, 1]) < 1e-6
+
+    assert wait_for(collapsed)
+    x0, y0 = st.scenario.initial_state()[:2]
+    assert np.allclose(np.asarray(v.trail.points)[0, 0, :2], (x0, y0), atol=1e-4)
+
+
+def test_the_live_basin_map_follows_every_edit_and_never_shows_an_old_one(app):
+    """#24 live basins: with Live on, each edit is mapped again in the background; a map is
+    on the surface only while it is for the scenario as it is."""
+    v, st = app.viewer, app.state
+    st.load(BUILTINS["park"])
+    v.basins_panel.live.value = True  # as a browser would
+    v.basins_panel.colour_by.value = "basin: time to reach"
+    assert wait_for(lambda: st.live_basins.on, timeout=10)
+    assert wait_for(lambda: st.basin is not None and st.basin_current, timeout=120)
+    first = st.basin
+    assert first.distance.shape[1:] == (50, 50) and "live" in st.basin_status
+    edit = st.edit_version
+    st.add_obstacle(-3.0, 2.0)  # a click's bump: the old map comes off at once
+    assert st.edit_version > edit and st.mesh_source().basin is None
+    assert wait_for(lambda: st.basin is not first and st.basin_current, timeout=120)
+    assert st.basin_edit == st.edit_version and st.mesh_source().basin is st.basin
+    # two edits in a row: only the last one's map is ever put on the surface
+    st.add_obstacle(2.0, -2.0)
+    st.add_obstacle(4.0, 1.0)
+    final = st.edit_version
+    assert wait_for(lambda: st.basin_current, timeout=120) and st.basin_edit == final
+    assert v.basins_panel.go.disabled  # Compute waits while the map is live
+    st.cancel_basins()  # Cancel switches it off
+    assert wait_for(lambda: not v.basins_panel.live.value and not st.live_basins.on)
+    assert len(st.live_basins.latency) >= 2

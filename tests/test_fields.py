@@ -131,3 +131,10 @@ def test_number_inputs_show_values_to_their_step_and_noise_as_zero():
     assert shown_value(1.0471975511965976, 0.01) == 1.0472
     assert shown_value(-3.14159, 1.0) == -3.14
     assert shown_value(250.0, 10.0) == 250.0
+
+
+def test_a_line_troughs_point_is_not_called_a_goal():
+    from app.scenario.fields import field
+
+    assert field("line", "x_f").label == "point x_f" and field("line", "y_f").unit == "m"
+    assert field("goal", "x_f").label == "goal x_f"

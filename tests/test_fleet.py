@@ -208,3 +208,73 @@ def test_vehicles_and_movers_are_added_moved_and_removed_in_the_app():
     assert not st.scenario.is_fleet
     st.undo()
     assert len(st.scenario.others) == 1  # undo brings it back
+
+
+def fleet_run(name: str, kind: str, engine: str, steps: int, calls: int = 100):
+    from app.scenario.build import run_for
+    from app.scenario.builtins import BUILTINS
+    from dynamics import simulate
+
+    s = BUILTINS[name].with_vehicle_kind(kind)
+    was, simulate.ENGINE = simulate.ENGINE, engine
+    try:
+        _, fleet = run_for(s, s.strategy_object(), s.initial_state())
+    finally:
+        simulate.ENGINE = was
+    assert fleet is not None and fleet.loop.startswith(engine)
+    for _ in range(steps // calls):
+        fleet.step(calls)
+    return fleet
+
+
+@pytest.mark.parametrize("kind", ["disk", "robot"])
+def test_the_compiled_fleet_is_the_reference_fleet(kind):
+    """One call of the compiled loop steps the whole fleet: every vehicle's state, phase and
+    the closest approaches equal the reference's (a Stepper each, barriers moved between
+    steps), call sizes apart."""
+    from dynamics import compiled
+
+    compiled.prepare()
+    fast = fleet_run("crossing", kind, "compiled", 2000, calls=250)
+    ref = fleet_run("crossing", kind, "reference", 2000, calls=1)
+    assert fast._law is not None and ref._law is None
+    assert abs(fast.t - ref.t) < 1e-9
+    for a, b in zip(fast.steppers, ref.steppers, strict=True):
+        assert np.max(np.abs(a.y - b.y)) <= 1e-9, np.max(np.abs(a.y - b.y))
+        assert a.phase == b.phase and abs(a.t - b.t) < 1e-9
+    assert abs(fast.closest - ref.closest) < 1e-9 and fast.closest < 10.0
+    assert abs(fast.closest_mover - ref.closest_mover) < 1e-9
+    # the barriers each vehicle sees are where the others are now
+    for i, mb in enumerate(fast.barriers):
+        others = [st.y[:2] for j, st in enumerate(fast.steppers) if j != i]
+        np.testing.assert_array_equal(mb.centres[: len(others)], np.array(others))
+
+
+def test_a_fleet_member_that_blows_up_raises_as_the_reference():
+    from dynamics import compiled, simulate
+    from dynamics.integrate import BlowUpError
+
+    compiled.prepare()
+    disk = RollingDisk()
+    strong = Descent(Surface((GoalBowl(weight=1e7),)), Gains(0.0, 0.0))
+    calm = Descent(Surface((GoalBowl(5.0, 5.0),)), Gains(1.0, 1.0))
+    y0 = np.zeros(8)
+    y0[0] = 1.0
+    y1 = y0.copy()
+    y1[0] = 8.0
+    seen = []
+    for engine in ("compiled", "reference"):
+        was, simulate.ENGINE = simulate.ENGINE, engine
+        try:
+            fleet = Fleet([(disk, strong, y0), (disk, calm, y1)], MovingBarriers)
+        finally:
+            simulate.ENGINE = was
+        assert (fleet._law is not None) == (engine == "compiled")
+        with pytest.raises(BlowUpError) as info:
+            fleet.step(10_000)
+        assert all(np.isfinite(st.y).all() for st in fleet.steppers)
+        seen.append((info.value.t, info.value.reason, [st.y.copy() for st in fleet.steppers]))
+    (t1, why1, y_1), (t2, why2, y_2) = seen
+    assert 0.0 < t1 < 100.0 and abs(t1 - t2) < 1e-9 and why1 == why2
+    for a, b in zip(y_1, y_2, strict=True):
+        assert np.max(np.abs(a - b)) <= 1e-9 * (1.0 + np.max(np.abs(b)))

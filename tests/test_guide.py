@@ -18,10 +18,12 @@ def test_every_builtin_has_a_guide_with_its_description_and_V_star(name):
     text = guide.guide_text(s)
     md = plain
     assert md(s.description) in text
-    assert md(guide.NOTES[name].try_) in text and md(guide.NOTES[name].notice) in text
+    note = guide.NOTES[name]
+    v = s.vehicle_kind
+    assert md(note.try_.replace("{v}", v)) in text and md(note.notice.replace("{v}", v)) in text
     if s.terms:
         assert text.count("\n- ") >= len(s.terms[:12])  # one line of V* per term
-    assert md(guide.STRATEGY_TEXT[s.strategy.kind]) in text
+    assert md(guide.STRATEGY_TEXT[s.strategy.kind].replace("{v}", v)) in text
     assert "K*" not in text.replace("K\\*", "")  # no bare * to turn into emphasis
 
 
@@ -54,3 +56,33 @@ def test_a_scenario_with_no_terms_says_where_its_surfaces_come_from():
 def test_every_field_has_a_hint():
     missing = [k for k, f in FIELDS.items() if not f.hint and f.widget != "text"]
     assert missing == []
+
+
+def test_formulas_print_no_round_off_noise():
+    """crossing's goal is at 10 cos(3π/2) = −1.8e−15: the formula says x², not (x + 1.84e−15)²."""
+    text = guide.guide_text(BUILTINS["crossing"])
+    assert "e−15" not in text and "e-15" not in text
+    assert "x²" in guide.term_formula(BUILTINS["crossing"].terms[0])
+    assert guide._n(-1.84e-15) == "0" and guide._n(-2.5) == "−2.5"
+
+
+def test_lesson_steps_are_numbered_from_one_by_the_panel_not_the_titles():
+    assert all(not lesson.title[0].isdigit() for lesson in guide.LESSONS)
+    assert len({lesson.title for lesson in guide.LESSONS}) == len(guide.LESSONS)
+
+
+@pytest.mark.parametrize("k", range(len(guide.LESSONS)))
+def test_each_lesson_step_names_the_vehicle_on_screen(k):
+    """The step's text (its words, the built-in's notes, the strategy) speaks of the vehicle
+    the step shows, never of the other one; two steps on one built-in say different things."""
+    lesson = guide.LESSONS[k]
+    s = BUILTINS[lesson.scenario].with_vehicle_kind(lesson.vehicle)
+    text = lesson.say + guide.guide_text(s, lesson=lesson)
+    other = {"disk": "robot", "robot": "disk"}[lesson.vehicle]
+    assert f"the {other}" not in text.lower().replace("keep-out disk", "")
+    assert "{v}" not in text
+    same = [j for j, o in enumerate(guide.LESSONS) if o.scenario == lesson.scenario and j != k]
+    for j in same:
+        o = guide.LESSONS[j]
+        other_text = guide.guide_text(BUILTINS[o.scenario].with_vehicle_kind(o.vehicle), lesson=o)
+        assert other_text != guide.guide_text(s, lesson=lesson)

@@ -48,6 +48,8 @@ def test_the_cli_writes_a_recording_and_refuses_a_bad_name(tmp_path):
     )
     assert p.returncode == 0, p.stderr
     assert out.stat().st_size > 100_000 and "30 frames" in p.stdout
+    # no server banner: an off-screen recording has no URL to visit
+    assert "Websocket" not in p.stdout + p.stderr and "Server stopped" not in p.stdout
     bad = subprocess.run(
         [sys.executable, "-m", "app", "record", "line", "--out", str(tmp_path / "run.avi")],
         capture_output=True,

@@ -45,6 +45,7 @@ SECTIONS = {
     "compiled-batch": bench_compiled.batch,
     "compiled-basins": bench_compiled.basins,
     "compiled-start": bench_compiled.compile_times,
+    "compiled-fleet": bench_compiled.fleets,
 }
 
 

@@ -6,7 +6,8 @@ the disk's numpy batch (basin maps before it).
   Stepper stepping 60 s of simulated time in calls of 100 steps, as the app's frames do);
 * batch: vehicle-steps a second, 10,000 vehicles, both cores;
 * basin maps 100² × 60 s of the built-ins with a goal or a path that it writes;
-* the compile: cold (numba's cache emptied, a fresh process) and warm (a fresh process).
+* the compile: cold (numba's cache emptied, a fresh process) and warm (a fresh process);
+* the fleets (crossing, swarm): every vehicle in one call, beside a reference Stepper each.
 """
 
 from __future__ import annotations
@@ -21,14 +22,18 @@ import numpy as np
 
 from app.experiments.basins import basin_map
 from app.experiments.measure import Figure
+from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
-from dynamics import compiled
+from dynamics import compiled, simulate
 from dynamics.batch import DiskBatch
 from dynamics.simulate import LIVE_DT, Stepper
 
 LIVE_TARGET = 10_000.0
 BATCH_TARGET = 40e6
 """Vehicle-steps a second the issue asks on the built-ins without curves (20 M with them)."""
+CURVE_BATCH_TARGET = 20e6
+FLEET_TARGETS = {"crossing": 2_000.0, "swarm": 100.0}
+"""× real time the issue asks of the fleets (five vehicles; twenty)."""
 
 
 def _written() -> list[str]:
@@ -108,13 +113,18 @@ def batch(quick: bool) -> list[Figure]:
         numpy_batch.step(max(20, steps // 10))
         base = n * max(20, steps // 10) / (time.perf_counter() - t0)
         disk = rates["disk"]
+        curves = any(t.kind.startswith("curve") for t in s.terms) or s.strategy.kind in (
+            "follow",
+            "navigate",
+        )
+        target = CURVE_BATCH_TARGET if curves else BATCH_TARGET
         out.append(
             Figure(
                 f"batch {name}, disk, 10,000, compiled",
                 disk / 1e6,
                 "M steps/s",
-                f">= {BATCH_TARGET / 1e6:.0f}",
-                disk >= BATCH_TARGET,
+                f">= {target / 1e6:.0f}",
+                disk >= target,
                 base / 1e6,
                 "the disk's numpy batch, same starts, same run",
             )
@@ -193,3 +203,42 @@ def compile_times(quick: bool) -> list[Figure]:
             "importing the simulation alone, a fresh process",
         ),
     ]
+
+
+def _fleet_rate(name: str, kind: str, engine: str, seconds: float) -> float:
+    """× real time of a fleet stepped in calls of 100 steps (as the app's frames do)."""
+    s = BUILTINS[name].with_vehicle_kind(kind)
+    was, simulate.ENGINE = simulate.ENGINE, engine
+    try:
+        _, fleet = run_for(s, s.strategy_object(), s.initial_state())
+    finally:
+        simulate.ENGINE = was
+    assert fleet is not None
+    t0 = time.perf_counter()
+    for _ in range(round(seconds / LIVE_DT) // 100):
+        fleet.step(100)
+    return seconds / (time.perf_counter() - t0)
+
+
+def fleets(quick: bool) -> list[Figure]:
+    """The fleets: every vehicle in one call of the compiled loop, beside a Stepper each."""
+    compiled.prepare()
+    out = []
+    for name, target in FLEET_TARGETS.items():
+        for kind in ("disk", "robot"):
+            fast = statistics.median(
+                _fleet_rate(name, kind, "compiled", 20.0 if quick else 60.0) for _ in range(3)
+            )
+            base = _fleet_rate(name, kind, "reference", 2.0 if quick else 5.0)
+            out.append(
+                Figure(
+                    f"fleet {name} ({len(BUILTINS[name].others) + 1} {kind}s), compiled loop",
+                    fast,
+                    "x real time",
+                    f">= {target:,.0f}",
+                    fast >= target,
+                    base,
+                    "a reference Stepper each, barriers moved between steps, same run",
+                )
+            )
+    return out

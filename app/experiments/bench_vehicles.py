@@ -10,7 +10,7 @@ import numpy as np
 from app.experiments.basins import basin_map
 from app.experiments.bench_engine import live_cost
 from app.experiments.measure import Figure, per_call
-from app.live.simulation import run_for
+from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from dynamics.simulate import LIVE_DT
 from surfaces.curve import Curve

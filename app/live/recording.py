@@ -11,6 +11,8 @@ trail five times a second: a 60 s recording of the demo is a few MB (README).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -62,7 +64,9 @@ def _recorded(
 ):
     if not (0 < fps <= MAX_FPS and math.isfinite(fps)):
         raise ValueError(f"fps = {fps!r}: must be a number in (0, {MAX_FPS:g}]")
-    server, state, viewer = build(scenario, port=0, resolution=resolution, wait_for_browser=False)
+    server, state, viewer = build(
+        scenario, port=0, resolution=resolution, wait_for_browser=False, quiet=True
+    )
     try:
         viewer.trail_every = max(1, round(fps / 5))  # the trail at 5 Hz: it grows slowly
         viewer.panel_shown = False
@@ -80,4 +84,5 @@ def _recorded(
                 progress(k + 1, frames)
         return serializer, frames, state.stepper.t, state.status
     finally:
-        server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's "Server stopped"
+            server.stop()

@@ -21,6 +21,7 @@ import gc
 import hashlib
 import html.parser
 import http
+import io
 import ipaddress
 import logging
 import re
@@ -407,6 +408,7 @@ class App:
 
     def stop(self) -> None:
         self.state.cancel_basins()  # a basin map being computed in its own process
+        self.state.live_basins.stop()  # the live map's worker
         self.state.study.cancel()  # and a gain study
         self.stop_event.set()
         self.thread.join(timeout=5)
@@ -431,11 +433,13 @@ def build(
     share: bool = False,
     wait_for_browser: bool = True,
     paused: bool = False,
+    quiet: bool = False,
 ):
     """The viser server, the state and the viewer, with no loop running yet.
 
     With ``wait_for_browser`` the run holds at t = 0 until the first browser connects; with
-    ``paused`` it holds there until Play is pressed.
+    ``paused`` it holds there until Play is pressed; ``quiet`` keeps viser's URL banner off
+    the terminal (an off-screen recording has no URL to visit).
     """
     check_host(host)
     check_port_free(host, port)
@@ -443,7 +447,8 @@ def build(
     allowed = tuple(o.rstrip("/") for o in allow_origins)
     policy = content_security_policy(viser_page(), inline_handlers(KEYS, CLICKS))
     with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed), policy):
-        server = viser.ViserServer(host=host, port=port, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            server = viser.ViserServer(host=host, port=port, verbose=False)
     if not share:
         disable_share(server)
     guard = UpdateGuard(server)

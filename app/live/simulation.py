@@ -31,6 +31,7 @@ from app.live.record import (
     trail_points,
 )
 from app.live.snapshot import RingBuffer
+from app.scenario.build import run_for
 from app.scenario.model import Scenario
 from dynamics.control import rolling_energy, total_energy
 from dynamics.fleet import Fleet
@@ -38,7 +39,6 @@ from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.strategies import Strategy
 from dynamics.vehicles import RollingDisk
-from surfaces.moving import MovingBarriers
 
 DT = LIVE_DT
 """The live integrator's step in seconds (RK4; within 1e-6 of a tight adaptive run)."""
@@ -58,19 +58,6 @@ def wrapped(angle: float) -> float:
     """``angle`` wrapped to (−π, π]."""
     w = math.remainder(angle, 2 * math.pi)
     return math.pi if w == -math.pi else w
-
-
-def run_for(
-    scenario: Scenario, strategy: Strategy, y: NDArray, others_y=None, t: float = 0.0
-) -> tuple[Stepper, Fleet | None]:
-    """(the vehicle's stepper, the fleet or None): a fleet when there are others or movers."""
-    if not scenario.is_fleet:
-        return Stepper(scenario.vehicle, strategy, y, dt=DT, t=t), None
-    members = [(scenario.vehicle, strategy, y), *scenario.other_members()]
-    if others_y is not None:
-        members[1:] = [(v, g, yy) for (v, g, _), yy in zip(members[1:], others_y, strict=True)]
-    fleet = Fleet(members, MovingBarriers, scenario.movers, scenario.separation, dt=DT, t=t)
-    return fleet.steppers[0], fleet
 
 
 def columns_of(vehicle) -> list[str]:
@@ -271,33 +258,31 @@ class Simulation:
         return st.strategy.phases[st.phase].surface
 
     def run_steps(self, n: int) -> tuple[int, str | None]:
-        """Up to ``n`` steps: (steps done, a message when a phase switched or it blew up).
+        """``n`` steps: (steps done, a message when a phase switched).
 
-        A blow-up leaves the state as it was before the failing step and raises nothing.
+        A blow-up raises :class:`BlowUp` with its likely cause; the state is the last good one.
         """
-        done, message = 0, None
-        phase = self.stepper.phase
-        try:
-            for _ in range(n):
-                if self.fleet is not None:
-                    self.fleet.step()  # every vehicle, the movers and the barriers between
-                else:
-                    self.stepper.step()
-                for g in self.ghosts:
+        message = None
+        switched = len(self.stepper.switches)
+        try:  # n steps in one call (the compiled loop steps a whole fleet in one)
+            if self.fleet is not None:
+                self.fleet.step(n)  # every vehicle, the movers and the barriers between
+            else:
+                self.stepper.step(n)
+            for g in self.ghosts:
+                for _ in range(n):
                     g.step()
-                done += 1
-                if self.stepper.phase != phase:
-                    t, name = self.stepper.switches[-1]
-                    message = f"switched to {name} at t = {t:.3f} s"
-                    self.run_record.mark(t, name, "switch")
-                    phase = self.stepper.phase
         except BlowUpError as exc:
             cause = likely_cause(self.scenario, self.stepper.strategy)
             raise BlowUp(
                 f"paused: the simulation blew up at t = {exc.t:.3f} s ({exc.reason}); likely "
                 f"cause: {cause}. Change it and press reset."
             ) from exc
-        return done, message
+        finally:
+            for t, name in self.stepper.switches[switched:]:
+                message = f"switched to {name} at t = {t:.3f} s"
+                self.run_record.mark(t, name, "switch")
+        return n, message
 
     def advance(
         self, wall_dt: float, speed: float, budget: float = 0.02, until: float = math.inf

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from app.experiments.basins import BasinError, BasinMap
 from app.live.display import Display, centre_lines, drive_is_a_wall
 from app.live.jobs import BasinJob
+from app.live.live_basins import LiveBasins
 from app.live.simulation import BlowUp, Moment, Simulation, columns_of
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
 from app.live.study import GainStudy
@@ -144,6 +145,7 @@ class AppState:
         self.basin_edit = -1
         self.basin_status = "no basin map yet"
         self.basin_job: BasinJob | None = None
+        self.live_basins = LiveBasins(self)
         self.study = GainStudy(self, EditError)
         """The app's two-gain study (K*, a) of the scenario as it is."""
         self._strategy_memory: dict[str, Any] = {}
@@ -902,6 +904,8 @@ class AppState:
         n = int(check("run", "basin_grid", n, "basin grid"))
         t_end = check("run", "basin_t_end", t_end, "basin duration")
         with self.lock:
+            if self.live_basins.on:
+                raise EditError("the live basin map is on: it maps every edit already")
             if self.basins_running:
                 raise EditError("a basin map is already being computed: wait or cancel it")
             g, edit = self.display.grid, self.edit_version
@@ -932,6 +936,8 @@ class AppState:
         return job is not None and job.running
 
     def cancel_basins(self) -> None:
+        """Stop the map under way (and the live map, if it is on)."""
+        self.live_basins.set(False)
         job = self.basin_job
         if job is not None and job.running:
             job.cancel()
@@ -1152,7 +1158,7 @@ class AppState:
                 switches=len(st.switch_points),
                 ghosts=tuple(g.q.copy() for g in sim.ghosts),
                 ghost_trails=tuple(g.trail.rows() for g in sim.ghosts),
-                loop=st.loop,
+                loop=fleet.loop if fleet else st.loop,
             )
 
     def _status_lines(self) -> str:

@@ -12,11 +12,15 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dynamics.control import Gains, HeadingPotential, PathHeading
+from dynamics.fleet import Fleet
+from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.strategies import Descent, OrientSettle, Park, Phase
 from surfaces import CurveDrive, CurveTrough, GoalBowl, LineTrough, Surface
 from surfaces.curve import Curve
+from surfaces.moving import MovingBarriers
 from surfaces.planner import densify, plan_route
 
 Points = tuple[tuple[float, float], ...]
@@ -123,3 +127,17 @@ def orient_settle(
 def goal_descent(goal: tuple[float, float], max_slope: float, gains: Gains, extra: Sequence):
     """Descend a goal bowl whose slope is at most ``max_slope`` (plus the ``extra`` terms)."""
     return Descent(Surface((GoalBowl(goal[0], goal[1], 1.0, max_slope), *extra)), gains)
+
+
+def run_for(
+    scenario, strategy, y: NDArray, others_y=None, t: float = 0.0
+) -> tuple[Stepper, Fleet | None]:
+    """(the vehicle's stepper, the fleet or None) for a scenario of :mod:`app.scenario.model`
+    under ``strategy``: a fleet when there are others or movers."""
+    if not scenario.is_fleet:
+        return Stepper(scenario.vehicle, strategy, y, dt=LIVE_DT, t=t), None
+    members = [(scenario.vehicle, strategy, y), *scenario.other_members()]
+    if others_y is not None:
+        members[1:] = [(v, g, yy) for (v, g, _), yy in zip(members[1:], others_y, strict=True)]
+    fleet = Fleet(members, MovingBarriers, scenario.movers, scenario.separation, dt=LIVE_DT, t=t)
+    return fleet.steppers[0], fleet

@@ -193,31 +193,63 @@ KEEP_OUT = Scenario(
 BUILTINS[KEEP_OUT.name] = KEEP_OUT
 
 
-def _crossing() -> Scenario:
-    """Five disks on a circle of radius 10, each bound for the far side, and a mover between."""
+def _ring(
+    name: str, description: str, count: int, radius: float, movers: tuple, duration: float
+) -> Scenario:
+    """``count`` disks evenly on a circle of ``radius``, each bound for the far side."""
     ends = []
-    for k in range(5):
-        a = math.pi / 2 + 2 * math.pi * k / 5
+    for k in range(count):
+        a = math.pi / 2 + 2 * math.pi * k / count
         b = a + math.pi
-        ends.append((10 * math.cos(a), 10 * math.sin(a), b, 10 * math.cos(b), 10 * math.sin(b)))
+        ends.append(
+            (
+                radius * math.cos(a),
+                radius * math.sin(a),
+                b,
+                radius * math.cos(b),
+                radius * math.sin(b),
+            )
+        )
     x, y, th, x_f, y_f = ends[0]
     others = tuple(OtherSpec(*e) for e in ends[1:])
     return Scenario(
-        "crossing",
-        "Five vehicles whose straight paths all cross, each seeing the others as keep-out "
-        "barriers (radius 2.5), and a mover going to and fro between them",
+        name,
+        description,
         RollingDisk(),
         (("x", x), ("y", y), ("theta", th), ("phi", 0.0), ("thetadot", 0.0), ("phidot", 0.0)),
         DescentSpec(Gains(K_star=6.0, a=2.0, saturation="norm", fade=CALM)),
         (GoalBowl(x_f, y_f, 1.0, 2.0),),
-        120.0,
+        duration,
         others,
+        movers,
+    )
+
+
+def _crossing() -> Scenario:
+    """Five disks on a circle of radius 10, each bound for the far side, and a mover between."""
+    return _ring(
+        "crossing",
+        "Five vehicles whose straight paths all cross, each seeing the others as keep-out "
+        "barriers (radius 2.5), and a mover going to and fro between them",
+        5,
+        10.0,
         (Mover(waypoints=((-6.0, -4.0), (6.0, -4.0)), speed=0.8, radius=1.2, width=2.0),),
+        120.0,
     )
 
 
 CROSSING = _crossing()
 BUILTINS[CROSSING.name] = CROSSING
+SWARM = _ring(
+    "swarm",
+    "Twenty vehicles on a circle of radius 20, each bound for the far side: every path "
+    "crosses every other at the centre, and each vehicle sees the others as keep-out barriers",
+    20,
+    20.0,
+    (),
+    150.0,
+)
+BUILTINS[SWARM.name] = SWARM
 
 
 # -- comparisons for lectures: the vehicle and a ghost run from the same start ----------------

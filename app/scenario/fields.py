@@ -260,6 +260,8 @@ FIELDS: dict[str, Field] = {
     "alpha": Field("alpha", -100.0, 100.0, "", "height of the bump alpha exp(-r²/beta)"),
     "beta": Field("beta", 0.01, 100.0, "m²", "width of the bump alpha exp(-r²/beta)"),
     "line.beta": angle("beta", "the line's direction (an angle)"),
+    "line.x_f": Field("point x_f", -XY, XY, "m", "x of a point the line passes through"),
+    "line.y_f": Field("point y_f", -XY, XY, "m", "y of a point the line passes through"),
     "weight": Field("weight", 0.001, 100.0, "", "the term's weight in V*"),
     "max_slope": Field("max_slope", 0.0, 100.0, "", "cap on the slope (0 = none)"),
     "shape": Field(

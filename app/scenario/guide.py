@@ -14,23 +14,27 @@ from dataclasses import dataclass
 from app.scenario.model import Scenario
 from app.text import plain
 
+NOISE = 1e-9
+"""Numbers below this in size are printed as 0 (a goal at 10 cos(3π/2) = −1.8e−15 is at 0)."""
+
 
 def _n(v: float) -> str:
-    """A number as a formula shows it: 3 significant digits, no '+0', '−' for minus."""
-    text = f"{v:.3g}"
+    """A number as a formula shows it: 3 significant digits, no '+0', '−' for minus, round-off
+    noise as 0."""
+    text = f"{0.0 if abs(v) < NOISE else v:.3g}"
     return text.replace("-", "−")
 
 
 def _shift(sym: str, v: float) -> str:
     """'x', 'x − 3' or 'x + 3'."""
-    if v == 0:
+    if abs(v) < NOISE:
         return sym
     return f"{sym} − {_n(v)}" if v > 0 else f"{sym} + {_n(-v)}"
 
 
 def _square(sym: str, v: float) -> str:
     """'x²' or '(x − 3)²'."""
-    return f"{sym}²" if v == 0 else f"({_shift(sym, v)})²"
+    return f"{sym}²" if abs(v) < NOISE else f"({_shift(sym, v)})²"
 
 
 def _w(weight: float) -> str:
@@ -103,7 +107,7 @@ STRATEGY_TEXT = {
     "Rayleigh dissipation −a q̇ and the heading torque τ* = −K*(−sin θ·V_x/√(V_x²+1) + "
     "cos θ·V_y/√(V_y²+1)) (6.4.2), which turns the heading downhill.",
     "orient-settle": "Orient-Settle (section 6.5.1): first the trough V_O = ½(y − y_f − "
-    "tan θ_f (x − x_f))² with K* > 0 turns and brings the disk to the line; when |θ − θ_f| < ε "
+    "tan θ_f (x − x_f))² with K* > 0 turns and brings the {v} to the line; when |θ − θ_f| < ε "
     "the surface switches to V_S across it, with K* = 0.",
     "park": "Park: reach the line through the goal (trough V_O), turn to θ_f on it with a "
     "heading potential U(θ) = K_θ(1 − cos(θ − θ_f)) (conclusion 4), then roll along it to the "
@@ -144,21 +148,21 @@ NOTES: dict[str, Note] = {
     ),
     "line": Note(
         "Tracking a line, PT-1 (Fig 6.8)",
-        "Set start y to 8, or K* to 1: the disk still converges to y = 0.",
-        "y → 0 exactly while the −x drive keeps the disk rolling; θ → 0.",
-        "The line has no end: the disk rolls on along −x's slope.",
+        "Set start y to 8, or K* to 1: the {v} still converges to y = 0.",
+        "y → 0 exactly while the −x drive keeps the {v} rolling; θ → 0.",
+        "The line has no end: the {v} rolls on along −x's slope.",
     ),
     "sine": Note(
         "Tracking a sine, PT-2 (Fig 6.9)",
         "Lower the drive's c on the Surface tab: the lag shrinks, the shape is followed worse.",
         "A persistent phase lag behind sin x, from the velocity the −x term imparts.",
-        "The sine has no end: the disk rolls on with a lag.",
+        "The sine has no end: the {v} rolls on with a lag.",
     ),
     "obstacles": Note(
         "Obstacles too weak (Fig 6.10)",
-        "Set start y to 1 so the disk heads at a bump; then raise α to 8 and β to 1.5.",
-        "From the stated start the disk never comes near the bumps. With α = β = 1 a bump's "
-        "steepest slope, α e^(−1/2)/√(2β) ≈ 0.43, is below the drive's 1: the disk rolls over it.",
+        "Set start y to 1 so the {v} heads at a bump; then raise α to 8 and β to 1.5.",
+        "From the stated start the {v} never comes near the bumps. With α = β = 1 a bump's "
+        "steepest slope, α e^(−1/2)/√(2β) ≈ 0.43, is below the drive's 1: the {v} rolls over it.",
         "The report's start passes far from the obstacles (ERRATA): no avoidance is exercised.",
     ),
     "park": Note(
@@ -170,7 +174,7 @@ NOTES: dict[str, Note] = {
     "demo": Note(
         "A path, obstacles in the way, and a goal",
         "Click the surface to place a bump on the path; switch 'Click on surface' to 'draw path'.",
-        "The disk leaves the path to pass each bump (their slope 2.8 beats the drive's 1), "
+        "The {v} leaves the path to pass each bump (their slope 2.8 beats the drive's 1), "
         "rejoins it, eases to a stop at the goal and stops turning (τ* fades where ∇V* → 0).",
     ),
     "figure-eight": Note(
@@ -181,7 +185,7 @@ NOTES: dict[str, Note] = {
     ),
     "keep-out": Note(
         "Barriers that hold",
-        "Click 'set start' next to a disk, or raise the speed: the disk never enters a ring.",
+        "Click 'set start' next to a disk, or raise the speed: the {v} never enters a ring.",
         "A barrier grows without bound at its radius, and W = V* + ½(mρ² + J_roll)φ̇² never "
         "increases, so no rolling motion can reach it. The route is planned around them.",
     ),
@@ -213,81 +217,99 @@ NOTES: dict[str, Note] = {
         "Pick another vehicle in the Run tab's picker to see its plots and status.",
         "Each vehicle sees the others as moving keep-out barriers, so they weave past each other.",
     ),
+    "swarm": Note(
+        "A crowd",
+        "Watch the centre: all twenty paths cross there. Pick a vehicle in the Run tab to "
+        "follow it; press Reset and watch again.",
+        "No two vehicles come closer than the keep-out radius, yet nobody plans: each only "
+        "rolls down its own bowl and away from the others' barriers. With the robot, one can "
+        "stay caught behind the crowd.",
+    ),
 }
 
 
 @dataclass(frozen=True)
 class Lesson:
-    """One step of the lesson path: a built-in (on a vehicle kind), and what to say."""
+    """One step of the lesson path: a built-in (on a vehicle kind), and what to say; its own
+    try and notice where another step shows the same built-in (else the built-in's)."""
 
     scenario: str
     title: str
     say: str
     vehicle: str = "disk"
+    try_: str = ""
+    notice: str = ""
 
 
 LESSONS: tuple[Lesson, ...] = (
     Lesson(
         "demo",
-        "0. The idea in one picture",
+        "The idea in one picture",
         "A surface V* on the plane; its slope, turned into wheel torques (6.2.7), rolls the disk "
         "along a path, around bumps, to a goal. Click the surface to put a bump in its way.",
     ),
     Lesson(
         "bowl",
-        "1. Surfaces and the bowl",
+        "Surfaces and the bowl",
         "V* is a surface the disk rolls on; the bowl "
         "is the simplest. The controller turns its slope into wheel torques (6.2.7).",
     ),
     Lesson(
         "bowl",
-        "2. The rolling loop's energy W",
+        "The rolling loop's energy W",
         "On the Plots tab, W = V* + ½(mρ² + "
         "J_roll)φ̇² never increases (dW/dt = −aφ̇²), while V* + the full kinetic energy can: "
         "τ* pumps the spin energy (ERRATA).",
+        try_="Open the Plots tab and watch the energy plot; lower a to 0.2 and press Reset.",
+        notice="W falls at the rate aφ̇² and never rises; V* + the full kinetic energy rises "
+        "whenever τ* spins the disk up.",
     ),
     Lesson(
         "line",
-        "3. The line, PT-1",
+        "The line, PT-1",
         "A trough along y = 0 and a drive −x: the disk converges to the line exactly.",
     ),
-    Lesson("sine", "4. The sine, PT-2", "The same on y = sin x: it tracks with a lag."),
+    Lesson("sine", "The sine, PT-2", "The same on y = sin x: it tracks with a lag."),
     Lesson(
         "obstacles",
-        "5. Obstacles too weak",
+        "Obstacles too weak",
         "The report's bumps are too weak and out of the way; place your own with a click.",
     ),
     Lesson(
         "keep-out",
-        "6. Barriers that hold",
+        "Barriers that hold",
         "Barriers that grow without bound at a radius keep the disk out whatever its speed.",
     ),
     Lesson(
         "orient-settle",
-        "7. Parking: Orient-Settle",
+        "Parking: Orient-Settle",
         "The report's two-phase strategy, as stated: it ends far from the goal.",
     ),
     Lesson(
         "park",
-        "8. Parking that works",
+        "Parking that works",
         "A heading potential on the line (conclusion 4) parks the disk at the pose.",
     ),
     Lesson(
         "figure-eight",
-        "9. Following a drawn path",
+        "Following a drawn path",
         "Draw a path in 'draw path' mode; the path heading law follows it.",
     ),
     Lesson(
         "line",
-        "10. The robot: rank 4 and its conserved quantity",
+        "The robot: rank 4 and its conserved quantity",
         "The two-wheeled robot "
         "on the line: its brackets have rank 4, not 5, because θ − (ρ/d)(ψ_R − ψ_L) is "
         "conserved (ERRATA); the Vehicle tab shows it.",
         "robot",
+        try_="Open the Vehicle tab: read the rank and the conserved quantity; press Reset and "
+        "watch it stay constant while the robot converges to y = 0.",
+        notice="The robot tracks the line: the same surface as step 4, its two wheel torques "
+        "from the same matching (6.2.7).",
     ),
     Lesson(
         "crossing",
-        "11. Several vehicles",
+        "Several vehicles",
         "Five vehicles, each a moving barrier for the others, and a mover.",
     ),
 )
@@ -311,17 +333,23 @@ def _list_line(line: str) -> str:
     return "- " + plain(line[2:]) if line.startswith("- ") else plain(line)
 
 
-def guide_text(s: Scenario, hidden_drive: bool = False) -> str:
+def guide_text(s: Scenario, hidden_drive: bool = False, lesson: Lesson | None = None) -> str:
     """The Guide tab's Markdown for scenario ``s`` (``hidden_drive``: the mesh leaves out a
-    drive along a path, and the text says why)."""
+    drive along a path, and the text says why; ``lesson``: the step showing it, whose own try
+    and notice come first). The text names the vehicle on screen."""
     note = NOTES.get(s.name)
-    m = plain
+    vehicle = s.vehicle_kind
+
+    def m(text: str) -> str:
+        return plain(text.replace("{v}", vehicle))
+
     parts = [f"### {m(note.title if note else s.name)}", m(s.description or "(no description)")]
     parts.append("\n".join(_list_line(line) for line in formula(s).split("\n")))
     parts.append(m(STRATEGY_TEXT.get(s.strategy.kind, "")))
     if note:
-        parts.append(f"**Try:** {m(note.try_)}")
-        parts.append(f"**Notice:** {m(note.notice)}")
+        parts.append(f"**Try:** {m(lesson.try_ if lesson and lesson.try_ else note.try_)}")
+        notice = lesson.notice if lesson and lesson.notice else note.notice
+        parts.append(f"**Notice:** {m(notice)}")
         if note.caveat:
             parts.append(f"**Note:** {m(note.caveat)}")
     if hidden_drive:

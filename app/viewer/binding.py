@@ -24,6 +24,11 @@ from app.scenario.model import ScenarioError
 log = logging.getLogger(__name__)
 
 
+UNIT_IN_LABEL = ("kg", "kg m²")
+"""Units a number input's label carries (the vehicle's masses and inertias, whose units are
+not read off their names); every unit is in the input's hint."""
+
+
 def shown_value(value: float, step: float) -> float:
     """``value`` as an input shows it: to two digits past its step, |x| < 1e-12 as 0 (a start
     of cos(π/2)·7 shows 0, not 0.0000000)."""
@@ -126,6 +131,8 @@ class Binding:
         lo, hi = spec.low, spec.high
         gui = self.server.gui
         text = label or spec.label
+        if spec.unit in UNIT_IN_LABEL and label is None:
+            text = f"{text} [{spec.unit}]"
         hint = f"{spec.hint} [{spec.unit}]" if spec.unit else spec.hint
         h: Any
         step = spec.step or (0.1 if spec.widget == "slider" else step_for(lo, hi))

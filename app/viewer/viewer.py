@@ -75,13 +75,11 @@ class Viewer:
         self._camera_key: tuple | None = None
         """(grid, height mode, height scale) the cameras were fitted to: a new region, another
         height mode or exaggeration refits them (a click's bump does not)."""
-        self._last_fault = ""
-        self._sync_requested = False
-        self._redraw_all = False
+        self._last_fault, self._sync_requested, self._redraw_all = "", False, False
         self.top_view = False
         self.panel_shown = True
         """Whether browsers show the control panel over the canvas (not in a recording)."""
-        self.trail_every = 2
+        self.trail_every, self._trail_drawn = 2, False
         """Frames between trail updates (the trail grows slowly; a recording asks for fewer)."""
         self._camera_known: set[int] = set()
         """Clients whose camera has reported its canvas (so that a view can be fitted)."""
@@ -329,8 +327,7 @@ class Viewer:
         q = snap.y[:n]
         zc = float(src.height(q[0], q[1]))
         self.vehicle.update(q, zc)
-        # the trail (600 segments, ~14 kB a message) at half the frame rate: it grows slowly,
-        # and every message goes to every browser
+        # the trail at half the frame rate: it grows slowly (~14 kB a message to every browser)
         m = self.state.trail_length
         if len(snap.trail) >= 2 and self._frame % self.trail_every == 0:
             z = src.height(snap.trail[:, 0], snap.trail[:, 1]) + 0.05
@@ -338,6 +335,10 @@ class Viewer:
             if len(P) < m:  # oldest to newest, padded with the oldest point
                 P = np.concatenate([np.repeat(P[:1], m - len(P), axis=0), P])
             self.trail.points = np.stack([P[:-1], P[1:]], axis=1)
+            self._trail_drawn = True
+        elif len(snap.trail) < 2 and self._trail_drawn:  # reset or reloaded: no old trail
+            self.trail.points = np.tile(np.array([q[0], q[1], zc], np.float32), (m - 1, 2, 1))
+            self._trail_drawn = False
         self.overlays.update(
             q, zc, snap.V_grad, self.vehicle.vehicle.rho, **self.run_panel.overlays
         )

@@ -25,6 +25,12 @@ class BasinsPanel:
             )
             self.starts = gui.add_dropdown("starts per side", STARTS_PER_SIDE, initial_value="50")
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 60.0)
+            self.live = gui.add_checkbox(
+                "Live",
+                False,
+                hint="recompute the map after every edit (50 x 50 starts over the scenario's "
+                "duration, in a background process; a new edit drops the map under way)",
+            )
             self.go = gui.add_button("Compute basin map", icon=viser.Icon.MAP)
             self.cancel = gui.add_button("Cancel", disabled=True)
             self.colour_by = gui.add_dropdown(
@@ -49,6 +55,11 @@ class BasinsPanel:
 
         bind.on_click(self.cancel, st.cancel_basins)
 
+        @self.live.on_update
+        def _(event) -> None:
+            on = self.live.value
+            bind.edit(event, lambda: st.live_basins.set(on is True))
+
     @property
     def mode(self) -> str:
         """The colour mode chosen (V* for anything that is not one)."""
@@ -62,7 +73,10 @@ class BasinsPanel:
 
     def draw(self) -> None:
         st = self.bind.state
-        show_running(self.go, self.cancel, st.basins_running)
+        st.live_basins.tick()
+        if self.live.value != st.live_basins.on:  # whoever switched it
+            self.bind.set(self.live, st.live_basins.on)
+        show_running(self.go, self.cancel, st.basins_running or st.live_basins.on)
         stale = st.basin is not None and not st.basin_current
         text = plain(st.basin_status) + (
             "  \n*(the scenario changed since this map)*" if stale else ""

@@ -44,12 +44,14 @@ class GuidePanel:
         """The text for the scenario loaded now (after a load, or an edit of its terms)."""
         s = self.bind.state.scenario
         here = guide.lesson_index(s.name, s.vehicle_kind)
-        if self.lesson is None or guide.LESSONS[self.lesson].scenario != s.name:
+        current = None if self.lesson is None else guide.LESSONS[self.lesson]
+        if current is None or (current.scenario, current.vehicle) != (s.name, s.vehicle_kind):
             self.lesson = here
         if self.lesson is not None:
             lesson = guide.LESSONS[self.lesson]
             self.lesson_text.content = (
-                f"**{lesson.title}** ({self.lesson + 1} of {len(guide.LESSONS)})  \n{lesson.say}"
+                f"**Step {self.lesson + 1} of {len(guide.LESSONS)}: {lesson.title}**  \n"
+                f"{lesson.say}"
             )
         else:
             self.lesson_text.content = (
@@ -57,4 +59,5 @@ class GuidePanel:
             )
         shown = {id(t) for t in self.bind.state.display_surface().terms}
         hidden = any(t.kind == "curve_drive" and id(t) not in shown for t in s.terms)
-        self.text.content = guide.guide_text(s, hidden_drive=hidden)
+        step = guide.LESSONS[self.lesson] if self.lesson is not None else None
+        self.text.content = guide.guide_text(s, hidden_drive=hidden, lesson=step)

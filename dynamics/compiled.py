@@ -347,6 +347,11 @@ def _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s,
 def _rates(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at one state under phase ``p``."""
     t1, t2 = _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2)
+    return _motion(veh, t1, t2, c, s, u1, u2)
+
+
+def _motion(veh, t1, t2, c, s, u1, u2):
+    """(ẋ, ẏ, θ̇, u̇₁, u̇₂) on D under the torques (τ₁, τ₂)."""
     v = veh[0] * u1 + veh[1] * u2
     return (
         v * c,
@@ -358,72 +363,39 @@ def _rates(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u
 
 
 def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
-    """One RK4 step of size h of the state ``z`` (9 rows) under phase ``p``, into ``out``."""
+    """One RK4 step of size h of the state ``z`` (9 rows) under phase ``p``, into ``out``.
+
+    The four stages are one loop around one call of the rates (compiled once, not four
+    times); the sums are the classic formula's, term for term."""
     x, y, th, a1, a2, u1, u2, c, s = z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], z[8]
     h2 = 0.5 * h
-    ax, ay, at, a1r, a2r = _rates(
-        veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2
-    )
-    t = th + h2 * at
-    b1, b2 = u1 + h2 * a1r, u2 + h2 * a2r
-    bx, by, bt, b1r, b2r = _rates(
-        veh,
-        terms,
-        start,
-        laws,
-        curves,
-        flat,
-        warm,
-        cp,
-        p,
-        x + h2 * ax,
-        y + h2 * ay,
-        t,
-        math.cos(t),
-        math.sin(t),
-        b1,
-        b2,
-    )
-    t = th + h2 * bt
-    c1, c2 = u1 + h2 * b1r, u2 + h2 * b2r
-    cx, cy, ct, c1r, c2r = _rates(
-        veh,
-        terms,
-        start,
-        laws,
-        curves,
-        flat,
-        warm,
-        cp,
-        p,
-        x + h2 * bx,
-        y + h2 * by,
-        t,
-        math.cos(t),
-        math.sin(t),
-        c1,
-        c2,
-    )
-    t = th + h * ct
-    d1, d2 = u1 + h * c1r, u2 + h * c2r
-    dx, dy, dt, d1r, d2r = _rates(
-        veh,
-        terms,
-        start,
-        laws,
-        curves,
-        flat,
-        warm,
-        cp,
-        p,
-        x + h * cx,
-        y + h * cy,
-        t,
-        math.cos(t),
-        math.sin(t),
-        d1,
-        d2,
-    )
+    X, Y_, T, U1_, U2_, C_, S_ = x, y, th, u1, u2, c, s  # the stage's point
+    ax = ay = at = a1r = a2r = bx = by = bt = b1r = b2r = 0.0
+    cx = cy = ct = c1r = c2r = dx = dy = dt = d1r = d2r = 0.0
+    b1 = b2 = c1 = c2 = d1 = d2 = 0.0
+    for k in range(4):
+        rx, ry, rt, r1, r2 = _rates(
+            veh, terms, start, laws, curves, flat, warm, cp, p, X, Y_, T, C_, S_, U1_, U2_
+        )
+        f = h2 if k < 2 else h  # the next stage's reach
+        if k == 0:
+            ax, ay, at, a1r, a2r = rx, ry, rt, r1, r2
+        elif k == 1:
+            bx, by, bt, b1r, b2r = rx, ry, rt, r1, r2
+        elif k == 2:
+            cx, cy, ct, c1r, c2r = rx, ry, rt, r1, r2
+        else:
+            dx, dy, dt, d1r, d2r = rx, ry, rt, r1, r2
+            break
+        X, Y_, T = x + f * rx, y + f * ry, th + f * rt
+        U1_, U2_ = u1 + f * r1, u2 + f * r2
+        C_, S_ = math.cos(T), math.sin(T)
+        if k == 0:
+            b1, b2 = U1_, U2_
+        elif k == 1:
+            c1, c2 = U1_, U2_
+        else:
+            d1, d2 = U1_, U2_
     q = h / 6.0
     out[0] = x + q * (ax + 2.0 * (bx + cx) + dx)
     out[1] = y + q * (ay + 2.0 * (by + cy) + dy)
@@ -666,12 +638,17 @@ def _fleet(
     return count
 
 
+def _torques_once(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
+    """:func:`_torques`, compiled on its own (the torques now are not a hot loop)."""
+    return _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2)
+
+
 def _torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lanes, out):
     """(τ₁, τ₂) now of the vehicles ``lanes`` into out (2, len(lanes))."""
     for q in prange(lanes.shape[0]):
         i = lanes[q]
         cp = np.empty((curves.shape[0], 9))
-        t1, t2 = _torques(
+        t1, t2 = _torques_once(
             veh,
             terms,
             start,
@@ -696,9 +673,11 @@ def _torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lane
 def _rates_now(veh, terms, start, laws, curves, flat, warm, p, z, out):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at the state ``z`` (9 rows) under phase ``p``, into ``out``."""
     cp = np.empty((curves.shape[0], 9))
-    r = _rates(
-        veh, terms, start, laws, curves, flat, warm, cp, p, z[0], z[1], z[2], z[7], z[8], z[5], z[6]
+    x, y, th, c, s, u1, u2 = z[0], z[1], z[2], z[7], z[8], z[5], z[6]
+    t1, t2 = _torques_once(
+        veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2
     )
+    r = _motion(veh, t1, t2, c, s, u1, u2)
     for j in range(5):
         out[j] = r[j]
 
@@ -714,7 +693,7 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
-    global _lane, _fleet
+    global _lane, _fleet, _torques_once, _motion
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -727,7 +706,9 @@ def _build() -> tuple[Any, Any]:
     def kernel(f, parallel: bool = False):
         return numba.njit(cache=True, error_model="numpy", parallel=parallel)(f)
 
+    _torques_once = kernel(_torques_once)  # (the torques now: _torques once, not inlined)
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
+    _motion = inlined(_motion)
     _piece, _nearest = map(inlined, (_piece, _nearest))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))

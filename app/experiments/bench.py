@@ -46,6 +46,7 @@ SECTIONS = {
     "compiled-basins": bench_compiled.basins,
     "compiled-start": bench_compiled.compile_times,
     "compiled-fleet": bench_compiled.fleets,
+    "compiled-live-basins": bench_compiled.live_basins,
 }
 
 

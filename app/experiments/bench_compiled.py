@@ -22,6 +22,7 @@ import numpy as np
 
 from app.experiments.basins import basin_map
 from app.experiments.measure import Figure
+from app.live.server import start
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from dynamics import compiled, simulate
@@ -242,3 +243,46 @@ def fleets(quick: bool) -> list[Figure]:
                 )
             )
     return out
+
+
+def live_basins(quick: bool) -> list[Figure]:
+    """The Basins tab's Live switch on a real app: seconds from an edit (a click's bump) to
+    the map of the scenario as edited on the surface, 50² starts over the scenario's duration."""
+    out = []
+    for name in ("park", "demo", "keep-out"):
+        app = start(BUILTINS[name], port=0, resolution=64, wait_for_browser=False)
+        st = app.state
+        try:
+            st.live_basins.set(True)
+            _wait(lambda st=st: st.basin is not None and st.basin_current)
+            st.live_basins.latency.clear()
+            rng = np.random.default_rng(0)
+            g = st.display.grid
+            for _ in range(2 if quick else 5):
+                st.add_obstacle(
+                    float(rng.uniform(g.x_min, g.x_max)), float(rng.uniform(g.y_min, g.y_max))
+                )
+                _wait(lambda st=st: st.basin_current)
+            lat = sorted(st.live_basins.latency)
+        finally:
+            app.stop()
+        p95 = lat[min(len(lat) - 1, round(0.95 * (len(lat) - 1)))]
+        out.append(
+            Figure(
+                f"live basin map {name}, 50² x {BUILTINS[name].duration:g} s, edit -> map p95",
+                p95,
+                "s",
+                "<= 2",
+                p95 <= 2.0,
+                note=f"median {statistics.median(lat):.2f} s over {len(lat)} edits (a bump each)",
+            )
+        )
+    return out
+
+
+def _wait(cond, timeout: float = 600.0) -> None:
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise TimeoutError("the live basin map did not arrive")
+        time.sleep(0.05)

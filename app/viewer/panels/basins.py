@@ -26,7 +26,7 @@ class BasinsPanel:
             self.starts = gui.add_dropdown("starts per side", STARTS_PER_SIDE, initial_value="50")
             self.t_end = gui.add_slider("simulated time (s)", 5.0, 120.0, 5.0, 60.0)
             self.live = gui.add_checkbox(
-                "Live",
+                "Live: map every edit",
                 False,
                 hint="recompute the map after every edit (50 x 50 starts over the scenario's "
                 "duration, in a background process; a new edit drops the map under way)",

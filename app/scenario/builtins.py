@@ -243,7 +243,9 @@ BUILTINS[CROSSING.name] = CROSSING
 SWARM = _ring(
     "swarm",
     "Twenty vehicles on a circle of radius 20, each bound for the far side: every path "
-    "crosses every other at the centre, and each vehicle sees the others as keep-out barriers",
+    "crosses every other at the centre, and each vehicle sees the others as keep-out barriers. "
+    "They jam in a ring for a minute or more, until the symmetry breaks; all are through by "
+    "about 140 s",
     20,
     20.0,
     (),

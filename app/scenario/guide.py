@@ -221,9 +221,10 @@ NOTES: dict[str, Note] = {
         "A crowd",
         "Watch the centre: all twenty paths cross there. Pick a vehicle in the Run tab to "
         "follow it; press Reset and watch again.",
-        "No two vehicles come closer than the keep-out radius, yet nobody plans: each only "
-        "rolls down its own bowl and away from the others' barriers. With the robot, one can "
-        "stay caught behind the crowd.",
+        "Nobody plans: each only rolls down its own bowl and away from the others' barriers. "
+        "Perfectly symmetric, they stop in a ring (the status line says stuck: a saddle of "
+        "the summed surface) until rounding breaks the symmetry, then swirl through; no two "
+        "come closer than the keep-out radius. With the robot, one can stay caught.",
     ),
 }
 

@@ -353,9 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-STEPPING = ("record", "sweep")
+STEPPING = ("record", "sweep", "study")
 """The subcommands that step runs by the live loop's engine (and take ``--engine``; the app
-takes it too; ``simulate`` and ``reproduce`` solve adaptively, ``study`` on its own batch)."""
+takes it too; ``simulate`` and ``reproduce`` solve adaptively)."""
 
 
 def _engine_option(parser: argparse.ArgumentParser, default) -> None:
@@ -364,7 +364,8 @@ def _engine_option(parser: argparse.ArgumentParser, default) -> None:
         choices=simulate.ENGINES,
         default=default,
         help="the closed loop that steps every run: compiled (default; numba, compiled once "
-        "and cached) or reference (the generic engine's, ~20-50x slower: for checking)",
+        "and cached) or reference (the vehicle's accelerations under the reference controller "
+        "by RK4 on D, in Python: ~1000x slower, for checking)",
     )
 
 

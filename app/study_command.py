@@ -95,7 +95,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         f"{r['settle_p95']:.2f} s, final distance max {r['final_max']:.3g}"
     )
     rate = result.disk_steps / result.seconds / 1e6 if result.seconds else 0.0
-    stepped = " and ".join(sorted(result.kernels)) or "nothing new"
+    stepped = " and ".join(sorted(result.loops)) or "nothing new"
     print(
         f"{len(result.rows)} combinations on {result.engine} ({stepped}): "
         f"{result.disk_steps / 1e6:.1f} M "

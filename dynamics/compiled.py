@@ -15,10 +15,10 @@ controller's two torques are linear in G = ∇V*·(cos θ, sin θ), in τ* and i
 
 disk: τ = (τ_θ, τ_φ) with c_G = (0, −ρ), c_T = (1, 0), M = diag(1/J_spin, 1/(J_roll + mρ²))
 ((6.3.1)-(6.3.2) with (5.4.6)); robot: c_G = (−ρ/2, −ρ/2), c_T = (ρ/d, −ρ/d) (the matching
-(6.2.7) in closed form, :mod:`dynamics.fastloop`) and M the inverse of its reduced inertia
-((5.4.9) with ψ̈_L as corrected in ERRATA item 1). τ* is (6.4.2) with its saturation and fade,
-a heading potential −K_θ sin(θ − θ_f) (conclusion 4), or the path heading law of
-:class:`dynamics.control.PathHeading` (its sin(θ − θ_d) by the angle addition formulas).
+(6.2.7) in closed form, :func:`dynamics.loop_tables.vehicle_row`) and M the inverse of its
+reduced inertia ((5.4.9) with ψ̈_L as corrected in ERRATA item 1). τ* is (6.4.2) with its
+saturation and fade, a heading potential −K_θ sin(θ − θ_f) (conclusion 4), or the path heading
+law of :class:`dynamics.control.PathHeading` (its sin(θ − θ_d) by the angle addition formulas).
 
 **cos θ and sin θ** are libm's of each stage's θ, as the reference evaluates them, and are
 carried beside θ in the state (the switches and the conversion to (q, q̇) read them).
@@ -31,8 +31,8 @@ terms (a trough and an eased drive along a smooth curve), summed in the order
 :class:`surfaces.curve.Curve` finds it for one point: Newton from the vehicle's last answer
 where a bound certifies that it gives the global search's answer, else from the nearest dense
 sample (:func:`_closest`); each vehicle keeps its own warm starts. The path heading law reads
-the same closest point. Moving barriers and the other vehicles are not in the tables yet:
-:func:`law_for` returns None for them and the caller takes the reference path.
+the same closest point. Moving barriers (the other vehicles of a fleet, the movers) are rows
+whose centres :func:`_fleet` sets before each step (:func:`dynamics.loop_tables.fleet_law`).
 
 The file is long because the kernel's parts (gradient, torques, rates, RK4, switches, the
 loop) are compiled together and are read together; the tables it reads are

@@ -146,7 +146,19 @@ def term_table(
 
 
 def vehicle_row(vehicle) -> NDArray | None:
-    """(P_v, P_ω, c_G, c_T, M) of the vehicle as 12 numbers, or None for another vehicle."""
+    """(P_v, P_ω, c_G, c_T, M) of the vehicle as 12 numbers, or None for another vehicle.
+
+    The robot's c_G, c_T are its matching (6.2.7) in closed form. On D, P_D(G⁻¹ B τ) =
+    P_D(G⁻¹ F) holds exactly when (Bτ)(X_b) = F(X_b) for the frame X1, X2 of D (5.2.10);
+    B^T X1 = (1, 0) and B^T X2 = (0, 1), so τ_R = F(X1) and τ_L = F(X2):
+
+        τ_R = −(ρ/2)(V_x cos θ + V_y sin θ) + (ρ/d) τ* − a ψ̇_R,
+        τ_L = −(ρ/2)(V_x cos θ + V_y sin θ) − (ρ/d) τ* − a ψ̇_L,
+
+    with F = −dV* + τ* dθ − a(ψ̇_R dψ_R + ψ̇_L dψ_L) the virtual force
+    (:func:`dynamics.control.virtual_force`). M is the inverse of its reduced inertia: ψ̈_R =
+    A τ_R − B τ_L, ψ̈_L = A τ_L − B τ_R ((5.4.9), ψ̈_L as corrected in ERRATA item 1). A test
+    holds the kernel's torques and rates to the generic engine's at random states."""
     if isinstance(vehicle, RollingDisk):
         rho = vehicle.rho
         P_v, P_w, c_G, c_T = (0.0, rho), (1.0, 0.0), (0.0, -rho), (1.0, 0.0)

@@ -13,9 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics import compiled, engine
+from dynamics import compiled
 from dynamics.control import VirtualSurfaceController
-from dynamics.fastloop import DiskLoop, RobotLoop
 from dynamics.integrate import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
@@ -26,7 +25,7 @@ from dynamics.integrate import (
     vehicle_rhs,
 )
 from dynamics.strategies import Strategy
-from dynamics.vehicles import RollingDisk, TwoWheeledRobot, Vehicle
+from dynamics.vehicles import Vehicle, lift
 
 
 @dataclass(frozen=True)
@@ -177,33 +176,23 @@ def simulate_fixed(
 ENGINES = ("compiled", "reference")
 ENGINE = "compiled"
 """The engine a :class:`Stepper` takes unless told (``Stepper(..., engine="reference")``
-runs one on the reference path; a command-line flag for it is still to come)."""
+runs one on the reference path, as ``--engine reference`` does on the command line)."""
 
 LIVE_DT = 0.01
 """The live loop's RK4 step (s): within 1e-6 of a tight adaptive solve over 20 s on the report's
 scenarios and the demo (10x smaller than that on ``line``), and a 1000x-real-time budget."""
 
 
-def fast_loop(vehicle: Vehicle, c: VirtualSurfaceController) -> DiskLoop | RobotLoop | None:
-    """The plain-float closed loop for ``vehicle`` under ``c``, when there is one: the disk's
-    closed form, the robot's matching (6.2.7) in closed form; None for anything else."""
-    if not hasattr(c.surface, "gradient_at"):
-        return None
-    if isinstance(vehicle, RollingDisk) and c.resolved_method == "closed":
-        return DiskLoop(vehicle, c.surface.gradient_at, c.gains, c.heading)
-    if isinstance(vehicle, TwoWheeledRobot) and c.resolved_method == "matching":
-        return RobotLoop(vehicle, c.surface.gradient_at, c.gains, c.heading)
-    return None
-
-
 @dataclass
 class Stepper:
     """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
 
-    After each step the velocity is put back onto D (P_D q̇), which keeps the constraint
-    residual at rounding level for any step size. The disk under the closed-form controller
-    takes the plain-float path of :mod:`dynamics.fastloop`; a step that would leave the state
-    non-finite or past ``MAX_ABS`` raises :class:`BlowUpError` and leaves the state as it was.
+    Two closed loops step it: the compiled one (:mod:`dynamics.compiled`) wherever it writes the
+    strategy and is ready, else the reference: the vehicle's accelerations under
+    :class:`dynamics.control.VirtualSurfaceController`, by RK4 on D (:meth:`_advance`), which
+    keeps the constraint residual at rounding level for any step size. A step that would leave
+    the state non-finite or past ``MAX_ABS`` raises :class:`BlowUpError` and leaves the state as
+    it was.
     """
 
     vehicle: Vehicle
@@ -218,8 +207,8 @@ class Stepper:
     """(x, y) where each switch happened, for markers."""
     engine: str = field(default_factory=lambda: ENGINE)
     """"compiled": steps by :mod:`dynamics.compiled` where it writes the strategy (else as
-    "reference"); "reference": the generic engine (or its plain-float closed form), for
-    checking. :data:`ENGINE` is the default."""
+    "reference"); "reference": the generic engine, for checking. :data:`ENGINE` is the
+    default."""
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -234,20 +223,8 @@ class Stepper:
         from its own state (no conversion)."""
         self._ctrls = controllers(self.vehicle, self.strategy)
         self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
-        self._fast = [fast_loop(self.vehicle, c) for c in self._ctrls]
-        self._plain = [
-            f is not None and self.strategy.switch_function(k) is None
-            for k, f in enumerate(self._fast)
-        ]
-        """By phase: closed form and no switch to watch (the tight loop of :meth:`step`)."""
+        self._base = list(self.vehicle.base)
         self._check_switch()
-
-    def use_generic(self) -> None:
-        """Step by the generic engine from now on (numpy RK4 of its rates, P_D after each
-        step) instead of the plain-float loop: the baseline the benchmarks and tests compare."""
-        self._fast = [None] * len(self._fast)
-        self._plain = [False] * len(self._plain)
-        self._law = None
 
     @property
     def loop(self) -> str:
@@ -270,20 +247,19 @@ class Stepper:
             self.switch_points.append((float(self.y[0]), float(self.y[1])))
             g = self.strategy.switch_function(self.phase)
 
-    def _advance(self, y: NDArray | list[float], h: float) -> NDArray | list[float]:
-        fast = self._fast[self.phase]
-        if fast is not None:
-            out = fast.step(y, h)  # plain floats in and out: no numpy call per step
-            if not sum(map(abs, out)) <= MAX_ABS:  # NaN fails this too; then look closer
-                if not all(map(math.isfinite, out)):
-                    raise BlowUpError(self.t + h, np.array(y), "non-finite state")
-                if max(map(abs, out)) > MAX_ABS:
-                    raise BlowUpError(self.t + h, np.array(y), f"|state| exceeded {MAX_ABS:g}")
-            return out
-        n = self.vehicle.n
-        y = np.asarray(y, dtype=float)
-        new = rk4_step(self._rhs[self.phase], self.t, y, h)
-        new[n:] = engine.project_velocity(self.vehicle, new[:n], new[n:])
+    def _advance(self, y: NDArray, h: float) -> NDArray:
+        """One reference RK4 step of size h from y, on D: RK4 of (q, r), r the base variables'
+        rates, with q̇ = lift(q, r) (the connection of Examples 5.3.9-5.3.10) and ṙ from the
+        vehicle's accelerations under the reference controller. The same discretisation as
+        the compiled loop's, so the two agree to rounding (not to O(h⁴)), and q̇ is on D."""
+        vehicle, n, base, rhs = self.vehicle, self.vehicle.n, self._base, self._rhs[self.phase]
+
+        def on_D(t: float, z: NDArray) -> NDArray:
+            qdot = lift(vehicle, z[:n], z[n:])
+            return np.concatenate([qdot, rhs(t, np.concatenate([z[:n], qdot]))[n:][base]])
+
+        z = rk4_step(on_D, self.t, np.concatenate([y[:n], y[n:][base]]), h)
+        new = np.concatenate([z[:n], lift(vehicle, z[:n], z[n:])])
         if not np.all(np.isfinite(new)):
             raise BlowUpError(self.t + h, y, "non-finite state")
         if np.max(np.abs(new)) > MAX_ABS:
@@ -291,29 +267,12 @@ class Stepper:
         return new
 
     def step(self, count: int = 1) -> None:
-        """Advance ``count`` steps; a switch inside a step is located by bisection on its time.
-
-        Under a closed form the steps run in plain floats (no numpy call per step), watching
-        the phase's switch in plain floats too (:attr:`Switch.of_floats`) where it has them; the
-        step in which it fires is taken again with the switch located.
-        """
+        """Advance ``count`` steps; a switch inside a step is located by bisection on its time."""
         if self._law is not None and count > 0 and compiled.prepare(background=True):
             self._step_compiled(count)
             return
-        left = count
-        while left > 0:
-            fast = self._fast[self.phase]
-            if self._plain[self.phase]:  # one phase, closed form: the tight loop
-                self._run_floats(left, None)
-                return
-            g = self.strategy.switch_function(self.phase)
-            watch = getattr(g, "of_floats", None)
-            if fast is not None and watch is not None:
-                left -= self._run_floats(left, watch)
-                if left == 0:
-                    return
+        for _ in range(count):
             self._step_locating_switch()
-            left -= 1
 
     def _step_compiled(self, count: int) -> None:
         """``count`` steps of the compiled loop from the state, time and phase now (whoever set
@@ -345,39 +304,22 @@ class Stepper:
             finally:
                 self._law = law
 
-    def _run_floats(self, count: int, watch) -> int:
-        """Up to ``count`` plain-float steps, stopping before one at whose end ``watch`` (the
-        switch, if any) fires; returns the number taken."""
-        y, t, f, h, n = self.y.tolist(), self.t, self._advance, self.dt, self.vehicle.n
-        taken = 0
-        try:
-            while taken < count:
-                self.t = t
-                new = f(y, h)
-                if watch is not None and watch(new, n) > 0:
-                    break
-                y, t, taken = new, t + h, taken + 1
-        finally:
-            self.y = np.array(y)
-            self.t = t
-        return taken
-
     def _step_locating_switch(self) -> None:
         """One step; if the phase's switch fires in it, its time is located by bisection, the
         next phase entered there and the step completed in it."""
         n = self.vehicle.n
         t0, y0 = self.t, self.y
-        y = np.asarray(self._advance(y0, self.dt))
+        y = self._advance(y0, self.dt)
         g = self.strategy.switch_function(self.phase)
         if g is not None and g(y[:n], y[n:]) > 0:
             lo, hi = 0.0, self.dt
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
-                ym = np.asarray(self._advance(y0, mid))
+                ym = self._advance(y0, mid)
                 lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
-            self.y, self.t = np.asarray(self._advance(y0, hi)), t0 + hi
+            self.y, self.t = self._advance(y0, hi), t0 + hi
             self._check_switch()  # enters the next phase at the located time
-            y = np.asarray(self._advance(self.y, self.dt - hi))
+            y = self._advance(self.y, self.dt - hi)
         self.y, self.t = y, t0 + self.dt
         self._check_switch()
 

@@ -8,8 +8,7 @@ after every step.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Protocol
 
@@ -29,22 +28,9 @@ class Phase:
     heading: HeadingLaw | None = None
 
 
-@dataclass(frozen=True)
-class Switch:
-    """A switching function g(q, q̇), whose rise through zero ends a phase: ``g(q, q̇)`` on
-    arrays of states (..., n), and :attr:`of_floats` the same formula for one state
-    y = (q, q̇) in plain floats (the live loop checks it after every step; a test holds the two
-    equal)."""
-
-    of_arrays: Callable[[NDArray, NDArray], NDArray]
-    of_floats: Callable[[Sequence[float], int], float]
-    """g at the state y (a list, q = y[:n], q̇ = y[n:]) and n."""
-
-    def __call__(self, q, qdot):
-        return self.of_arrays(q, qdot)
-
-
-SwitchFunction = Callable[[NDArray, NDArray], float] | Switch
+SwitchFunction = Callable[[NDArray, NDArray], NDArray]
+"""A switching function g(q, q̇) on arrays of states (..., n), whose rise through zero ends a
+phase."""
 
 
 class Strategy(Protocol):
@@ -82,11 +68,6 @@ def wrap_angle(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def wrap_angle_float(a: float) -> float:
-    """:func:`wrap_angle` of one float (Python's % takes the divisor's sign, as numpy's)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 @dataclass(frozen=True)
 class OrientSettle:
     """The report's Orient-Settle point stabilisation (section 6.5.1), as stated.
@@ -120,10 +101,7 @@ class OrientSettle:
         def g(q, qdot):
             return np.cos(q[..., 2] - theta_f) - cos_eps
 
-        def g_floats(y, n):
-            return math.cos(y[2] - theta_f) - cos_eps
-
-        return Switch(g, g_floats)
+        return g
 
 
 @dataclass(frozen=True)
@@ -166,20 +144,15 @@ class Park:
         return (q[..., 1] - self.y_f) * c - (q[..., 0] - self.x_f) * s
 
     def switch_function(self, phase: int) -> SwitchFunction | None:
-        x_f, y_f, theta_f = self.x_f, self.y_f, self.theta_f
+        theta_f = self.theta_f
         if phase == 0:
-            c, s = math.cos(theta_f), math.sin(theta_f)
 
             def on_line_and_stopped(q, qdot):
                 n = np.abs(self.line_offset(q)) / self.tol_n
                 v = np.hypot(qdot[..., 0], qdot[..., 1]) / self.tol_v
                 return 1.0 - np.maximum(n, v)
 
-            def on_line_and_stopped_floats(y, n):
-                off = abs((y[1] - y_f) * c - (y[0] - x_f) * s) / self.tol_n
-                return 1.0 - max(off, math.hypot(y[n], y[n + 1]) / self.tol_v)
-
-            return Switch(on_line_and_stopped, on_line_and_stopped_floats)
+            return on_line_and_stopped
         if phase == 1:
 
             def aligned_and_still(q, qdot):
@@ -187,11 +160,7 @@ class Park:
                 w = np.abs(qdot[..., 2]) / self.tol_omega
                 return 1.0 - np.maximum(e, w)
 
-            def aligned_and_still_floats(y, n):
-                e = abs(wrap_angle_float(y[2] - theta_f)) / self.tol_theta
-                return 1.0 - max(e, abs(y[n + 2]) / self.tol_omega)
-
-            return Switch(aligned_and_still, aligned_and_still_floats)
+            return aligned_and_still
         return None
 
 

@@ -11,7 +11,8 @@ import pytest
 from app.cli import main
 from app.experiments.basins import BasinError, basin_map, target_distance, trap_level
 from app.scenario.builtins import BUILTINS
-from dynamics.batch import PHD, DiskBatch
+from dynamics.batch import batch_for
+from dynamics.loop_tables import U2
 from dynamics.simulate import LIVE_DT, Stepper
 from surfaces import CurveDrive
 
@@ -175,18 +176,19 @@ def test_a_start_trapped_at_the_goal_stays_there():
     xs, ys = np.meshgrid(np.linspace(-14, 14, 8), np.linspace(-4, 4, 4))
     y0 = np.tile(s.initial_state(), (xs.size, 1))
     y0[:, 0], y0[:, 1] = xs.ravel(), ys.ravel()
-    batch = DiskBatch(s.vehicle, strategy, y0, dt=LIVE_DT)
+    batch = batch_for(s.vehicle, strategy, y0, LIVE_DT)
+    every = np.arange(xs.size)
     half_M = 0.5 * s.vehicle.rolling_inertia()
     trapped = np.zeros(xs.size, dtype=bool)
     for _ in range(60):
-        batch.step(100)
+        batch.advance(100, every)
         b = batch.b
-        W = strategy.phases[-1].surface.value(b[0], b[1]) + half_M * b[PHD] ** 2
+        W = strategy.phases[-1].surface.value(b[0], b[1]) + half_M * b[U2] ** 2  # (φ̇)
         trapped |= (np.hypot(b[0] - gx, b[1] - gy) <= tol) & (W < level)
     assert trapped.sum() >= 8  # the check is not vacuous
     idx = np.flatnonzero(trapped)
     for _ in range(300):
-        batch.step(10, active=idx)
+        batch.advance(10, idx)
         assert np.all(np.hypot(batch.b[0, idx] - gx, batch.b[1, idx] - gy) <= tol)
 
 

@@ -2,9 +2,9 @@
 
 * its rates at any state on D equal the generic constrained engine's (4.4.4) under the
   reference controller, both vehicles, to rounding;
-* whole runs of every built-in it writes, on both vehicles, equal the reference's plain-float
-  closed form (the same RK4 on D) to 1e-11, with switch times to 1e-9, and the generic engine
-  (RK4 of all of q, q̇, projected onto D) to its own discretisation (see the bound below);
+* whole runs of every built-in it writes, on both vehicles, equal the reference's (the
+  vehicle's accelerations under the reference controller, the same RK4 on D) to 1e-11, with
+  switch times to 1e-9;
 * random surfaces (curves open and closed among them), gains, strategies (the path heading
   law among them) and vehicles (hypothesis) the same;
 * N vehicles at once are N single runs; a blow-up is the reference's.
@@ -121,7 +121,7 @@ def runs(name: str, kind: str, seconds: float, engine_: str):
 
 @pytest.mark.parametrize("kind", ["disk", "robot"])
 @pytest.mark.parametrize("name", WRITTEN)
-def test_whole_runs_equal_the_reference_closed_form(name, kind):
+def test_whole_runs_equal_the_reference(name, kind):
     seconds = min(BUILTINS[name].duration, 60.0)
     fast = runs(name, kind, seconds, "compiled")
     ref = runs(name, kind, seconds, "reference")
@@ -132,30 +132,6 @@ def test_whole_runs_equal_the_reference_closed_form(name, kind):
         assert nf == nr and abs(tf - tr) <= 1e-9, (tf, tr)
     assert np.allclose(fast.switch_points, ref.switch_points, atol=1e-9)
     assert abs(fast.t - ref.t) <= 1e-9
-
-
-GENERIC_BOUND = 5e-7
-"""The generic engine steps RK4 on all of (q, q̇) and projects q̇ onto D after each step; on
-D the compiled loop (as the closed forms) steps RK4 on (x, y, θ, angles, u). They are two
-RK4 discretisations of the same equations, so they differ at O(h⁴): measured over 20 s at
-h = 0.01, 3e-11 to 3e-9 on these built-ins and 2e-7 on compare-keep-out's barriers (the
-closed form differs from the generic engine by the same amounts)."""
-
-
-@pytest.mark.parametrize("kind", ["disk", "robot"])
-@pytest.mark.parametrize(
-    "name", ["bowl", "park", "orient-settle", "compare-keep-out", "demo", "figure-eight"]
-)
-def test_runs_equal_the_generic_engine_to_its_discretisation(name, kind):
-    fast = runs(name, kind, 20.0, "compiled")
-    s = BUILTINS[name].with_vehicle_kind(kind)
-    ref = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), dt=LIVE_DT)
-    ref.use_generic()
-    ref.step(2000)
-    assert np.max(np.abs(fast.y - ref.y)) <= GENERIC_BOUND
-    assert [n for _, n in fast.switches] == [n for _, n in ref.switches]
-    for (tf, _), (tr, _) in zip(fast.switches, ref.switches, strict=True):
-        assert abs(tf - tr) <= 1e-6, (tf, tr)
 
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
@@ -254,7 +230,7 @@ def table_scenarios(draw):
 
 @settings(max_examples=40)
 @given(table_scenarios())
-def test_random_scenarios_equal_the_reference_closed_form(case):
+def test_random_scenarios_equal_the_reference(case):
     vehicle, strategy, y0 = case
     runs_ = []
     for which in ("compiled", "reference"):

@@ -7,14 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as hs
 
 from app.scenario import ParkSpec, Scenario, dumps, loads
 from app.scenario.builtins import BUILTINS
 from dynamics.control import HeadingPotential
 from dynamics.simulate import Stepper, simulate
-from dynamics.strategies import wrap_angle, wrap_angle_float
+from dynamics.strategies import wrap_angle
 from dynamics.vehicles import RollingDisk
 
 
@@ -108,29 +106,13 @@ def test_live_stepper_parks_too():
     assert len(st.switch_points) == 2
 
 
-finite = hs.floats(-50, 50, allow_nan=False)
-
-
-@given(hs.lists(finite, min_size=8, max_size=8), hs.sampled_from(["park", "orient-settle"]))
-def test_switches_in_plain_floats_equal_the_array_form(y, name):
-    """The live loop watches a switch in plain floats: the same formula as for arrays."""
-    strategy = BUILTINS[name].strategy_object()
-    for phase in range(len(strategy.phases) - 1):
-        g = strategy.switch_function(phase)
-        q, qd = np.array(y[:4]), np.array(y[4:])
-        assert g.of_floats(y, 4) == pytest.approx(float(g(q, qd)), rel=1e-12, abs=1e-9)
-    for a in y:
-        assert wrap_angle_float(a) == pytest.approx(float(wrap_angle(a)), abs=1e-12)
-
-
 @pytest.mark.parametrize("kind", ["disk", "robot"])
 def test_live_stepper_switches_where_the_generic_path_does(kind):
-    """Phases watched in plain floats switch at the same located times, to the same states,
-    as the generic engine's steps (numpy, switch watched on arrays)."""
+    """The compiled loop's switches (located in the kernel) fall at the reference's located
+    times, to the same states (the generic engine's steps, switch watched on arrays)."""
     s = BUILTINS["park"].with_vehicle_kind(kind)
     fast = Stepper(s.vehicle, s.strategy_object(), s.initial_state())
-    slow = Stepper(s.vehicle, s.strategy_object(), s.initial_state())
-    slow.use_generic()
+    slow = Stepper(s.vehicle, s.strategy_object(), s.initial_state(), engine="reference")
     fast.step(2500)
     slow.step(2500)
     assert [n for _, n in fast.switches] == ["turn", "roll"]

@@ -110,62 +110,6 @@ def test_the_two_wheeled_robot_follows_the_line_by_torque_matching():
     assert np.ptp(s.vehicle.heading_invariant(tr.q)) < 1e-8
 
 
-@pytest.mark.parametrize(
-    ("saturation", "fade"), [("componentwise", 0.0), ("norm", 0.0), ("componentwise", 0.3)]
-)
-def test_fast_disk_loop_is_rk4_of_the_closed_loop_on_D(saturation, fade):
-    """Its rates are the vectorized closed loop's (and so the engine's); its step is RK4 of them."""
-    from dynamics import engine
-    from dynamics.control import Gains, VirtualSurfaceController
-    from dynamics.fastloop import DiskLoop
-    from dynamics.integrate import rk4_step, vehicle_rhs
-    from dynamics.vehicles import RollingDisk
-    from surfaces import CurveDrive, CurveTrough, GaussianObstacle, PathTrough, Surface
-
-    wp = ((-5.0, 0.0), (0.0, 2.0), (5.0, -1.0))
-    surface = Surface(
-        (PathTrough("sine"), CurveTrough(wp), CurveDrive(wp), GaussianObstacle(1, 1, 4, 0.7))
-    )
-    disk = RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3)
-    gains = Gains(5.0, 1.5, saturation, fade)
-    fast = DiskLoop(disk, surface.gradient_at, gains)
-    f = vehicle_rhs(disk, VirtualSurfaceController(disk, surface, gains))
-
-    def on_D(z):  # (x, y, θ, φ, θ̇, φ̇) -> the 8-state on D
-        return np.array(
-            [
-                z[0],
-                z[1],
-                z[2],
-                z[3],
-                disk.rho * np.cos(z[2]) * z[5],
-                disk.rho * np.sin(z[2]) * z[5],
-                z[4],
-                z[5],
-            ]
-        )
-
-    def reduced(t, z):
-        d = f(t, on_D(z))
-        return np.array([d[0], d[1], z[4], z[5], d[6], d[7]])
-
-    rng = np.random.default_rng(4)
-    for _ in range(30):
-        q = rng.uniform(-4, 4, 4)
-        qd = engine.project_velocity(disk, q, rng.normal(size=4))
-        y = np.concatenate([q, qd])
-        d = f(0.0, y)
-        np.testing.assert_allclose(
-            fast.rates(y[0], y[1], y[2], y[6], y[7]),
-            [d[0], d[1], d[6], d[7]],
-            rtol=1e-12,
-            atol=1e-12,
-        )
-        z = y[[0, 1, 2, 3, 6, 7]]
-        want = on_D(rk4_step(reduced, 0.0, z, 0.01))
-        np.testing.assert_allclose(fast.step(y.tolist(), 0.01), want, rtol=1e-12, atol=1e-12)
-
-
 @pytest.mark.parametrize("name", ["line", "sine", "bowl", "demo"])
 def test_live_step_stays_within_1e6_of_a_tight_solve_over_20_s(name):
     from dynamics.simulate import LIVE_DT

@@ -21,7 +21,6 @@ from app.experiments.study import Study, StudyError, parse_vary, run_chunk
 from app.experiments.study_run import FIGURES, run_study
 from app.scenario.builtins import BUILTINS
 from app.scenario.toml import dumps, load
-from dynamics import numba_batch
 from dynamics.simulate import LIVE_DT, Stepper
 
 
@@ -83,15 +82,16 @@ def test_a_combination_sets_its_values_and_each_start_ends_as_in_the_live_loop()
     starts = s.start_states()
     assert np.array_equal(starts, s.start_states())  # the same seeded starts every time
     task = (k, 0, dumps(scenario), starts[:3], s.t_end, s.tol, s.dt)
-    out = run_chunk((*task, True))
+    out = run_chunk((*task, "compiled"))
     for i in range(3):
         st = Stepper(scenario.vehicle, scenario.strategy_object(), starts[i], dt=LIVE_DT)
         st.step(round(s.t_end / LIVE_DT))
         assert out["final"][i] == pytest.approx(abs(st.y[1]), abs=1e-9)  # the line's distance
-    numpy_out = run_chunk((*task, False))  # numpy, even with numba there: the same outcomes
-    assert numpy_out["kernel"] == "numpy"
+    assert out["loop"] == "compiled"
+    ref = run_chunk((*task, "reference"))  # the reference: the same outcomes
+    assert ref["loop"] == "reference"
     for key in ("final", "settle", "peak_speed", "peak_torque"):
-        assert np.allclose(out[key], numpy_out[key], rtol=1e-12, atol=1e-12, equal_nan=True), key
+        assert np.allclose(out[key], ref[key], rtol=1e-10, atol=1e-10, equal_nan=True), key
 
 
 def test_study_on_a_local_pool_writes_rows_heat_maps_and_the_best(tmp_path):
@@ -104,8 +104,7 @@ def test_study_on_a_local_pool_writes_rows_heat_maps_and_the_best(tmp_path):
         assert row["runs"] == 12 and 0.0 <= row["success"] <= 1.0
         assert rows[k] == pytest.approx(tuple(row[f] for f in FIGURES), rel=1e-11)
     assert r.rows[3]["success"] == 1.0  # the report's K* = 6, a = 2 reaches the line
-    # with numba installed (the test extra has it) studies step with the compiled kernel
-    assert r.kernels == ({"numba"} if numba_batch.available() else {"numpy"})
+    assert r.loops == {"compiled"}  # numba is a core dependency
     assert r.rows[0]["success"] < 1.0  # K* = 2 with half the damping: some do not in 12 s
     assert r.best() == 3 or r.rows[r.best()]["success"] == 1.0
     best = load(tmp_path / "best.toml")

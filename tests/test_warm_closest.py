@@ -117,3 +117,20 @@ def test_the_drive_skips_the_arc_length_only_where_easing_cannot_start(name):
     for (x, y), ax, ay in zip(pts, gx, gy, strict=True):
         bx, by = drive.gradient_at(float(x), float(y))
         assert bx == pytest.approx(ax, abs=1e-9) and by == pytest.approx(ay, abs=1e-9)
+
+
+def test_vectorized_path_frames_match_the_scalar_ones():
+    from surfaces.terms import shared_curve
+
+    wp = ((-5.0, 0.0), (0.0, 2.0), (5.0, -1.0), (9.0, 1.0))
+    rng = np.random.default_rng(5)
+    for closed in (False, True):
+        c = shared_curve(wp, closed)
+        x, y = rng.uniform(-8, 12, 300), rng.uniform(-4, 5, 300)
+        tx, ty, k, n, d = c.frames(x, y)
+        for i in range(300):
+            want = c.frame_at(float(x[i]), float(y[i]))
+            if abs(abs(n[i]) - abs(want[3])) > 1e-6:  # two closest points (equidistant): skip
+                continue
+            np.testing.assert_allclose([tx[i], ty[i], k[i], n[i]], want[:4], atol=1e-8)
+            assert bool(d[i]) == want[4]

@@ -1,9 +1,9 @@
-"""Basins of attraction: a grid of starts for a scenario, simulated in one vectorized batch.
+"""Basins of attraction: a grid of starts for a scenario, simulated in one batch.
 
 Each start (x, y, and optionally several headings) runs the scenario's strategy for ``t_end``
-seconds with the live loop's RK4 step: on the compiled closed loop (:mod:`dynamics.compiled`,
-either vehicle) where it writes the strategy, else on the disk's numpy batch
-(:class:`dynamics.batch.DiskBatch`: curves and path heading laws). The outcome of each:
+seconds with the live loop's RK4 step, on the compiled closed loop (:mod:`dynamics.compiled`,
+either vehicle) where it writes the strategy, else on the reference
+(:func:`dynamics.batch.batch_for`). The outcome of each:
 
 * ``distance``: the final distance to the goal, or to the path when the scenario has no goal;
 * ``time``: the time after which it stayed within ``tol`` of it (NaN if it does not end there);
@@ -37,11 +37,10 @@ from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
 from app.live.display import fit_region
 from app.scenario.model import Scenario
-from dynamics import compiled, simulate
+from dynamics import simulate
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
-from dynamics.vehicles import RollingDisk
 
 CHECK_EVERY = 10
 """Steps between outcome checks (the reach time is known to CHECK_EVERY · dt)."""
@@ -227,17 +226,9 @@ def inside_keep_out(scenario: Scenario, x: NDArray, y: NDArray) -> NDArray:
 
 
 def check_mappable(scenario: Scenario):
-    """The vehicle to map, or :class:`BasinError` at once: no goal or path, or the robot under
-    a strategy the compiled loop does not write (only the disk has the numpy batch besides)."""
+    """The vehicle to map, or :class:`BasinError` at once (no goal or path)."""
     target_distance(scenario)
-    vehicle = scenario.vehicle
-    written = compiled.law_for(vehicle, scenario.strategy_object()) is not None
-    if not written and not isinstance(vehicle, RollingDisk):
-        raise BasinError(
-            "this scenario's strategy is not one the compiled loop writes, and only the "
-            f"disk has a batch loop besides; this vehicle is {type(vehicle).__name__}"
-        )
-    return vehicle
+    return scenario.vehicle
 
 
 def grid_axes(scenario: Scenario, n: int, span: tuple[float, float, float, float] | None):

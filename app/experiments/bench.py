@@ -15,31 +15,23 @@ from app.experiments import bench_compiled
 from app.experiments.bench_app import basins, browser_click, click_to_mesh, frame_time, memory_hour
 from app.experiments.bench_engine import (
     barrier_edits,
-    batch,
     heightfield_edits,
     live_integrator,
     live_obstacles,
 )
-from app.experiments.bench_study import numba_batch, study_throughput
-from app.experiments.bench_vehicles import basin_paths, live_fleet, live_paths, live_robot
+from app.experiments.bench_study import study_throughput
 from app.experiments.measure import Figure, machine
 
 SECTIONS = {
     "live": lambda q: live_integrator(5, 1000 if q else 5000),
     "obstacles": lambda q: live_obstacles(5, 500 if q else 2000),
-    "paths": lambda q: live_paths(5, 300 if q else 1000),
-    "robot": lambda q: live_robot(5, 300 if q else 1000),
-    "fleet": lambda q: live_fleet(5, 100 if q else 400),
     "heightfield": lambda q: heightfield_edits(3 if q else 5),
     "barriers": lambda q: barrier_edits(3 if q else 5),
     "click": lambda q: click_to_mesh(30 if q else 100),
     "frame": lambda q: frame_time(200 if q else 600),
-    "batch": lambda q: batch(3 if q else 5),
     "memory": lambda q: memory_hour(300.0 if q else 3600.0),
     "basins": basins,
-    "basin-paths": basin_paths,
     "study": study_throughput,
-    "numba": numba_batch,
     "browser": lambda q: browser_click(3 if q else 5),
     "compiled-live": bench_compiled.live,
     "compiled-batch": bench_compiled.batch,
@@ -55,7 +47,7 @@ def run(sections=None, quick: bool = False, echo=print) -> dict:
     echo("machine: " + ", ".join(f"{k} {v}" for k, v in info.items() if v is not None))
     echo(
         "compiled loop (dynamics.compiled): the `compiled-*` sections, and every live run, basin "
-        "map and Stepper it writes; `numba` and `study` are the older disk kernel"
+        "map, study and Stepper; baselines: the reference (`--engine reference`) in the same run"
     )
     figures: list[Figure] = []
     head = f"{'figure':<66} {'value':>10} {'unit':<15} {'target':<9} {'baseline':>10} {'ratio':>7}"

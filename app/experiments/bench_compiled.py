@@ -1,6 +1,6 @@
-"""``bench --only compiled``: the compiled closed loop (:mod:`dynamics.compiled`) beside the
-path it replaces, in the same run: the plain-float closed forms (the live loop before it) and
-the disk's numpy batch (basin maps before it).
+"""``bench --only compiled-*``: the compiled closed loop (:mod:`dynamics.compiled`) beside the
+reference (``--engine reference``: the vehicle's accelerations under the reference controller,
+RK4 on D, in Python) in the same run.
 
 * live: one vehicle, every built-in the engine writes, disk and robot, in × real time (a
   Stepper stepping 60 s of simulated time in calls of 100 steps, as the app's frames do);
@@ -26,7 +26,7 @@ from app.live.server import start
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from dynamics import compiled, simulate
-from dynamics.batch import DiskBatch
+from dynamics.batch import ReferenceBatch
 from dynamics.simulate import LIVE_DT, Stepper
 
 LIVE_TARGET = 10_000.0
@@ -108,11 +108,11 @@ def batch(quick: bool) -> list[Figure]:
                 eng.advance(steps)
                 times.append(time.perf_counter() - t0)
             rates[kind] = n * steps / statistics.median(times)
-        s, y0 = _starts(name, "disk", n)
-        numpy_batch = DiskBatch(s.vehicle, s.strategy_object(), y0, dt=LIVE_DT)
+        s, y0 = _starts(name, "disk", 10)
+        reference = ReferenceBatch(s.vehicle, s.strategy_object(), y0, LIVE_DT)
         t0 = time.perf_counter()
-        numpy_batch.step(max(20, steps // 10))
-        base = n * max(20, steps // 10) / (time.perf_counter() - t0)
+        reference.advance(20, np.arange(10))
+        base = 10 * 20 / (time.perf_counter() - t0)
         disk = rates["disk"]
         curves = any(t.kind.startswith("curve") for t in s.terms) or s.strategy.kind in (
             "follow",
@@ -127,7 +127,7 @@ def batch(quick: bool) -> list[Figure]:
                 f">= {target / 1e6:.0f}",
                 disk >= target,
                 base / 1e6,
-                "the disk's numpy batch, same starts, same run",
+                "the reference, 10 of the same starts, same run",
             )
         )
         out.append(
@@ -155,8 +155,13 @@ def basins(quick: bool) -> list[Figure]:
         for kind in ("disk", "robot"):
             sk = s.with_vehicle_kind(kind)
             t0 = time.perf_counter()
-            basin_map(sk, n=n, t_end=60.0)
+            m = basin_map(sk, n=n, t_end=60.0)
             seconds = time.perf_counter() - t0
+            y0 = np.tile(sk.initial_state(), (5, 1))
+            reference = ReferenceBatch(sk.vehicle, sk.strategy_object(), y0, LIVE_DT)
+            t1 = time.perf_counter()
+            reference.advance(20, np.arange(5))
+            ref_rate = 5 * 20 / (time.perf_counter() - t1)
             out.append(
                 Figure(
                     f"basin map {name}, {kind}, {n}² x 60 s, compiled",
@@ -164,7 +169,10 @@ def basins(quick: bool) -> list[Figure]:
                     "s",
                     "<= 3",
                     seconds <= 3.0,
-                    note="the numpy batch's figures beside it: bench --only basins",
+                    m.disk_steps / ref_rate,
+                    "the reference, its rate on 5 starts times the map's vehicle-steps",
+                    f"{m.disk_steps / 1e6:.0f} M vehicle-steps ({m.disk_steps / seconds / 1e6:.1f}"
+                    " M/s)",
                 )
             )
     return out

@@ -1,6 +1,6 @@
-"""Benchmarks of the engine: the live integrator, obstacles, the height field, the batch.
+"""Benchmarks of the engine: the live integrator, obstacles, the height field.
 
-Each figure is the median (or p95) of repeats beside a naive way of doing the same work."""
+Each figure is the median (or p95) of repeats beside a slower way of doing the same work."""
 
 from __future__ import annotations
 
@@ -12,17 +12,11 @@ import numpy as np
 from app.experiments.measure import (
     OBSTACLES,
     Figure,
-    NaiveBumps,
     line,
     line_with,
     obstacle_field,
     per_call,
 )
-from dynamics import engine
-from dynamics.batch import DiskBatch
-from dynamics.control import VirtualSurfaceController
-from dynamics.fastloop import DiskLoop
-from dynamics.integrate import rk4_step, vehicle_rhs
 from dynamics.simulate import LIVE_DT, Stepper, simulate
 from surfaces import BarrierObstacle, GaussianObstacle, GoalBowl, Surface
 from surfaces.heightfield import Grid, HeightField
@@ -36,17 +30,8 @@ def live_integrator(repeats: int, steps: int) -> list[Figure]:
     y0 = s.initial_state()
     st = Stepper(disk, strategy, y0, dt=LIVE_DT)
     fast = [c / steps for c in per_call(lambda: st.step(steps), 1, repeats)]
-    # the naive path: numpy RK4 of the 8-state, projection onto D, at the report's 5 ms
-    ctrl = VirtualSurfaceController(disk, strategy.surface, strategy.gains)
-    f = vehicle_rhs(disk, ctrl)
-    y = [y0.copy()]
-
-    def naive():
-        out = rk4_step(f, 0.0, y[0], 0.005)
-        out[4:] = engine.project_velocity(disk, out[:4], out[4:])
-        y[0] = out
-
-    slow = per_call(naive, max(50, steps // 20), repeats)
+    reference = Stepper(disk, strategy, y0, dt=LIVE_DT, engine="reference")
+    slow = [c / 50 for c in per_call(lambda: reference.step(50), 1, repeats)]
     # accuracy of the live step against a tight adaptive solve over 20 s
     ref = simulate(disk, strategy, y0, 20.0, sample_dt=0.1, rtol=1e-12, atol=1e-13)
     chk = Stepper(disk, strategy, y0, dt=LIVE_DT)
@@ -62,8 +47,8 @@ def live_integrator(repeats: int, steps: int) -> list[Figure]:
             "x real time",
             ">= 1000",
             rt >= 1000,
-            0.005 / float(np.median(slow)),
-            "numpy RK4 + P_D, 5 ms step",
+            LIVE_DT / float(np.median(slow)),
+            "the reference (--engine reference)",
             f"step {LIVE_DT * 1e3:g} ms, {np.median(fast) * 1e6:.2f} us/step; max abs(state − "
             f"tight solve) over 20 s = {worst:.1e} (limit 1e-6)",
         )
@@ -165,15 +150,15 @@ def live_obstacles(repeats: int, steps: int) -> list[Figure]:
     c_spread = live_cost(spread, repeats, steps)
     c_few = live_cost(few, repeats, steps)
     c_packed = live_cost(packed, repeats, steps)
-    # baseline: every obstacle at every evaluation
-    strategy = spread.strategy_object()
-    naive = DiskLoop(spread.vehicle, NaiveBumps(strategy.surface).gradient_at, strategy.gains)
-    y = [spread.initial_state().tolist()]
-
-    def step():
-        y[0] = naive.step(y[0], LIVE_DT)
-
-    c_naive = float(np.median(per_call(step, max(20, steps // 50), repeats)))
+    # baseline: the reference, its bumps through the obstacle index
+    ref = Stepper(
+        spread.vehicle,
+        spread.strategy_object(),
+        spread.initial_state(),
+        dt=LIVE_DT,
+        engine="reference",
+    )
+    c_naive = float(np.median(per_call(lambda: ref.step(1), 20, repeats)))
     bound = OBSTACLES * TRUNCATION_TOL
     rt = LIVE_DT / c_spread
     ratio = c_spread / c_few
@@ -185,7 +170,7 @@ def live_obstacles(repeats: int, steps: int) -> list[Figure]:
             ">= 250",
             rt >= 250,
             LIVE_DT / c_naive,
-            "every obstacle at every evaluation",
+            "the reference (its bumps through the obstacle index)",
             f"{c_spread * 1e6:.2f} us/step; truncation error <= {bound:.0e} per gradient component",
         ),
         Figure(
@@ -291,51 +276,3 @@ def heightfield_edits(repeats: int, n: int = 256) -> list[Figure]:
         )
         del obstacles
     return figures
-
-
-def batch(repeats: int, count: int = 10_000, steps: int = 50) -> list[Figure]:
-    s, disk, strategy = line()
-    rng = np.random.default_rng(3)
-    y0 = np.tile(s.initial_state(), (count, 1))
-    y0[:, 0] += rng.uniform(-5, 5, count)
-    y0[:, 1] += rng.uniform(-5, 5, count)
-    y0[:, 2] += rng.uniform(-np.pi, np.pi, count)
-    b = DiskBatch(disk, strategy, y0, dt=LIVE_DT)
-    fast = float(np.median(per_call(lambda: b.step(steps), 1, repeats))) / steps
-    # baseline: a plain numpy loop, RK4 of the 8-state of every disk, projected onto D
-    f = vehicle_rhs(disk, VirtualSurfaceController(disk, strategy.surface, strategy.gains))
-    rho, M = disk.rho, disk.rolling_inertia()
-    mr, Jr = disk.m * rho, disk.J_roll
-    Y = [y0.copy()]
-
-    def naive():
-        out = rk4_step(f, 0.0, Y[0], LIVE_DT)
-        c, sn = np.cos(out[:, 2]), np.sin(out[:, 2])
-        phd = (mr * (c * out[:, 4] + sn * out[:, 5]) + Jr * out[:, 7]) / M
-        out[:, 4], out[:, 5], out[:, 7] = rho * c * phd, rho * sn * phd, phd
-        Y[0] = out
-
-    slow = float(np.median(per_call(naive, 10, repeats)))
-    # and one disk at a time: the live loop's plain-float step, disk after disk
-    loop = DiskLoop(disk, strategy.surface.gradient_at, strategy.gains)
-    ys = [y.tolist() for y in y0[:200]]
-
-    def one_at_a_time():
-        for k, y in enumerate(ys):
-            ys[k] = loop.step(y, LIVE_DT)
-
-    single = float(np.median(per_call(one_at_a_time, 5, repeats))) / len(ys)
-    rate, rate0, rate1 = count / fast / 1e6, count / slow / 1e6, 1 / single / 1e6
-    return [
-        Figure(
-            f"batch, {count} disks, line, RK4 at {LIVE_DT * 1e3:g} ms",
-            rate,
-            "M disk-steps/s",
-            ">= 6.5",
-            rate >= 6.5,
-            rate1,
-            "one disk at a time (the live loop's step)",
-            f"a plain numpy loop (RK4 of the 8-state of all disks + projection) {rate0:.2f} M/s; "
-            "cos, sin carried as states: no trig per stage",
-        )
-    ]

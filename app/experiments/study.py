@@ -2,9 +2,10 @@
 
 A study varies fields of the table of fields (a gain, a term's parameter, a plant parameter as a
 factor) over the product of their values. Every combination runs the same seeded starts, in
-chunks of one combination × a block of starts, each chunk one vectorized batch of the disk
-(:class:`dynamics.batch.DiskBatch`, the live loop's RK4 step). :mod:`app.experiments.study_run`
-sends the chunks to a process pool or a Dask cluster and writes the results.
+chunks of one combination × a block of starts, each chunk one batch of the compiled loop
+(:func:`dynamics.batch.batch_for`: either vehicle, the live loop's RK4 step).
+:mod:`app.experiments.study_run` sends the chunks to a process pool or a Dask cluster and
+writes the results.
 
 ``--vary`` names a field as ``K_star`` (the strategy's, else the vehicle's, else the one term
 kind that has it), ``strategy.K_star``, ``vehicle.J_spin``, ``goal.weight`` (every term of that
@@ -20,7 +21,7 @@ import copy
 import itertools
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +29,8 @@ from numpy.typing import NDArray
 from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes, target_distance
 from app.scenario.model import Scenario
 from app.scenario.toml import dumps, from_dict, loads, to_dict
-from dynamics.batch import PHD, THD, DiskBatch
+from dynamics import compiled, simulate
+from dynamics.batch import batch_for
 from dynamics.simulate import LIVE_DT
 
 MAX_VALUES = 100
@@ -132,9 +134,9 @@ class Study:
     t_end: float = 60.0
     tol: float = 0.05
     dt: float = LIVE_DT
-    compiled: bool = True
-    """Step with the numba kernel where it is installed and writes the scenario (False: numpy
-    always; the same numbers either way, to 1e-12)."""
+    engine: str = field(default_factory=lambda: simulate.ENGINE)
+    """The closed loop that steps it: "compiled" (where it writes the strategy) or
+    "reference" (:func:`dynamics.batch.batch_for`; the same numbers, to rounding)."""
 
     def __post_init__(self) -> None:
         check_mappable(self.scenario)
@@ -221,16 +223,16 @@ class Study:
 
 def run_chunk(task: tuple) -> dict:
     """One chunk: (combination k, first start, scenario text, starts, t_end, tol, dt,
-    compiled) → the per-start outcomes (arrays). Runs anywhere: a pool process or a Dask
+    engine) → the per-start outcomes (arrays). Runs anywhere: a pool process or a Dask
     worker."""
-    k, first, text, starts, t_end, tol, dt, compiled = task
+    k, first, text, starts, t_end, tol, dt, engine = task
     scenario = loads(text)
-    disk = check_mappable(scenario)
+    vehicle = check_mappable(scenario)
     _, distance_to = target_distance(scenario)
-    rho = disk.rho
     discs = [(t.x_o, t.y_o, t.radius) for t in scenario.terms if t.kind == "barrier"]
-    batch = DiskBatch(disk, scenario.strategy_object(), starts, dt=dt, compiled=compiled)
-    last_phase = len(batch.strategy.phases) - 1
+    strategy = scenario.strategy_object()
+    batch = batch_for(vehicle, strategy, starts, dt, engine)
+    last_phase = len(strategy.phases) - 1
     n = starts.shape[0]
     last_out = np.zeros(n)
     peak_speed, peak_torque = np.zeros(n), np.zeros(n)
@@ -240,23 +242,22 @@ def run_chunk(task: tuple) -> dict:
     with np.errstate(all="ignore"):  # blow-ups are found below and reported
         while done < steps and active.size:
             k_steps = min(CHECK_EVERY, steps - done)
-            batch.step(k_steps, active=active)
+            batch.advance(k_steps, active)
             done += k_steps
             b = batch.b[:, active]
-            bad = ~np.isfinite(b.sum(axis=0))  # a NaN or an infinity anywhere in the column
+            bad = batch.status[active] != 0
             blown[active[bad]] = True
-            tt, tp = batch.torques(active)
-            speed = np.abs(rho * b[PHD])
+            speed = np.abs(batch.speed(active))
             peak_speed[active] = np.maximum(peak_speed[active], np.where(bad, 0, speed))
-            torque = np.maximum(np.abs(tt), np.abs(tp))
+            torque = np.max(np.abs(batch.torques(active)), axis=1)
             peak_torque[active] = np.maximum(peak_torque[active], np.where(bad, 0, torque))
             for cx, cy, R in discs:
                 entered[active] |= np.hypot(b[0] - cx, b[1] - cy) < R
             d = distance_to(b[0], b[1])
             far = d > tol
             last_out[active[far]] = batch.t
-            finished = (~far) & (speed < 1e-3) & (np.abs(b[THD]) < 1e-3)
-            finished &= batch.phase[active] == last_phase
+            still = np.abs(batch.turn_rate(active)) < 1e-3
+            finished = (~far) & (speed < 1e-3) & still & (batch.phase[active] == last_phase)
             active = active[~(finished | bad)]
         final = np.where(blown, np.inf, distance_to(batch.b[0], batch.b[1]))
     reached = final <= tol
@@ -271,7 +272,7 @@ def run_chunk(task: tuple) -> dict:
         "entered": entered,
         "blown": blown,
         "disk_steps": int(n * steps),
-        "kernel": "numba" if batch.kernel is not None else "numpy",
+        "loop": "compiled" if isinstance(batch, compiled.Engine) else "reference",
     }
 
 

@@ -111,8 +111,8 @@ class StudyResult:
     disk_steps: int = 0
     seconds: float = 0.0
     engine: str = ""
-    kernels: set[str] = field(default_factory=set)
-    """What stepped the chunks: "numba" (the compiled batch), "numpy"."""
+    loops: set[str] = field(default_factory=set)
+    """The closed loops that stepped the chunks: "compiled", "reference"."""
 
     def best(self) -> int:
         """The combination with the highest success, then the shortest p95 settle time."""
@@ -135,7 +135,7 @@ def _tasks(study: Study, skip: set[int]) -> list[tuple]:
         if k not in texts:
             texts[k] = dumps(study.scenario_of(k))
         block = starts[first : first + CHUNK]
-        out.append((k, first, texts[k], block, study.t_end, study.tol, study.dt, study.compiled))
+        out.append((k, first, texts[k], block, study.t_end, study.tol, study.dt, study.engine))
     return out
 
 
@@ -202,7 +202,7 @@ def run_study(
         stream = _dask_results(client, tasks) if client is not None else _pool_results(tasks, jobs)
         for n, part in enumerate(stream, 1):
             k = part["combination"]
-            result.kernels.add(part["kernel"])
+            result.loops.add(part["loop"])
             got.setdefault(k, {})[part["first"]] = part  # a chunk computed twice counts once
             if len(got[k]) == per_combination[k]:
                 parts = [got[k][f] for f in sorted(got[k])]

@@ -20,8 +20,9 @@ reduced inertia ((5.4.9) with ψ̈_L as corrected in ERRATA item 1). τ* is (6.4
 saturation and fade, a heading potential −K_θ sin(θ − θ_f) (conclusion 4), or the path heading
 law of :class:`dynamics.control.PathHeading` (its sin(θ − θ_d) by the angle addition formulas).
 
-**cos θ and sin θ** are libm's of each stage's θ, as the reference evaluates them, and are
-carried beside θ in the state (the switches and the conversion to (q, q̇) read them).
+**cos θ and sin θ** of each stage's θ are :func:`dynamics.trig.sincos`'s (fdlibm's polynomials,
+within 1 ulp of libm's, which the reference evaluates: libm's calls cannot be vectorized), and
+are carried beside θ in the state (the switches and the conversion to (q, q̇) read them).
 
 **Surfaces** are tables of terms (:func:`dynamics.loop_tables.term_table`): goal bowls, line
 troughs, path troughs PT-1 and PT-2, drives, Gaussian bumps (truncated as
@@ -41,6 +42,7 @@ loop) are compiled together and are read together; the tables it reads are
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -55,6 +57,7 @@ from numpy.typing import NDArray
 from dynamics.loop_tables import LAW, U1, U2, WIDTH, Law, X, Y, pack, unpack, vehicle_row
 from dynamics.loop_tables import law_for as law_for
 from dynamics.loop_tables import translational_mass as translational_mass
+from dynamics.trig import sincos
 from dynamics.vehicles import RollingDisk
 
 MAX_ABS = 1e8
@@ -69,6 +72,10 @@ BISECTIONS = 40
 
 
 # -- the kernel (compiled by :func:`_build`) --------------------------------------------------
+_sincos = sincos
+"""(sin, cos) of one number: :func:`dynamics.trig.sincos` (libm's are not vectorized)."""
+
+
 def prange(n: int) -> range:
     """``numba.prange`` once compiled (the plain ``range`` before)."""
     return range(n)
@@ -252,8 +259,9 @@ def _gradient(terms, lo, hi, x, y, cp):
         elif kind == 2:  # PT-1 (y0, w)
             gy += p2 * (y - p1)
         elif kind == 3:  # PT-2 (y0, A, k, w)
-            e = y - p1 - p2 * math.sin(p3 * x)
-            gx += -p4 * e * p2 * p3 * math.cos(p3 * x)
+            sn, cs = _sincos(p3 * x)
+            e = y - p1 - p2 * sn
+            gx += -p4 * e * p2 * p3 * cs
             gy += p4 * e
         elif kind == 4:  # drive (its gradient)
             gx += p1
@@ -319,7 +327,7 @@ def _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s,
             g2 = Vx * Vx + Vy * Vy
             tau = tau * (g2 / (g2 + laws[p, 3]))
     elif laws[p, 4] == 1.0:  # a heading potential: −K_θ sin(θ − θ_f)
-        tau = -laws[p, 5] * math.sin(th - laws[p, 6])
+        tau = -laws[p, 5] * _sincos(th - laws[p, 6])[0]
     else:  # the path heading law on curve laws[p, 16] (K_θ, b, k_n, a at 5, 17, 18, 19)
         k = int(laws[p, 16])
         kappa = cp[k, 6]
@@ -389,7 +397,7 @@ def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
             break
         X, Y_, T = x + f * rx, y + f * ry, th + f * rt
         U1_, U2_ = u1 + f * r1, u2 + f * r2
-        C_, S_ = math.cos(T), math.sin(T)
+        S_, C_ = _sincos(T)
         if k == 0:
             b1, b2 = U1_, U2_
         elif k == 1:
@@ -404,8 +412,7 @@ def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
     out[4] = a2 + q * (u2 + 2.0 * (b2 + c2) + d2)
     out[5] = u1 + q * (a1r + 2.0 * (b1r + c1r) + d1r)
     out[6] = u2 + q * (a2r + 2.0 * (b2r + c2r) + d2r)
-    out[7] = math.cos(out[2])
-    out[8] = math.sin(out[2])
+    out[8], out[7] = _sincos(out[2])
 
 
 def _switch(veh, laws, p, z):
@@ -558,6 +565,296 @@ def _advance(
         )
 
 
+def _gradient_block(terms, lo, hi, x, y, gx, gy, m):
+    """∇V* of the table's rows lo to hi at the block's m points into gx, gy: :func:`_gradient`'s
+    arithmetic term by term, each term one loop over the block (which the compiler vectorizes;
+    the curve and moving rows are not here: such phases step lane by lane)."""
+    for i in range(m):
+        gx[i] = 0.0
+        gy[i] = 0.0
+    for r in range(lo, hi):
+        kind = int(terms[r, 0])
+        p1, p2, p3, p4, p5 = terms[r, 1], terms[r, 2], terms[r, 3], terms[r, 4], terms[r, 5]
+        if kind == 0:  # goal bowl
+            if p4 == 0.0:
+                for i in range(m):
+                    gx[i] += p3 * (x[i] - p1)
+                    gy[i] += p3 * (y[i] - p2)
+            else:
+                d = p4 / p3
+                dd = d * d
+                for i in range(m):
+                    dx, dy = x[i] - p1, y[i] - p2
+                    k = p3 / math.sqrt(1.0 + (dx * dx + dy * dy) / dd)
+                    gx[i] += k * dx
+                    gy[i] += k * dy
+        elif kind == 1:  # line trough
+            s, c = terms[r, 6], terms[r, 7]
+            d = p4 / p3 if p4 != 0.0 else 1.0
+            for i in range(m):
+                n = (y[i] - p2) * c - (x[i] - p1) * s
+                if p4 == 0.0:
+                    dV = p3 * n
+                else:
+                    dV = p3 * n / math.sqrt(1.0 + (n / d) ** 2)
+                gx[i] += -dV * s
+                gy[i] += dV * c
+        elif kind == 2:  # PT-1
+            for i in range(m):
+                gy[i] += p2 * (y[i] - p1)
+        elif kind == 3:  # PT-2
+            for i in range(m):
+                sn, cs = _sincos(p3 * x[i])
+                e = y[i] - p1 - p2 * sn
+                gx[i] += -p4 * e * p2 * p3 * cs
+                gy[i] += p4 * e
+        elif kind == 4:  # drive
+            for i in range(m):
+                gx[i] += p1
+                gy[i] += p2
+        elif kind == 5:  # Gaussian bump
+            for i in range(m):
+                dx, dy = x[i] - p1, y[i] - p2
+                r2 = dx * dx + dy * dy
+                if r2 < p5:
+                    g = -2.0 * p3 / p4 * math.exp(-r2 / p4)
+                    gx[i] += g * dx
+                    gy[i] += g * dy
+        else:  # keep-out barrier
+            for i in range(m):
+                dx, dy = x[i] - p1, y[i] - p2
+                rr = math.hypot(dx, dy)
+                if rr < p3 + p4 and rr != 0.0:
+                    u = max(rr - p3, 1e-3 * p4)
+                    inv = 1.0 / u - 1.0 / p4
+                    k = -2.0 * p5 * inv / (u * u) / rr
+                    gx[i] += k * dx
+                    gy[i] += k * dy
+
+
+def _rates_block(veh, terms, start, laws, p, z, g, out, m):
+    """:func:`_rates` of phase ``p`` at the block's stage points ``z`` (rows x, y, θ, u₁, u₂,
+    cos θ, sin θ) into ``out`` (rows ẋ, ẏ, θ̇, u̇₁, u̇₂); ``g`` (3 rows) is room to work in."""
+    x, y, th, u1, u2, c, s = z[0], z[1], z[2], z[3], z[4], z[5], z[6]
+    Vx, Vy, tau = g[0], g[1], g[2]
+    _gradient_block(terms, start[p], start[p + 1], x, y, Vx, Vy, m)
+    K = laws[p, 0]
+    if laws[p, 4] == 0.0:  # τ* of (6.4.2)
+        if laws[p, 2] != 0.0:
+            for i in range(m):
+                k = 1.0 / math.sqrt(Vx[i] * Vx[i] + Vy[i] * Vy[i] + 1.0)
+                tau[i] = K * (s[i] * (Vx[i] * k) - c[i] * (Vy[i] * k))
+        else:
+            for i in range(m):
+                sx = Vx[i] / math.sqrt(Vx[i] * Vx[i] + 1.0)
+                sy = Vy[i] / math.sqrt(Vy[i] * Vy[i] + 1.0)
+                tau[i] = K * (s[i] * sx - c[i] * sy)
+        if laws[p, 3] != 0.0:
+            f2 = laws[p, 3]
+            for i in range(m):
+                g2 = Vx[i] * Vx[i] + Vy[i] * Vy[i]
+                tau[i] = tau[i] * (g2 / (g2 + f2))
+    else:  # a heading potential
+        Kt, tf = laws[p, 5], laws[p, 6]
+        for i in range(m):
+            tau[i] = -Kt * _sincos(th[i] - tf)[0]
+    a = laws[p, 1]
+    rx, ry, rt, r1, r2 = out[0], out[1], out[2], out[3], out[4]
+    for i in range(m):
+        G = Vx[i] * c[i] + Vy[i] * s[i]
+        t1 = veh[4] * G + veh[6] * tau[i] - a * u1[i]
+        t2 = veh[5] * G + veh[7] * tau[i] - a * u2[i]
+        r1[i] = veh[8] * t1 + veh[9] * t2
+        r2[i] = veh[10] * t1 + veh[11] * t2
+    for i in range(m):
+        v = veh[0] * u1[i] + veh[1] * u2[i]
+        rx[i] = v * c[i]
+        ry[i] = v * s[i]
+        rt[i] = veh[2] * u1[i] + veh[3] * u2[i]
+
+
+def _block(
+    veh,
+    terms,
+    start,
+    laws,
+    curves,
+    flat,
+    warm,
+    last,
+    state,
+    phase,
+    status,
+    t0,
+    h,
+    count,
+    switch_t,
+    order,
+    lo,
+    hi,
+):
+    """``count`` steps of the vehicles ``order[lo:hi]`` (all in one phase p that
+    :func:`_blockable` says a block can step) together: :func:`_rk4`'s arithmetic, each
+    operation over the block. After each step, a vehicle whose switch fires or that would
+    blow up leaves the block: it goes on from the state before that step lane by lane
+    (:func:`_lane`, which locates the switch), so its numbers are a single run's."""
+    m = hi - lo
+    p = phase[order[lo]]
+    ids = np.empty(m, dtype=np.int64)
+    y, new = np.empty((9, m)), np.empty((9, m))
+    st = np.empty((3, 7, m))  # the inputs of stages 2 to 4
+    R = np.empty((4, 5, m))  # the four stages' rates
+    g = np.empty((3, m))
+    y0 = np.empty((7, m))  # the first stage's inputs, in the stages' row order
+    z, nw, md, zz = np.empty(9), np.empty(9), np.empty(9), np.empty(9)
+    cp = np.empty((curves.shape[0], 9))
+    for j in range(m):
+        ids[j] = order[lo + j]
+        for r in range(9):
+            y[r, j] = state[r, ids[j]]
+    h2 = 0.5 * h
+    q = h / 6.0
+    watch = laws[p, 8] != 0.0
+    for step in range(count):
+        if m == 0:
+            break
+        for j in range(m):
+            y0[0, j], y0[1, j], y0[2, j] = y[0, j], y[1, j], y[2, j]
+            y0[3, j], y0[4, j], y0[5, j], y0[6, j] = y[5, j], y[6, j], y[7, j], y[8, j]
+        for k in range(4):
+            zin = y0 if k == 0 else st[k - 1]
+            _rates_block(veh, terms, start, laws, p, zin, g, R[k], m)
+            if k < 3:
+                f = h2 if k < 2 else h
+                nxt, rk = st[k], R[k]
+                for r in range(5):
+                    a, b, dst = y0[r], rk[r], nxt[r]
+                    for j in range(m):
+                        dst[j] = a[j] + f * b[j]
+                th, cc, ss = nxt[2], nxt[5], nxt[6]
+                for j in range(m):
+                    ss[j], cc[j] = _sincos(th[j])
+        for r in range(3):  # x, y, θ
+            a, b1, b2, b3, b4, dst = y[r], R[0, r], R[1, r], R[2, r], R[3, r], new[r]
+            for j in range(m):
+                dst[j] = a[j] + q * (b1[j] + 2.0 * (b2[j] + b3[j]) + b4[j])
+        for r in range(2):  # the angles, by the stages' u
+            a, u, b2, b3, b4, dst = (
+                y[3 + r],
+                y[5 + r],
+                st[0, 3 + r],
+                st[1, 3 + r],
+                st[2, 3 + r],
+                new[3 + r],
+            )
+            for j in range(m):
+                dst[j] = a[j] + q * (u[j] + 2.0 * (b2[j] + b3[j]) + b4[j])
+        for r in range(2):  # u
+            a, b1, b2, b3, b4, dst = (
+                y[5 + r],
+                R[0, 3 + r],
+                R[1, 3 + r],
+                R[2, 3 + r],
+                R[3, 3 + r],
+                new[5 + r],
+            )
+            for j in range(m):
+                dst[j] = a[j] + q * (b1[j] + 2.0 * (b2[j] + b3[j]) + b4[j])
+        th, cc, ss = new[2], new[7], new[8]
+        for j in range(m):
+            ss[j], cc[j] = _sincos(th[j])
+        j = 0
+        while j < m:  # who leaves the block at this step
+            for r in range(9):
+                zz[r] = new[r, j]
+            i = ids[j]
+            leave = _bad(zz) or (watch and p < last[i] and _switch(veh, laws, p, zz) > 0.0)
+            if not leave:
+                j += 1
+                continue
+            for r in range(9):
+                state[r, i] = y[r, j]
+            bad = _lane(
+                veh,
+                terms,
+                start,
+                laws,
+                curves,
+                flat,
+                warm[i],
+                last[i],
+                state,
+                state,
+                phase,
+                i,
+                t0 + step * h,
+                h,
+                count - step,
+                switch_t,
+                z,
+                nw,
+                md,
+                cp,
+            )
+            status[i] = step + bad if bad else 0
+            m -= 1
+            if j < m:  # the last one takes its place
+                ids[j] = ids[m]
+                for r in range(9):
+                    y[r, j] = y[r, m]
+                    new[r, j] = new[r, m]
+        for r in range(9):
+            a, dst = new[r], y[r]
+            for j in range(m):
+                dst[j] = a[j]
+    for j in range(m):
+        for r in range(9):
+            state[r, ids[j]] = y[r, j]
+
+
+def _advance_blocks(
+    veh,
+    terms,
+    start,
+    laws,
+    curves,
+    flat,
+    warm,
+    last,
+    state,
+    phase,
+    status,
+    t0,
+    h,
+    count,
+    switch_t,
+    order,
+    bounds,
+):
+    """:func:`_block` on each block ``order[bounds[b] : bounds[b + 1]]``, spread over the cores."""
+    for b in prange(bounds.shape[0] - 1):
+        _block(
+            veh,
+            terms,
+            start,
+            laws,
+            curves,
+            flat,
+            warm,
+            last,
+            state,
+            phase,
+            status,
+            t0,
+            h,
+            count,
+            switch_t,
+            order,
+            bounds[b],
+            bounds[b + 1],
+        )
+
+
 def _fleet(
     veh,
     terms,
@@ -693,7 +990,8 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
-    global _lane, _fleet, _torques_once, _motion
+    global _lane, _fleet, _torques_once, _motion, _sincos
+    global _gradient_block, _rates_block, _block, _advance_blocks
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -708,7 +1006,8 @@ def _build() -> tuple[Any, Any]:
 
     _torques_once = kernel(_torques_once)  # (the torques now: _torques once, not inlined)
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
-    _motion = inlined(_motion)
+    _motion, _sincos = inlined(_motion), inlined(_sincos)
+    _gradient_block, _rates_block = inlined(_gradient_block), inlined(_rates_block)
     _piece, _nearest = map(inlined, (_piece, _nearest))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
@@ -717,12 +1016,15 @@ def _build() -> tuple[Any, Any]:
     _advance = kernel(_advance, parallel=True)
     _torques_now = kernel(_torques_now, parallel=True)
     _fleet = kernel(_fleet)
+    _block = kernel(_block)
+    _advance_blocks = kernel(_advance_blocks, parallel=True)
     _warm(*serial)
     _warm(_advance, _torques_now)
     compile_seconds = time.perf_counter() - t0
     _compiled["advance"], _compiled["torques"] = _advance, _torques_now
     _compiled["advance_serial"], _compiled["torques_serial"] = serial
     _compiled["fleet"] = _fleet
+    _compiled["blocks"] = _advance_blocks
     return _advance, _torques_now
 
 
@@ -751,7 +1053,11 @@ def _warm(advance, torques) -> None:
     advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
     torques(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
     _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
-    if advance is _advance:  # (once: the fleet's kernel is serial)
+    if advance is _advance:  # (once: the fleet's and the blocks' kernels)
+        order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
+        _advance_blocks(
+            *law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds
+        )
         centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
         mv = (law.last, law.moving, centres, radii, b, phase, status)
         _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
@@ -873,9 +1179,9 @@ class Engine:
         v = y.tolist()
         th = v[2]
         if self.disk:  # b = (x, y, θ, θ, φ, θ̇, φ̇, cos θ, sin θ)
-            col = [v[0], v[1], th, th, v[3], v[6], v[7], math.cos(th), math.sin(th)]
+            col = [v[0], v[1], th, th, v[3], v[6], v[7], *sincos(th)[::-1]]
         else:  # b = (x, y, θ, ψ_R, ψ_L, ψ̇_R, ψ̇_L, cos θ, sin θ)
-            col = [v[0], v[1], th, v[3], v[4], v[8], v[9], math.cos(th), math.sin(th)]
+            col = [v[0], v[1], th, v[3], v[4], v[8], v[9], *sincos(th)[::-1]]
         self.b[:, 0] = col
         self.t0 = self.t = float(t)
         self.steps = 0
@@ -905,21 +1211,54 @@ class Engine:
         if count == 0:  # only the switches that hold now
             self._settle(idx)
             return
-        _kernel("advance", idx.size)(
-            *L.arrays,
-            self.warm,
-            self.last,
-            self.b,
-            self.phase,
-            self.status,
-            float(self.t),
-            float(self.dt),
-            int(count),
-            self.switch_t,
-            idx,
-        )
+        if idx.size >= PARALLEL_FROM and L.blockable.any():
+            idx = self._advance_blocks(idx, count)
+        if idx.size:
+            _kernel("advance", idx.size)(
+                *L.arrays,
+                self.warm,
+                self.last,
+                self.b,
+                self.phase,
+                self.status,
+                float(self.t),
+                float(self.dt),
+                int(count),
+                self.switch_t,
+                idx,
+            )
         self.steps += count
         self.t = self.t0 + self.steps * self.dt
+
+    def _advance_blocks(self, idx: NDArray, count: int) -> NDArray:
+        """Step the vehicles of ``idx`` in a phase a block can step, in blocks of up to
+        :data:`BLOCK` of one phase (:func:`_block`); returns the others (and those stopped)."""
+        idx = idx[self.status[idx] == 0]
+        ph = self.phase[idx]
+        ok = self.law.blockable[ph]
+        lanes, ph = idx[ok], ph[ok]
+        if lanes.size:
+            if ph.size > 1 and np.any(ph != ph[0]):
+                by = np.argsort(ph, kind="stable")
+                lanes, ph = lanes[by], ph[by]
+            groups = np.concatenate([[0], np.flatnonzero(np.diff(ph)) + 1, [ph.size]])
+            bounds = [b for a, e in itertools.pairwise(groups) for b in range(a, e, BLOCK)]
+            bounds.append(ph.size)
+            _compiled["blocks"](
+                *self.law.arrays,
+                self.warm,
+                self.last,
+                self.b,
+                self.phase,
+                self.status,
+                float(self.t),
+                float(self.dt),
+                int(count),
+                self.switch_t,
+                np.ascontiguousarray(lanes),
+                np.array(bounds, dtype=np.int64),
+            )
+        return idx[~ok]
 
     def _settle(self, idx: NDArray) -> None:
         for i in idx:

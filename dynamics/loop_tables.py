@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from dynamics.control import HeadingPotential, PathHeading
 from dynamics.strategies import Descent, OrientSettle, Park
+from dynamics.trig import sincos_array
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 
 X, Y, TH, A1, A2, U1, U2, C, S = range(9)
@@ -19,6 +20,8 @@ ROWS = 9
 """The engine's state rows: x, y, θ, a₁, a₂, u₁, u₂, cos θ, sin θ."""
 
 GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE, MOVING = range(10)
+LANE_ONLY = (CURVE, CURVE_DRIVE, MOVING)
+"""Term kinds the block kernel does not write (each vehicle keeps its own closest point)."""
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 
@@ -252,6 +255,16 @@ class Law:
         self.moving = np.stack([rows, np.array(moving.source if moving else [], np.int64)])
         """(2, K): the terms' rows of moving barriers, and each one's source (see
         :class:`Moving`): the fleet's kernel sets their centres before each step."""
+        kinds = self.terms[:, 0]
+        self.blockable = np.array(
+            [
+                self.laws[p, 4] in (0.0, 1.0)
+                and not np.isin(kinds[self.start[p] : self.start[p + 1]], LANE_ONLY).any()
+                for p in range(self.phases)
+            ]
+        )
+        """By phase: a block of vehicles can step it together (no curve, no moving barrier,
+        no path heading law: those go lane by lane)."""
 
     @property
     def arrays(self) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
@@ -302,7 +315,7 @@ def pack(vehicle, y: NDArray) -> NDArray:
         out[A1], out[A2], out[U1], out[U2] = y[:, 2], y[:, 3], y[:, 6], y[:, 7]
     else:  # q = (x, y, θ, ψ_R, ψ_L), q̇ = (ẋ, ẏ, θ̇, ψ̇_R, ψ̇_L)
         out[A1], out[A2], out[U1], out[U2] = y[:, 3], y[:, 4], y[:, 8], y[:, 9]
-    out[C], out[S] = np.cos(y[:, 2]), np.sin(y[:, 2])
+    out[S], out[C] = sincos_array(y[:, 2])  # as the kernel takes them
     return out
 
 

@@ -1,0 +1,81 @@
+"""The block kernel (dynamics/compiled.py, :func:`_block`): vehicles stepped together in blocks of
+one phase are, bit for bit, the same vehicles stepped one at a time, switches (located lane by
+lane) and blow-ups included, on every term kind and heading law it writes, both vehicles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.scenario.builtins import BUILTINS
+from dynamics import compiled
+from dynamics.control import Gains, HeadingPotential
+from dynamics.strategies import Descent, Phase
+from dynamics.trig import sincos, sincos_array
+from surfaces import GoalBowl, Surface
+
+BLOCKED = ["park", "orient-settle", "sine", "obstacles", "compare-keep-out", "line"]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def kernels():
+    compiled.prepare()
+
+
+def many(name: str, kind: str, n: int):
+    s = BUILTINS[name].with_vehicle_kind(kind)
+    rng = np.random.default_rng(7)
+    y0 = np.tile(s.initial_state(), (n, 1))
+    y0[:, 0] += rng.uniform(-5, 5, n)
+    y0[:, 1] += rng.uniform(-5, 5, n)
+    y0[:, 2] += rng.uniform(-3, 3, n)
+    return s, y0
+
+
+@pytest.mark.parametrize("kind", ["disk", "robot"])
+@pytest.mark.parametrize("name", BLOCKED)
+def test_blocks_are_single_runs_bit_for_bit(name, kind):
+    s, y0 = many(name, kind, 600)  # three blocks, the last one short
+    law = compiled.law_for(s.vehicle, s.strategy_object())
+    assert law is not None and law.blockable.all()
+    fleet = compiled.Engine(s.vehicle, law, y0, 0.01)
+    for _ in range(30):  # calls of 10 steps, as basin maps make them: phases regroup
+        fleet.advance(10)
+    for i in (0, 255, 256, 431, 599):
+        one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
+        for _ in range(30):
+            one.advance(10)
+        assert np.array_equal(one.b[:, 0], fleet.b[:, i]), (i, one.b[:, 0] - fleet.b[:, i])
+        assert one.phase[0] == fleet.phase[i] and one.status[0] == fleet.status[i]
+        assert np.array_equal(one.switch_t[0], fleet.switch_t[i], equal_nan=True)
+    if len(law.laws) > 1:  # the check is not vacuous: vehicles left the block at a switch
+        assert np.any(fleet.phase > 0)
+
+
+def test_a_heading_potential_and_a_blow_up_in_a_block():
+    s = BUILTINS["bowl"]
+    phase = Phase(
+        "hold", Surface((GoalBowl(weight=3e6),)), Gains(0.0, 0.0), HeadingPotential(4.0, 1.0)
+    )
+    law = compiled.law_for(s.vehicle, Descent(phase.surface, phase.gains, phase.heading))
+    assert law is not None and law.blockable.all()
+    _, y0 = many("bowl", "disk", 300)
+    y0[::2, :2] = 0.0  # half of them at the goal at rest: only their heading turns
+    fleet = compiled.Engine(s.vehicle, law, y0, 0.01)
+    fleet.advance(400)
+    assert 0 < np.count_nonzero(fleet.status) < 300
+    for i in (0, 1, 2, 3, 299):
+        one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
+        one.advance(400)
+        assert np.array_equal(one.b[:, 0], fleet.b[:, i]) and one.status[0] == fleet.status[i]
+
+
+def test_sincos_is_within_an_ulp_of_libm():
+    x = np.concatenate(
+        [np.linspace(-10, 10, 20_001), np.random.default_rng(0).uniform(-1e5, 1e5, 20_000)]
+    )
+    s, c = sincos_array(x)
+    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+        assert np.all(np.abs(got - want) <= np.spacing(np.abs(want)) + 1e-300)
+    assert [sincos(float(v)) for v in x[:50]] == list(zip(s[:50], c[:50], strict=True))
+    assert sincos(0.0) == (0.0, 1.0)

@@ -299,7 +299,7 @@ def _gradient(terms, lo, hi, x, y, cp):
                     gy += f * dy
         else:  # keep-out barrier (x_o, y_o, R, width, strength)
             dx, dy = x - p1, y - p2
-            rr = math.hypot(dx, dy)
+            rr = math.sqrt(dx * dx + dy * dy)  # (hypot is a call: not vectorized)
             if rr < p3 + p4 and rr != 0.0:
                 u = max(rr - p3, 1e-3 * p4)
                 inv = 1.0 / u - 1.0 / p4
@@ -623,7 +623,7 @@ def _gradient_block(terms, lo, hi, x, y, gx, gy, m):
         else:  # keep-out barrier
             for i in range(m):
                 dx, dy = x[i] - p1, y[i] - p2
-                rr = math.hypot(dx, dy)
+                rr = math.sqrt(dx * dx + dy * dy)  # (hypot is a call: not vectorized)
                 if rr < p3 + p4 and rr != 0.0:
                     u = max(rr - p3, 1e-3 * p4)
                     inv = 1.0 / u - 1.0 / p4

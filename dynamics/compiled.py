@@ -660,17 +660,21 @@ def _rates_block(veh, terms, start, laws, p, z, g, out, m):
             tau[i] = -Kt * _sincos(th[i] - tf)[0]
     a = laws[p, 1]
     rx, ry, rt, r1, r2 = out[0], out[1], out[2], out[3], out[4]
+    # the numbers in locals: a store into the block could alias the tables (so each would be
+    # loaded again at each vehicle, and the loop not vectorized)
+    v0, v1, v2, v3, v4, v5 = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5]
+    v6, v7, v8, v9, v10, v11 = veh[6], veh[7], veh[8], veh[9], veh[10], veh[11]
     for i in range(m):
         G = Vx[i] * c[i] + Vy[i] * s[i]
-        t1 = veh[4] * G + veh[6] * tau[i] - a * u1[i]
-        t2 = veh[5] * G + veh[7] * tau[i] - a * u2[i]
-        r1[i] = veh[8] * t1 + veh[9] * t2
-        r2[i] = veh[10] * t1 + veh[11] * t2
+        t1 = v4 * G + v6 * tau[i] - a * u1[i]
+        t2 = v5 * G + v7 * tau[i] - a * u2[i]
+        r1[i] = v8 * t1 + v9 * t2
+        r2[i] = v10 * t1 + v11 * t2
     for i in range(m):
-        v = veh[0] * u1[i] + veh[1] * u2[i]
+        v = v0 * u1[i] + v1 * u2[i]
         rx[i] = v * c[i]
         ry[i] = v * s[i]
-        rt[i] = veh[2] * u1[i] + veh[3] * u2[i]
+        rt[i] = v2 * u1[i] + v3 * u2[i]
 
 
 def _block(
@@ -706,6 +710,7 @@ def _block(
     R = np.empty((4, 5, m))  # the four stages' rates
     g = np.empty((3, m))
     y0 = np.empty((7, m))  # the first stage's inputs, in the stages' row order
+    flag = np.empty(m)  # a vehicle that would blow up at this step
     z, nw, md, zz = np.empty(9), np.empty(9), np.empty(9), np.empty(9)
     cp = np.empty((curves.shape[0], 9))
     for j in range(m):
@@ -763,12 +768,21 @@ def _block(
         th, cc, ss = new[2], new[7], new[8]
         for j in range(m):
             ss[j], cc[j] = _sincos(th[j])
+        for j in range(m):
+            flag[j] = 0.0
+        for r in range(9):  # |state| past MAX_ABS or not finite (NaN fails the test too)
+            a = new[r]
+            for j in range(m):
+                if not abs(a[j]) <= 1e8:
+                    flag[j] = 1.0
         j = 0
-        while j < m:  # who leaves the block at this step
-            for r in range(9):
-                zz[r] = new[r, j]
+        while j < m and (watch or _any(flag, m)):  # who leaves the block at this step
             i = ids[j]
-            leave = _bad(zz) or (watch and p < last[i] and _switch(veh, laws, p, zz) > 0.0)
+            leave = flag[j] != 0.0
+            if not leave and watch and p < last[i]:
+                for r in range(9):
+                    zz[r] = new[r, j]
+                leave = _switch(veh, laws, p, zz) > 0.0
             if not leave:
                 j += 1
                 continue
@@ -800,6 +814,7 @@ def _block(
             m -= 1
             if j < m:  # the last one takes its place
                 ids[j] = ids[m]
+                flag[j] = flag[m]
                 for r in range(9):
                     y[r, j] = y[r, m]
                     new[r, j] = new[r, m]
@@ -810,6 +825,13 @@ def _block(
     for j in range(m):
         for r in range(9):
             state[r, ids[j]] = y[r, j]
+
+
+def _any(flag, m):
+    for j in range(m):
+        if flag[j] != 0.0:
+            return True
+    return False
 
 
 def _advance_blocks(
@@ -991,7 +1013,7 @@ def _build() -> tuple[Any, Any]:
     global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
     global _lane, _fleet, _torques_once, _motion, _sincos
-    global _gradient_block, _rates_block, _block, _advance_blocks
+    global _gradient_block, _rates_block, _block, _advance_blocks, _any
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -1008,6 +1030,7 @@ def _build() -> tuple[Any, Any]:
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
     _motion, _sincos = inlined(_motion), inlined(_sincos)
     _gradient_block, _rates_block = inlined(_gradient_block), inlined(_rates_block)
+    _any = inlined(_any)
     _piece, _nearest = map(inlined, (_piece, _nearest))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))

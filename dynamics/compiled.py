@@ -48,6 +48,7 @@ import subprocess
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -853,8 +854,10 @@ def _advance_blocks(
     order,
     bounds,
 ):
-    """:func:`_block` on each block ``order[bounds[b] : bounds[b + 1]]``, spread over the cores."""
-    for b in prange(bounds.shape[0] - 1):
+    """:func:`_block` on each block ``order[bounds[b] : bounds[b + 1]]``, one after the other,
+    without the GIL: the engine runs a share of the blocks on each core in threads (numba's
+    parallel loop around it would compile for 20 s more)."""
+    for b in range(bounds.shape[0] - 1):
         _block(
             veh,
             terms,
@@ -1023,8 +1026,8 @@ def _build() -> tuple[Any, Any]:
     def inlined(f):
         return numba.njit(cache=True, error_model="numpy", inline="always")(f)
 
-    def kernel(f, parallel: bool = False):
-        return numba.njit(cache=True, error_model="numpy", parallel=parallel)(f)
+    def kernel(f, parallel: bool = False, nogil: bool = False):
+        return numba.njit(cache=True, error_model="numpy", parallel=parallel, nogil=nogil)(f)
 
     _torques_once = kernel(_torques_once)  # (the torques now: _torques once, not inlined)
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
@@ -1040,7 +1043,7 @@ def _build() -> tuple[Any, Any]:
     _torques_now = kernel(_torques_now, parallel=True)
     _fleet = kernel(_fleet)
     _block = kernel(_block)
-    _advance_blocks = kernel(_advance_blocks, parallel=True)
+    _advance_blocks = kernel(_advance_blocks, nogil=True)  # (threads: Engine._advance_blocks)
     _warm(*serial)
     _warm(_advance, _torques_now)
     compile_seconds = time.perf_counter() - t0
@@ -1267,20 +1270,17 @@ class Engine:
             groups = np.concatenate([[0], np.flatnonzero(np.diff(ph)) + 1, [ph.size]])
             bounds = [b for a, e in itertools.pairwise(groups) for b in range(a, e, BLOCK)]
             bounds.append(ph.size)
-            _compiled["blocks"](
+            order = np.ascontiguousarray(lanes)
+            args = (
                 *self.law.arrays,
-                self.warm,
-                self.last,
-                self.b,
-                self.phase,
-                self.status,
-                float(self.t),
-                float(self.dt),
-                int(count),
-                self.switch_t,
-                np.ascontiguousarray(lanes),
-                np.array(bounds, dtype=np.int64),
+                *(self.warm, self.last, self.b, self.phase, self.status),
+                *(float(self.t), float(self.dt), int(count), self.switch_t, order),
             )
+            shares = _shares(bounds)
+            if len(shares) == 1:
+                _compiled["blocks"](*args, shares[0])
+            else:
+                list(_pool().map(lambda share: _compiled["blocks"](*args, share), shares))
         return idx[~ok]
 
     def _settle(self, idx: NDArray) -> None:
@@ -1338,6 +1338,30 @@ class Engine:
         if self.disk:
             return np.array([x, y, th, a2, v * c, v * s, w, u2])
         return np.array([x, y, th, a1, a2, v * c, v * s, w, u1, u2])
+
+
+def _shares(bounds: list[int]) -> list[NDArray]:
+    """The blocks' bounds cut into one run of whole blocks per core (each its own bounds)."""
+    blocks = len(bounds) - 1
+    cores = min(_threads(), blocks)
+    cuts = [round(k * blocks / cores) for k in range(cores + 1)]
+    return [np.array(bounds[a : b + 1], dtype=np.int64) for a, b in itertools.pairwise(cuts)]
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+_executor: list[ThreadPoolExecutor] = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    """Threads for the blocks (the kernel holds no GIL), one per numba thread."""
+    if not _executor:
+        _executor.append(ThreadPoolExecutor(max_workers=_threads(), thread_name_prefix="blocks"))
+    return _executor[0]
 
 
 def _switch_py(law: Law, p: int, z: NDArray) -> float:

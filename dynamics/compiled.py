@@ -104,14 +104,29 @@ def _piece(flat, off, n, u, guess):
     return k
 
 
-def _nearest(flat, od, a, b, px, py):
-    """The least squared distance from (px, py) to the dense samples a to b − 1 (inf: none)."""
+def _beyond(flat, o, px, py, best):
+    """Whether every sample of the chunk whose bounding circle is ``flat[o : o + 3]`` is
+    farther from (px, py) than ``best`` (a squared distance), with room for rounding."""
+    ex, ey = flat[o] - px, flat[o + 1] - py
+    d = math.sqrt(ex * ex + ey * ey) - flat[o + 2]
+    return d > 0.0 and d * d > best * (1.0 + 1e-9)
+
+
+def _nearest(flat, od, oc, C, a, b, px, py):
+    """The least squared distance from (px, py) to the dense samples a to b − 1 (inf: none),
+    skipping the chunks of C samples (bounding circles at oc) that cannot hold a nearer one."""
     best = math.inf
-    for j in range(max(a, 0), b):
-        ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
-        d2 = ex * ex + ey * ey
-        if d2 < best:
-            best = d2
+    j = max(a, 0)
+    while j < b:
+        q = j // C
+        end = min(b, q * C + C)
+        if not _beyond(flat, oc + 3 * q, px, py, best):
+            for k in range(j, end):
+                ex, ey = flat[od + 3 * k] - px, flat[od + 3 * k + 1] - py
+                d2 = ex * ex + ey * ey
+                if d2 < best:
+                    best = d2
+        j = end
     return best
 
 
@@ -131,20 +146,25 @@ def _closest(curves, c, flat, warm, px, py, cp):
         u = warm[c, 0]
     else:  # the global search: the nearest dense sample, and the nearest beyond its window
         m, od = int(curves[c, 8]), int(curves[c, 9])
+        C, oc = int(curves[c, 17]), int(curves[c, 18])
         best = math.inf
         i = 0
-        for j in range(m):
-            ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
-            d2 = ex * ex + ey * ey
-            if d2 < best:
-                best, i = d2, j
+        for q in range((m + C - 1) // C):  # in order, as a scan of every sample finds it
+            if _beyond(flat, oc + 3 * q, px, py, best):
+                continue
+            for j in range(q * C, min(m, q * C + C)):
+                ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
+                d2 = ex * ex + ey * ey
+                if d2 < best:
+                    best, i = d2, j
         lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
         if closed and lo < 0:
-            far = _nearest(flat, od, hi + 1, lo + m, px, py)
+            far = _nearest(flat, od, oc, C, hi + 1, lo + m, px, py)
         elif closed and hi >= m:
-            far = _nearest(flat, od, hi - m + 1, lo, px, py)
+            far = _nearest(flat, od, oc, C, hi - m + 1, lo, px, py)
         else:
-            far = min(_nearest(flat, od, 0, lo, px, py), _nearest(flat, od, hi + 1, m, px, py))
+            far = _nearest(flat, od, oc, C, 0, lo, px, py)
+            far = min(far, _nearest(flat, od, oc, C, hi + 1, m, px, py))
         warm[c, 1], warm[c, 2] = px, py
         warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
         u = flat[od + 3 * i + 2]
@@ -1015,6 +1035,7 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
+    global _beyond
     global _lane, _fleet, _torques_once, _motion, _sincos
     global _gradient_block, _rates_block, _block, _advance_blocks, _any
     if "advance" in _compiled:
@@ -1034,7 +1055,7 @@ def _build() -> tuple[Any, Any]:
     _motion, _sincos = inlined(_motion), inlined(_sincos)
     _gradient_block, _rates_block = inlined(_gradient_block), inlined(_rates_block)
     _any = inlined(_any)
-    _piece, _nearest = map(inlined, (_piece, _nearest))
+    _piece, _nearest, _beyond = map(inlined, (_piece, _nearest, _beyond))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
     prange = numba.prange  # type: ignore[assignment]

@@ -499,3 +499,74 @@ def test_the_trail_keeps_the_path_while_the_vehicle_rests():
     assert np.ptp(trail[:, 0]) > 3.0  # the approach is still drawn, not 12 s of rest at the goal
     steps = np.hypot(*np.diff(trail, axis=0).T)
     assert steps.min() >= 0.02 - 1e-12
+
+
+def test_the_status_line_is_the_state_now_in_two_lines(state):
+    """What an edit did shows for NOTICE_SECONDS, then goes; a condition (a blow-up's pause)
+    stays until the next thing said; always two lines, however many warnings and ghosts."""
+    from app.live.state import NOTICE_SECONDS, STATUS_CHARS
+
+    now = [1000.0]
+    state.clock = lambda: now[0]
+    state.add_obstacle(3.0, 1.0)
+    lines = state.snapshot().status.split("  \n")
+    assert len(lines) == 2 and "placed" in lines[0]
+    now[0] += NOTICE_SECONDS + 0.1
+    assert "placed" not in state.snapshot().status  # "undid edit" no longer stays
+    assert state.snapshot().status.split("  \n")[0] == "\u00a0"  # the line keeps its height
+    state.set_vehicle_param("J_spin", 0.001)
+    state.set_gain("a", 50.0)
+    state.set_start(theta=1.0)
+    for _ in range(200):
+        state.advance(0.05)
+        if not state.playing:
+            break
+    now[0] += 10 * NOTICE_SECONDS
+    assert "blew up" in state.snapshot().status  # a condition stays
+    state.set_vehicle_param("J_spin", 1.0)  # the cause fixed: the next thing said replaces it
+    assert "blew up" not in state.snapshot().status
+    for k in range(4):
+        state.warn(f"w{k}", f"warning {k} " + "x" * 300)
+    lines = state.snapshot().status.split("  \n")
+    assert len(lines) == 2 and "(4 warnings)" in lines[1] and len(lines[1]) <= STATUS_CHARS
+
+
+def test_a_drawn_path_is_followed_and_the_run_restarts_on_the_edits_that_change_the_plan():
+    """Seen: on bowl, Finish path moved the goal but descent cut across; nothing said so."""
+    st = AppState(BUILTINS["bowl"], resolution=32)
+    st.advance(0.5)
+    assert st.stepper.t > 0
+    st.set_path([(-6, 4), (0, 0), (6, 2), (10, -3)], closed=False)
+    assert st.scenario.strategy.kind == "follow" and "strategy follow" in st.status
+    assert "undo to keep it" in st.status
+    assert st.stepper.t == 0.0  # Restart on edit (on by default)
+    st.undo()  # one edit: the path and the switch together
+    assert st.scenario.strategy.kind == "descent"
+    assert [t.kind for t in st.scenario.terms] == ["goal"]
+    st.redo()
+    st.advance(0.5)
+    t = st.stepper.t
+    st.add_obstacle(2.0, 1.0)  # re-routing from where it is: no restart
+    assert st.stepper.t == t
+    st.set_goal(9.0, -2.0)
+    assert st.stepper.t == 0.0
+    st.set_restart_on_edit(False)
+    st.advance(0.5)
+    t = st.stepper.t
+    st.set_goal(8.0, -2.0)
+    assert st.stepper.t == t > 0
+    with pytest.raises(EditError, match="Restart on edit"):
+        st.set_restart_on_edit("yes")
+
+
+def test_the_end_message_is_of_the_scenario_as_it_is():
+    """The bowl's caveat (θ never settles, as the report states it) is for the bowl as built;
+    after a drawn path it is not said."""
+    from app.scenario import guide
+
+    st = AppState(BUILTINS["bowl"], resolution=32)
+    assert guide.caveat(st.scenario)
+    st.set_gain("K_star", 2.0)
+    assert not guide.caveat(st.scenario)
+    st.undo()
+    assert guide.caveat(st.scenario)

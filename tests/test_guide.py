@@ -38,7 +38,7 @@ def test_formulas_carry_the_reports_equation_numbers():
 
 def test_the_reports_five_have_a_caveat_and_the_lesson_path_is_well_formed():
     for name in REPORT_SCENARIOS:
-        assert guide.caveat(name), name
+        assert guide.caveat(BUILTINS[name]), name
     assert len(guide.LESSONS) >= 10
     for lesson in guide.LESSONS:
         assert lesson.scenario in BUILTINS and lesson.vehicle in VEHICLES

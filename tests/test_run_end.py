@@ -49,24 +49,24 @@ def test_every_app_builtin_with_a_goal_ends_calmly(name):
 def test_the_only_app_builtin_without_a_goal_is_a_loop_and_the_guide_says_so():
     goalless = [n for n in APP_BUILTINS if BUILTINS[n].goal() is None]
     assert goalless == ["figure-eight"]
-    assert "no end" in guide.caveat("figure-eight")
+    assert "no end" in guide.caveat(BUILTINS["figure-eight"])
 
 
 @pytest.mark.parametrize("name", REPORT_SCENARIOS)
 def test_the_reports_five_say_why_they_do_not_settle(name):
     """They reproduce the report as stated; the run's end message carries the reason."""
-    assert guide.caveat(name)
+    assert guide.caveat(BUILTINS[name])
     st = AppState(BUILTINS[name], resolution=32)
     st.set_speed(10.0)
     while not st.ended:
         st.advance(0.25)
-    assert st.status.startswith("ended at t = ") and guide.caveat(name) in st.status
+    assert st.status.startswith("ended at t = ") and guide.caveat(BUILTINS[name]) in st.status
 
 
 def test_orient_settle_ends_4_9_from_the_goal_as_its_caveat_says():
     sim, _ = run_to_the_end("orient-settle")
     assert sim.reached is None and sim.distance_to_goal == pytest.approx(4.9, abs=0.05)
-    assert "4.9 from the goal" in guide.caveat("orient-settle")
+    assert "4.9 from the goal" in guide.caveat(BUILTINS["orient-settle"])
 
 
 def test_reaching_the_goal_is_said_once_with_the_time_and_error():

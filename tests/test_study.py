@@ -336,7 +336,18 @@ def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
     st.undo()
     g = st.scenario.strategy.gains
     assert (g.K_star, g.a) == (6.0, 2.0)
+    assert st.study.current  # undone: still the study's scenario but for its gains
+    st.redo()
+    assert st.study.current
+    st.study.adopt(1, 0)  # another cell after an undo and a redo (refused before)
+    g = st.scenario.strategy.gains
+    assert (g.K_star, g.a) == (6.0, 1.0)
+    st.set_gain("fade", 0.1)  # not a field it varies: the study no longer holds
+    assert not st.study.current
+    st.undo()
+    assert st.study.current
     st.add_obstacle(0.0, 0.0)
+    assert not st.study.current
     with pytest.raises(EditError, match="the scenario changed since this study"):
         st.study.adopt(1, 1)
 

@@ -169,14 +169,27 @@ class Study:
 
     def scenario_of(self, k: int) -> Scenario:
         """The scenario with combination k's values set (factors times the scenario's own)."""
-        doc = copy.deepcopy(to_dict(self.scenario))
-        for v, value in zip(self.varies, self.combination(k), strict=True):
-            for table, key in _places(doc, v.name):
-                table[key] = table[key] * value if v.factor else value
         try:
-            return from_dict(doc)
+            return from_dict(self._with(self.scenario, self.combination(k)))
         except ValueError as exc:
             raise StudyError(f"combination {self.describe(k)}: {exc}") from None
+
+    def matches(self, scenario: Scenario) -> bool:
+        """Whether ``scenario`` is this study's but for the values of the fields it varies: a
+        cell adopted, undone or redone leaves the study current; any other edit does not."""
+        first = self.combination(0)
+        try:
+            return self._with(scenario, first) == self._with(self.scenario, first)
+        except StudyError:  # it has no such field any more
+            return False
+
+    def _with(self, scenario: Scenario, values: tuple[float, ...]) -> dict:
+        """The scenario's document with the varied fields set to ``values``."""
+        doc = copy.deepcopy(to_dict(scenario))
+        for v, value in zip(self.varies, values, strict=True):
+            for table, key in _places(doc, v.name):
+                table[key] = table[key] * value if v.factor else value
+        return doc
 
     def describe(self, k: int) -> str:
         return ", ".join(

@@ -16,6 +16,8 @@ from __future__ import annotations
 import functools
 import math
 import threading
+import time
+from collections.abc import Callable
 from dataclasses import fields, replace
 from typing import Any
 
@@ -101,6 +103,13 @@ def goal_to(
 
 
 MAX_UNDO = 50
+FOLLOWS_PATHS = ("follow", "navigate")
+"""Strategies that steer along a path (the others cut across a drawn one)."""
+NOTICE_SECONDS = 8.0
+"""How long the status line shows what an edit did (a condition, such as a pause or the end
+message, stays until the next edit)."""
+STATUS_CHARS = 140
+"""The most characters of a status line (the panel keeps its height)."""
 """Edits that undo can take back."""
 
 
@@ -133,10 +142,14 @@ class AppState:
         self.playing = True
         self.loop = False
         """At the scenario's duration, start again (for lectures) instead of stopping."""
+        self.restart_on_edit = True
+        """A drawn path, a new goal or a new strategy starts the run again from the start."""
         self.ended = False
         self.waiting = False
         """Paused until the first browser connects (then t = 0 and it plays)."""
-        self.status = ""
+        self.clock = time.monotonic
+        """The clock notices expire by (a test sets it)."""
+        self._status, self._status_at, self._held = "", 0.0, False
         self.structure_version = 0  # terms added/removed, scenario or strategy replaced
         self.obstacle_version = 0  # obstacle set or parameters changed
         self.surface_version = 0  # V* or its display changed: the mesh must be redrawn
@@ -383,6 +396,8 @@ class AppState:
             raise EditError(str(exc)) from None
         if ids is not None:
             self.term_ids = ids
+        if self._held:  # a pause's or the end's message was of the scenario before the edit
+            self.status = f"edited: {what}" if what and what != "edit" else "edited"
         if what is not None:
             self._remember(previous, previous_ids, what)
         self.sim.run_record.mark(self.sim.stepper.t, what or "undo")
@@ -471,11 +486,11 @@ class AppState:
                 raise EditError(str(exc)) from None
             self._apply(replace(self.scenario, strategy=spec))
 
-    def adopt_strategy(self, spec: StrategySpec, made_at: int) -> None:
-        """The strategy ``spec`` (a study's cell: its gains) as one edit, if the scenario is
-        still the one of edit ``made_at``; else an EditError (the study is out of date)."""
+    def adopt_strategy(self, spec: StrategySpec, still: Callable[[Scenario], bool]) -> None:
+        """The strategy ``spec`` (a study's cell: its gains) as one edit, if ``still`` holds of
+        the scenario as it is; else an EditError (the study is out of date)."""
         with self.lock:
-            if made_at != self.edit_version:
+            if not still(self.scenario):
                 raise EditError("the scenario changed since this study: run the study again")
             if type(spec) is not type(self.scenario.strategy):
                 raise EditError(
@@ -501,7 +516,7 @@ class AppState:
             self._apply(
                 replace(self.scenario, strategy=spec),
                 structure=True,
-                restart=True,
+                restart=self.restart_on_edit,
                 what=f"strategy {kind}",
             )
             self._strategy_memory[st.kind] = st
@@ -557,7 +572,7 @@ class AppState:
                 s.strategy.goal is not None or any(t.kind == "goal" for t in s.terms)
             ):
                 moved, _ = goal_to(s, (x, y), only_at=goal)
-                self._apply(moved, what="set goal")
+                self._apply(moved, restart=self.restart_on_edit, what="set goal")
                 self.status = f"goal set at ({x:.3g}, {y:.3g})"
                 return
             at = [i for i, t in enumerate(s.terms) if t.kind == "curve_drive" and not t.closed]
@@ -603,9 +618,21 @@ class AppState:
             moved = ""
             if not closed:  # the goal follows the path's end
                 scenario, moved = goal_to(scenario, pts[-1])
-            self._apply(scenario, ids, structure=True, what="draw a path")
+            switched = ""
+            if st.kind not in FOLLOWS_PATHS:  # it would cut across: follow steers along it
+                spec = self._strategy_memory.get("follow") or STRATEGIES["follow"].default_for(
+                    scenario
+                )
+                scenario = replace(scenario, strategy=spec)
+                self._strategy_memory[st.kind] = st
+                switched = f"; strategy follow ({st.kind} would cut across it; undo to keep it)"
+            self._apply(
+                scenario, ids, structure=True, restart=self.restart_on_edit, what="draw a path"
+            )
             self.status = (
-                f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})" + moved
+                f"path of {len(pts)} waypoints set ({'closed' if closed else 'open'})"
+                + moved
+                + switched
             )
 
     def set_start(self, **values) -> None:
@@ -1024,18 +1051,22 @@ class AppState:
         with self.lock:
             self.loop = check("run", "loop", loop)
 
+    def set_restart_on_edit(self, on: bool) -> None:
+        with self.lock:
+            self.restart_on_edit = check("run", "restart_on_edit", on)
+
     def wait_for_viewer(self) -> None:
         """Hold the run at t = 0 until :meth:`viewer_connected` (the first browser)."""
         with self.lock:
             self.playing, self.waiting = False, True
-            self.status = "waiting for a browser: the run starts when the first one connects"
+            self.hold("waiting for a browser: the run starts when the first one connects")
 
     def hold_paused(self) -> None:
         """Hold the run at t = 0 until Play is pressed (``--paused``: for a lecture, or a
         machine whose browser takes seconds to draw the first frame)."""
         with self.lock:
             self.playing, self.waiting = False, False
-            self.status = f"{self.scenario.name}: paused at t = 0; press Play to start"
+            self.hold(f"{self.scenario.name}: paused at t = 0; press Play to start")
 
     def viewer_connected(self) -> None:
         """A browser connected: the first one starts the run from t = 0."""
@@ -1050,7 +1081,7 @@ class AppState:
 
     def _end(self) -> None:
         """At the duration: loop, or pause and say what happened."""
-        caveat = guide.caveat(self.scenario.name)
+        caveat = guide.caveat(self.scenario)
         if self.loop:
             said = self.sim.end_message()
             self.sim.start(self.scenario)
@@ -1058,7 +1089,7 @@ class AppState:
             self.status = f"looped ({said})"
             return
         self.playing, self.ended = False, True
-        self.status = self.sim.end_message(caveat)
+        self.hold(self.sim.end_message(caveat))
 
     def set_speed(self, speed) -> None:
         with self.lock:
@@ -1101,7 +1132,7 @@ class AppState:
             result = run()
         except BlowUp as exc:
             self.playing = False
-            self.status = str(exc)
+            self.hold(str(exc))
             return
         finally:
             if self.sim.stepper.phase != phase:
@@ -1109,6 +1140,21 @@ class AppState:
         message = result[1] if isinstance(result, tuple) else result
         if message:
             self.status = message
+
+    @property
+    def status(self) -> str:
+        """The last thing said: what an edit did (a notice, shown for :data:`NOTICE_SECONDS`)
+        or a condition that holds (:meth:`hold`: a pause, the end), shown until the next."""
+        return self._status
+
+    @status.setter
+    def status(self, text: str) -> None:
+        self._status, self._status_at, self._held = text, self.clock(), False
+
+    def hold(self, text: str) -> None:
+        """Say ``text`` until something else is said (a condition, not a notice)."""
+        self.status = text
+        self._held = True
 
     def warn(self, key: str, message: str | None) -> None:
         """Show ``message`` in the status line until it is cleared (``None``)."""
@@ -1123,7 +1169,7 @@ class AppState:
         with self.lock:
             self.playing = False
             line = " ".join(message.split())
-            self.status = f"paused: {line[:300]}"
+            self.hold(f"paused: {line[:300]}")
 
     @property
     def stuck(self) -> bool:
@@ -1162,11 +1208,21 @@ class AppState:
             )
 
     def _status_lines(self) -> str:
-        """The status, the comparison with the ghosts (the end message has its own), warnings."""
-        lines = [self.status]
+        """Two lines, always: what was said (while it holds: a condition, or a notice for
+        :data:`NOTICE_SECONDS`), then the comparison with the ghosts (the end message has its
+        own) and the first warning (with how many there are); each at most :data:`STATUS_CHARS`."""
+        fresh = self._held or self.clock() - self._status_at < NOTICE_SECONDS
+        said = self._status if fresh else ""
+        more = []
         if self.sim.ghosts and not self.ended:
-            lines.append(self.sim.compare_text())
-        return "  \n".join([*lines, *(f"⚠ {w}" for w in self.warnings.values())])
+            more.append(" · ".join(self.sim.compare_text().splitlines()))
+        warnings = list(self.warnings.values())
+        if warnings:
+            count = f"({len(warnings)} warnings) " if len(warnings) > 1 else ""
+            more.append(f"⚠ {count}{warnings[0]}")
+        lines = [" ".join(said.split()), " · ".join(more)]
+        cut = [t if len(t) <= STATUS_CHARS else t[: STATUS_CHARS - 1] + "…" for t in lines]
+        return "  \n".join(t or "\u00a0" for t in cut)  # (an empty line keeps its height)
 
     def _snapshot_at(self, m: Moment) -> Snapshot:
         sim, st = self.sim, self.stepper

@@ -33,11 +33,11 @@ class GainStudy:
         """What a refused request raises (the state's EditError)."""
         self.job: StudyJob | None = None
         self.result: StudyResult | None = None
-        self.made_at = -1
         self.status = "no study yet"
         self.version = 0
         """Increases when a result arrives (the panel redraws)."""
         self._lock = threading.Lock()
+        self._current: tuple[tuple[int, int], bool] = ((-1, -1), False)
 
     def start(self, k_range: tuple[float, float], a_range: tuple[float, float], count: int,
               starts: int, t_end: float) -> None:  # fmt: skip
@@ -54,7 +54,7 @@ class GainStudy:
         with self._lock:
             if self.running:
                 raise EditError("a study is already running: wait or cancel it")
-            scenario, made_at = self.state.scenario, self.state.edit_version
+            scenario = self.state.scenario
             varies = tuple(
                 Vary(name, tuple(float(v) for v in np.linspace(lo, hi, count)))
                 for name, (lo, hi) in zip(GAINS, (k_range, a_range), strict=True)
@@ -72,7 +72,7 @@ class GainStudy:
                     if result is None:
                         self.status = f"study failed: {error}"
                     else:
-                        self.result, self.made_at = result, made_at
+                        self.result = result
                         best = result.best()
                         row = result.rows[best]
                         named = study.describe(best).replace("K_star", "K*")
@@ -101,7 +101,13 @@ class GainStudy:
 
     @property
     def current(self) -> bool:
-        return self.result is not None and self.made_at == self.state.edit_version
+        """The result is of the scenario as it is, but for its gains (:meth:`Study.matches`)."""
+        result, version = self.result, self.state.edit_version
+        if result is None:
+            return False
+        if self._current[0] != (self.version, version):
+            self._current = ((self.version, version), result.study.matches(self.state.scenario))
+        return self._current[1]
 
     def adopt(self, i: int, j: int) -> None:
         """The gains of cell (K* number i, a number j) as one edit."""
@@ -113,9 +119,8 @@ class GainStudy:
         k = i * n1 + j
         if k not in result.rows:
             raise EditError(f"study cell {i}, {j}: no such cell")
-        self.state.adopt_strategy(result.study.scenario_of(k).strategy, self.made_at)
+        self.state.adopt_strategy(result.study.scenario_of(k).strategy, result.study.matches)
         with self._lock:
-            self.made_at = self.state.edit_version  # only its gains changed: still current
             self.version += 1
 
     def heat_map(self) -> NDArray:

@@ -350,6 +350,12 @@ FIELDS: dict[str, Field] = {
     "loop": Field(
         "Loop", hint="at the scenario's duration, start again (for lectures)", widget="checkbox"
     ),
+    "restart_on_edit": Field(
+        "Restart on edit",
+        hint="start the run again from the start after a drawn path, a new goal or a new "
+        "strategy (not after an obstacle: the vehicle re-routes from where it is)",
+        widget="checkbox",
+    ),
     "exaggeration": Field(
         "Vertical exaggeration", 0.05, 5.0, "", "height scale of the mesh", "slider", 0.05
     ),

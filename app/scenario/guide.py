@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from app.scenario.builtins import BUILTINS
 from app.scenario.model import Scenario
 from app.text import plain
 
@@ -316,10 +317,15 @@ LESSONS: tuple[Lesson, ...] = (
 )
 
 
-def caveat(name: str) -> str:
-    """The built-in's caveat (why it does not settle at a goal), or ''."""
-    note = NOTES.get(name)
-    return note.caveat if note else ""
+def caveat(scenario: Scenario) -> str:
+    """The built-in's caveat (why it does not settle at a goal), or '' (another scenario, or the
+    built-in edited in its strategy or surface: the caveat was about those)."""
+    note = NOTES.get(scenario.name)
+    if not note:
+        return ""
+    own = BUILTINS.get(scenario.name)
+    same = own is not None and (own.strategy, own.terms) == (scenario.strategy, scenario.terms)
+    return note.caveat if same else ""
 
 
 HIDDEN_DRIVE = (

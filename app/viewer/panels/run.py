@@ -91,6 +91,9 @@ class RunPanel:
             )
             gui.add_html(KEYS)
             self.loop = bind.checkbox(FIELDS["loop"], st.loop, st.set_loop)
+            self.restart = bind.checkbox(
+                FIELDS["restart_on_edit"], st.restart_on_edit, st.set_restart_on_edit
+            )
             self.speed = bind.number(FIELDS["speed"], st.speed, st.set_speed)
             self.picked = gui.add_dropdown(
                 "Vehicle shown",
@@ -218,6 +221,7 @@ class RunPanel:
         self.picked.visible = count > 1
         self.bind.set(self.speed, st.speed)
         self.bind.set(self.loop, st.loop)
+        self.bind.set(self.restart, st.restart_on_edit)
         self.bind.set(self.height_mode, st.display.mode)
         self.bind.set(self.exaggeration, st.display.exaggeration)
         self.bind.set(self.resolution, str(st.display.resolution))

@@ -104,7 +104,9 @@ class StudyPanel:
         show_running(self.go, self.cancel, study.running)
         stale = study.result is not None and not study.current
         text = plain(study.status) + (
-            "  \n*(the scenario changed since this study)*" if stale else ""
+            "  \n*(the scenario changed since this study: its map is off; run it again)*"
+            if stale
+            else ""
         )
         if self.info.content != text:
             self.info.content = text
@@ -112,8 +114,12 @@ class StudyPanel:
         if key == self._key or study.result is None:
             return
         self._key = key
+        self.image.visible = self.axes.visible = not stale  # shown only while it holds
+        for group in self._cells:
+            group.visible = not stale
+        if stale:
+            return
         self.image.image = study.heat_map()
-        self.image.visible = True
         if study.version != self._cells_for:
             self._cells_for = study.version
             self._rebuild_cells()

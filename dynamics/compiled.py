@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -68,6 +69,9 @@ BLOCK = 256
 """Vehicles a thread steps together: each operation runs over a block in a row, which the
 compiler turns into vector instructions."""
 
+REGROUP = 50
+"""Steps after which a long call forms its blocks again by phase (vehicles that switched)."""
+
 BISECTIONS = 40
 """Halvings of the step that locate a switch (the reference's count)."""
 
@@ -75,11 +79,6 @@ BISECTIONS = 40
 # -- the kernel (compiled by :func:`_build`) --------------------------------------------------
 _sincos = sincos
 """(sin, cos) of one number: :func:`dynamics.trig.sincos` (libm's are not vectorized)."""
-
-
-def prange(n: int) -> range:
-    """``numba.prange`` once compiled (the plain ``range`` before)."""
-    return range(n)
 
 
 def _piece(flat, off, n, u, guess):
@@ -556,7 +555,7 @@ def _advance(
     """``count`` steps of size h of the vehicles ``lanes`` of ``state`` (ROWS, N), each in its
     own phase (:func:`_lane`); one that would blow up stops where it was, its status set to
     the number of that step."""
-    for q in prange(lanes.shape[0]):
+    for q in range(lanes.shape[0]):
         i = lanes[q]
         if status[i] != 0:
             continue
@@ -987,7 +986,7 @@ def _torques_once(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, 
 
 def _torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lanes, out):
     """(τ₁, τ₂) now of the vehicles ``lanes`` into out (2, len(lanes))."""
-    for q in prange(lanes.shape[0]):
+    for q in range(lanes.shape[0]):
         i = lanes[q]
         cp = np.empty((curves.shape[0], 9))
         t1, t2 = _torques_once(
@@ -1033,7 +1032,7 @@ _preparing: dict[str, Any] = {}
 def _build() -> tuple[Any, Any]:
     """Compile the kernel once per process (numba caches the machine code on disk: another
     process loads it); the time goes to :data:`compile_seconds`."""
-    global compile_seconds, prange, _gradient, _torques, _rates, _rk4, _switch, _bad
+    global compile_seconds, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
     global _beyond
     global _lane, _fleet, _torques_once, _motion, _sincos
@@ -1047,8 +1046,8 @@ def _build() -> tuple[Any, Any]:
     def inlined(f):
         return numba.njit(cache=True, error_model="numpy", inline="always")(f)
 
-    def kernel(f, parallel: bool = False, nogil: bool = False):
-        return numba.njit(cache=True, error_model="numpy", parallel=parallel, nogil=nogil)(f)
+    def kernel(f, nogil: bool = False):
+        return numba.njit(cache=True, error_model="numpy", nogil=nogil)(f)
 
     _torques_once = kernel(_torques_once)  # (the torques now: _torques once, not inlined)
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
@@ -1058,35 +1057,27 @@ def _build() -> tuple[Any, Any]:
     _piece, _nearest, _beyond = map(inlined, (_piece, _nearest, _beyond))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
-    prange = numba.prange  # type: ignore[assignment]
-    serial = kernel(_advance), kernel(_torques_now)  # a few vehicles: no threads to wake
-    _advance = kernel(_advance, parallel=True)
-    _torques_now = kernel(_torques_now, parallel=True)
+    # one serial kernel each, without the GIL: many vehicles run a share per core in threads
+    # (numba's parallel loops compiled for ~15 s more and woke threads for a few vehicles)
+    _advance = kernel(_advance, nogil=True)
+    _torques_now = kernel(_torques_now, nogil=True)
     _fleet = kernel(_fleet)
     _block = kernel(_block)
     _advance_blocks = kernel(_advance_blocks, nogil=True)  # (threads: Engine._advance_blocks)
-    _warm(*serial)
-    _warm(_advance, _torques_now)
+    _warm()
     compile_seconds = time.perf_counter() - t0
     _compiled["advance"], _compiled["torques"] = _advance, _torques_now
-    _compiled["advance_serial"], _compiled["torques_serial"] = serial
     _compiled["fleet"] = _fleet
     _compiled["blocks"] = _advance_blocks
     return _advance, _torques_now
 
 
 PARALLEL_FROM = 64
-"""Vehicles from which a call spreads them over the cores (fewer: one thread, no wake-up).
-numba's threads (OpenMP here) do not survive a fork: process pools spawn their workers."""
+"""Vehicles from which a call spreads them over the cores, in threads (fewer: this thread)."""
 
 
-def _kernel(name: str, lanes: int):
-    """The kernel ``name`` for a call over ``lanes`` vehicles."""
-    return _compiled[f"{name}_serial" if lanes < PARALLEL_FROM else name]
-
-
-def _warm(advance, torques) -> None:
-    """Call both kernels once on one vehicle: numba compiles them (or loads them from its
+def _warm() -> None:
+    """Call every kernel once on one vehicle: numba compiles them (or loads them from its
     cache) for the types every later call has."""
     disk = RollingDisk()
     terms = np.zeros((1, WIDTH))  # a goal bowl at the origin
@@ -1097,17 +1088,14 @@ def _warm(advance, torques) -> None:
     b = pack(disk, np.zeros((1, 8)))
     one = np.zeros(1, dtype=np.int64)
     phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
-    advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
-    torques(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
+    _advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
+    _torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
     _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
-    if advance is _advance:  # (once: the fleet's and the blocks' kernels)
-        order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
-        _advance_blocks(
-            *law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds
-        )
-        centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
-        mv = (law.last, law.moving, centres, radii, b, phase, status)
-        _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
+    order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
+    _advance_blocks(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds)
+    centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
+    mv = (law.last, law.moving, centres, radii, b, phase, status)
+    _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -1258,24 +1246,22 @@ class Engine:
         if count == 0:  # only the switches that hold now
             self._settle(idx)
             return
-        if idx.size >= PARALLEL_FROM and L.blockable.any():
-            idx = self._advance_blocks(idx, count)
-        if idx.size:
-            _kernel("advance", idx.size)(
-                *L.arrays,
-                self.warm,
-                self.last,
-                self.b,
-                self.phase,
-                self.status,
-                float(self.t),
-                float(self.dt),
-                int(count),
-                self.switch_t,
-                idx,
-            )
-        self.steps += count
-        self.t = self.t0 + self.steps * self.dt
+        blocks = idx.size >= PARALLEL_FROM and L.blockable.any()
+        # a vehicle whose switch fires leaves its block until the end of the call: in long
+        # calls the blocks are formed again every REGROUP steps
+        part = REGROUP if blocks and L.phases > 1 else count
+        for done in range(0, count, part):
+            k = min(part, count - done)
+            rest = self._advance_blocks(idx, k) if blocks else idx
+            if rest.size:
+                args = (
+                    *L.arrays,
+                    *(self.warm, self.last, self.b, self.phase, self.status),
+                    *(float(self.t), float(self.dt), int(k), self.switch_t),
+                )
+                _spread(_compiled["advance"], args, rest)
+            self.steps += k
+            self.t = self.t0 + self.steps * self.dt
 
     def _advance_blocks(self, idx: NDArray, count: int) -> NDArray:
         """Step the vehicles of ``idx`` in a phase a block can step, in blocks of up to
@@ -1343,7 +1329,7 @@ class Engine:
         idx = self._all if lanes is None else np.asarray(lanes, dtype=np.int64)
         out = np.empty((2, idx.size))
         L = self.law
-        _kernel("torques", idx.size)(*L.arrays, self.warm, self.b, self.phase, idx, out)
+        _compiled["torques"](*L.arrays, self.warm, self.b, self.phase, idx, out)
         return out.T
 
     @property
@@ -1361,6 +1347,17 @@ class Engine:
         return np.array([x, y, th, a1, a2, v * c, v * s, w, u1, u2])
 
 
+def _spread(kernel, args: tuple, lanes: NDArray) -> None:
+    """``kernel(*args, lanes)``, the lanes cut into a share per core run in threads (the kernel
+    holds no GIL) from :data:`PARALLEL_FROM` vehicles."""
+    cores = _threads() if lanes.size >= PARALLEL_FROM else 1
+    if cores == 1:
+        kernel(*args, lanes)
+        return
+    shares = [np.ascontiguousarray(a) for a in np.array_split(lanes, cores)]
+    list(_pool().map(lambda share: kernel(*args, share), shares))
+
+
 def _shares(bounds: list[int]) -> list[NDArray]:
     """The blocks' bounds cut into one run of whole blocks per core (each its own bounds)."""
     blocks = len(bounds) - 1
@@ -1370,12 +1367,15 @@ def _shares(bounds: list[int]) -> list[NDArray]:
 
 
 def _threads() -> int:
+    """The cores to spread over: numba's setting (``NUMBA_NUM_THREADS``, one in a pool's
+    worker), read without starting numba's own threads."""
     import numba
 
-    return int(numba.get_num_threads())
+    return max(1, int(numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 
 _executor: list[ThreadPoolExecutor] = []
+os.register_at_fork(after_in_child=_executor.clear)  # a forked child makes its own threads
 
 
 def _pool() -> ThreadPoolExecutor:

@@ -382,7 +382,8 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
         if st.stuck:
             break
     assert st.stuck
-    assert st.status.startswith("stuck: stopped at (")
+    assert st.status.startswith("stuck: ") and "at (-1." in st.status
+    assert "the keep-out barrier at (0, 0) pushes back" in st.status  # what holds it
     st.reset()  # moving again clears it
     st.advance(0.1)
     assert not st.stuck
@@ -570,3 +571,30 @@ def test_the_end_message_is_of_the_scenario_as_it_is():
     assert not guide.caveat(st.scenario)
     st.undo()
     assert guide.caveat(st.scenario)
+
+
+def test_a_trap_is_named_with_what_holds_the_vehicle():
+    """Seen: one default click on the demo's path (at -4.62, 2.51) held the disk ~45 s rocking,
+    with no word. Now: stuck, where, and which term pushes back against which."""
+    st = AppState(BUILTINS["demo"], resolution=32)
+    st.add_obstacle(-4.62, 2.51)
+    said = []
+    for _ in range(120):
+        st.advance_exactly(0.5)
+        said.append(st.status)
+        if st.sim.stuck:
+            break
+    assert st.sim.stuck, said[-3:]
+    assert st.status.startswith("stuck: ") and "from the goal" in st.status
+    assert "pushes back" in st.status and "Gaussian obstacle at (" in st.status
+    assert "stuck" in st.snapshot().status  # a condition: it stays
+    st.remove_obstacle(max(i for i, t in st.terms() if t.kind == "obstacle"))
+    assert "stuck" not in st.snapshot().status.split("  \n")[0]
+
+
+@pytest.mark.parametrize("name", ["bowl", "park", "demo", "keep-out", "compare-gains"])
+def test_runs_that_reach_their_goal_are_never_called_stuck(name):
+    st = AppState(BUILTINS[name], resolution=32)
+    for _ in range(round(BUILTINS[name].duration / 0.5)):
+        st.advance_exactly(0.5)
+        assert not st.sim.stuck, (name, st.stepper.t, st.status)

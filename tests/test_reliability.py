@@ -14,6 +14,7 @@ import viser
 from app.live.server import start
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.scenario.toml import load
 from tests.conftest import gui_inputs, wait_for
 
 CORNERS = [
@@ -72,6 +73,11 @@ def test_gui_save_writes_only_inside_its_folder(tmp_path):
         v.files_panel.save_name.value = "my-run_1"
         press(v.files_panel.save_button)
         assert [p.name for p in folder.iterdir()] == ["my-run_1.toml"]
+        # saved as another name: the file and the scenario take it (one undoable edit)
+        assert load(folder / "my-run_1.toml").name == "my-run_1"
+        assert app.state.scenario.name == "my-run_1"
+        app.state.undo()
+        assert app.state.scenario.name == DEFAULT
     finally:
         app.stop()
 

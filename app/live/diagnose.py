@@ -1,9 +1,11 @@
-"""What most likely made a run blow up, in words (for the status line's pause message)."""
+"""What most likely made a run blow up, or holds it short of its goal, in words (for the status
+line)."""
 
 from __future__ import annotations
 
 import math
 
+from app.scenario.fields import TERM_LABELS
 from app.scenario.model import Scenario
 from dynamics.simulate import LIVE_DT as DT
 from dynamics.strategies import Strategy
@@ -47,3 +49,49 @@ def likely_cause(scenario: Scenario, strategy: Strategy) -> str:
             causes.append(f"an obstacle with alpha = {o.alpha:g}, beta = {o.beta:g} is very steep")
             break
     return "; ".join(dict.fromkeys(causes)) or "a gain or a surface too steep for the step"
+
+
+CANCEL = 0.3
+"""|∇V*| below this share of the largest term's slope: the terms' slopes cancel there."""
+
+
+def cancels(surface, x: float, y: float) -> bool:
+    """Whether the terms' slopes cancel at (x, y): a critical point of V* made by several."""
+    gx = gy = 0.0
+    largest = 0.0
+    for term in surface.terms:
+        tx, ty = term.gradient_at(x, y)
+        gx, gy = gx + tx, gy + ty
+        largest = max(largest, math.hypot(tx, ty))
+    return math.hypot(gx, gy) < CANCEL * largest
+
+
+def why_stuck(surface, x: float, y: float, goal: tuple[float, float]) -> str:
+    """Which terms of V* hold the vehicle at (x, y), in words: each term's push toward the goal
+    is −∇V_term·u (u the unit vector to the goal); where the vehicle makes no progress the
+    pushes cancel, and the strongest one against names what to move."""
+    ux, uy = goal[0] - x, goal[1] - y
+    d = math.hypot(ux, uy)
+    if d == 0.0:
+        return ""
+    ux, uy = ux / d, uy / d
+    pushes = []
+    for term in surface.terms:
+        gx, gy = term.gradient_at(x, y)
+        pushes.append((-(gx * ux + gy * uy), term))
+    if not pushes:
+        return ""
+    back, against = min(pushes, key=lambda p: p[0])
+    on, pulling = max(pushes, key=lambda p: p[0])
+    if back >= 0.0 or on <= 0.0:
+        return ""
+    return (
+        f"the {_named(against)} pushes back ({-back:.2g}) as the {_named(pulling)} pulls "
+        f"({on:.2g}): move or lower the {TERM_LABELS.get(against.kind, against.kind)}"
+    )
+
+
+def _named(term) -> str:
+    label = TERM_LABELS.get(term.kind, term.kind)
+    at = getattr(term, "x_o", None), getattr(term, "y_o", None)
+    return f"{label} at ({at[0]:.3g}, {at[1]:.3g})" if at[0] is not None else label

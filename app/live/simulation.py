@@ -20,7 +20,7 @@ from collections import deque
 
 from numpy.typing import NDArray
 
-from app.live.diagnose import likely_cause
+from app.live.diagnose import cancels, likely_cause, why_stuck
 from app.live.ghosts import Ghost, compare_text
 from app.live.record import (
     GOAL_TOLERANCE,
@@ -47,6 +47,11 @@ ENERGIES = ("E", "W")
 V* + kinetic and the disk's rolling energy W (NaN for other vehicles)."""
 STUCK_SPEED = 1e-3
 STUCK_TIME = 2.0
+STALL_TIME = 8.0
+STALL_SHARE = 0.02
+"""No nearer the goal by STALL_SHARE of the distance in STALL_TIME seconds, about a point where
+the terms' slopes cancel (rocking in a local minimum of V*; :func:`cancels`), is stuck too: a
+slow creep down one slope (the bowl's) is not."""
 SPIN_TIME = 5.0
 SPIN_TURNS = 2.0
 SPIN_DISTANCE = 2.0
@@ -78,6 +83,12 @@ class Simulation:
         self._speed_window: deque = deque(maxlen=60)
         self._carry = 0.0
         self._still_since: float | None = None
+        self._best: tuple[float, float] | None = None
+        """The nearest the vehicle came to its goal, and when (no progress since: stuck)."""
+        self.stuck_at: tuple[float, float] | None = None
+        """Where it was when it was found stuck (None: it is not)."""
+        self._around = [0.0, 0.0, 0]
+        """Σx, Σy and the count of the checks since ``_best``."""
         self.stuck = False
         self.reached: tuple[float, float] | None = None
         """(t, distance) when the vehicle first came within GOAL_TOLERANCE of its goal."""
@@ -207,7 +218,8 @@ class Simulation:
         self._speed_window.clear()
         self._spin_window.clear()
         self.spinning = False
-        self._still_since, self.stuck = None, False
+        self._still_since, self._best, self.stuck = None, None, False
+        self.stuck_at = None
         if self.reached is not None and self.reached[0] > m.t + 1e-9:
             self.reached = None
         return m.t
@@ -248,7 +260,8 @@ class Simulation:
         self.reached = None
         self._spin_window.clear()
         self.spinning = False
-        self._still_since, self.stuck = None, False
+        self._still_since, self._best, self.stuck = None, None, False
+        self.stuck_at = None
 
     # -- stepping ------------------------------------------------------------------------------
     @property
@@ -418,28 +431,45 @@ class Simulation:
         return [st.t, *st.y, *st.torques(), E, W]
 
     def check_stuck(self) -> str | None:
-        """A message once the vehicle has stopped away from its goal (a minimum or saddle)."""
+        """A message once the vehicle makes no progress toward its goal: stopped away from it
+        for STUCK_TIME, or (rocking, circling) no nearer it by STALL_SHARE of the distance for
+        STALL_TIME; it names the terms of V* that hold it there (:func:`why_stuck`)."""
         st = self.stepper
         n = self.scenario.vehicle.n
         q, qd = st.y[:n], st.y[n:]
-        moving = math.hypot(qd[0], qd[1]) > STUCK_SPEED or abs(qd[2]) > STUCK_SPEED
         goal = self.scenario.goal()
-        far = goal is not None and math.hypot(q[0] - goal[0], q[1] - goal[1]) > 0.05
         last_phase = st.phase == len(st.strategy.phases) - 1
-        if moving or not far or not last_phase or goal is None:
-            self._still_since = None
-            self.stuck = False
+        d = math.hypot(q[0] - goal[0], q[1] - goal[1]) if goal is not None else 0.0
+        if goal is None or not last_phase or d <= 0.05:
+            self._still_since, self._best, self.stuck = None, None, False
+            self.stuck_at = None
             return None
-        if self._still_since is None:
+        moving = math.hypot(qd[0], qd[1]) > STUCK_SPEED or abs(qd[2]) > STUCK_SPEED
+        if moving:
+            self._still_since = None
+        elif self._still_since is None:
             self._still_since = st.t
-        if not self.stuck and st.t - self._still_since >= STUCK_TIME:
-            self.stuck = True
-            d = math.hypot(q[0] - goal[0], q[1] - goal[1])
-            return (
-                f"stuck: stopped at ({q[0]:.2f}, {q[1]:.2f}), {d:.2f} from the goal, at a local "
-                "minimum or saddle of V*; move or remove an obstacle, or set another start"
-            )
-        return None
+        if self._best is None or d < self._best[0] * (1.0 - STALL_SHARE):
+            self._best, self._around = (d, st.t), [0.0, 0.0, 0]
+        a = self._around  # where it has been since: rocking about a point, or creeping
+        a[0], a[1], a[2] = a[0] + float(q[0]), a[1] + float(q[1]), a[2] + 1
+        stopped = self._still_since is not None and st.t - self._still_since >= STUCK_TIME
+        stalled = st.t - self._best[1] >= STALL_TIME and cancels(
+            st.controller.surface, a[0] / a[2], a[1] / a[2]
+        )
+        if not (stopped or stalled):
+            self.stuck, self.stuck_at = False, None
+            return None
+        if self.stuck:
+            return None
+        self.stuck, self.stuck_at = True, (float(q[0]), float(q[1]))
+        how = "stopped" if stopped else f"no nearer the goal in {STALL_TIME:g} s"
+        why = why_stuck(st.controller.surface, float(q[0]), float(q[1]), goal)
+        return (
+            f"stuck: {how} at ({q[0]:.2f}, {q[1]:.2f}), {d:.2f} from the goal, at a local "
+            "minimum or saddle of V*; "
+            + (why or "move or remove an obstacle, or set another start")
+        )
 
 
 class BlowUp(RuntimeError):

@@ -121,3 +121,5 @@ class Marks:
     """Centre lines of the paths on the surface now, polylines (K, 2)."""
     rings: tuple[tuple[float, float, float], ...] = ()
     """(x, y, R) of every keep-out disk."""
+    stuck_at: tuple[float, float] | None = None
+    """Where the vehicle is held short of its goal (a local minimum of V*), while it is."""

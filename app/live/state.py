@@ -268,6 +268,7 @@ class AppState:
                 switch_points=tuple(map(tuple, self.stepper.switch_points)),
                 paths=tuple(centre_lines(self.display_surface().terms, self.display.grid)),
                 rings=tuple((t.x_o, t.y_o, t.radius) for t in s.terms if t.kind == "barrier"),
+                stuck_at=self.sim.stuck_at,
             )
 
     def display_surface(self) -> Surface:
@@ -1047,6 +1048,12 @@ class AppState:
             if playing:
                 self.sim.reset_clock()
 
+    def rename(self, name: str) -> None:
+        """The scenario's name (a Save as under another file name): one undoable edit."""
+        with self.lock:
+            if name != self.scenario.name:
+                self._apply(replace(self.scenario, name=name), what=f"rename to {name!r}")
+
     def set_loop(self, loop: bool) -> None:
         with self.lock:
             self.loop = check("run", "loop", loop)
@@ -1138,8 +1145,12 @@ class AppState:
             if self.sim.stepper.phase != phase:
                 self._sync_display()
         message = result[1] if isinstance(result, tuple) else result
-        if message:
+        if message and self.sim.stuck:
+            self.hold(message)  # a condition: it stays while the vehicle is held there
+        elif message:
             self.status = message
+        elif self._held and self._status.startswith("stuck:") and not self.sim.stuck:
+            self.status = "moving toward the goal again"
 
     @property
     def status(self) -> str:

@@ -176,7 +176,9 @@ NOTES: dict[str, Note] = {
         "A path, obstacles in the way, and a goal",
         "Click the surface to place a bump on the path; switch 'Click on surface' to 'draw path'.",
         "The {v} leaves the path to pass each bump (their slope 2.8 beats the drive's 1), "
-        "rejoins it, eases to a stop at the goal and stops turning (τ* fades where ∇V* → 0).",
+        "rejoins it, eases to a stop at the goal and stops turning (τ* fades where ∇V* → 0). A "
+        "bump of yours right on the path can instead hold it (a local minimum of V*: the status "
+        "line says so).",
     ),
     "figure-eight": Note(
         "Following a drawn path: a figure eight",
@@ -276,6 +278,17 @@ LESSONS: tuple[Lesson, ...] = (
         "obstacles",
         "Obstacles too weak",
         "The report's bumps are too weak and out of the way; place your own with a click.",
+    ),
+    Lesson(
+        "demo",
+        "A trap: a local minimum of V*",
+        "Where a bump's slope cancels the drive and the goal's pull, ∇V* = 0 away from the goal: "
+        "the disk is held there, rocking. The status line says what holds it.",
+        try_="Click the path at about (−4.6, 2.5) to put a bump right on it; press Reset if the "
+        "{v} has passed. Then move the bump aside (Surface tab) or undo.",
+        notice="The {v} rocks in front of the bump and gets no nearer the goal; within about 8 s "
+        "the status line says stuck, where, and which term pushes back against which. Move the "
+        "bump and it goes on.",
     ),
     Lesson(
         "keep-out",

@@ -21,6 +21,7 @@ SWITCH = (255, 140, 0)
 DRAWN = (20, 200, 255)
 PATH = (20, 20, 20)
 RING = (200, 40, 140)
+STUCK = (255, 0, 200)
 TRAIL = (230, 80, 30)
 FORCE = (200, 30, 200)
 HEADING = (30, 120, 250)
@@ -121,6 +122,7 @@ class Markers:
         self.drawn_line = segments(s, "/drawn_line", DRAWN, 3.0)
         self.paths = segments(s, "/paths", PATH, 2.5)
         self.rings = segments(s, "/rings", RING, 3.0)
+        self.stuck = segments(s, "/stuck", STUCK, 4.0)  # a ring where the vehicle is held
         self.goal_pose = s.add_transform_controls(
             "/goal_pose", scale=2.5, disable_sliders=True, visible=False
         )
@@ -166,6 +168,9 @@ class Markers:
         self.switches.visible = bool(m.switch_points)
         g = src.grid
         lift = 0.006 * max(g.x_max - g.x_min, g.y_max - g.y_min)
+        if m.stuck_at is not None:
+            self.stuck.points = level_rings([(*m.stuck_at, 1.2)], src.height, 2 * lift)
+        self.stuck.visible = m.stuck_at is not None
         if m.paths:
             self.paths.points = on_mesh(m.paths, src.height, lift)
         self.paths.visible = bool(m.paths)

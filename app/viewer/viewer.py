@@ -293,16 +293,10 @@ class Viewer:
             self.obstacles_panel.refresh()
         if self._view_key(src) != self._camera_key:
             self._aim_cameras(move_clients=self._camera_key is not None)
-        marks_key = (
-            v.edit,
-            src.version,
-            snap.switches,
-            self.obstacles_panel.selected,
-        )
+        selected = self.obstacles_panel.selected
+        marks_key = (v.edit, src.version, snap.switches, selected, self.state.sim.stuck_at)
         if marks_key != self._markers_key:
-            self.markers.draw(
-                self.state.marks(), src, self.obstacles_panel.selected, self.bind.quietly
-            )
+            self.markers.draw(self.state.marks(), src, selected, self.bind.quietly)
             self._markers_key = marks_key
         self._seen = v
         scenario = self.state.scenario

@@ -87,6 +87,7 @@ class FilesPanel:
                 raise ScenarioError(
                     f"file name {name[:80]!r}: use letters, digits, '_', '-', '.' only (no folders)"
                 )
+            st.rename(name)  # the file and the screen say the name it is saved under
             scenario = st.scenario
             path = self.save_dir / f"{name}.toml"
             try:

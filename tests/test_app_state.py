@@ -382,7 +382,7 @@ def test_stuck_in_front_of_a_barrier_is_detected_and_said():
         if st.stuck:
             break
     assert st.stuck
-    assert st.status.startswith("stuck: ") and "at (-1." in st.status
+    assert st.status.startswith("stuck (") and "at (-1." in st.status
     assert "the keep-out barrier at (0, 0) pushes back" in st.status  # what holds it
     st.reset()  # moving again clears it
     st.advance(0.1)
@@ -576,6 +576,8 @@ def test_the_end_message_is_of_the_scenario_as_it_is():
 def test_a_trap_is_named_with_what_holds_the_vehicle():
     """Seen: one default click on the demo's path (at -4.62, 2.51) held the disk ~45 s rocking,
     with no word. Now: stuck, where, and which term pushes back against which."""
+    from app.live.state import STATUS_CHARS
+
     st = AppState(BUILTINS["demo"], resolution=32)
     st.add_obstacle(-4.62, 2.51)
     said = []
@@ -585,11 +587,17 @@ def test_a_trap_is_named_with_what_holds_the_vehicle():
         if st.sim.stuck:
             break
     assert st.sim.stuck, said[-3:]
-    assert st.status.startswith("stuck: ") and "from the goal" in st.status
-    assert "pushes back" in st.status and "Gaussian obstacle at (" in st.status
+    assert (
+        st.status.startswith("stuck (no nearer) in a local minimum")
+        and "from the goal" in st.status
+    )
+    assert "pushes back" in st.status and "the bump at (" in st.status
+    assert len(st.status) <= STATUS_CHARS  # the whole of it on its line
     assert "stuck" in st.snapshot().status  # a condition: it stays
+    assert st.marks().stuck_at is not None  # ringed on the surface
     st.remove_obstacle(max(i for i, t in st.terms() if t.kind == "obstacle"))
     assert "stuck" not in st.snapshot().status.split("  \n")[0]
+    assert st.marks().stuck_at is None
 
 
 @pytest.mark.parametrize("name", ["bowl", "park", "demo", "keep-out", "compare-gains"])

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-from app.scenario.fields import TERM_LABELS
 from app.scenario.model import Scenario
 from dynamics.simulate import LIVE_DT as DT
 from dynamics.strategies import Strategy
@@ -87,11 +86,24 @@ def why_stuck(surface, x: float, y: float, goal: tuple[float, float]) -> str:
         return ""
     return (
         f"the {_named(against)} pushes back ({-back:.2g}) as the {_named(pulling)} pulls "
-        f"({on:.2g}): move or lower the {TERM_LABELS.get(against.kind, against.kind)}"
+        f"({on:.2g}): move or lower it"
     )
 
 
+SHORT = {
+    "obstacle": "bump",
+    "curve_drive": "path's drive",
+    "curve": "path's trough",
+    "goal": "goal bowl",
+    "barrier": "keep-out barrier",
+    "line": "line trough",
+    "path": "path trough",
+    "drive": "drive",
+}
+"""Each term kind in a few words (the status line has one line for this)."""
+
+
 def _named(term) -> str:
-    label = TERM_LABELS.get(term.kind, term.kind)
+    label = SHORT.get(term.kind, term.kind)
     at = getattr(term, "x_o", None), getattr(term, "y_o", None)
     return f"{label} at ({at[0]:.3g}, {at[1]:.3g})" if at[0] is not None else label

@@ -126,6 +126,8 @@ class Simulation:
                 ghosts.append(self._new_ghost(scenario, k, y.copy(), st.t))
         self.scenario, self.stepper, self.fleet = scenario, stepper, fleet
         self.ghosts = ghosts
+        self._still_since, self._best, self.stuck = None, None, False  # (a new surface)
+        self.stuck_at = None
 
     def restart(self, scenario: Scenario, strategy: Strategy) -> None:
         """On ``scenario`` from its start state (buffers cleared), its ghosts from theirs."""
@@ -463,11 +465,10 @@ class Simulation:
         if self.stuck:
             return None
         self.stuck, self.stuck_at = True, (float(q[0]), float(q[1]))
-        how = "stopped" if stopped else f"no nearer the goal in {STALL_TIME:g} s"
         why = why_stuck(st.controller.surface, float(q[0]), float(q[1]), goal)
         return (
-            f"stuck: {how} at ({q[0]:.2f}, {q[1]:.2f}), {d:.2f} from the goal, at a local "
-            "minimum or saddle of V*; "
+            f"stuck ({'stopped' if stopped else 'no nearer'}) in a local minimum or saddle of "
+            f"V* at ({q[0]:.2f}, {q[1]:.2f}), {d:.1f} from the goal: "
             + (why or "move or remove an obstacle, or set another start")
         )
 

@@ -108,7 +108,7 @@ FOLLOWS_PATHS = ("follow", "navigate")
 NOTICE_SECONDS = 8.0
 """How long the status line shows what an edit did (a condition, such as a pause or the end
 message, stays until the next edit)."""
-STATUS_CHARS = 140
+STATUS_CHARS = 200
 """The most characters of a status line (the panel keeps its height)."""
 """Edits that undo can take back."""
 
@@ -1149,7 +1149,7 @@ class AppState:
             self.hold(message)  # a condition: it stays while the vehicle is held there
         elif message:
             self.status = message
-        elif self._held and self._status.startswith("stuck:") and not self.sim.stuck:
+        elif self._held and self._status.startswith("stuck (") and not self.sim.stuck:
             self.status = "moving toward the goal again"
 
     @property

@@ -72,8 +72,10 @@ def test_a_click_raises_a_bump_seen_around_it_beyond_the_marker(page, live):
     time.sleep(1.5)
     b = canvas_box(page)
     u, w = 0.5, 0.5
-    origin, direction = pixel_ray(client.camera, u, w)
-    hit = v.hit_point(origin, direction)
+    # the browser reports the camera back on its own time (slow under software rendering):
+    # wait until the pose it reports looks at the surface
+    assert wait_for(lambda: v.hit_point(*pixel_ray(client.camera, u, w)) is not None)
+    hit = v.hit_point(*pixel_ray(client.camera, u, w))
     assert hit is not None
     before = canvas_pixels(page)
     n0 = len(st.obstacles())

@@ -119,8 +119,8 @@ def test_start_pose_restarts_the_run(state):
     assert state.stepper.y[0] == 3.0 and state.stepper.y[1] == -1.0
 
 
-def test_blow_up_pauses_with_a_message_and_reset_recovers(state):
-    """a/J_spin · dt = 250 makes the fixed step unstable: the run must pause, not return NaN."""
+def blow_up(state) -> None:
+    """a/J_spin · dt = 250 makes the fixed step unstable: run until the run pauses."""
     state.set_vehicle_param("J_spin", 0.001)
     state.set_gain("a", 50.0)
     state.set_start(theta=1.0)
@@ -128,6 +128,11 @@ def test_blow_up_pauses_with_a_message_and_reset_recovers(state):
         state.advance(0.05)
         if not state.playing:
             break
+
+
+def test_blow_up_pauses_with_a_message_and_reset_recovers(state):
+    """a/J_spin · dt = 250 makes the fixed step unstable: the run must pause, not return NaN."""
+    blow_up(state)
     assert not state.playing
     assert state.status.startswith("paused: the simulation blew up at t =")
     assert (
@@ -515,13 +520,7 @@ def test_the_status_line_is_the_state_now_in_two_lines(state):
     now[0] += NOTICE_SECONDS + 0.1
     assert "placed" not in state.snapshot().status  # "undid edit" no longer stays
     assert state.snapshot().status.split("  \n")[0] == "\u00a0"  # the line keeps its height
-    state.set_vehicle_param("J_spin", 0.001)
-    state.set_gain("a", 50.0)
-    state.set_start(theta=1.0)
-    for _ in range(200):
-        state.advance(0.05)
-        if not state.playing:
-            break
+    blow_up(state)
     now[0] += 10 * NOTICE_SECONDS
     assert "blew up" in state.snapshot().status  # a condition stays
     state.set_vehicle_param("J_spin", 1.0)  # the cause fixed: the next thing said replaces it

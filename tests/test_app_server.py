@@ -73,6 +73,40 @@ def test_gui_inputs_drive_the_state(app):
     assert app.state.stepper.controller.gains.K_star == 2.5
 
 
+def test_every_input_follows_the_state_whoever_changed_it(app):
+    """Edits made beside the inputs (another browser, undo, a study's cell, the command line's
+    API) show in the inputs on the next frames, without re-entering their callbacks."""
+    st, v = app.state, app.viewer
+
+    def shows(label, value) -> bool:
+        return wait_for(lambda: [h.value for h in inputs_labelled(app, label)] == [value])
+
+    st.set_gain("K_star", 8.33)  # as a heat-map cell's adoption sets it
+    assert shows("K*", 8.33)
+    st.set_vehicle_param("rho", 0.75)
+    assert shows("rho", 0.75)
+    st.undo()
+    assert shows("rho", st.scenario.vehicle.rho) and st.scenario.vehicle.rho != 0.75
+    st.undo()
+    assert shows("K*", st.scenario.strategy.gains.K_star)
+    assert st.scenario.strategy.gains.K_star != 8.33
+    st.set_speed(4.0)
+    assert wait_for(lambda: v.run_panel.speed.value == 4.0)
+    st.set_start(x=1.25)
+    assert shows("start x", 1.25)
+    term_id, trough = next((i, t) for i, t in st.terms() if t.kind != "obstacle")
+    st.update_term(term_id, weight=1.5 * trough.weight)
+    wanted = dict(st.terms())[term_id].weight
+    assert wait_for(lambda: wanted in [h.value for h in inputs_labelled(app, "weight")])
+    assert st.scenario.strategy.gains.K_star != 8.33  # no callback ran back into the state
+
+
+def inputs_labelled(app, label: str) -> list:
+    """The app's GUI inputs with ``label``, as viser holds them."""
+    handles = app.server.gui._gui_input_handle_from_uuid.values()
+    return [h for h in handles if h.label == label and not h._impl.removed]
+
+
 def test_out_of_range_gui_value_is_refused_and_reverted(app):
     v = app.viewer
     v.run_panel.speed.value = 55.0

@@ -4,6 +4,10 @@ tell the browser that made a refused edit why, and put the input back to the sta
 Callbacks never change the state themselves: they call one :class:`~app.live.state.AppState`
 method, which validates under its lock. Setting an input from the state (``set``) does not
 re-enter its callback.
+
+An input made with a *reader* (a function of no arguments that reads its value off the state)
+is bound to it: :meth:`Binding.refresh` sets every bound input to what its reader says, so an
+input follows the state whoever changed it (another browser, undo, a study's cell, a load).
 """
 
 from __future__ import annotations
@@ -63,6 +67,7 @@ class Binding:
         or None: an update's callback runs on viser's thread pool, and meanwhile the render
         thread may have set the input again (the timeline follows t)."""
         self._local = threading.local()
+        self._bound: list[tuple[Any, Callable[[], Any]]] = []
 
     # -- state to GUI --------------------------------------------------------------------------
     def syncing(self) -> bool:
@@ -79,6 +84,35 @@ class Binding:
                 handle.value = value
         finally:
             self._local.syncing = False
+
+    @staticmethod
+    def now(value: Any) -> Any:
+        """``value``, or what it reads now if it is a reader."""
+        return value() if callable(value) else value
+
+    def follow(self, handle, value: Any) -> Any:
+        """Bind ``handle`` to ``value`` if it is a reader; returns ``handle``."""
+        if callable(value):
+            self._bound.append((handle, value))
+        return handle
+
+    def refresh(self) -> None:
+        """Set every bound input that is still on screen to its reader's value (a reader that
+        no longer reads, say of a term just removed, is skipped: its panel is being rebuilt)."""
+        self._bound = [(h, read) for h, read in self._bound if not h._impl.removed]
+        for h, read in self._bound:
+            try:
+                value = read()
+            except (KeyError, IndexError, AttributeError):
+                continue
+            options = getattr(h, "options", None)
+            if options is not None and value not in options:
+                continue  # a dropdown offers what it was built with: its panel is rebuilt
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                lo, hi = getattr(h, "min", None), getattr(h, "max", None)
+                if lo is not None and hi is not None:
+                    value = float(np.clip(value, lo, hi))
+            self.set(h, value)
 
     def quietly(self, fn: Callable[[], None]) -> None:
         """Run ``fn`` (which sets GUI or scene values) without re-entering their callbacks."""
@@ -119,14 +153,15 @@ class Binding:
     def number(
         self,
         spec: Field,
-        value: float,
+        value: Any,
         on_change: Callable[..., Any],
         *,
         label: str | None = None,
     ):
         """A number input (or a slider) for ``spec``: its range, step, label and hint.
 
-        A refused value is reverted from the state (the viewer rebuilds the inputs).
+        ``value`` is the value, or a reader of it (the input then follows the state). A refused
+        value is reverted from the state (the viewer rebuilds the inputs).
         """
         lo, hi = spec.low, spec.high
         gui = self.server.gui
@@ -136,33 +171,34 @@ class Binding:
         hint = f"{spec.hint} [{spec.unit}]" if spec.unit else spec.hint
         h: Any
         step = spec.step or (0.1 if spec.widget == "slider" else step_for(lo, hi))
-        shown = shown_value(float(np.clip(value, lo, hi)), step)
+        shown = shown_value(float(np.clip(self.now(value), lo, hi)), step)
         if spec.widget == "slider":
             h = gui.add_slider(text, lo, hi, step, shown, hint=hint or None)
         else:
             h = gui.add_number(text, shown, min=lo, max=hi, step=step, hint=hint or None)
 
         self.on_update(h, on_change)
-        return h
+        return self.follow(h, value)
 
     def dropdown(
         self,
         spec: Field,
-        value: str,
+        value: Any,
         on_change: Callable[..., Any],
         *,
         label: str | None = None,
         options: tuple[str, ...] | None = None,
     ):
-        """A dropdown for a choice field; a refused choice is reverted from the state."""
+        """A dropdown for a choice field (``value`` or its reader); a refused choice is
+        reverted from the state."""
         h = self.server.gui.add_dropdown(
             label or spec.label,
             options or spec.choices,
-            initial_value=value,
+            initial_value=self.now(value),
             hint=spec.hint or None,
         )
         self.on_update(h, on_change)
-        return h
+        return self.follow(h, value)
 
     def on_update(self, handle, on_change: Callable[..., Any]) -> None:
         """Run ``on_change(handle.value)`` as a guarded edit on every update of ``handle``."""
@@ -187,14 +223,16 @@ class Binding:
     def checkbox(
         self,
         spec: Field,
-        value: bool,
+        value: Any,
         on_change: Callable[..., Any],
         *,
         label: str | None = None,
     ):
-        h = self.server.gui.add_checkbox(label or spec.label, value, hint=spec.hint or None)
+        h = self.server.gui.add_checkbox(
+            label or spec.label, self.now(value), hint=spec.hint or None
+        )
         self.on_update(h, on_change)
-        return h
+        return self.follow(h, value)
 
     def field_input(
         self, spec: Field, value: Any, on_change: Callable[..., Any], *, label: str | None = None
@@ -211,14 +249,14 @@ class Binding:
     def points(
         self, spec: Field, value, on_change: Callable[..., Any], *, label: str | None = None
     ):
-        """A text input of ``x,y; x,y; ...`` points."""
-        text = "; ".join(f"{a:g},{b:g}" for a, b in value)
+        """A text input of ``x,y; x,y; ...`` points (``value`` or its reader)."""
         h = self.server.gui.add_text(
-            label or "waypoints x,y; x,y; ...", text, hint=spec.hint or None
+            label or "waypoints x,y; x,y; ...",
+            points_text(self.now(value)),
+            hint=spec.hint or None,
         )
-
         self.on_update(h, lambda text: on_change(parse_points(text)))
-        return h
+        return self.follow(h, (lambda: points_text(value())) if callable(value) else value)
 
 
 def show_running(go, cancel, running: bool) -> None:
@@ -228,6 +266,11 @@ def show_running(go, cancel, running: bool) -> None:
         go.disabled = running
     if cancel.disabled == running:
         cancel.disabled = not running
+
+
+def points_text(points) -> str:
+    """Points as a points input shows them: ``x,y; x,y``."""
+    return "; ".join(f"{a:g},{b:g}" for a, b in points)
 
 
 def parse_points(text: str) -> list[tuple[float, ...]]:

@@ -70,6 +70,7 @@ class Viewer:
         """perf_counter() when the last surface mesh was handed to viser."""
         self._frame = 0
         self._seen: Versions | None = None
+        self._inputs_key: tuple | None = None
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
         self._camera_key: tuple | None = None
@@ -291,6 +292,20 @@ class Viewer:
             self.render_structure()
         elif v.obstacles != seen.obstacles:
             self.obstacles_panel.refresh()
+        st = self.state
+        d = st.display
+        inputs_key = (
+            v,
+            st.speed,
+            st.loop,
+            st.restart_on_edit,
+            d.mode,
+            d.exaggeration,
+            d.resolution,
+        )
+        if inputs_key != self._inputs_key:  # every bound input follows the state
+            self.bind.refresh()
+            self._inputs_key = inputs_key
         if self._view_key(src) != self._camera_key:
             self._aim_cameras(move_clients=self._camera_key is not None)
         selected = self.obstacles_panel.selected

@@ -82,7 +82,7 @@ class ObstaclesPanel:
                     for name in ("x_o", "y_o", "alpha", "beta"):
                         bind.number(
                             field("obstacle", name),
-                            getattr(sel, name),
+                            lambda n=name, i=oid: getattr(dict(st.terms())[i], n),
                             lambda v, n=name: st.update_term(oid, **{n: v}),
                         )
                 self._selected_widgets = [f]  # listed once its inputs are all there

@@ -90,11 +90,11 @@ class RunPanel:
                 "Edits", ("Undo", "Redo"), hint="the last 50 edits (Ctrl-Z, Ctrl-Y)"
             )
             gui.add_html(KEYS)
-            self.loop = bind.checkbox(FIELDS["loop"], st.loop, st.set_loop)
+            self.loop = bind.checkbox(FIELDS["loop"], lambda: st.loop, st.set_loop)
             self.restart = bind.checkbox(
-                FIELDS["restart_on_edit"], st.restart_on_edit, st.set_restart_on_edit
+                FIELDS["restart_on_edit"], lambda: st.restart_on_edit, st.set_restart_on_edit
             )
-            self.speed = bind.number(FIELDS["speed"], st.speed, st.set_speed)
+            self.speed = bind.number(FIELDS["speed"], lambda: st.speed, st.set_speed)
             self.picked = gui.add_dropdown(
                 "Vehicle shown",
                 ("1",),
@@ -111,15 +111,15 @@ class RunPanel:
             with gui.add_folder("View"):
                 self.views = gui.add_button_group("Camera", ("Fit 3D view", "Top view"))
                 self.height_mode = bind.dropdown(
-                    FIELDS["height_mode"], st.display.mode, st.set_height_mode
+                    FIELDS["height_mode"], lambda: st.display.mode, st.set_height_mode
                 )
                 self.exaggeration = bind.number(
-                    FIELDS["exaggeration"], st.display.exaggeration, st.set_exaggeration
+                    FIELDS["exaggeration"], lambda: st.display.exaggeration, st.set_exaggeration
                 )
                 res, offered = str(st.display.resolution), FIELDS["resolution"].choices
                 self.resolution = bind.dropdown(  # the app's own resolution is always offered
                     FIELDS["resolution"],
-                    res,
+                    lambda: str(st.display.resolution),
                     st.set_resolution,
                     options=offered if res in offered else (res, *offered),
                 )
@@ -210,7 +210,8 @@ class RunPanel:
             return 0
 
     def sync(self) -> None:
-        """Inputs back to the state's values (after a load or a refused edit)."""
+        """What the bound inputs do not say (:meth:`Binding.refresh` sets those): which
+        vehicles may be picked, and the comparison's inputs."""
         st = self.bind.state
         count = 1 + len(st.scenario.others)
         options = tuple(str(k + 1) for k in range(count))
@@ -219,12 +220,6 @@ class RunPanel:
             if self.picked.value not in options:
                 self.bind.set(self.picked, "1")
         self.picked.visible = count > 1
-        self.bind.set(self.speed, st.speed)
-        self.bind.set(self.loop, st.loop)
-        self.bind.set(self.restart, st.restart_on_edit)
-        self.bind.set(self.height_mode, st.display.mode)
-        self.bind.set(self.exaggeration, st.display.exaggeration)
-        self.bind.set(self.resolution, str(st.display.resolution))
         self.compare.sync()
 
     def draw(self, snap: Snapshot, marks: list[tuple[float, str, str]]) -> None:

@@ -53,7 +53,7 @@ class SurfacePanel:
             for f in fields(term):
                 bind.field_input(
                     field(term.kind, f.name),
-                    getattr(term, f.name),
+                    lambda n=f.name: getattr(dict(st.terms())[term_id], n),
                     lambda v, n=f.name: st.update_term(term_id, **{n: v}),
                 )
             rm = bind.server.gui.add_button("Remove term", icon=viser.Icon.TRASH, color="red")

@@ -12,6 +12,11 @@ from app.scenario.fields import FIELDS, STRATEGIES, VEHICLE_KINDS, field, start_
 from app.viewer.binding import Binding
 
 
+def gains_of(st, phase: str):
+    """The gains of ``phase`` of the strategy in force ("" for a one-phase strategy)."""
+    return st.scenario.strategy.phase_gains()[phase]
+
+
 class VehiclePanel:
     """Rebuilt whenever the scenario's structure changes (vehicle or strategy replaced)."""
 
@@ -41,55 +46,62 @@ class VehiclePanel:
         v, kind = s.vehicle, s.vehicle_kind
         with self._folder(f"Vehicle: {v.name}"):
             bind.dropdown(
-                FIELDS["vehicle"], kind, st.set_vehicle_kind, options=tuple(VEHICLE_KINDS)
+                FIELDS["vehicle"],
+                lambda: st.scenario.vehicle_kind,
+                st.set_vehicle_kind,
+                options=tuple(VEHICLE_KINDS),
             )
             self.controllability = gui.add_markdown(controllability_text(v))
             for f in fields(v):
                 bind.number(
                     field(kind, f.name),
-                    getattr(v, f.name),
+                    lambda n=f.name: getattr(st.scenario.vehicle, n),
                     lambda x, n=f.name: st.set_vehicle_param(n, x),
                 )
         spec = s.strategy
         with self._folder("Strategy and gains"):
             bind.dropdown(
-                FIELDS["strategy"], spec.kind, st.set_strategy_kind, options=tuple(STRATEGIES)
+                FIELDS["strategy"],
+                lambda: st.scenario.strategy.kind,
+                st.set_strategy_kind,
+                options=tuple(STRATEGIES),
             )
             if spec.DESCRIPTION:
                 gui.add_markdown(spec.DESCRIPTION)
             for name in spec.numbers():
                 bind.number(
                     field(spec.kind, name),
-                    getattr(spec, name),
+                    lambda n=name: getattr(st.scenario.strategy, n),
                     lambda x, n=name: st.set_strategy_param(n, x),
                 )
-            for phase, gains in spec.phase_gains().items():
+            for phase in spec.phase_gains():
                 tag = f" ({phase})" if phase else ""
                 for name in ("K_star", "a"):
                     gain = field(spec.kind, name)
                     self.gain_sliders[(phase, name)] = bind.number(
                         gain,
-                        getattr(gains, name),
+                        lambda p=phase, n=name: getattr(gains_of(st, p), n),
                         lambda x, p=phase, n=name: st.set_gain(n, x, p),
                         label=f"{gain.label}{tag}",
                     )
                 bind.dropdown(
                     FIELDS["saturation"],
-                    gains.saturation,
+                    lambda p=phase: gains_of(st, p).saturation,
                     lambda x, p=phase: st.set_gain("saturation", x, p),
                     label=f"saturation{tag}",
                 )
                 bind.number(
                     FIELDS["fade"],
-                    gains.fade,
+                    lambda p=phase: gains_of(st, p).fade,
                     lambda x, p=phase: st.set_gain("fade", x, p),
                     label=f"fade{tag}",
                 )
-        start = dict(s.start)
         with self._folder("Start pose (also: click mode 'set start')"):
             for c in v.coordinates:
                 bind.number(
-                    start_field(c), start.get(c, 0.0), lambda x, c=c: st.set_start(**{c: x})
+                    start_field(c),
+                    lambda c=c: dict(st.scenario.start).get(c, 0.0),
+                    lambda x, c=c: st.set_start(**{c: x}),
                 )
         self._fleet(s)
 
@@ -105,12 +117,12 @@ class VehiclePanel:
             )
             buttons = gui.add_button_group("Vehicles", ("Add", "Remove last"))
             movers = gui.add_button_group("Movers", ("Add", "Remove last"))
-            for k, o in enumerate(s.others):
+            for k in range(len(s.others)):
                 with gui.add_folder(f"vehicle {k + 2}", expand_by_default=False):
                     for name in ("x", "y", "theta", "x_f", "y_f"):
                         bind.number(
                             field("others", name),
-                            getattr(o, name),
+                            lambda k=k, n=name: getattr(st.scenario.others[k], n),
                             lambda x, k=k, n=name: st.update_other(k, **{n: x}),
                         )
 

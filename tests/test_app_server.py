@@ -16,7 +16,7 @@ import viser
 
 from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
-from tests.conftest import ctrl_c_as_at_a_terminal
+from tests.conftest import ctrl_c_as_at_a_terminal, gui_inputs
 from tests.conftest import wait_for as _wait_for
 
 
@@ -103,8 +103,7 @@ def test_every_input_follows_the_state_whoever_changed_it(app):
 
 def inputs_labelled(app, label: str) -> list:
     """The app's GUI inputs with ``label``, as viser holds them."""
-    handles = app.server.gui._gui_input_handle_from_uuid.values()
-    return [h for h in handles if h.label == label and not h._impl.removed]
+    return [h for h in gui_inputs(app.server) if h.label == label and not h._impl.removed]
 
 
 def test_out_of_range_gui_value_is_refused_and_reverted(app):

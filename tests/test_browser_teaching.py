@@ -162,6 +162,39 @@ def test_the_colour_bar_and_the_legend_are_there(page, live):
         assert what in legend
 
 
+def test_presenter_mode_draws_t_the_bar_and_the_legend_large_over_the_view(page, live):
+    """Key P: the panel out of sight; t, the phase, the colour bar with the panel's own caption
+    (the same range) and the legend of what is on screen drawn large over the canvas; the
+    camera fitted to the whole canvas. Esc leaves it."""
+    client = newest_client(live)
+    presenting = live.viewer.presenter.clients
+    page.get_by_role("tab", name="Run").click()
+    reset = page.get_by_role("button", name="Reset")
+    assert reset.is_visible()
+    page.keyboard.press("p")
+    assert wait_for(lambda: client.client_id in presenting)
+    now = page.locator("#vs-present-live")
+    assert wait_for(lambda: now.is_visible() and "t = " in now.inner_text())
+    # (one evaluate: the element is replaced at each update of t)
+    line = page.evaluate("document.querySelector('#vs-present-live b').offsetHeight")
+    assert line >= 30  # type for a lecture hall (the panel's: 16 px lines)
+    assert not reset.is_visible()  # the panel is out of sight
+    bar = page.locator(".vs-bar")
+    caption = live.viewer.run_panel.bar.caption
+    assert caption.startswith("V* from ")
+    assert wait_for(lambda: caption in bar.inner_text())
+    assert page.locator(".vs-bar img").evaluate("e => e.naturalWidth") == 760  # twice the panel's
+    legend = page.locator(".vs-legend").inner_text()
+    assert "Gaussian obstacle" in legend and "centre line" in legend
+    assert "keep-out" not in legend  # the demo has none: only what is on screen
+    _, look_at = live.viewer.camera_pose(client, panel=False)
+    assert wait_for(lambda: np.allclose(client.camera.look_at, look_at, atol=1e-3))
+    page.keyboard.press("Escape")
+    assert wait_for(lambda: client.client_id not in presenting)
+    assert wait_for(reset.is_visible)
+    assert not now.is_visible()
+
+
 def test_the_guide_shows_the_loaded_scenarios_description(page, live):
     page.get_by_role("tab", name="Guide").click()
     text = page.locator("body").inner_text()

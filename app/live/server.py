@@ -47,6 +47,7 @@ from app.scenario.toml import MAX_BYTES
 from app.viewer.baseline import BaselinePage, SceneTap
 from app.viewer.panels.run import KEYS
 from app.viewer.panels.study import CLICKS
+from app.viewer.presenter import SCRIPT as PRESENTER
 from app.viewer.viewer import Viewer
 from dynamics import compiled
 
@@ -102,8 +103,8 @@ def content_security_policy(page: str, handlers: Sequence[str]) -> str:
 
     Scripts: only the page's own inline loader (by its hash) and what it starts
     (``'strict-dynamic'``: the bundle it unpacks), WebAssembly (its zstd decoder), and the app's
-    own inline handlers ``handlers`` (by their hashes, ``'unsafe-hashes'``: the keys and the
-    heat map's clicks). So a ``<script>``, an ``onerror`` or an ``<iframe srcdoc>`` that reached
+    own inline handlers ``handlers`` (by their hashes, ``'unsafe-hashes'``: the keys, the
+    heat map's clicks and presenter mode). So a ``<script>``, an ``onerror`` or an ``<iframe srcdoc>`` that reached
     the page by any other way (which :func:`app.text.plain` is there to stop) does not run, and
     no frame, plugin, form target or ``<base>`` is allowed. ``'unsafe-eval'`` is there because
     viser's bundle builds functions from strings (the Gaussian splats' sorter at start, its
@@ -445,7 +446,7 @@ def build(
     check_port_free(host, port)
     loopback = is_loopback(host)
     allowed = tuple(o.rstrip("/") for o in allow_origins)
-    policy = content_security_policy(viser_page(), inline_handlers(KEYS, CLICKS))
+    policy = content_security_policy(viser_page(), inline_handlers(KEYS, CLICKS, PRESENTER))
     with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed), policy):
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
             server = viser.ViserServer(host=host, port=port, verbose=False)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -53,6 +54,25 @@ def linear_ticks(lo: float, hi: float, log: bool = False) -> Ticks:
     return tuple(((v - lo) / (hi - lo), label(v)) for v in nice_ticks(lo, hi))
 
 
+@dataclass(frozen=True)
+class Bar:
+    """A colour bar as the panel shows it and as presenter mode draws it larger: the arguments
+    of :func:`colour_bar` and the caption that goes with it (the same range, the same units)."""
+
+    label: str
+    ticks: Ticks
+    cmap: str = "viridis"
+    marks: Ticks = ()
+    below: str = ""
+    above: str = ""
+    caption: str = ""
+
+    def image(self, scale: int = 1) -> np.ndarray:
+        return colour_bar(
+            self.label, self.ticks, self.cmap, self.marks, self.below, self.above, scale
+        )
+
+
 @functools.lru_cache(maxsize=32)
 def colour_bar(
     label: str,
@@ -61,21 +81,25 @@ def colour_bar(
     marks: Ticks = (),
     below: str = "",
     above: str = "",
+    scale: int = 1,
 ) -> np.ndarray:
     """An RGB image (H, W, 3): a horizontal colour bar, ``ticks`` under it, ``label`` over it.
 
     ``marks``: extra labelled ticks across the bar (a tolerance, say); ``below``/``above``: what
-    its two ends mean.
+    its two ends mean; ``scale``: every length and the type that many times larger (2 for a
+    projector).
     """
     from PIL import Image, ImageDraw, ImageFont
 
-    img = Image.new("RGB", (WIDTH, HEIGHT), (255, 255, 255))
+    k = scale
+    width = WIDTH * k
+    img = Image.new("RGB", (width, HEIGHT * k), (255, 255, 255))
     draw = ImageDraw.Draw(img)
-    font = ImageFont.load_default(size=11)
-    x0, y0, x1, y1 = BAR
+    font = ImageFont.load_default(size=11 * k)
+    x0, y0, x1, y1 = (c * k for c in BAR)
     strip = colormap(np.linspace(0.0, 1.0, x1 - x0), cmap).astype(np.uint8)
     img.paste(Image.fromarray(np.repeat(strip[None, :, :], y1 - y0, axis=0)), (x0, y0))
-    draw.rectangle((x0, y0, x1 - 1, y1), outline=(90, 90, 90))
+    draw.rectangle((x0, y0, x1 - 1, y1), outline=(90, 90, 90), width=k)
 
     def at(pos: float) -> float:
         return x0 + min(max(pos, 0.0), 1.0) * (x1 - x0)
@@ -83,28 +107,28 @@ def colour_bar(
     last = -1e9
     for pos, name in ticks:
         x = at(pos)
-        draw.line((x, y1, x, y1 + 4), fill=(40, 40, 40))
-        if x - last > 34:  # labels that would overlap are left out (the tick stays)
-            side = "la" if x < x0 + 18 else "ra" if x > x1 - 18 else "ma"  # ends stay inside
-            draw.text((x, y1 + 5), name, fill=(30, 30, 30), font=font, anchor=side)
+        draw.line((x, y1, x, y1 + 4 * k), fill=(40, 40, 40), width=k)
+        if x - last > 34 * k:  # labels that would overlap are left out (the tick stays)
+            side = "la" if x < x0 + 18 * k else "ra" if x > x1 - 18 * k else "ma"  # inside
+            draw.text((x, y1 + 5 * k), name, fill=(30, 30, 30), font=font, anchor=side)
             last = x
     for pos, text in marks:
         x = at(pos)
-        draw.line((x, y0 - 3, x, y1 + 3), fill=(0, 0, 0), width=2)
-        side = "ld" if x < WIDTH / 3 else "rd" if x > 2 * WIDTH / 3 else "md"
-        draw.text((x, y0 - 4), text, fill=(0, 0, 0), font=font, anchor=side)
+        draw.line((x, y0 - 3 * k, x, y1 + 3 * k), fill=(0, 0, 0), width=2 * k)
+        side = "ld" if x < width / 3 else "rd" if x > 2 * width / 3 else "md"
+        draw.text((x, y0 - 4 * k), text, fill=(0, 0, 0), font=font, anchor=side)
     ink = (30, 30, 30)
     if marks:
-        left = all(at(p) < WIDTH / 2 for p, _ in marks)
+        left = all(at(p) < width / 2 for p, _ in marks)
         draw.text(
-            (x1 if left else x0, 2), label, fill=ink, font=font, anchor="ra" if left else "la"
+            (x1 if left else x0, 2 * k), label, fill=ink, font=font, anchor="ra" if left else "la"
         )
     else:
-        draw.text((WIDTH / 2, 2), label, fill=ink, font=font, anchor="ma")
+        draw.text((width / 2, 2 * k), label, fill=ink, font=font, anchor="ma")
     if below:
-        draw.text((x0, 2), below, fill=(110, 110, 110), font=font, anchor="la")
+        draw.text((x0, 2 * k), below, fill=(110, 110, 110), font=font, anchor="la")
     if above:
-        draw.text((x1, 2), above, fill=(110, 110, 110), font=font, anchor="ra")
+        draw.text((x1, 2 * k), above, fill=(110, 110, 110), font=font, anchor="ra")
     out = np.asarray(img).copy()
     out.flags.writeable = False
     return out

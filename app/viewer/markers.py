@@ -31,22 +31,24 @@ def _hex(c) -> str:
     return "#{:02x}{:02x}{:02x}".format(*c)
 
 
-LEGEND = (
-    ("●", _hex(START), "start (click mode 'set start' moves it)"),
-    ("●", _hex(GOAL), "goal (click mode 'set goal' moves it)"),
-    ("●", _hex(OBSTACLE), "Gaussian obstacle; orange when selected"),
-    ("◆", _hex(SWITCH), "where a phase switched (Orient-Settle, Park)"),
-    ("✥", _hex(GOAL), "goal pose: drag the gizmo, turn its ring to set θ_f"),
-    ("━", _hex(PATH), "a path's centre line (the trough's minimum)"),
-    ("●", _hex(DRAWN), "points of a path being drawn, joined"),
-    ("◯", _hex(RING), "keep-out disk: V* grows without bound at its radius"),
-    ("━", _hex(TRAIL), "trail of the vehicle"),
-    ("◌", "#696969", "a ghost run (Compare): translucent, with its own trail and name"),
-    ("➜", _hex(FORCE), "virtual force −∇V* at the vehicle"),
-    ("➜", _hex(HEADING), "heading θ of the vehicle"),
-    ("━", "#19192a", "contours of V* at round levels"),
-)
-"""Every marker the scene draws: (symbol, colour, what it is), for the Run tab's legend."""
+LEGEND = {
+    "start": ("●", _hex(START), "start (click mode 'set start' moves it)"),
+    "goal": ("●", _hex(GOAL), "goal (click mode 'set goal' moves it)"),
+    "obstacle": ("●", _hex(OBSTACLE), "Gaussian obstacle; orange when selected"),
+    "switch": ("◆", _hex(SWITCH), "where a phase switched (Orient-Settle, Park)"),
+    "gizmo": ("✥", _hex(GOAL), "goal pose: drag the gizmo, turn its ring to set θ_f"),
+    "path": ("━", _hex(PATH), "a path's centre line (the trough's minimum)"),
+    "drawn": ("●", _hex(DRAWN), "points of a path being drawn, joined"),
+    "keep_out": ("◯", _hex(RING), "keep-out disk: V* grows without bound at its radius"),
+    "stuck": ("◎", _hex(STUCK), "a trap: where the vehicle is held (a minimum or saddle of V*)"),
+    "trail": ("━", _hex(TRAIL), "trail of the vehicle"),
+    "ghost": ("◌", "#696969", "a ghost run (Compare): translucent, with its own trail and name"),
+    "force": ("➜", _hex(FORCE), "virtual force −∇V* at the vehicle"),
+    "heading": ("➜", _hex(HEADING), "heading θ of the vehicle"),
+    "contours": ("━", "#19192a", "contours of V* at round levels"),
+}
+"""Every marker the scene draws: its tag → (symbol, colour, what it is), for the Run tab's
+legend and presenter mode's (which shows the rows of what is on screen)."""
 
 
 def points(scene, name: str, colour, size: float, shape: str, visible: bool = True):

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import RegularGridInterpolator
 
 from app.live.snapshot import MeshSource
-from app.viewer.colour_bar import label, nice_ticks
+from app.viewer.colour_bar import Bar, label, nice_ticks
 from app.viewer.glb import mesh_glb, srgb_to_linear
 from app.viewer.markers import segments
 from surfaces import Grid
@@ -98,6 +98,25 @@ def v_star_ticks(src: MeshSource) -> tuple[tuple[float, str], ...]:
         if -1e-9 <= pos <= 1 + 1e-9:
             out.append((pos, label(v)))
     return tuple(out)
+
+
+BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
+
+
+def v_star_bar(src: MeshSource) -> Bar:
+    """The V* colour bar with its caption: the bar runs from V*'s lowest to its highest on the
+    mesh, and the caption says so with the same numbers, then which part is drawn to scale."""
+    sh = src.shape
+    finite = src.V[np.isfinite(src.V)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (sh.v_lo, sh.v_hi)
+    a, b = max(sh.v_lo, lo), min(sh.v_hi, hi)
+    caption = f"V* from {label(lo)} to {label(hi)} on this surface (colour = height)"
+    if sh.mode == "linear" or (a <= lo and b >= hi):
+        caption += ", all drawn to scale."
+    else:
+        caption += f"; drawn to scale from {label(a)} to {label(b)}, beyond {BEYOND[sh.mode]}."
+    ticks = v_star_ticks(src)
+    return Bar("V* (colour = height)", ticks, below="lower", above="higher", caption=caption)
 
 
 def surface_colours(src: MeshSource, mode: str) -> NDArray:

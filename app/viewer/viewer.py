@@ -4,6 +4,10 @@ Callbacks only ask :class:`app.live.state.AppState` for changes (which validates
 lock); :meth:`Viewer.render` reads a snapshot of the state and brings the scene and the GUI up
 to date, redrawing only what the state's version counters say changed. :meth:`Viewer.run` is
 the loop: advance the simulation, render, sleep to the frame period.
+
+It is long because it is where every part of the screen meets: it builds each panel and the
+scene, and each frame it decides which of them to bring up to date (each part's drawing is in
+its own module).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy as np
 import viser
 
 from app.live.simulation import wrapped
-from app.live.snapshot import MeshSource, RingBuffer, Snapshot, Versions
+from app.live.snapshot import Marks, MeshSource, RingBuffer, Snapshot, Versions
 from app.live.state import AppState
 from app.paths import scenarios_folder
 from app.text import plain
@@ -39,6 +43,7 @@ from app.viewer.panels.run import RunPanel
 from app.viewer.panels.study import StudyPanel
 from app.viewer.panels.surface import SurfacePanel
 from app.viewer.panels.vehicle import VehiclePanel
+from app.viewer.presenter import Presenter, legend_tags
 from app.viewer.surface_mesh import SurfaceMesh
 from app.viewer.vehicle_model import Overlays, vehicle_model
 
@@ -71,6 +76,7 @@ class Viewer:
         self._frame = 0
         self._seen: Versions | None = None
         self._inputs_key: tuple | None = None
+        self._marks: Marks | None = None
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
         self._camera_key: tuple | None = None
@@ -97,7 +103,7 @@ class Viewer:
         )
         server.scene.on_click()(self.clicks.on_click)
         server.on_client_connect(self._on_connect)
-        server.on_client_disconnect(lambda client: self._camera_known.discard(client.client_id))
+        server.on_client_disconnect(self._on_disconnect)
         self.render_structure()
         self._seen = state.versions
 
@@ -134,6 +140,8 @@ class Viewer:
         self.plots_panel = PlotsPanel(bind, tab["Plots"])
         self.basins_panel = BasinsPanel(bind, tab["Basins"])
         self.study_panel = StudyPanel(bind, tab["Basins"])
+        self.presenter = Presenter(gui)
+        self.run_panel.present.on_click(self._present)
 
     def _build_scene(self) -> None:
         s = self.server.scene
@@ -228,7 +236,9 @@ class Viewer:
         """Fit ``client``'s camera to the region (once its camera has reported its canvas)."""
         if client.client_id not in self._camera_known:
             return  # the first camera report will aim it
-        position, look_at = self.camera_pose(client)
+        position, look_at = self.camera_pose(
+            client, panel=client.client_id not in self.presenter.clients
+        )
         with client.atomic():  # position first: setting it carries the look-at along
             client.camera.position = position
             client.camera.look_at = look_at
@@ -244,6 +254,10 @@ class Viewer:
             self.aim(client)
 
         client.camera.on_update(first_report)
+
+    def _on_disconnect(self, client) -> None:
+        self._camera_known.discard(client.client_id)
+        self.presenter.clients.discard(client.client_id)
 
     def _overlays_changed(self) -> None:
         self.mesh.show_contours = self.run_panel.show_contours.value
@@ -311,7 +325,8 @@ class Viewer:
         selected = self.obstacles_panel.selected
         marks_key = (v.edit, src.version, snap.switches, selected, self.state.sim.stuck_at)
         if marks_key != self._markers_key:
-            self.markers.draw(self.state.marks(), src, selected, self.bind.quietly)
+            self._marks = self.state.marks()
+            self.markers.draw(self._marks, src, selected, self.bind.quietly)
             self._markers_key = marks_key
         self._seen = v
         scenario = self.state.scenario
@@ -325,6 +340,7 @@ class Viewer:
             self.fleet.draw(scenario, snap, src)
             self.ghosts.draw(scenario, snap, src)
         self._draw_status(snap)
+        self._draw_presenter(snap, src)
         self.basins_panel.draw()
         self.study_panel.draw()
         if self._frame % 4 == 0:
@@ -351,6 +367,24 @@ class Viewer:
         self.overlays.update(
             q, zc, snap.V_grad, self.vehicle.vehicle.rho, **self.run_panel.overlays
         )
+
+    def _draw_presenter(self, snap: Snapshot, src: MeshSource) -> None:
+        basins = self.basins_panel
+        bar = basins.shown_bar if basins.shown_mode(src) is not None else self.run_panel.bar
+        shown = {
+            **self.run_panel.overlays,
+            "contours": bool(self.run_panel.show_contours.value),
+        }
+        tags = legend_tags(self._marks, snap, shown) if self._marks is not None else []
+        self.presenter.draw(self._frame, snap, self.state.scenario.duration, bar, tags)
+
+    def _present(self, event) -> None:
+        """The button (or key P) of one browser: presenter mode on or off there, its camera
+        fitted to the canvas it now has (the whole page, or left of the panel)."""
+        client = event.client
+        if client is not None:
+            self.presenter.toggle(client.client_id)
+            self.aim(client)
 
     def _draw_status(self, snap: Snapshot) -> None:
         k = self.run_panel.vehicle

@@ -8,7 +8,7 @@ import viser
 from app.live.state import EditError
 from app.text import plain
 from app.viewer.binding import Binding, show_running
-from app.viewer.colour_bar import colour_bar, linear_ticks
+from app.viewer.colour_bar import Bar, colour_bar, label, linear_ticks
 from app.viewer.surface_mesh import COLOUR_MODES, basin_scale
 
 STARTS_PER_SIDE = ("25", "50", "100")
@@ -44,6 +44,8 @@ class BasinsPanel:
             )
             self.bar_note = gui.add_markdown("")
         self._bar_key: tuple | None = None
+        self.shown_bar: Bar | None = None
+        """The basin map's colour bar shown, with its caption (presenter mode draws it larger)."""
 
         def start() -> None:
             starts = self.starts.value
@@ -91,21 +93,27 @@ class BasinsPanel:
         self.bar.visible = basin is not None and mode != COLOUR_MODES[0]
         if basin is None or mode == COLOUR_MODES[0]:
             self.bar_note.content = ""
+            self.shown_bar = None
             return
         lo, hi, cmap = basin_scale(basin, mode)
         if mode == COLOUR_MODES[1]:
-            self.bar.image = colour_bar(
+            bar = Bar(
                 "final distance [m] (log scale)",
                 linear_ticks(lo, hi, log=True),
                 cmap,
                 marks=((0.0, f"tolerance {basin.tol:g}"),),
-            )
-            self.bar_note.content = (
-                "Green: ended within the tolerance. Red cells: stuck (stopped away from the goal)."
+                caption=f"Final distance to the goal from {label(10**lo)} to {label(10**hi)} m "
+                "(log scale). Green: "
+                "ended within the tolerance. Red cells: stuck (stopped away from the goal).",
             )
         else:
-            self.bar.image = colour_bar("time to reach [s]", linear_ticks(lo, hi), cmap)
-            self.bar_note.content = (
-                "The 2nd to 98th percentile of the times of the starts that reached the goal; "
-                "grey: never reached; red: stuck."
+            bar = Bar(
+                "time to reach [s]",
+                linear_ticks(lo, hi),
+                cmap,
+                caption=f"Time to reach the goal from {lo:.3g} to {hi:.3g} s (the 2nd to 98th "
+                "percentile of the starts that reached it); grey: never reached; red: stuck.",
             )
+        self.shown_bar = bar
+        self.bar.image = bar.image()
+        self.bar_note.content = bar.caption

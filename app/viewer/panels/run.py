@@ -12,21 +12,20 @@ from app.live.snapshot import MeshSource, Snapshot
 from app.scenario.fields import FIELDS
 from app.viewer.binding import Binding
 from app.viewer.clicks import CLICK_MODES
-from app.viewer.colour_bar import colour_bar, linear_ticks
+from app.viewer.colour_bar import Bar, colour_bar, linear_ticks
 from app.viewer.markers import LEGEND
 from app.viewer.panels.compare import ComparePanel
 from app.viewer.panels.record import RecordPanel
+from app.viewer.presenter import BUTTON
 from app.viewer.recorder import Recorder
-from app.viewer.surface_mesh import v_star_ticks
-
-BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
+from app.viewer.surface_mesh import v_star_bar
 
 KEYS = (
     # viser has no keyboard events for Python: this page script (run once, by an image's onerror
     # since HTML set as innerHTML runs no <script>) clicks the button a key names, as a media
     # player's keys do: Space Play / Pause, '.' Step, Ctrl-Z Undo, Ctrl-Y (or Ctrl-Shift-Z)
-    # Redo. Never while typing in an input; Space not on a focused button, tab or slider (Space
-    # is theirs there).
+    # Redo, P presenter mode (Esc leaves it). Never while typing in an input; Space not on a
+    # focused button, tab or slider (Space is theirs there).
     '<img alt="" style="display:none" src="data:image/gif;base64," onerror="'
     "if(!window.vsKeys){window.vsKeys=1;document.addEventListener('keydown',function(e){"
     "var t=e.target,on=function(s){return t.closest&&t.closest(s)};"
@@ -34,6 +33,8 @@ KEYS = (
     "if(e.ctrlKey||e.metaKey){n=k==='z'&&!e.shiftKey?['Undo']:(k==='y'||k==='z')?['Redo']:[]}"
     "else if(!e.altKey&&k===' '&&!on('button,[role=tab],[role=slider]'))n=['Play','Pause'];"
     "else if(!e.altKey&&k==='.')n=['Step'];"
+    "else if(!e.altKey&&(k==='p'||k==='escape'&&document.body.classList.contains('vs-present')))"
+    f"n=['{BUTTON}'];"
     "if(!n.length)return;var b=Array.from(document.querySelectorAll('button')).find(function(x){"
     "return n.indexOf(x.textContent.trim())>=0});if(b){e.preventDefault();b.click();}});}"
     '">'
@@ -64,6 +65,8 @@ class RunPanel:
         """Waypoints clicked in mode 'draw path', not yet a path."""
         self._on_drawn = on_drawn
         self._bar_key: tuple | None = None
+        self.bar: Bar | None = None
+        """The V* colour bar shown, with its caption (presenter mode draws it larger)."""
         with tab:
             self.play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="key: Space")
             self.step_button = gui.add_button(
@@ -88,6 +91,12 @@ class RunPanel:
             )
             self.undo_buttons = gui.add_button_group(
                 "Edits", ("Undo", "Redo"), hint="the last 50 edits (Ctrl-Z, Ctrl-Y)"
+            )
+            self.present = gui.add_button(
+                BUTTON,
+                icon=viser.Icon.PRESENTATION,
+                hint="the panel out of the way; t, the phase, the outcome, the colour bar and "
+                "the legend drawn large over the view, for a projector (key: P; Esc leaves)",
             )
             gui.add_html(KEYS)
             self.loop = bind.checkbox(FIELDS["loop"], lambda: st.loop, st.set_loop)
@@ -149,7 +158,8 @@ class RunPanel:
             with gui.add_folder("Legend", expand_by_default=False):
                 gui.add_markdown(
                     "\n".join(
-                        f'- <span style="color:{c}">{sym}</span> {what}' for sym, c, what in LEGEND
+                        f'- <span style="color:{c}">{sym}</span> {what}'
+                        for sym, c, what in LEGEND.values()
                     )
                 )
             with gui.add_folder("Draw a path (click mode 'draw path')", expand_by_default=False):
@@ -250,14 +260,9 @@ class RunPanel:
             return
         self._bar_key = key
         if basin_mode is None:
-            self.colour_bar.image = colour_bar(
-                "V* (colour = height)", v_star_ticks(src), below="lower", above="higher"
-            )
-            self.colour_note.content = (
-                f"V* from {sh.v_lo:.3g} to {sh.v_hi:.3g} (near the start, goal, paths and "
-                "obstacles) is drawn as it is"
-                + ("." if sh.mode == "linear" else f"; beyond, heights are {BEYOND[sh.mode]}.")
-            )
+            self.bar = v_star_bar(src)
+            self.colour_bar.image = self.bar.image()
+            self.colour_note.content = self.bar.caption
         self.colour_bar.visible = basin_mode is None
         if basin_mode is not None:
             self.colour_note.content = (

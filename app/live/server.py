@@ -102,15 +102,16 @@ def content_security_policy(page: str, handlers: Sequence[str]) -> str:
     """The Content-Security-Policy served with viser's page ``page`` (its HTML).
 
     Scripts: only the page's own inline loader (by its hash) and what it starts
-    (``'strict-dynamic'``: the bundle it unpacks), WebAssembly (its zstd decoder), and the app's
-    own inline handlers ``handlers`` (by their hashes, ``'unsafe-hashes'``: the keys, the
-    heat map's clicks and presenter mode). So a ``<script>``, an ``onerror`` or an ``<iframe srcdoc>`` that reached
-    the page by any other way (which :func:`app.text.plain` is there to stop) does not run, and
-    no frame, plugin, form target or ``<base>`` is allowed. ``'unsafe-eval'`` is there because
-    viser's bundle builds functions from strings (the Gaussian splats' sorter at start, its
-    Plotly loader): without it the page logs an error at every start; it lets no text in, since
-    eval needs a script running first. Styles stay open (the client's components set them
-    inline); images may be data: and blob: URLs (colour bars, the heat map).
+    (``'strict-dynamic'``: the bundle it unpacks), WebAssembly (its zstd decoder), and the
+    app's own inline handlers ``handlers`` (by their hashes, ``'unsafe-hashes'``: the keys,
+    the heat map's clicks and presenter mode). So a ``<script>``, an ``onerror`` or an
+    ``<iframe srcdoc>`` that reached the page by any other way (which
+    :func:`app.text.plain` is there to stop) does not run, and no frame, plugin, form target
+    or ``<base>`` is allowed. ``'unsafe-eval'`` is there because viser's bundle builds
+    functions from strings (the Gaussian splats' sorter at start, its Plotly loader): without
+    it the page logs an error at every start; it lets no text in, since eval needs a script
+    running first. Styles stay open (the client's components set them inline); images may be
+    data: and blob: URLs (colour bars, the heat map).
     """
     scripts = re.findall(r"<script\b[^>]*>(.*?)</script>", page, flags=re.DOTALL)
     hashes = " ".join(f"'sha256-{_sha256(code)}'" for code in [*scripts, *handlers])

@@ -63,6 +63,29 @@ def wait_for(cond, timeout: float = 10.0, poll: float = 0.02) -> bool:
     return False
 
 
+class WatchedBrowser:
+    """A Playwright browser whose pages' console errors and uncaught exceptions are collected:
+    a browser test fails on any (:func:`no_console_errors`)."""
+
+    def __init__(self, browser):
+        self.browser = browser
+        self.errors: list[str] = []
+
+    def new_context(self, **kwargs):
+        ctx = self.browser.new_context(**kwargs)
+        ctx.on("page", self._watch)
+        return ctx
+
+    def new_page(self, **kwargs):
+        page = self.browser.new_page(**kwargs)
+        self._watch(page)
+        return page
+
+    def _watch(self, page) -> None:
+        page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda exc: self.errors.append(f"uncaught: {exc}"))
+
+
 @pytest.fixture(scope="session")
 def chromium():
     """A Playwright Chromium browser; skipped locally without chromium, never under CI=true."""
@@ -74,8 +97,21 @@ def chromium():
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=BROWSER_ARGS)
-        yield browser
+        yield WatchedBrowser(browser)
         browser.close()
+
+
+@pytest.fixture(autouse=True)
+def no_console_errors(request):
+    """Every test that opens a page fails if the page logged an error to its console."""
+    if "chromium" not in request.fixturenames:
+        yield
+        return
+    watched = request.getfixturevalue("chromium")
+    watched.errors.clear()
+    yield
+    errors, watched.errors[:] = list(watched.errors), []
+    assert errors == [], f"{len(errors)} console errors, the first: {errors[:3]}"
 
 
 def gui_inputs(server) -> list:

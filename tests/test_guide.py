@@ -86,3 +86,17 @@ def test_each_lesson_step_names_the_vehicle_on_screen(k):
         o = guide.LESSONS[j]
         other_text = guide.guide_text(BUILTINS[o.scenario].with_vehicle_kind(o.vehicle), lesson=o)
         assert other_text != guide.guide_text(s, lesson=lesson)
+
+
+def test_the_errata_the_lessons_cite_open_on_the_guide_tab(tmp_path):
+    """Lessons say "(ERRATA)": the errata ship with the app and the Guide tab opens them."""
+    from app.live.server import start
+
+    text = guide.errata()
+    assert text.startswith("# Errata") and "## Equations that are wrong as printed" in text
+    assert any("ERRATA" in step.say for step in guide.LESSONS)
+    app = start(BUILTINS["demo"], port=0, resolution=48, save_dir=tmp_path)
+    try:
+        assert app.viewer.guide_panel.errata.content == text
+    finally:
+        app.stop()

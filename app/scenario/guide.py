@@ -10,10 +10,20 @@ this module; it knows nothing of viser.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
+from importlib import resources
 
 from app.scenario.builtins import BUILTINS
 from app.scenario.model import Scenario
 from app.text import plain
+
+
+@cache
+def errata() -> str:
+    """The report's errata and checked claims (``ERRATA.md``, shipped with the app), as the
+    Guide tab opens them: what the lessons' "(ERRATA)" refers to."""
+    return resources.files("app.scenario").joinpath("ERRATA.md").read_text(encoding="utf-8")
+
 
 NOISE = 1e-9
 """Numbers below this in size are printed as 0 (a goal at 10 cos(3π/2) = −1.8e−15 is at 0)."""

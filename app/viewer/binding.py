@@ -259,6 +259,20 @@ class Binding:
         return self.follow(h, (lambda: points_text(value())) if callable(value) else value)
 
 
+def remove(handle) -> None:
+    """Remove a GUI element, a folder's contents first (leaves before their folder).
+
+    viser's own ``remove`` of a folder sends the folder's removal before its children's: a page
+    then logged "Tried to update non-existent component" for elements made in it just before
+    (about 160 in 20 quick loads). Removed leaves first, it logs none.
+    """
+    for child in tuple(getattr(handle, "_children", {}).values()):
+        if not child._impl.removed:
+            remove(child)
+    if not handle._impl.removed:
+        handle.remove()
+
+
 def show_running(go, cancel, running: bool) -> None:
     """A background job's buttons: ``go`` waits while it runs, ``cancel`` acts only then (set
     only when they change: each frame asks)."""

@@ -20,6 +20,10 @@ class GuidePanel:
             )
             self.lesson_text = gui.add_markdown("")
             self.text = gui.add_markdown("")
+            with gui.add_folder(
+                "The report's errata (what '(ERRATA)' refers to)", expand_by_default=False
+            ):
+                self.errata = gui.add_markdown(guide.errata())
 
         @self.steps.on_click
         def _(event) -> None:

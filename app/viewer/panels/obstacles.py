@@ -8,7 +8,7 @@ import functools
 import viser
 
 from app.scenario.fields import field
-from app.viewer.binding import Binding
+from app.viewer.binding import Binding, remove
 
 LISTED = 40
 """Obstacles listed with a delete button (the rest are counted)."""
@@ -71,7 +71,7 @@ class ObstaclesPanel:
         key = (self.selected, sel)
         if key != self._selected_key:
             for h in self._selected_widgets:
-                h.remove()
+                remove(h)
             self._selected_widgets = []
             self._selected_key = key
             if sel is not None and self.selected is not None:
@@ -92,7 +92,7 @@ class ObstaclesPanel:
             for oid, o in obstacles[:LISTED]
         }
         for oid in [i for i in self.buttons if i not in want]:
-            self.buttons.pop(oid)[0].remove()
+            remove(self.buttons.pop(oid)[0])
         for oid, label in want.items():
             have = self.buttons.get(oid)
             if have is None:

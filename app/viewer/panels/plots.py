@@ -11,6 +11,8 @@ with the columns of ``simulate``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import viser
 import viser.uplot
@@ -138,8 +140,6 @@ class PlotsPanel:
         key = (type(v), ghosts, s.duration, switching)
         if key == self.key:
             return
-        for h in self.handles:
-            h.remove()
         gui = self.bind.server.gui
         self.q_names = list(v.coordinates[:4])
         self.tau_names = list(v.torques)
@@ -170,17 +170,29 @@ class PlotsPanel:
             ghost_tau += [_dashed(f"{label}: {labelled(c)}", colour) for c in kind.torques]
         self.ghost_columns = [("x", "y", *kind.torques) for _, kind in ghosts]
 
+        # the three plots are made once and then changed in place: a plot removed and made
+        # again while data flows to it had the page log "Tried to update non-existent
+        # component" for the old one (viser's client applies its queued data late)
+        old = dict(zip(("configuration", "torques", "energy"), self.handles, strict=False))
+
         def plot(series: tuple, y_label: str, title: str):
-            return gui.add_uplot(
-                data=(empty,) * len(series),  # filled in by draw()
-                series=series,
-                scales=no_time,
-                legend=NO_VALUES,
-                axes=_axes(y_label),
-                title=title,
-                aspect=1.5,
-                padding=PADDING,
-            )
+            props: dict[str, Any] = {
+                "series": series,
+                "scales": no_time,
+                "legend": NO_VALUES,
+                "axes": _axes(y_label),
+                "title": title,
+                "aspect": 1.5,
+                "padding": PADDING,
+            }
+            h = old.get(title.split(" (")[0])
+            if h is None:
+                return gui.add_uplot(data=(empty,) * len(series), **props)  # draw() fills it
+            with self.bind.server.atomic():
+                for name, value in props.items():
+                    setattr(h, name, value)
+                h.data = (empty,) * len(series)
+            return h
 
         with self.tab:
             self.state_plot = plot(

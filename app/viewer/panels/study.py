@@ -10,7 +10,7 @@ import viser
 from app.live.study import GAINS, HEAT_AREA, HEAT_SIZE
 from app.scenario.fields import field
 from app.text import plain
-from app.viewer.binding import Binding, show_running
+from app.viewer.binding import Binding, remove, show_running
 
 LABEL = "success rate (white: the gains now; red: the best; click a cell to use it)"
 
@@ -127,7 +127,7 @@ class StudyPanel:
     def _rebuild_cells(self) -> None:
         """One button group per value of a (the largest on top), a button per K*."""
         for handle in self._cells:
-            handle.remove()
+            remove(handle)
         study = self.bind.state.study
         result = study.result
         assert result is not None

@@ -8,7 +8,7 @@ from dataclasses import fields
 import viser
 
 from app.scenario.fields import TERM_LABELS, TERMS, field
-from app.viewer.binding import Binding
+from app.viewer.binding import Binding, remove
 
 
 class SurfacePanel:
@@ -21,7 +21,7 @@ class SurfacePanel:
 
     def clear(self) -> None:
         for h in self.handles:
-            h.remove()
+            remove(h)
         self.handles = []
 
     def build(self) -> None:

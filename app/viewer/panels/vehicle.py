@@ -9,7 +9,7 @@ from typing import Any
 
 from app.live.state import controllability_text
 from app.scenario.fields import FIELDS, STRATEGIES, VEHICLE_KINDS, field, start_field
-from app.viewer.binding import Binding
+from app.viewer.binding import Binding, remove
 
 
 def gains_of(st, phase: str):
@@ -35,7 +35,7 @@ class VehiclePanel:
 
     def clear(self) -> None:
         for h in self.handles:
-            h.remove()
+            remove(h)
         self.handles = []
         self.gain_sliders = {}
 

@@ -260,16 +260,24 @@ def test_the_top_view_looks_straight_down(page, live):
     assert wait_for(lambda: not down())
 
 
+def settle(page) -> None:
+    """0.6 s, then until the page has drawn twice: it has taken in what was sent (software
+    WebGL can keep a page busy for seconds; a person loads the next built-in after seeing
+    this one, not while the page is still behind)."""
+    time.sleep(0.6)
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
 def test_loading_every_builtin_with_a_page_open_warns_nothing(page, live):
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         for name in BUILTINS:
             live.state.load(BUILTINS[name])
-            time.sleep(0.6)
+            settle(page)
         live.state.set_vehicle_kind("robot")
-        time.sleep(0.6)
+        settle(page)
         live.state.load(BUILTINS[DEFAULT])
-        time.sleep(0.6)
+        settle(page)
     messages = [str(w.message) for w in seen]
     assert not [m for m in messages if "already removed" in m or "overflow" in m], messages
 

@@ -1032,31 +1032,16 @@ _preparing: dict[str, Any] = {}
 def _build() -> tuple[Any, Any]:
     """Compile the kernel once per process (numba caches the machine code on disk: another
     process loads it); the time goes to :data:`compile_seconds`."""
-    global compile_seconds
-    if "advance" in _compiled:
-        return _compiled["advance"], _compiled["torques"]
-    t0 = time.perf_counter()
-    _decorate()
-    _warm()
-    compile_seconds = time.perf_counter() - t0
-    _compiled["advance"], _compiled["torques"] = _advance, _torques_now
-    _compiled["fleet"] = _fleet
-    _compiled["blocks"] = _advance_blocks
-    return _advance, _torques_now
-
-
-def _decorate() -> None:
-    """Make every kernel a numba dispatcher (once per process; each compiles at its first
-    call, or loads from numba's cache)."""
-    global _gradient, _torques, _rates, _rk4, _switch, _bad
+    global compile_seconds, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
     global _beyond
     global _lane, _fleet, _torques_once, _motion, _sincos
     global _gradient_block, _rates_block, _block, _advance_blocks, _any
-    if "decorated" in _compiled:
-        return
-    _compiled["decorated"] = True
+    if "advance" in _compiled:
+        return _compiled["advance"], _compiled["torques"]
     import numba
+
+    t0 = time.perf_counter()
 
     def inlined(f):
         return numba.njit(cache=True, error_model="numpy", inline="always")(f)
@@ -1079,20 +1064,21 @@ def _decorate() -> None:
     _fleet = kernel(_fleet)
     _block = kernel(_block)
     _advance_blocks = kernel(_advance_blocks, nogil=True)  # (threads: Engine._advance_blocks)
+    _warm()
+    compile_seconds = time.perf_counter() - t0
+    _compiled["advance"], _compiled["torques"] = _advance, _torques_now
+    _compiled["fleet"] = _fleet
+    _compiled["blocks"] = _advance_blocks
+    return _advance, _torques_now
 
 
 PARALLEL_FROM = 64
 """Vehicles from which a call spreads them over the cores, in threads (fewer: this thread)."""
 
 
-PARTS = (("lanes",), ("blocks", "fleet"))
-"""The kernels split in two about equal halves of the compile (~20 s each, cold): a first
-compile runs one child process per half, side by side (:func:`compile_in_children`)."""
-
-
-def _warm(part: tuple[str, ...] = ("lanes", "blocks", "fleet")) -> None:
-    """Call every kernel of ``part`` once on one vehicle: numba compiles them (or loads them
-    from its cache) for the types every later call has."""
+def _warm() -> None:
+    """Call every kernel once on one vehicle: numba compiles them (or loads them from its
+    cache) for the types every later call has."""
     disk = RollingDisk()
     terms = np.zeros((1, WIDTH))  # a goal bowl at the origin
     terms[0, 3] = 1.0
@@ -1102,49 +1088,14 @@ def _warm(part: tuple[str, ...] = ("lanes", "blocks", "fleet")) -> None:
     b = pack(disk, np.zeros((1, 8)))
     one = np.zeros(1, dtype=np.int64)
     phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
-    if "lanes" in part:
-        _advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
-        _torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
-        _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
-    if "blocks" in part:
-        order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
-        args = (warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds)
-        _advance_blocks(*law.arrays, *args)
-    if "fleet" in part:
-        centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
-        mv = (law.last, law.moving, centres, radii, b, phase, status)
-        _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
-
-
-def compile_part(k: int) -> None:
-    """Compile the kernels of :data:`PARTS` [k] into numba's on-disk cache (a child's work)."""
-    _decorate()
-    _warm(PARTS[k])
-
-
-def compile_in_children() -> None:
-    """A first compile: one child process per part of :data:`PARTS`, side by side (numba
-    compiles on one core, holding the GIL), each writing numba's on-disk cache; then this
-    process loads every kernel from that cache in about a second. A child that fails leaves
-    its part to be compiled here."""
-    code = "from dynamics import compiled; compiled.compile_part({})"
-    children = []
-    for k in range(len(PARTS)):
-        try:
-            children.append(
-                subprocess.Popen(
-                    [sys.executable, "-c", code.format(k)],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                )
-            )
-        except OSError:
-            pass
-    for child in children:
-        try:
-            child.wait(timeout=600)
-        except subprocess.TimeoutExpired:
-            child.kill()
+    _advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
+    _torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
+    _rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
+    order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
+    _advance_blocks(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds)
+    centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
+    mv = (law.last, law.moving, centres, radii, b, phase, status)
+    _fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -1185,8 +1136,6 @@ def prepare(background: bool = False, say=None) -> bool:
             timer.daemon = True
             timer.start()
         try:
-            if not cached():
-                compile_in_children()
             _build()
         finally:
             if timer is not None:
@@ -1211,7 +1160,15 @@ def _prepare_in_child() -> None:
     if cached():
         _prepare_here()
         return
-    compile_in_children()  # (what a child could not do is compiled here)
+    try:
+        subprocess.run(
+            [sys.executable, "-c", "from dynamics import compiled; compiled.prepare()"],
+            check=False,
+            capture_output=True,
+            timeout=600,
+        )
+    except (OSError, subprocess.SubprocessError):
+        pass  # then it is compiled here
     _prepare_here()
 
 

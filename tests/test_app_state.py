@@ -605,3 +605,23 @@ def test_runs_that_reach_their_goal_are_never_called_stuck(name):
     for _ in range(round(BUILTINS[name].duration / 0.5)):
         st.advance_exactly(0.5)
         assert not st.sim.stuck, (name, st.stepper.t, st.status)
+
+
+def test_the_region_grows_to_keep_a_vehicle_near_its_edge_in_view():
+    """Framing: a run that leaves the fitted region (the report's Orient-Settle ends 4.6 m
+    south of its goal, at the region's edge) makes the region grow to hold it; Reset keeps it,
+    a load fits the region to the new scenario again."""
+    st = AppState(BUILTINS["orient-settle"], resolution=32)
+    g = st.display.grid
+    assert not st.keep_in_view(0.5 * (g.x_min + g.x_max), 0.5 * (g.y_min + g.y_max))
+    version = st.surface_version
+    x, y = 0.5 * (g.x_min + g.x_max), g.y_min + 0.01 * (g.y_max - g.y_min)
+    assert st.keep_in_view(x, y)
+    assert st.surface_version > version
+    h = st.display.grid
+    assert h.y_min <= y - 4.9 and not st.display.near_edge(x, y)
+    assert not st.keep_in_view(float("nan"), 0.0) and not st.keep_in_view(5e3, 0.0)
+    st.reset()
+    assert st.display.grid == h
+    st.load(BUILTINS["orient-settle"])
+    assert st.display.grid == g

@@ -282,6 +282,44 @@ def test_loading_every_builtin_with_a_page_open_warns_nothing(page, live):
     assert not [m for m in messages if "already removed" in m or "overflow" in m], messages
 
 
+def test_every_builtin_opens_with_its_vehicle_in_view_and_not_hidden(page, live):
+    """Framing: for each built-in, the first view shows the vehicle (its colour is found in
+    the canvas where the camera puts it), left of the panel, not behind a wall or a pillar."""
+    from app.viewer.fleet import colour_of
+
+    client = newest_client(live)
+    st, v = live.state, live.viewer
+    missing = []
+    for name in BUILTINS:
+        st.load(BUILTINS[name])
+        st.set_playing(False)
+        assert wait_for(lambda: v._src.version == st.surface_version)  # the viewer has it
+        time.sleep(0.3)  # and has fitted the cameras to it
+        position, _ = v.camera_pose(client)
+        if not wait_for(lambda p=position: np.allclose(client.camera.position, p, atol=1e-3), 20):
+            missing.append((name, "camera", tuple(client.camera.position), position))
+            continue
+        settle(page)
+        time.sleep(0.5)
+        settle(page)
+        img = canvas_pixels(page)
+        H, W = img.shape[:2]
+        q = st.stepper.y
+        rho = st.scenario.vehicle.rho
+        P = np.array([q[0], q[1], float(st.display.on_mesh(q[0], q[1])) + rho])
+        cam = client.camera
+        p = quat_matrix(cam.wxyz).T @ (P - np.asarray(cam.position))
+        t = math.tan(cam.fov / 2)
+        u, w = (p[0] / p[2] / (t * cam.aspect) + 1) / 2, (p[1] / p[2] / t + 1) / 2
+        x, y = int(u * W), int(w * H)
+        colour = colour_of(0) if st.scenario.others else (60, 60, 70)
+        window = img[max(0, y - 14) : y + 14, max(0, x - 14) : x + 14]
+        found = int((np.linalg.norm(window - np.array(colour), axis=2) < 32).sum())
+        if not (p[2] > 0 and 0 <= x < W - 400 and 0 <= y < H and found >= 4):
+            missing.append((name, x, y, found))
+    assert missing == []
+
+
 def test_the_timeline_looks_back_and_resumes_from_there(page, live):
     st = live.state
     st.set_playing(True)

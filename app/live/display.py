@@ -111,9 +111,14 @@ def key_points(s: Scenario) -> NDArray:
     return np.array(pts, dtype=float)
 
 
-def fit_region(s: Scenario, pad: float = 5.0) -> tuple[float, float, float, float]:
-    """A rectangle that shows the scenario: start, goal, obstacles, paths, and room to drive."""
+def fit_region(
+    s: Scenario, pad: float = 5.0, also: tuple[tuple[float, float], ...] = ()
+) -> tuple[float, float, float, float]:
+    """A rectangle that shows the scenario: start, goal, obstacles, paths, and room to drive;
+    and the points ``also`` (where the vehicle went near the edge of the region shown)."""
     P = key_points(s)
+    if also:
+        P = np.vstack([P, np.asarray(also, dtype=float).reshape(-1, 2)])
     xs, ys = P[:, 0].tolist(), P[:, 1].tolist()
     x0, x1 = min(xs) - pad, max(xs) + pad
     y0, y1 = min(ys) - pad, max(ys) + pad
@@ -209,6 +214,11 @@ def value_range(V: NDArray, mask: NDArray | None = None) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
+EDGE = 0.08
+"""A vehicle within this share of the region's size of its edge makes the region grow (it is
+fitted again with the vehicle's position inside, 5 m in)."""
+
+
 class Display:
     """The displayed surface sampled on the region's grid, and how high it is drawn.
 
@@ -228,9 +238,12 @@ class Display:
         self.full_range = (0.0, 1.0)
         self._mask: NDArray | None = None
 
-    def fit(self, scenario: Scenario, surface: Surface) -> None:
-        """Fit the region to ``scenario`` and the height's range to ``surface`` on it."""
-        x0, x1, y0, y1 = fit_region(scenario)
+    def fit(
+        self, scenario: Scenario, surface: Surface, also: tuple[tuple[float, float], ...] = ()
+    ) -> None:
+        """Fit the region to ``scenario`` (and the points ``also``) and the height's range to
+        ``surface`` on it."""
+        x0, x1, y0, y1 = fit_region(scenario, also=also)
         n = self.resolution
         self.grid = g = Grid(x0, x1, y0, y1, n, n)
         self.heightfield = HeightField(surface, self.grid)
@@ -241,6 +254,14 @@ class Display:
         V = self.heightfield.V
         self.local_range = value_range(V, self._mask)
         self.full_range = value_range(V)
+
+    def near_edge(self, x: float, y: float, share: float = EDGE) -> bool:
+        """Whether (x, y) is outside the region shown, or within ``share`` of its size of an
+        edge (a vehicle there sits at the border of the picture, or off it)."""
+        g = self.grid
+        mx, my = share * (g.x_max - g.x_min), share * (g.y_max - g.y_min)
+        inside_x = g.x_min + mx <= x <= g.x_max - mx
+        return not (inside_x and g.y_min + my <= y <= g.y_max - my)
 
     def sync(self, surface: Surface) -> bool:
         """Bring the height field up to ``surface`` (only what changed); True if it changed.

@@ -109,6 +109,10 @@ NOTICE_SECONDS = 8.0
 """How long the status line shows what an edit did (a condition, such as a pause or the end
 message, stays until the next edit)."""
 STATUS_CHARS = 200
+MAX_REACHED = 8
+"""Times the region grows to keep the vehicle in view, at most, between loads."""
+FAR = 1e3
+"""A vehicle farther than this from the origin (m) is not followed: it has left the scene."""
 """The most characters of a status line (the panel keeps its height)."""
 """Edits that undo can take back."""
 
@@ -133,6 +137,8 @@ class AppState:
     """The scenario being edited and the simulation running on it."""
 
     def __init__(self, scenario: Scenario, *, resolution: int = 128, trail_length: int = 600):
+        self._reached: tuple[tuple[float, float], ...] = ()
+        """Where the vehicle went near the region's edge since the load (the region holds them)."""
         self.lock = threading.RLock()
         self.display = Display(resolution)
         self._next_id = 1
@@ -309,6 +315,7 @@ class AppState:
             if before[0] is not None:
                 self._remember(before[0], before[1], f"load {scenario.name}")
             self._next_id = 1  # ids count from 1 in every scenario
+            self._reached = ()
             self._strategy_memory = {}
             self.term_ids = tuple(self._new_id() for _ in scenario.terms)
             self.ended = False
@@ -326,8 +333,21 @@ class AppState:
             self.surface_version += 1
 
     def _fit(self) -> None:
-        self.display.fit(self.scenario, self.display_surface())
+        self.display.fit(self.scenario, self.display_surface(), self._reached)
         self.surface_version += 1
+
+    def keep_in_view(self, x: float, y: float) -> bool:
+        """Grow the region shown when the vehicle at (x, y) nears its edge (a run that leaves
+        the fitted region, as the report's Orient-Settle does); True if it grew. The points
+        are kept until the next load, so the region does not shrink back on Reset."""
+        with self.lock:
+            if not (math.isfinite(x) and math.isfinite(y)) or not self.display.near_edge(x, y):
+                return False
+            if len(self._reached) >= MAX_REACHED or max(abs(x), abs(y)) > FAR:
+                return False  # a run gone far away is not followed for ever
+            self._reached += ((float(x), float(y)),)
+            self._fit()
+            return True
 
     def _sync_display(self) -> None:
         if self.display.sync(self.display_surface()):

@@ -100,6 +100,9 @@ def v_star_ticks(src: MeshSource) -> tuple[tuple[float, str], ...]:
     return tuple(out)
 
 
+NOT_MAPPED = (235, 235, 235)
+"""The colour of the surface beyond a basin map's starts."""
+
 BEYOND = {"compress": "compressed (asinh)", "clip": "clipped"}
 
 
@@ -145,6 +148,12 @@ def surface_colours(src: MeshSource, mode: str) -> NDArray:
         colors = colormap(np.clip((on_mesh(t, "linear") - lo) / (hi - lo), 0, 1), cmap)
         colors[~reached] = (150, 150, 150)
     colors[on_mesh(basin.stuck[0].astype(float), "nearest") > 0.5] = (220, 30, 30)
+    # beyond the map's starts (the region grew to keep the vehicle in view): not mapped
+    dx = (basin.xs[-1] - basin.xs[0]) / max(len(basin.xs) - 1, 1)
+    dy = (basin.ys[-1] - basin.ys[0]) / max(len(basin.ys) - 1, 1)
+    x, y = pts[:, 1], pts[:, 0]
+    beyond = (x < basin.xs[0] - dx) | (x > basin.xs[-1] + dx)
+    colors[beyond | (y < basin.ys[0] - dy) | (y > basin.ys[-1] + dy)] = NOT_MAPPED
     return srgb_to_linear(colors)
 
 

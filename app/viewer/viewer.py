@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import viser
+from numpy.typing import NDArray
 
 from app.live.simulation import wrapped
 from app.live.snapshot import Marks, MeshSource, RingBuffer, Snapshot, Versions
@@ -50,7 +51,9 @@ from app.viewer.vehicle_model import Overlays, vehicle_model
 log = logging.getLogger(__name__)
 
 TRAIL_COLOUR = np.array([230, 80, 30])
-ELEVATION = math.radians(55.0)
+ELEVATIONS = tuple(math.radians(e) for e in (55.0, 65.0, 75.0, 85.0))
+"""The 3D view looks down at the first of these from which the surface hides neither the
+vehicle, its start, its goal nor much of its paths (a trough's walls, keep-out pillars)."""
 """The default view looks down at this angle, from the south."""
 
 
@@ -77,6 +80,8 @@ class Viewer:
         self._seen: Versions | None = None
         self._inputs_key: tuple | None = None
         self._marks: Marks | None = None
+        self._elevation: tuple[tuple, float] | None = None
+        """(the view key it was chosen for, the 3D view's elevation)."""
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
         self._camera_key: tuple | None = None
@@ -191,11 +196,63 @@ class Viewer:
             cam = client.camera
             if cam.image_width > 0 and cam.fov > 0:
                 kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
-        elevation = TOP if self.top_view else ELEVATION
         if not panel:  # a recording's replay has no panel over the canvas
             kwargs["width_px"] = 0.0
+        if self._elevation is None or self._elevation[0] != self._view_key(src):
+            self._elevation = (self._view_key(src), self._elevation_for(src, box, points))
+        elevation = TOP if self.top_view else self._elevation[1]
         view = fit_view(box, elevation=elevation, points=points, **kwargs)
         return view.position, view.look_at
+
+    def _elevation_for(self, src: MeshSource, box: tuple, points: NDArray) -> float:
+        """The lowest of :data:`ELEVATIONS` from which the surface hides none of what must be
+        seen (chosen once per region and height, so every browser's fit agrees)."""
+        seen = self._must_see(src)
+        for elevation in ELEVATIONS:
+            if not self._hidden(fit_view(box, elevation=elevation, points=points).position, seen):
+                return elevation
+        return ELEVATIONS[-1]
+
+    def _must_see(self, src: MeshSource) -> tuple[NDArray, NDArray]:
+        """The points a view must not hide, just above the mesh: the vehicle, its start and
+        its goal; and points of the paths (within the region, not atop a pillar or a bump)."""
+        st = self.state
+        q = st.stepper.y
+        key = [(float(q[0]), float(q[1])), st.scenario.start_xy]
+        goal = st.scenario.goal()
+        if goal is not None:
+            key.append(goal)
+        path: list = []
+        for line in self._marks.paths if self._marks is not None else ():
+            path += [tuple(p) for p in line[:: max(1, len(line) // 12)]]
+        g = src.grid
+        lift = 0.02 * max(g.x_max - g.x_min, g.y_max - g.y_min)
+
+        def lifted(xy: list) -> NDArray:
+            P = np.asarray(xy, dtype=float).reshape(-1, 2)
+            inside = (P[:, 0] >= g.x_min) & (P[:, 0] <= g.x_max)
+            P = P[inside & (P[:, 1] >= g.y_min) & (P[:, 1] <= g.y_max)]
+            return np.column_stack([P, src.height(P[:, 0], P[:, 1]) + lift])
+
+        way = lifted(path)
+        lo, hi = float(src.Z.min()), float(src.Z.max())
+        way = way[way[:, 2] <= lo + lift + 0.25 * (hi - lo)]  # not atop a pillar or a bump
+        return lifted(key), way
+
+    def _hidden(self, eye, seen: tuple[NDArray, NDArray]) -> bool:
+        """Whether the surface hides, from ``eye``, one of the key points or a tenth of the
+        others (the mesh's first hit along the ray comes before the point)."""
+        eye = np.asarray(eye, dtype=float)
+
+        def hidden(p: NDArray) -> bool:
+            hit = self.state.hit_point(eye, p - eye)
+            far = float(np.linalg.norm(p - eye))
+            return hit is not None and float(np.linalg.norm(hit - eye)) < 0.99 * far
+
+        key, path = seen
+        if any(hidden(p) for p in key):
+            return True
+        return len(path) > 0 and sum(hidden(p) for p in path) > len(path) / 10
 
     def hit_point(self, origin, direction):
         return self.clicks.hit_point(origin, direction)
@@ -335,6 +392,7 @@ class Viewer:
             self.vehicle.remove()
             self.vehicle = vehicle_model(self.server.scene, "/vehicle", scenario.vehicle, colour)
             self._vehicle_key = (scenario.vehicle, colour)
+        self.state.keep_in_view(float(snap.y[0]), float(snap.y[1]))  # (next frame: the mesh)
         with self.server.atomic():
             self._draw_vehicle(snap, src)
             self.fleet.draw(scenario, snap, src)

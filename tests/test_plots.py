@@ -60,3 +60,27 @@ def test_a_strategy_that_never_switches_has_no_marker():
             assert top >= 12 and right >= 12
     finally:
         app.stop()
+
+
+def test_the_distance_to_the_goal_is_plotted_with_the_tolerance_and_when_it_was_reached():
+    from app.live.record import GOAL_TOLERANCE
+
+    app = start(PARK, port=0, resolution=48, wait_for_browser=False)
+    try:
+        st, panel = app.state, app.viewer.plots_panel
+        assert panel.distance_plot.visible
+        while st.sim.reached is None and st.snapshot().t < 30.0:
+            st.advance_exactly(0.05)
+        assert st.sim.reached is not None
+        reached = st.sim.reached[0]
+        assert wait_for(lambda: "reached at" in panel.distance_plot.title, 10)
+        assert f"t = {reached:.1f} s" in panel.distance_plot.title
+        t, d, tol = panel.distance_plot.data
+        gx, gy = st.scenario.goal()
+        rows, _ = st.history(2000)
+        assert np.allclose(d[0], np.hypot(rows[0, 1] - gx, rows[0, 2] - gy))
+        assert np.all(tol == GOAL_TOLERANCE) and d[-1] < GOAL_TOLERANCE < d[0]
+        st.load(BUILTINS["sine"])  # a drive with no goal: no distance to plot
+        assert wait_for(lambda: not panel.distance_plot.visible, 10)
+    finally:
+        app.stop()

@@ -11,6 +11,7 @@ with the columns of ``simulate``.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -18,6 +19,7 @@ import viser
 import viser.uplot
 
 from app.live.ghosts import ghost_hex
+from app.live.record import GOAL_TOLERANCE
 from app.viewer.binding import Binding
 
 SYMBOLS = {
@@ -39,6 +41,10 @@ SWITCH_SCALE = "switch"
 PADDING = (14, 18, 0, 0)
 """Room (px; top, right, bottom, left) beyond the plotting area, so that a tick label at the
 top of the y range or the end of t is drawn whole, not half under the title."""
+AXES_EVERY = 2.0
+"""Seconds between re-sends of each plot's axes: viser's client drew a plot that was out of
+view (scrolled past, or on a hidden tab) while its data came without any tick or label, until
+its axes were set again (measured: an energy plot scrolled to lost them all)."""
 NO_VALUES = viser.uplot.Legend(live=False)
 """Legends name the series only (values under the cursor would read "--" everywhere else)."""
 
@@ -107,6 +113,7 @@ class PlotsPanel:
         self.bind = bind
         self.tab = tab
         self.handles: list = []
+        self._axes_sent = 0.0
         self.key: tuple | None = None
         """(the vehicle's kind, each ghost's label and vehicle kind, the duration) the plots are
         built for."""
@@ -173,7 +180,9 @@ class PlotsPanel:
         # the three plots are made once and then changed in place: a plot removed and made
         # again while data flows to it had the page log "Tried to update non-existent
         # component" for the old one (viser's client applies its queued data late)
-        old = dict(zip(("configuration", "torques", "energy"), self.handles, strict=False))
+        old = dict(
+            zip(("configuration", "torques", "energy", "distance"), self.handles, strict=False)
+        )
 
         def plot(series: tuple, y_label: str, title: str):
             props: dict[str, Any] = {
@@ -214,7 +223,17 @@ class PlotsPanel:
                 "energy [J]",
                 "energy" + (" (W never increases)" if len(energies) > 1 else ""),
             )
-        self.handles = [self.state_plot, self.torque_plot, self.energy_plot]
+            self.distance_plot = plot(
+                (
+                    *_series(["distance d to the goal"], ("#1f77b4",)),
+                    _dashed(f"tolerance {GOAL_TOLERANCE:g} m", "#2ca02c"),
+                ),
+                "d [m] (log scale)",
+                "distance to the goal",
+            )
+        self.distance_plot.scales = {**no_time, "y": viser.uplot.Scale(distr=3, log=10)}
+        self.distance_plot.visible = s.goal() is not None
+        self.handles = [self.state_plot, self.torque_plot, self.energy_plot, self.distance_plot]
         self.key = key
 
     def draw(self, vehicle: int = 0) -> None:
@@ -249,6 +268,22 @@ class PlotsPanel:
         else:
             self.state_plot.data = (t, *q, *ghost_q)
             self.torque_plot.data = (t, *taus, *ghost_tau)
+        goal = st.scenario.goal() if vehicle == 0 else st.scenario.others[vehicle - 1].goal
+        if goal is not None:
+            d = np.hypot(rows[:, cols["x"]] - goal[0], rows[:, cols["y"]] - goal[1])
+            d = np.maximum(d, 1e-6)  # (a log scale)
+            self.distance_plot.data = (t, d, np.full_like(t, GOAL_TOLERANCE))
+            reached = st.sim.reached if vehicle == 0 else None
+            title = "distance to the goal" + (
+                f" (reached at t = {reached[0]:.1f} s)" if reached is not None else ""
+            )
+            if self.distance_plot.title != title:
+                self.distance_plot.title = title
+        now = time.monotonic()
+        if now - self._axes_sent > AXES_EVERY:  # see AXES_EVERY
+            self._axes_sent = now
+            for h in self.handles:
+                h.axes = tuple(h.axes)
         who = f"Vehicle {vehicle + 1}: the" if len(st.scenario.others) else "The"
         switches = [f"{what} at {ts:.2f} s" for ts, what, kind in marks if kind == "switch"]
         said = f" Phase switches (grey lines): {', '.join(switches[-6:])}." if switches else ""

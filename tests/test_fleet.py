@@ -122,6 +122,13 @@ def test_crossing_builtin_runs_in_the_app_state_without_contact():
     assert max(math.hypot(p[0] - g[0], p[1] - g[1]) for p, g in zip(P, goals, strict=True)) < 0.1
     # the moving barriers are not baked into the mesh
     assert not any(isinstance(t, MovingBarriers) for t in st.display_surface().terms)
+    # the end says how the fleet did: all five reached, and the closest two came (recorded
+    # every few steps: no nearer than the fleet's own step-by-step closest)
+    summary = st.sim.fleet_summary()
+    assert summary.startswith("fleet: 5 of 5 reached their goals; closest approach ")
+    gap = float(summary.split("closest approach ")[1].split(" m")[0])
+    assert st.fleet.closest - 0.01 <= gap <= st.fleet.closest + 0.05
+    assert summary in st.sim.end_message()
 
 
 def test_fleet_scenario_round_trips_and_refuses_bad_tables():

@@ -18,6 +18,7 @@ import math
 import time
 from collections import deque
 
+import numpy as np
 from numpy.typing import NDArray
 
 from app.live.diagnose import cancels, likely_cause, why_stuck
@@ -382,7 +383,43 @@ class Simulation:
         else:
             text = f"{head}, {d:.2f} from the goal (never within {GOAL_TOLERANCE:g})"
         text = f"{text}. {caveat}" if caveat else text
+        if self.scenario.others:
+            text = f"{text}  \n{self.fleet_summary()}"
         return f"{text}  \n{self.compare_text(ended=True)}" if self.ghosts else text
+
+    def fleet_summary(self) -> str:
+        """How many of the fleet reached their goals (and how far the others ended from
+        theirs), and the closest approach of two vehicles over the run, from the run's
+        record (all vehicles are recorded at the same times)."""
+        s = self.scenario
+        goals = [s.goal(), *(o.goal for o in s.others)]
+        rows = [r.rows() for r in self.run_records]
+        n = min(len(r) for r in rows)
+        if n == 0 or len(rows) != len(goals):
+            return ""
+        xy = np.stack([r[:n, 1:3] for r in rows])  # (vehicles, times, 2)
+        missed = []
+        for k, goal in enumerate(goals):
+            if goal is None:
+                continue
+            d = np.hypot(xy[k, :, 0] - goal[0], xy[k, :, 1] - goal[1])
+            if not d.min() < GOAL_TOLERANCE:
+                missed.append(f"vehicle {k + 1} ended {d[-1]:.2f} from it")
+        with_goal = sum(g is not None for g in goals)
+        text = f"fleet: {with_goal - len(missed)} of {with_goal} reached their goals"
+        if missed:
+            text += f" ({'; '.join(missed[:4])}{'; ...' if len(missed) > 4 else ''})"
+        closest = (math.inf, 0, 0, 0)  # (distance, i, j, row), pair by pair (20 vehicles: 190)
+        for i in range(len(xy)):
+            for j in range(i + 1, len(xy)):
+                d = np.hypot(*(xy[i] - xy[j]).T)
+                k = int(np.argmin(d))
+                closest = min(closest, (float(d[k]), i, j, k))
+        gap, i, j, k = closest
+        return (
+            f"{text}; closest approach {gap:.2f} m, vehicles {i + 1} and {j + 1} at "
+            f"t = {rows[0][k, 0]:.1f} s (keep-out radius {s.separation.radius:g})"
+        )
 
     def compare_text(self, ended: bool = False) -> str:
         """A line per ghost: which reached the goal first, and how far apart they are (ended)."""

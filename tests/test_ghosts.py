@@ -178,3 +178,11 @@ def test_the_app_draws_plots_and_adds_ghosts():
         assert wait_for(lambda: len(v.ghosts.models) == 1)
     finally:
         app.stop()
+
+
+def test_labels_of_vehicles_side_by_side_stack_instead_of_overlapping():
+    from app.viewer.ghosts import label_levels
+
+    assert label_levels([(0.0, 0.0), (0.1, 0.0), (0.0, 0.2)], 1.0) == [0, 1, 2]  # together
+    assert label_levels([(0.0, 0.0), (5.0, 0.0), (0.2, 0.0)], 1.0) == [0, 0, 1]  # apart: level 0
+    assert label_levels([], 1.0) == []

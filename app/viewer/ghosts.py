@@ -11,6 +11,24 @@ from app.viewer.markers import on_mesh, segments
 from app.viewer.vehicle_model import DiskModel, RobotModel, vehicle_model
 
 GHOST_OPACITY = 0.45
+LABEL_STEP = 0.045
+"""Height between stacked labels, as a share of the region's size (about a line of the
+label's type at the fitted view)."""
+
+
+def label_levels(points: list[tuple[float, float]], near: float) -> list[int]:
+    """A level for each label at ``points``: the lowest not taken by an earlier label within
+    ``near`` of it, so that labels of vehicles side by side (ghosts start together) stack
+    instead of overlapping."""
+    levels: list[int] = []
+    for k, (x, y) in enumerate(points):
+        taken = {
+            levels[j]
+            for j in range(k)
+            if abs(points[j][0] - x) < near and abs(points[j][1] - y) < near
+        }
+        levels.append(next(level for level in range(len(points) + 1) if level not in taken))
+    return levels
 
 
 class GhostView:
@@ -42,10 +60,14 @@ class GhostView:
             self._rebuild(s)
             self.key = key
         self._frame += 1
+        g = src.grid
+        size = max(g.x_max - g.x_min, g.y_max - g.y_min)
+        levels = label_levels([(float(q[0]), float(q[1])) for q in snap.ghosts], 0.08 * size)
         for k, (model, q) in enumerate(zip(self.models, snap.ghosts, strict=False)):
             z = float(src.height(q[0], q[1]))
             model.update(q, z)
-            self.labels[k].position = (float(q[0]), float(q[1]), z + 2.5 * model.vehicle.rho)
+            lift = 2.5 * model.vehicle.rho + levels[k] * LABEL_STEP * size
+            self.labels[k].position = (float(q[0]), float(q[1]), z + lift)
             trail = snap.ghost_trails[k]
             if len(trail) >= 2 and self._frame % 4 == k % 4:
                 self.trails[k].points = on_mesh([trail], src.height, 0.05)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 import msgspec
+import numpy as np
 import pytest
 import zstandard
 
@@ -36,6 +37,7 @@ def test_a_recording_holds_the_edits_made_while_it_ran(app):
     panel.format.value = ".viser"
     press(panel.button)
     assert wait_for(lambda: panel.recorder.recording and panel.button.label == "Stop recording")
+    position, look_at = app.viewer.camera_pose(panel=False)  # (before the bump changes it)
     time.sleep(1.0)
     app.state.add_obstacle(-4.0, 2.5)  # what a click does
     time.sleep(1.0)
@@ -55,6 +57,11 @@ def test_a_recording_holds_the_edits_made_while_it_ran(app):
         t for t, m in messages if m.get("name") == "/vehicle" and m["type"] == "SetPositionMessage"
     ]
     assert len(moved) > 20 and max(moved) > 1.5  # the vehicle's poses, frame by frame
+    # the replay opens fitted to a page with no panel, not to the app's page beside its panel
+    first = {m["type"]: m for t, m in messages if t == 0.0 and m["type"].startswith("SetCamera")}
+    assert np.allclose(first["SetCameraPositionMessage"]["position"], position)
+    assert np.allclose(first["SetCameraLookAtMessage"]["look_at"], look_at)
+    assert not np.allclose(app.viewer.camera_pose()[1], app.viewer.camera_pose(panel=False)[1])
     assert wait_for(lambda: "browser that asked for it has gone" in panel.info.content)
     assert wait_for(lambda: panel.button.label == "Record")
 

@@ -75,7 +75,7 @@ def test_the_distance_to_the_goal_is_plotted_with_the_tolerance_and_when_it_was_
         reached = st.sim.reached[0]
         assert wait_for(lambda: "reached at" in panel.distance_plot.title, 10)
         assert f"t = {reached:.1f} s" in panel.distance_plot.title
-        t, d, tol = panel.distance_plot.data
+        _, d, tol = panel.distance_plot.data
         gx, gy = st.scenario.goal()
         rows, _ = st.history(2000)
         assert np.allclose(d[0], np.hypot(rows[0, 1] - gx, rows[0, 2] - gy))

@@ -12,7 +12,10 @@ from __future__ import annotations
 import re
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+
+from viser import _messages
 
 MAX_SECONDS = 600.0
 """The longest recording (wall seconds): its messages are kept in memory until it is saved."""
@@ -45,6 +48,9 @@ class Recorder:
         self._stop_asked = ""
         self.last: Finished | None = None
         """The last finished recording (also sent to the browser that asked)."""
+        self.replay_view: Callable[[], tuple] | None = None
+        """(position, look_at) of the replay's first camera: the view fitted to a page with
+        no panel (a replay has none); set by the viewer."""
 
     @property
     def recording(self) -> bool:
@@ -63,7 +69,11 @@ class Recorder:
             self._limit = min(seconds, MAX_SECONDS) if seconds > 0 else MAX_SECONDS
             self._client_id = client_id
             self._stop_asked = ""
-            self._serializer = self.server.get_scene_serializer()  # the scene as it is now
+            self._serializer = ser = self.server.get_scene_serializer()  # the scene now
+            if self.replay_view is not None:  # the replay opens fitted to its whole page
+                position, look_at = self.replay_view()
+                ser._insert_message(_messages.SetCameraPositionMessage(position, initial=True))
+                ser._insert_message(_messages.SetCameraLookAtMessage(look_at, initial=True))
             self._started = self._last = time.perf_counter()
 
     def stop(self, why: str = "stopped") -> None:

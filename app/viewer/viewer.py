@@ -146,6 +146,7 @@ class Viewer:
         self.basins_panel = BasinsPanel(bind, tab["Basins"])
         self.study_panel = StudyPanel(bind, tab["Basins"])
         self.presenter = Presenter(gui)
+        self.run_panel.record.recorder.replay_view = lambda: self.camera_pose(panel=False)
         self.run_panel.present.on_click(self._present)
 
     def _build_scene(self) -> None:

@@ -15,8 +15,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from viser import _messages
-
 MAX_SECONDS = 600.0
 """The longest recording (wall seconds): its messages are kept in memory until it is saved."""
 
@@ -46,6 +44,7 @@ class Recorder:
         self._name = "run"
         self._client_id: int | None = None
         self._stop_asked = ""
+        self._initial: tuple | None = None
         self.last: Finished | None = None
         """The last finished recording (also sent to the browser that asked)."""
         self.replay_view: Callable[[], tuple] | None = None
@@ -69,11 +68,13 @@ class Recorder:
             self._limit = min(seconds, MAX_SECONDS) if seconds > 0 else MAX_SECONDS
             self._client_id = client_id
             self._stop_asked = ""
-            self._serializer = ser = self.server.get_scene_serializer()  # the scene now
-            if self.replay_view is not None:  # the replay opens fitted to its whole page
+            self._serializer = self.server.get_scene_serializer()  # the scene as it is now
+            self._initial = None
+            if self.replay_view is not None:  # the replay opens fitted to its whole page:
+                cam = self.server.initial_camera  # (recorded; a page open keeps its view)
+                self._initial = (tuple(cam.position), tuple(cam.look_at))
                 position, look_at = self.replay_view()
-                ser._insert_message(_messages.SetCameraPositionMessage(position, initial=True))
-                ser._insert_message(_messages.SetCameraLookAtMessage(look_at, initial=True))
+                cam.position, cam.look_at = position, look_at
             self._started = self._last = time.perf_counter()
 
     def stop(self, why: str = "stopped") -> None:
@@ -99,5 +100,8 @@ class Recorder:
                 return None
             self._serializer = None
         data = ser.as_html().encode() if self._fmt == ".html" else ser.serialize()
+        if self._initial is not None:  # pages that connect later: the view beside the panel
+            cam = self.server.initial_camera
+            cam.position, cam.look_at = self._initial
         self.last = Finished(f"{self._name}{self._fmt}", data, seconds, self._client_id, why)
         return self.last

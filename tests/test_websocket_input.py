@@ -3,10 +3,12 @@ refusal told to the client that sent it, and another client still served at its 
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
 import msgspec.msgpack
+import numpy as np
 import pytest
 import viser
 import websockets.exceptions
@@ -231,3 +233,44 @@ def test_an_update_of_anything_but_the_value_is_refused_and_the_app_serves_on(ap
         send_update(other, speed._impl.uuid, 2.0)
         assert wait_for(lambda: abs(st.speed - 2.0) < 1e-9, timeout=10), st.speed
     assert app.thread.is_alive()
+
+
+@pytest.mark.parametrize(
+    "report",
+    [
+        {"image_height": 0},
+        {"image_width": 0},
+        {"image_height": -5, "image_width": 1e308},
+        {"fov": 0.0},
+        {"fov": 7.0},
+    ],
+)
+def test_a_camera_report_of_no_canvas_fits_that_browser_as_a_default_one(app, report):
+    """Round 3, item 3: a camera report with ``image_height = 0`` made the next change of
+    region pause the run for everyone (``display error: ZeroDivisionError``)."""
+    st, v = app.state, app.viewer
+    with connect(app) as hostile:
+        assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
+        camera = {
+            "type": "ViewerCameraMessage",
+            "wxyz": [1.0, 0.0, 0.0, 0.0],
+            "position": [0.0, -30.0, 20.0],
+            "fov": 1.0,
+            "near": 0.01,
+            "far": 1000.0,
+            "image_height": 600,
+            "image_width": 800,
+            "look_at": [0.0, 0.0, 0.0],
+            "up_direction": [0.0, 0.0, 1.0],
+            **report,
+        }
+        hostile.send(msgspec.msgpack.encode(camera))
+        time.sleep(0.5)
+        st.load(BUILTINS["keep-out"])  # another browser loads a built-in: every camera refits
+        assert wait_for(lambda: v._src.version == st.surface_version, timeout=10)
+        time.sleep(0.5)
+        assert st.playing and v._last_fault == "", v._last_fault
+        client = next(iter(app.server.get_clients().values()))
+        position, look_at = v.camera_pose(client)
+        assert all(map(math.isfinite, (*position, *look_at)))
+        assert np.allclose(position, v.camera_pose()[0])  # as a default page's

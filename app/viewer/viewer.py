@@ -57,6 +57,21 @@ vehicle, its start, its goal nor much of its paths (a trough's walls, keep-out p
 """The default view looks down at this angle, from the south."""
 
 
+def canvas_known(cam) -> bool:
+    """Whether a browser's camera report describes a canvas a view can be fitted to: finite,
+    a width and a height of at least a pixel, a field of view in (0, π), and an aspect within
+    (1/20, 20). Anything else (a report with ``image_height = 0``, say) is a client's word
+    that cannot be drawn to: that browser is fitted as one of the default size."""
+    try:  # (viser's aspect is width / height: read only once the height is known)
+        w, h, fov = (float(v) for v in (cam.image_width, cam.image_height, cam.fov))
+        if not (all(math.isfinite(v) for v in (w, h, fov)) and w >= 1 and h >= 1):
+            return False
+        aspect = float(cam.aspect)
+    except (TypeError, ValueError, ArithmeticError):
+        return False
+    return 0 < fov < math.pi and math.isfinite(aspect) and 0.05 < aspect < 20
+
+
 class Viewer:
     """Binds one :class:`AppState` to one viser server (shared by every browser)."""
 
@@ -193,10 +208,9 @@ class Viewer:
         X, Y = np.meshgrid(g.xs[cols], g.ys[rows])
         points = np.column_stack([X.ravel(), Y.ravel(), src.Z[np.ix_(rows, cols)].ravel()])
         kwargs = {}
-        if client is not None:
+        if client is not None and canvas_known(client.camera):
             cam = client.camera
-            if cam.image_width > 0 and cam.fov > 0:
-                kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
+            kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
         if not panel:  # a recording's replay has no panel over the canvas
             kwargs["width_px"] = 0.0
         if self._elevation is None or self._elevation[0] != self._view_key(src):

@@ -32,6 +32,18 @@ def as_xy(x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
     return bx, by
 
 
+def check_cap(kind: str, max_slope: float, weight: float) -> None:
+    """A slope cap is 0 (none) or large enough that δ = max_slope / weight squared is a normal
+    number (a denormal cap, 5e-324, made δ² = 0 and every slope a division by zero)."""
+    if not max_slope >= 0:
+        raise ValueError(f"{kind}.max_slope = {max_slope!r}: must be >= 0")
+    if max_slope > 0 and not (max_slope / weight) ** 2 >= 1e-300:
+        raise ValueError(
+            f"{kind}.max_slope = {max_slope!r}: 0 (no cap) or at least 1e-150 × weight "
+            f"({weight!r}), or its square underflows"
+        )
+
+
 @dataclass(frozen=True)
 class GoalBowl:
     """½ weight |p − p_f|², the bowl of Example 6.4.1 (minimum at the goal).
@@ -49,8 +61,7 @@ class GoalBowl:
     kind: ClassVar[str] = "goal"
 
     def __post_init__(self) -> None:
-        if not self.max_slope >= 0:
-            raise ValueError(f"GoalBowl.max_slope = {self.max_slope!r}: must be >= 0")
+        check_cap("GoalBowl", self.max_slope, self.weight)
 
     def _scale(self, r2):
         """(V, dV/d(r²)·2 = V'/r, and d/dr of that over r) for the radial profile."""
@@ -110,8 +121,7 @@ class LineTrough:
     kind: ClassVar[str] = "line"
 
     def __post_init__(self) -> None:
-        if not self.max_slope >= 0:
-            raise ValueError(f"LineTrough.max_slope = {self.max_slope!r}: must be >= 0")
+        check_cap("LineTrough", self.max_slope, self.weight)
 
     def signed_distance(self, x, y):
         x, y = as_xy(x, y)

@@ -54,17 +54,23 @@ def with_value(s, path, value) -> str:
 def test_loader_and_state_refuse_and_accept_the_same_values(s, path, owner, name, edit):
     spec = field(owner, name)
     assert loads(with_value(s, path, _get(s, path))) == as_saved(s)  # the writer agrees
+    tiny = (0.5 * spec.least,) if spec.least > 0 else ()  # a cap's 0 is none, not a tiny cap
     for inside in (spec.low, spec.high):
         loads(with_value(s, path, inside))  # a file may hold it ...
         st = AppState(s, resolution=32)
         edit(st, inside)  # ... and so may the GUI
-    for outside in (spec.low - 1.0 - abs(spec.low), spec.high + 1.0 + abs(spec.high), math.nan):
+    for outside in (
+        spec.low - 1.0 - abs(spec.low),
+        spec.high + 1.0 + abs(spec.high),
+        math.nan,
+        *tiny,
+    ):
         with pytest.raises(ScenarioError) as from_file:
             loads(with_value(s, path, outside))
         st = AppState(s, resolution=32)
         with pytest.raises(EditError) as from_gui:
             edit(st, outside)
-        allowed = f"must be a number in [{spec.low:g}, {spec.high:g}]"
+        allowed = f"must be {spec.allowed}"
         assert allowed in str(from_file.value) and allowed in str(from_gui.value)
         assert "\n" not in str(from_file.value)
 

@@ -33,6 +33,7 @@ def swap(text: str, old: str, new: str) -> str:
 
 
 ROBOT = dumps(BUILTINS["line"].with_vehicle_kind("robot"))
+PARK = dumps(BUILTINS["park"])
 CASES = {
     "J_spin = 1e-300": swap(LINE, "J_spin = 1.0", "J_spin = 1e-300"),
     "J_spin = 5e-324": swap(LINE, "J_spin = 1.0", "J_spin = 5e-324"),
@@ -41,6 +42,10 @@ CASES = {
     "400-digit m": swap(LINE, "m = 1.0", "m = " + "9" * 400),
     "a line's max_slope 1e-300, weight 1e300": LINE
     + '\n[[surface]]\nkind = "line"\nmax_slope = 1e-300\nweight = 1e300\n',
+    # round 3, item 7: a denormal cap on a goal bowl or a line trough divided by zero
+    "a goal bowl's max_slope 5e-324": LINE + '\n[[surface]]\nkind = "goal"\nmax_slope = 5e-324\n',
+    "a line's max_slope 5e-324": LINE + '\n[[surface]]\nkind = "line"\nmax_slope = 5e-324\n',
+    "park's speed limit 5e-324": swap(PARK, "max_speed = 0.0", "max_speed = 5e-324"),
     "navigate x_f = 1e7": swap(KEEP_OUT, "x_f = 12.0", "x_f = 10000000.0"),
     "navigate x_f = 1e300": swap(KEEP_OUT, "x_f = 12.0", "x_f = 1e300"),
     "alpha = 1.79e308": swap(DEMO, "alpha = 8.0", "alpha = 1.79e308"),

@@ -65,7 +65,10 @@ def test_builtins_round_trip_exactly(name, tmp_path):
 def within(owner: str, name: str):
     """Any float the table of fields allows for ``owner.name`` (what a file may hold)."""
     spec = field(owner, name)
-    return st.floats(spec.low, spec.high, allow_nan=False, allow_infinity=False)
+    values = st.floats(spec.low, spec.high, allow_nan=False, allow_infinity=False)
+    if spec.least > 0:  # 0 (none), or at least its least size
+        return values.filter(lambda v: v == 0 or abs(v) >= spec.least)
+    return values
 
 
 def record(cls, owner: str, **fixed):

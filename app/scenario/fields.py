@@ -99,6 +99,9 @@ class Field:
     widget: Widget = "number"
     step: float | None = None
     choices: tuple[str, ...] = ()
+    least: float = 0.0
+    """A number field whose 0 means "none" (a cap, a limit): the least size of any other value
+    (a denormal cap, 5e-324, divided V*'s slope by zero)."""
 
     @property
     def allowed(self) -> str:
@@ -110,6 +113,8 @@ class Field:
             return f"a list of 2 to {MAX_WAYPOINTS} [x, y] pairs in [{self.low:g}, {self.high:g}]"
         if self.widget == "text":
             return f"a string of at most {MAX_TEXT} characters"
+        if self.least > 0:
+            return f"0 (none) or a number in [{self.least:g}, {self.high:g}]"
         return f"a number in [{self.low:g}, {self.high:g}]"
 
     def parse(self, value: Any, name: str, error: type[ValueError] = FieldError) -> Any:
@@ -139,6 +144,8 @@ class Field:
             raise bad
         x = float(value)
         if not (math.isfinite(x) and self.low <= x <= self.high):
+            raise bad
+        if x != 0 and abs(x) < self.least:
             raise bad
         return x
 
@@ -243,7 +250,9 @@ FIELDS: dict[str, Field] = {
         "rad",
         "Orient-Settle switches when |theta - theta_f| < epsilon (6.5.1)",
     ),
-    "max_speed": Field("speed limit", 0.0, 20.0, "m/s", "0 = none; caps the troughs' slopes"),
+    "max_speed": Field(
+        "speed limit", 0.0, 20.0, "m/s", "0 = none; caps the troughs' slopes", least=1e-3
+    ),
     "k_line": Field("trough weight", 0.01, 100.0, "", "weight of the line troughs"),
     "park.K_star": Field(
         "K* (approach)", -50.0, 50.0, "N m", "tau* gain while approaching (6.4.2)"
@@ -263,7 +272,7 @@ FIELDS: dict[str, Field] = {
     "line.x_f": Field("point x_f", -XY, XY, "m", "x of a point the line passes through"),
     "line.y_f": Field("point y_f", -XY, XY, "m", "y of a point the line passes through"),
     "weight": Field("weight", 0.001, 100.0, "", "the term's weight in V*"),
-    "max_slope": Field("max_slope", 0.0, 100.0, "", "cap on the slope (0 = none)"),
+    "max_slope": Field("max_slope", 0.0, 100.0, "", "cap on the slope (0 = none)", least=1e-6),
     "shape": Field(
         "shape", hint="PT-1 (line) or PT-2 (sine)", widget="dropdown", choices=("line", "sine")
     ),

@@ -139,7 +139,8 @@ def test_plots_opened_late_show_the_whole_run_on_finite_scales(page, live):
 
     def scales():
         out = page.evaluate(PLOT_SCALES)
-        return out if len(out) == 3 and all(s[4] > 5.0 for s in out) else None
+        # configuration, torques, energy, distance to the goal
+        return out if len(out) == 4 and all(s[4] > 5.0 for s in out) else None
 
     assert wait_for(scales)
     for x_min, x_max, y_min, y_max, _ in scales():

@@ -35,6 +35,7 @@ from app.scenario.builtins import BUILTINS, DEFAULT, resolve
 from app.scenario.fields import field
 from app.scenario.model import Scenario, ScenarioError
 from app.scenario.toml import save
+from app.text import file_stem
 from dynamics import engine
 from dynamics.geometry import controllability, evaluate
 from dynamics.integrate import BlowUpError
@@ -336,7 +337,7 @@ def _basins(args: argparse.Namespace) -> int:
             f"--grid {args.grid} x --headings {args.headings}: {starts:,} starts; "
             f"at most {MAX_STARTS:,}"
         )
-    prefix = Path(args.out or f"basins-{scenario.name}")
+    prefix = Path(args.out or f"basins-{file_stem(scenario.name)}")
     with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
         try:
             out = basin_map(

@@ -14,6 +14,7 @@ from app.commands import UsageError, scenario_arg
 from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
 from app.experiments.study_run import run_study
+from app.text import file_stem
 
 STUDY_KEYS = {"scenario", "vary", "starts", "grid", "seed", "t_end", "tol"}
 """What a study file's ``[study]`` table may say (the command line's options win)."""
@@ -64,7 +65,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except (TypeError, ValueError) as exc:
         raise UsageError(f"study: {exc}") from None
-    out = Path(args.out or f"study-{scenario.name}")
+    out = Path(args.out or f"study-{file_stem(scenario.name)}")
     jobs = args.jobs or os.cpu_count() or 1
     print(
         f"{study.count} combinations x {study.start_count} starts x {study.t_end:g} s "

@@ -28,3 +28,14 @@ def plain(text: object) -> str:
     s = str(text).translate(_CONTROL).replace("\r\n", "\n").replace("\r", "\n")
     escaped = "".join("\\" + c if c in _PUNCTUATION else c for c in s)
     return "\n".join(line.lstrip(" \t") for line in escaped.split("\n"))
+
+
+def file_stem(name: object, fallback: str = "scenario") -> str:
+    """A scenario's name (or any text) as the start of a file name in the working folder:
+    letters, digits, ``_``, ``-`` and ``.`` only, runs of anything else as one ``-``, no
+    leading dot or dash, at most 80 characters (``x/../../../escaped`` → ``x-..-..-..-escaped``
+    is then one name, not a path: it has no separator)."""
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "-", str(name)).strip("-.")[:80].strip("-.")
+    return stem or fallback

@@ -148,6 +148,33 @@ def test_plots_opened_late_show_the_whole_run_on_finite_scales(page, live):
         assert y_min is not None and y_max is not None and y_min < y_max
 
 
+def test_every_plot_keeps_its_ticks_after_it_was_out_of_view(page, live):
+    """Found by looking: plots below the fold, fed data while out of view, were drawn without
+    any tick or label once scrolled to (until an edit rebuilt them)."""
+    st = live.state
+    st.set_playing(True)
+    page.get_by_role("tab", name="Plots").click()
+    page.locator(".u-over").first.wait_for(timeout=20_000)
+    assert wait_for(lambda: st.stepper.t > 4.0)
+    box = page.locator(".u-over").first.bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + 10, box["y"] + 10)
+    page.mouse.wheel(0, 4000)  # down to the last plot
+    time.sleep(3.0)  # the data goes on coming; the axes are sent again every 2 s
+
+    def ticked():
+        axes = page.evaluate(ALL_TICKS)
+        return len(axes) == 4 and all(x and y for x, y in axes)
+
+    assert wait_for(ticked, 20), page.evaluate(ALL_TICKS)
+
+
+ALL_TICKS = (
+    "() => Object.values((window.__viserTestpoints || {}).uplots || {})"
+    ".map(u => [(u.chart.axes[0]._values || []).length, (u.chart.axes[1]._values || []).length])"
+)
+
+
 def test_the_colour_bar_and_the_legend_are_there(page, live):
     page.get_by_role("tab", name="Run").click()
     assert page.get_by_text("colours of V*").first.is_visible()

@@ -138,3 +138,23 @@ def test_cli_refuses_bad_hosts_in_one_line(host, says):
     )
     assert out.returncode == 2 and says in out.stderr
     assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "name", ["x/../../../escaped", "..", "", "../etc/passwd", "a" * 300, "C:\\evil", "/abs", "ok"]
+)
+def test_a_scenarios_name_is_never_a_path_where_files_are_written(name):
+    """Round 3, item 8: ``name = "x/../../../escaped"`` made ``sweep`` and ``study`` without
+    ``--out`` write outside the working folder (``basins-NAME``, ``study-NAME``); the recorder
+    and the CSV download take their names from it too."""
+    from pathlib import Path
+
+    from app.text import file_stem
+
+    stem = file_stem(name)
+    for out in (Path(f"basins-{stem}"), Path(f"study-{stem}"), Path(f"{stem}-run.csv")):
+        assert out.parent == Path(".") and len(out.parts) == 1
+    assert stem and not stem.startswith((".", "-")) and len(stem) <= 80
+    assert "/" not in stem and "\\" not in stem
+    if name == "ok":
+        assert stem == "ok"

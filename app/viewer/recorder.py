@@ -9,11 +9,12 @@ between frames, so the replay runs at the pace the room saw.
 
 from __future__ import annotations
 
-import re
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+from app.text import file_stem
 
 MAX_SECONDS = 600.0
 """The longest recording (wall seconds): its messages are kept in memory until it is saved."""
@@ -64,7 +65,7 @@ class Recorder:
             if self._serializer is not None:
                 return
             self._fmt = fmt
-            self._name = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "run"
+            self._name = file_stem(name, "run")
             self._limit = min(seconds, MAX_SECONDS) if seconds > 0 else MAX_SECONDS
             self._client_id = client_id
             self._stop_asked = ""

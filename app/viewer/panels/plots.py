@@ -20,6 +20,7 @@ import viser.uplot
 
 from app.live.ghosts import ghost_hex
 from app.live.record import GOAL_TOLERANCE
+from app.text import file_stem
 from app.viewer.binding import Binding
 
 SYMBOLS = {
@@ -131,7 +132,7 @@ class PlotsPanel:
             if event.client is None:
                 return
             st = bind.state
-            name = st.scenario.name
+            name = file_stem(st.scenario.name)
             k = self.vehicle_shown
             suffix = f"-vehicle{k + 1}" if k else ""
             event.client.send_file_download(

@@ -10,6 +10,8 @@ Markdown. Our own Markdown (bold, lists, line breaks) is written around it.
 
 from __future__ import annotations
 
+import re
+
 _PUNCTUATION = frozenset("!\"#$%&'()*+,-./:;<=>?@[\\]^_`{|}~")
 """ASCII punctuation: CommonMark lets a backslash make any of these a literal character
 (spec 0.31, section 2.4), so an escaped ``<`` starts no tag, ``&`` no entity, ``[`` no link,
@@ -35,7 +37,5 @@ def file_stem(name: object, fallback: str = "scenario") -> str:
     letters, digits, ``_``, ``-`` and ``.`` only, runs of anything else as one ``-``, no
     leading dot or dash, at most 80 characters (``x/../../../escaped`` → ``x-..-..-..-escaped``
     is then one name, not a path: it has no separator)."""
-    import re
-
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "-", str(name)).strip("-.")[:80].strip("-.")
     return stem or fallback

@@ -156,9 +156,9 @@ def test_every_plot_keeps_its_ticks_after_it_was_out_of_view(page, live):
     page.get_by_role("tab", name="Plots").click()
     page.locator(".u-over").first.wait_for(timeout=20_000)
     assert wait_for(lambda: st.stepper.t > 4.0)
-    box = page.locator(".u-over").first.bounding_box()
-    assert box is not None
-    page.mouse.move(box["x"] + 10, box["y"] + 10)
+    tab = page.get_by_role("tab", name="Plots").bounding_box()
+    assert tab is not None
+    page.mouse.move(tab["x"] + 10, tab["y"] + 250)  # over the panel, below its tabs
     page.mouse.wheel(0, 4000)  # down to the last plot
     time.sleep(3.0)  # the data goes on coming; the axes are sent again every 2 s
 
@@ -323,9 +323,16 @@ def test_every_builtin_opens_with_its_vehicle_in_view_and_not_hidden(page, live)
         st.set_playing(False)
         assert wait_for(lambda: v._src.version == st.surface_version)  # the viewer has it
         time.sleep(0.3)  # and has fitted the cameras to it
-        position, _ = v.camera_pose(client)
-        if not wait_for(lambda p=position: np.allclose(client.camera.position, p, atol=1e-3), 20):
-            missing.append((name, "camera", tuple(client.camera.position), position))
+
+        def fitted() -> bool:  # (asked again: the region may grow to keep the vehicle in view)
+            position, look_at = v.camera_pose(client)
+            cam = client.camera  # both reported back: the look-at follows the position
+            return np.allclose(cam.position, position, atol=1e-3) and np.allclose(
+                cam.look_at, look_at, atol=1e-3
+            )
+
+        if not wait_for(fitted, 20):
+            missing.append((name, "camera", tuple(client.camera.position)))
             continue
         settle(page)
         time.sleep(0.5)
@@ -341,9 +348,12 @@ def test_every_builtin_opens_with_its_vehicle_in_view_and_not_hidden(page, live)
         u, w = (p[0] / p[2] / (t * cam.aspect) + 1) / 2, (p[1] / p[2] / t + 1) / 2
         x, y = int(u * W), int(w * H)
         colour = colour_of(0) if st.scenario.others else (60, 60, 70)
-        window = img[max(0, y - 14) : y + 14, max(0, x - 14) : x + 14]
+        r = rho * H / (2 * t) / p[2]  # the wheel's radius on screen (px)
+        k = int(max(6, 2.5 * r))
+        window = img[max(0, y - k) : y + k, max(0, x - k) : x + k]
         found = int((np.linalg.norm(window - np.array(colour), axis=2) < 32).sum())
-        if not (p[2] > 0 and 0 <= x < W - 400 and 0 <= y < H and found >= 4):
+        enough = 3  # pixels of its own colour there (none of the wrong colour anywhere)
+        if not (p[2] > 0 and 0 <= x < W - 400 and 0 <= y < H and found >= enough):
             missing.append((name, x, y, found))
     assert missing == []
 

@@ -95,8 +95,8 @@ class Viewer:
         self._seen: Versions | None = None
         self._inputs_key: tuple | None = None
         self._marks: Marks | None = None
-        self._elevation: tuple[tuple, float] | None = None
-        """(the view key it was chosen for, the 3D view's elevation)."""
+        self._elevations: dict[tuple, float] = {}
+        """The 3D view's elevation for each (view key, canvas) it was chosen for."""
         self._markers_key: tuple | None = None
         self._src: MeshSource = state.mesh_source()
         self._camera_key: tuple | None = None
@@ -213,20 +213,30 @@ class Viewer:
             kwargs = {"aspect": cam.aspect, "width_px": cam.image_width, "fov": cam.fov}
         if not panel:  # a recording's replay has no panel over the canvas
             kwargs["width_px"] = 0.0
-        if self._elevation is None or self._elevation[0] != self._view_key(src):
-            self._elevation = (self._view_key(src), self._elevation_for(src, box, points))
-        elevation = TOP if self.top_view else self._elevation[1]
-        view = fit_view(box, elevation=elevation, points=points, **kwargs)
+        if self.top_view:
+            view = fit_view(box, elevation=TOP, points=points, **kwargs)
+            return view.position, view.look_at
+        key = (self._view_key(src), tuple(sorted(kwargs.items())))
+        if key not in self._elevations:  # once per region and canvas: the same on each ask
+            if len(self._elevations) > 64:
+                self._elevations.clear()
+            self._elevations[key] = self._elevation_for(src, box, points, kwargs)
+        view = fit_view(box, elevation=self._elevations[key], points=points, **kwargs)
         return view.position, view.look_at
 
-    def _elevation_for(self, src: MeshSource, box: tuple, points: NDArray) -> float:
+    def _elevation_for(self, src: MeshSource, box: tuple, points: NDArray, kwargs) -> float:
         """The lowest of :data:`ELEVATIONS` from which the surface hides none of what must be
-        seen (chosen once per region and height, so every browser's fit agrees)."""
+        seen; if each hides some, the one that hides the fewest (the vehicle, start and goal
+        first). Tall pillars lean out in perspective from a steep view: it is not always best."""
         seen = self._must_see(src)
+        scores = []
         for elevation in ELEVATIONS:
-            if not self._hidden(fit_view(box, elevation=elevation, points=points).position, seen):
+            eye = fit_view(box, elevation=elevation, points=points, **kwargs).position
+            key, share = self._hidden(eye, seen)
+            if key == 0 and share <= 0.1:
                 return elevation
-        return ELEVATIONS[-1]
+            scores.append((key, share, elevation))
+        return min(scores)[2]
 
     def _must_see(self, src: MeshSource) -> tuple[NDArray, NDArray]:
         """The points a view must not hide, just above the mesh: the vehicle, its start and
@@ -238,7 +248,7 @@ class Viewer:
         if goal is not None:
             key.append(goal)
         path: list = []
-        for line in self._marks.paths if self._marks is not None else ():
+        for line in st.marks().paths:  # (the scenario's now: the frame's may be the last one's)
             path += [tuple(p) for p in line[:: max(1, len(line) // 12)]]
         g = src.grid
         lift = 0.02 * max(g.x_max - g.x_min, g.y_max - g.y_min)
@@ -254,8 +264,8 @@ class Viewer:
         way = way[way[:, 2] <= lo + lift + 0.25 * (hi - lo)]  # not atop a pillar or a bump
         return lifted(key), way
 
-    def _hidden(self, eye, seen: tuple[NDArray, NDArray]) -> bool:
-        """Whether the surface hides, from ``eye``, one of the key points or a tenth of the
+    def _hidden(self, eye, seen: tuple[NDArray, NDArray]) -> tuple[int, float]:
+        """How many of the key points the surface hides from ``eye``, and what share of the
         others (the mesh's first hit along the ray comes before the point)."""
         eye = np.asarray(eye, dtype=float)
 
@@ -265,9 +275,8 @@ class Viewer:
             return hit is not None and float(np.linalg.norm(hit - eye)) < 0.99 * far
 
         key, path = seen
-        if any(hidden(p) for p in key):
-            return True
-        return len(path) > 0 and sum(hidden(p) for p in path) > len(path) / 10
+        share = sum(hidden(p) for p in path) / len(path) if len(path) else 0.0
+        return sum(hidden(p) for p in key), share
 
     def hit_point(self, origin, direction):
         return self.clicks.hit_point(origin, direction)

@@ -21,6 +21,21 @@ from tests.conftest import gui_inputs, wait_for
 JUNK = ["abc", None, [1, 2, 3], {"a": 1}, True, 1e308 * 10, "x" * 200_000, -(2**63)]
 
 
+CAMERA = {
+    "type": "ViewerCameraMessage",
+    "wxyz": [1.0, 0.0, 0.0, 0.0],
+    "position": [0.0, -30.0, 20.0],
+    "fov": 1.0,
+    "near": 0.01,
+    "far": 1000.0,
+    "image_height": 600,
+    "image_width": 800,
+    "look_at": [0.0, 0.0, 0.0],
+    "up_direction": [0.0, 0.0, 1.0],
+}
+"""A browser's camera report of an 800 x 600 canvas."""
+
+
 class Client:
     """A raw websocket client of the app that reads (and counts) everything it is sent."""
 
@@ -35,22 +50,7 @@ class Client:
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         # viser counts a client as connected once its camera reports in, as a browser's does
-        self.send(
-            msgspec.msgpack.encode(
-                {
-                    "type": "ViewerCameraMessage",
-                    "wxyz": [1.0, 0.0, 0.0, 0.0],
-                    "position": [0.0, -30.0, 20.0],
-                    "fov": 1.0,
-                    "near": 0.01,
-                    "far": 1000.0,
-                    "image_height": 600,
-                    "image_width": 800,
-                    "look_at": [0.0, 0.0, 0.0],
-                    "up_direction": [0.0, 0.0, 1.0],
-                }
-            )
-        )
+        self.send(msgspec.msgpack.encode(CAMERA))
 
     def _read(self) -> None:
         try:
@@ -251,20 +251,7 @@ def test_a_camera_report_of_no_canvas_fits_that_browser_as_a_default_one(app, re
     st, v = app.state, app.viewer
     with connect(app) as hostile:
         assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
-        camera = {
-            "type": "ViewerCameraMessage",
-            "wxyz": [1.0, 0.0, 0.0, 0.0],
-            "position": [0.0, -30.0, 20.0],
-            "fov": 1.0,
-            "near": 0.01,
-            "far": 1000.0,
-            "image_height": 600,
-            "image_width": 800,
-            "look_at": [0.0, 0.0, 0.0],
-            "up_direction": [0.0, 0.0, 1.0],
-            **report,
-        }
-        hostile.send(msgspec.msgpack.encode(camera))
+        hostile.send(msgspec.msgpack.encode({**CAMERA, **report}))
         time.sleep(0.5)
         st.load(BUILTINS["keep-out"])  # another browser loads a built-in: every camera refits
         assert wait_for(lambda: v._src.version == st.surface_version, timeout=10)

@@ -340,8 +340,10 @@ class AppState:
         """Grow the region shown when the vehicle at (x, y) nears its edge (a run that leaves
         the fitted region, as the report's Orient-Settle does); True if it grew. The points
         are kept until the next load, so the region does not shrink back on Reset."""
+        if not (math.isfinite(x) and math.isfinite(y)) or not self.display.near_edge(x, y):
+            return False  # (each frame asks: no lock for the answer of nearly every frame)
         with self.lock:
-            if not (math.isfinite(x) and math.isfinite(y)) or not self.display.near_edge(x, y):
+            if not self.display.near_edge(x, y):
                 return False
             if len(self._reached) >= MAX_REACHED or max(abs(x), abs(y)) > FAR:
                 return False  # a run gone far away is not followed for ever

@@ -53,8 +53,8 @@ log = logging.getLogger(__name__)
 TRAIL_COLOUR = np.array([230, 80, 30])
 ELEVATIONS = tuple(math.radians(e) for e in (55.0, 65.0, 75.0, 85.0))
 """The 3D view looks down at the first of these from which the surface hides neither the
-vehicle, its start, its goal nor much of its paths (a trough's walls, keep-out pillars)."""
-"""The default view looks down at this angle, from the south."""
+vehicle, its start, its goal nor much of its paths (a trough's walls, keep-out pillars),
+from the south."""
 
 
 def canvas_known(cam) -> bool:

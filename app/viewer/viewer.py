@@ -239,11 +239,11 @@ class Viewer:
         return min(scores)[2]
 
     def _must_see(self, src: MeshSource) -> tuple[NDArray, NDArray]:
-        """The points a view must not hide, just above the mesh: the vehicle, its start and
-        its goal; and points of the paths (within the region, not atop a pillar or a bump)."""
+        """The points a view must not hide, just above the mesh: the vehicle's start and its
+        goal; and points of the paths (within the region, not atop a pillar or a bump). Not
+        where the vehicle is now: the view of a region and canvas is the same whenever asked."""
         st = self.state
-        q = st.stepper.y
-        key = [(float(q[0]), float(q[1])), st.scenario.start_xy]
+        key = [st.scenario.start_xy]
         goal = st.scenario.goal()
         if goal is not None:
             key.append(goal)

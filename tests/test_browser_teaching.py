@@ -331,9 +331,11 @@ def test_every_builtin_opens_with_its_vehicle_in_view_and_not_hidden(page, live)
                 cam.look_at, look_at, atol=1e-3
             )
 
-        if not wait_for(fitted, 20):
-            missing.append((name, "camera", tuple(client.camera.position)))
-            continue
+        if not wait_for(fitted, 10):  # viser's copy of the camera can be left stale by a
+            v.aim(client)  # report the browser sent before our move: aimed once more
+            if not wait_for(fitted, 10):
+                missing.append((name, "camera", tuple(client.camera.position)))
+                continue
         settle(page)
         time.sleep(0.5)
         settle(page)

@@ -241,6 +241,7 @@ class PlotsPanel:
         """The plots of ``vehicle`` (0: the main one)."""
         st = self.bind.state
         self.vehicle_shown = vehicle
+        reached = st.sim.reached if vehicle == 0 else None  # (before the rows: they hold it)
         rows, marks = st.history(POINTS, vehicle)
         if len(rows) < 2:
             return
@@ -274,7 +275,6 @@ class PlotsPanel:
             d = np.hypot(rows[:, cols["x"]] - goal[0], rows[:, cols["y"]] - goal[1])
             d = np.maximum(d, 1e-6)  # (a log scale)
             self.distance_plot.data = (t, d, np.full_like(t, GOAL_TOLERANCE))
-            reached = st.sim.reached if vehicle == 0 else None
             title = "distance to the goal" + (
                 f" (reached at t = {reached[0]:.1f} s)" if reached is not None else ""
             )

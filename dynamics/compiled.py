@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.loop_tables import LAW, U1, U2, WIDTH, Law, X, Y, pack, unpack, vehicle_row
+from dynamics.loop_tables import LAW, U1, U2, WARM, WIDTH, Law, X, Y, pack, unpack, vehicle_row
 from dynamics.loop_tables import law_for as law_for
 from dynamics.loop_tables import translational_mass as translational_mass
 from dynamics.trig import sincos
@@ -129,92 +129,100 @@ def _nearest(flat, od, oc, C, a, b, px, py):
     return best
 
 
-def _closest(curves, c, flat, warm, px, py, cp):
-    """The closest point on curve ``c`` (header ``curves[c]``, numbers ``flat``, see
-    :meth:`surfaces.curve.Curve.kernel_tables`) to (px, py) into ``cp[c]``: (u, c_x, c_y, t_x,
-    t_y, arc-gradient scale, κ, signed offset, s), as ``Curve._closest_scalar`` finds it.
+def _start(curves, c, flat, warm, px, py):
+    """Where Newton starts on curve ``c`` (header ``curves[c]``, numbers ``flat``, see
+    :meth:`surfaces.curve.Curve.kernel_tables`) for (px, py): (u, k), k a guess of u's piece.
 
-    ``warm[c]`` = (u, x₀, y₀, r) is the vehicle's last answer and where its last global search
-    was: within r of (x₀, y₀) Newton starts from u (r < 0: none yet), else from the nearest
-    dense sample, and r is the certified radius of that search (``Curve._start_u``)."""
-    closed = curves[c, 0] != 0.0
-    u_end, window, h_max, tol = curves[c, 1], int(curves[c, 2]), curves[c, 3], curves[c, 4]
-    nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
+    ``warm[c]`` = (u, x₀, y₀, r, k) is the vehicle's last answer and where its last global
+    search was: within r of (x₀, y₀) Newton starts from u (r < 0: none yet), with its piece k
+    as the first guess of :func:`_piece` (which checks it: any guess gives the same piece);
+    else from the nearest dense sample (the global search), and r becomes the certified radius
+    of that search (``Curve._start_u``)."""
     ex, ey = px - warm[c, 1], py - warm[c, 2]
     if warm[c, 3] >= 0.0 and ex * ex + ey * ey < warm[c, 3] * warm[c, 3]:
-        u = warm[c, 0]
-    else:  # the global search: the nearest dense sample, and the nearest beyond its window
-        m, od = int(curves[c, 8]), int(curves[c, 9])
-        C, oc = int(curves[c, 17]), int(curves[c, 18])
-        best = math.inf
-        i = 0
-        for q in range((m + C - 1) // C):  # in order, as a scan of every sample finds it
-            if _beyond(flat, oc + 3 * q, px, py, best):
-                continue
-            for j in range(q * C, min(m, q * C + C)):
-                ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
-                d2 = ex * ex + ey * ey
-                if d2 < best:
-                    best, i = d2, j
-        lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
-        if closed and lo < 0:
-            far = _nearest(flat, od, oc, C, hi + 1, lo + m, px, py)
-        elif closed and hi >= m:
-            far = _nearest(flat, od, oc, C, hi - m + 1, lo, px, py)
-        else:
-            far = _nearest(flat, od, oc, C, 0, lo, px, py)
-            far = min(far, _nearest(flat, od, oc, C, hi + 1, m, px, py))
-        warm[c, 1], warm[c, 2] = px, py
-        warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
-        u = flat[od + 3 * i + 2]
-    left, extra = 6, 2 * window  # Newton steps; clipped ones besides
-    final = False
-    prev = 0.0
-    k = -1
-    while True:  # c(u), c'(u), c''(u) by Horner on the spline's piece
-        k = _piece(flat, ok, nk, u, k)
-        h = u - flat[ok + k]
-        b = op + 8 * k
-        ax, bx, cx_, dx_ = flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
-        ay, by, cy_, dy_ = flat[b + 4], flat[b + 5], flat[b + 6], flat[b + 7]
-        cx = ((ax * h + bx) * h + cx_) * h + dx_
-        cy = ((ay * h + by) * h + cy_) * h + dy_
-        dx1 = (3 * ax * h + 2 * bx) * h + cx_
-        dy1 = (3 * ay * h + 2 * by) * h + cy_
-        dx2 = 6 * ax * h + 2 * bx
-        dy2 = 6 * ay * h + 2 * by
-        if final or left == 0:
-            break
-        ex, ey = cx - px, cy - py
-        F = dx1 * ex + dy1 * ey
-        dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
-        step = F / dF if dF > 0 else 0.0
-        if step > h_max or step < -h_max:  # a long way to go along the stretch
-            step = h_max if step > 0 else -h_max
-            if extra:
-                extra -= 1
-            else:
-                left -= 1
+        return warm[c, 0], int(warm[c, 4])
+    # the global search: the nearest dense sample, and the nearest beyond its window
+    closed, window = curves[c, 0] != 0.0, int(curves[c, 2])
+    m, od = int(curves[c, 8]), int(curves[c, 9])
+    C, oc = int(curves[c, 17]), int(curves[c, 18])
+    best = math.inf
+    i = 0
+    for q in range((m + C - 1) // C):  # in order, as a scan of every sample finds it
+        if _beyond(flat, oc + 3 * q, px, py, best):
+            continue
+        for j in range(q * C, min(m, q * C + C)):
+            ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, i = d2, j
+    lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
+    if closed and lo < 0:
+        far = _nearest(flat, od, oc, C, hi + 1, lo + m, px, py)
+    elif closed and hi >= m:
+        far = _nearest(flat, od, oc, C, hi - m + 1, lo, px, py)
+    else:
+        far = _nearest(flat, od, oc, C, 0, lo, px, py)
+        far = min(far, _nearest(flat, od, oc, C, hi + 1, m, px, py))
+    warm[c, 1], warm[c, 2] = px, py
+    warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
+    return flat[od + 3 * i + 2], -1
+
+
+def _at(curves, c, flat, u, k):
+    """Curve c at u: (k, c_x, c_y, c'_x, c'_y, c''_x, c''_y) by Horner on its piece k (the
+    argument a guess of it)."""
+    nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
+    k = _piece(flat, ok, nk, u, k)
+    h = u - flat[ok + k]
+    b = op + 8 * k
+    ax, bx, cx_, dx_ = flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
+    ay, by, cy_, dy_ = flat[b + 4], flat[b + 5], flat[b + 6], flat[b + 7]
+    cx = ((ax * h + bx) * h + cx_) * h + dx_
+    cy = ((ay * h + by) * h + cy_) * h + dy_
+    dx1 = (3 * ax * h + 2 * bx) * h + cx_
+    dy1 = (3 * ay * h + 2 * by) * h + cy_
+    return k, cx, cy, dx1, dy1, 6 * ax * h + 2 * bx, 6 * ay * h + 2 * by
+
+
+def _newton(curves, c, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2):
+    """One Newton step on c'(u)·(c(u) − p) = 0 from u (the curve there given), at most one
+    dense spacing long: (u, left, extra, moved, stop, final). ``left`` Newton steps and
+    ``extra`` clipped ones remain; stop: it did not move; final: it has converged (one more
+    evaluation, at the new u), as ``Curve._closest_scalar`` decides."""
+    closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
+    ex, ey = cx - px, cy - py
+    F = dx1 * ex + dy1 * ey
+    dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
+    step = F / dF if dF > 0 else 0.0
+    if step > h_max or step < -h_max:  # a long way to go along the stretch
+        step = h_max if step > 0 else -h_max
+        if extra:
+            extra -= 1
         else:
             left -= 1
-        if closed:  # (u − step) mod u_end, as Python's % gives it (|step| ≤ h_max < u_end)
-            u = u - step
-            if u < 0.0:
-                u += u_end
-            elif u >= u_end:
-                u -= u_end
-            moved = abs(step)
-        else:
-            new = u - step
-            new = 0.0 if new < 0.0 else u_end if new > u_end else new
-            moved, u = abs(new - u), new
-        if moved == 0.0:
-            break
-        if moved < tol or (
-            moved <= 1e-3 * prev and prev < h_max and moved * moved * moved < tol * prev * prev
-        ):
-            final = True
-        prev = moved
+    else:
+        left -= 1
+    if closed:  # (u − step) mod u_end, as Python's % gives it (|step| ≤ h_max < u_end)
+        u = u - step
+        if u < 0.0:
+            u += u_end
+        elif u >= u_end:
+            u -= u_end
+        moved = abs(step)
+    else:
+        new = u - step
+        new = 0.0 if new < 0.0 else u_end if new > u_end else new
+        moved, u = abs(new - u), new
+    final = moved < tol or (
+        moved <= 1e-3 * prev and prev < h_max and moved * moved * moved < tol * prev * prev
+    )
+    return u, left, extra, moved, moved == 0.0, final
+
+
+def _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2):
+    """The closest point's numbers from u and the curve there: (u, c_x, c_y, t_x, t_y,
+    arc-gradient scale, κ, signed offset, s)."""
+    closed, u_end = curves[c, 0] != 0.0, curves[c, 1]
     speed2 = dx1 * dx1 + dy1 * dy1
     denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
     scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
@@ -229,16 +237,43 @@ def _closest(curves, c, flat, warm, px, py, cp):
         s = (px - curves[c, 13]) * curves[c, 15] + (py - curves[c, 14]) * curves[c, 16]
     else:
         ns, osk, osc = int(curves[c, 10]), int(curves[c, 11]), int(curves[c, 12])
-        k = _piece(flat, osk, ns, u, -1)
-        h = u - flat[osk + k]
-        b = osc + 4 * k
+        j = min(int(u * ((ns - 1) / u_end)), ns - 2)  # (s's knots: the dense samples' u, evenly)
+        j = _piece(flat, osk, ns, u, j)
+        h = u - flat[osk + j]
+        b = osc + 4 * j
         s = ((flat[b] * h + flat[b + 1]) * h + flat[b + 2]) * h + flat[b + 3]
+    kappa = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
+    offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
+    return u, cx, cy, tx, ty, scale, kappa, offset, s
+
+
+NEWTON = 6
+"""Newton steps of a closest point (clipped ones besides), as ``Curve.nearest_at`` takes."""
+
+
+def _closest(curves, c, flat, warm, px, py, cp):
+    """The closest point on curve ``c`` to (px, py) into ``cp[c]`` (:func:`_answer`'s
+    numbers), as ``Curve._closest_scalar`` finds it: Newton from :func:`_start`, each step
+    :func:`_newton`, until it stops or has converged; ``warm[c]`` keeps the answer."""
+    u, k = _start(curves, c, flat, warm, px, py)
+    left, extra = NEWTON, 2 * int(curves[c, 2])
+    final = False
+    prev = 0.0
+    while True:
+        k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, k)
+        if final or left == 0:
+            break
+        u, left, extra, moved, stop, final = _newton(
+            curves, c, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2
+        )
+        if stop:  # held at an end (or F = 0): the curve there is the one just found
+            break
+        prev = moved
     warm[c, 0] = u
-    cp[c, 0], cp[c, 1], cp[c, 2], cp[c, 3], cp[c, 4] = u, cx, cy, tx, ty
-    cp[c, 5] = scale
-    cp[c, 6] = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
-    cp[c, 7] = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
-    cp[c, 8] = s
+    warm[c, 4] = k
+    r = _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2)
+    for j in range(9):
+        cp[c, j] = r[j]
 
 
 def _closest_all(curves, flat, warm, x, y, cp):
@@ -585,10 +620,11 @@ def _advance(
         )
 
 
-def _gradient_block(terms, lo, hi, x, y, gx, gy, m):
+def _gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
     """∇V* of the table's rows lo to hi at the block's m points into gx, gy: :func:`_gradient`'s
     arithmetic term by term, each term one loop over the block (which the compiler vectorizes;
-    the curve and moving rows are not here: such phases step lane by lane)."""
+    ``cpb[c, :, i]``: lane i's closest point on curve c, by :func:`_closest_block`; moving rows
+    are not here: such phases step lane by lane)."""
     for i in range(m):
         gx[i] = 0.0
         gy[i] = 0.0
@@ -640,6 +676,24 @@ def _gradient_block(terms, lo, hi, x, y, gx, gy, m):
                     g = -2.0 * p3 / p4 * math.exp(-r2 / p4)
                     gx[i] += g * dx
                     gy[i] += g * dy
+        elif kind == 7:  # curve trough
+            c = int(p1)
+            ccx, ccy = cpb[c, 1], cpb[c, 2]
+            for i in range(m):
+                gx[i] += p2 * (x[i] - ccx[i])
+                gy[i] += p2 * (y[i] - ccy[i])
+        elif kind == 8:  # curve drive
+            c = int(p1)
+            cu, cscale, ctx, cty, cs = cpb[c, 0], cpb[c, 5], cpb[c, 3], cpb[c, 4], cpb[c, 8]
+            for i in range(m):
+                k = p2 * cscale[i]
+                if p3 > 0.0 and cu[i] >= p5:
+                    w = (cs[i] - p4) / p3
+                    if w > 0.0:
+                        w = min(w, 1.0)
+                        k *= 1.0 - w * w
+                gx[i] += k * ctx[i]
+                gy[i] += k * cty[i]
         else:  # keep-out barrier
             for i in range(m):
                 dx, dy = x[i] - p1, y[i] - p2
@@ -652,12 +706,62 @@ def _gradient_block(terms, lo, hi, x, y, gx, gy, m):
                     gy[i] += k * dy
 
 
-def _rates_block(veh, terms, start, laws, p, z, g, out, m):
+def _closest_block(curves, flat, warm, ids, x, y, cpb, work, m):
+    """Each lane's closest points on every curve, from its own warm starts (``warm[ids[j]]``),
+    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, the lanes' Newton steps
+    taken in turn (each lane's chain of divisions waits on itself only, so the processor
+    overlaps the lanes'); ``work`` (13 rows) is room for the lanes' Newton state."""
+    U, K, LEFT, EXTRA = work[0], work[1], work[2], work[3]
+    FINAL, PREV, DONE = work[4], work[5], work[6]
+    CX, CY, DX1, DY1, DX2, DY2 = work[7], work[8], work[9], work[10], work[11], work[12]
+    for c in range(curves.shape[0]):
+        for j in range(m):
+            U[j], k = _start(curves, c, flat, warm[ids[j]], x[j], y[j])
+            K[j] = k
+            LEFT[j], EXTRA[j] = NEWTON, 2 * int(curves[c, 2])
+            FINAL[j] = PREV[j] = DONE[j] = 0.0
+        active = m
+        while active > 0:
+            for j in range(m):
+                if DONE[j] != 0.0:
+                    continue
+                k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, U[j], int(K[j]))
+                K[j], CX[j], CY[j], DX1[j], DY1[j], DX2[j], DY2[j] = k, cx, cy, dx1, dy1, dx2, dy2
+                if FINAL[j] != 0.0 or LEFT[j] == 0.0:
+                    DONE[j] = 1.0
+                    active -= 1
+                    continue
+                xj, yj, left, extra = x[j], y[j], int(LEFT[j]), int(EXTRA[j])
+                u, left, extra, moved, stop, final = _newton(
+                    curves, c, U[j], left, extra, PREV[j], xj, yj, cx, cy, dx1, dy1, dx2, dy2
+                )
+                U[j], LEFT[j], EXTRA[j] = u, left, extra
+                if stop:
+                    DONE[j] = 1.0
+                    active -= 1
+                    continue
+                FINAL[j] = 1.0 if final else 0.0
+                PREV[j] = moved
+        for j in range(m):
+            i = ids[j]
+            warm[i, c, 0] = U[j]
+            warm[i, c, 4] = K[j]
+            r = _answer(
+                curves, c, flat, U[j], x[j], y[j], CX[j], CY[j], DX1[j], DY1[j], DX2[j], DY2[j]
+            )
+            for q in range(9):
+                cpb[c, q, j] = r[q]
+
+
+def _rates_block(veh, terms, start, laws, curves, flat, warm, ids, cpb, work, p, z, g, out, m):
     """:func:`_rates` of phase ``p`` at the block's stage points ``z`` (rows x, y, θ, u₁, u₂,
-    cos θ, sin θ) into ``out`` (rows ẋ, ẏ, θ̇, u̇₁, u̇₂); ``g`` (3 rows) is room to work in."""
+    cos θ, sin θ) into ``out`` (rows ẋ, ẏ, θ̇, u̇₁, u̇₂); ``g`` (3 rows) is room to work in,
+    ``cpb`` and ``work`` room for the lanes' closest points (:func:`_closest_block`)."""
     x, y, th, u1, u2, c, s = z[0], z[1], z[2], z[3], z[4], z[5], z[6]
     Vx, Vy, tau = g[0], g[1], g[2]
-    _gradient_block(terms, start[p], start[p + 1], x, y, Vx, Vy, m)
+    if curves.shape[0]:
+        _closest_block(curves, flat, warm, ids, x, y, cpb, work, m)
+    _gradient_block(terms, start[p], start[p + 1], x, y, cpb, Vx, Vy, m)
     K = laws[p, 0]
     if laws[p, 4] == 0.0:  # τ* of (6.4.2)
         if laws[p, 2] != 0.0:
@@ -674,10 +778,32 @@ def _rates_block(veh, terms, start, laws, p, z, g, out, m):
             for i in range(m):
                 g2 = Vx[i] * Vx[i] + Vy[i] * Vy[i]
                 tau[i] = tau[i] * (g2 / (g2 + f2))
-    else:  # a heading potential
+    elif laws[p, 4] == 1.0:  # a heading potential
         Kt, tf = laws[p, 5], laws[p, 6]
         for i in range(m):
             tau[i] = -Kt * _sincos(th[i] - tf)[0]
+    else:  # the path heading law, as in :func:`_torques`
+        k = int(laws[p, 16])
+        Kt, b, kn, ka = laws[p, 5], laws[p, 17], laws[p, 18], laws[p, 19]
+        open_path, u_end = curves[k, 0] == 0.0, curves[k, 1]
+        cu, ctx, cty, ckappa, coff = cpb[k, 0], cpb[k, 3], cpb[k, 4], cpb[k, 6], cpb[k, 7]
+        w0, w1, w2, w3 = veh[0], veh[1], veh[2], veh[3]
+        for i in range(m):
+            kappa = ckappa[i]
+            directed = True
+            if open_path and cu[i] >= u_end:  # past an open path's end
+                kappa = 0.0
+                directed = False
+            rate = (w0 * u1[i] + w1 * u2[i]) * kappa
+            tx, ty = ctx[i], cty[i]
+            zn = kn * coff[i]
+            r = 1.0 / math.sqrt(1.0 + zn * zn)
+            sin_t, cos_t = s[i] * tx - c[i] * ty, c[i] * tx + s[i] * ty
+            sin_e = (sin_t + cos_t * zn) * r
+            if not directed and cos_t - sin_t * zn < 0.0:
+                sin_e = -sin_e
+            w = w2 * u1[i] + w3 * u2[i]
+            tau[i] = -Kt * sin_e - b * (w - rate) + ka * rate
     a = laws[p, 1]
     rx, ry, rt, r1, r2 = out[0], out[1], out[2], out[3], out[4]
     # the numbers in locals: a store into the block could alias the tables (so each would be
@@ -732,7 +858,11 @@ def _block(
     y0 = np.empty((7, m))  # the first stage's inputs, in the stages' row order
     flag = np.empty(m)  # a vehicle that would blow up at this step
     z, nw, md, zz = np.empty(9), np.empty(9), np.empty(9), np.empty(9)
-    cp = np.empty((curves.shape[0], 9))
+    nc = curves.shape[0]
+    cp = np.empty((nc, 9))
+    cpb = np.empty((nc, 9, m))  # the lanes' closest points at a stage
+    work = np.empty((13, m))  # their Newton steps' state
+    saved = np.empty((m, nc, WARM))  # their warm starts before this step (a leaver's put back)
     for j in range(m):
         ids[j] = order[lo + j]
         for r in range(9):
@@ -746,9 +876,15 @@ def _block(
         for j in range(m):
             y0[0, j], y0[1, j], y0[2, j] = y[0, j], y[1, j], y[2, j]
             y0[3, j], y0[4, j], y0[5, j], y0[6, j] = y[5, j], y[6, j], y[7, j], y[8, j]
+        for j in range(m if nc else 0):
+            for c in range(nc):
+                for r in range(WARM):
+                    saved[j, c, r] = warm[ids[j], c, r]
         for k in range(4):
             zin = y0 if k == 0 else st[k - 1]
-            _rates_block(veh, terms, start, laws, p, zin, g, R[k], m)
+            _rates_block(
+                veh, terms, start, laws, curves, flat, warm, ids, cpb, work, p, zin, g, R[k], m
+            )
             if k < 3:
                 f = h2 if k < 2 else h
                 nxt, rk = st[k], R[k]
@@ -808,6 +944,9 @@ def _block(
                 continue
             for r in range(9):
                 state[r, i] = y[r, j]
+            for c in range(nc):  # its warm starts as they were before the step
+                for r in range(WARM):
+                    warm[i, c, r] = saved[j, c, r]
             bad = _lane(
                 veh,
                 terms,
@@ -838,6 +977,9 @@ def _block(
                 for r in range(9):
                     y[r, j] = y[r, m]
                     new[r, j] = new[r, m]
+                for c in range(nc):
+                    for r in range(WARM):
+                        saved[j, c, r] = saved[m, c, r]
         for r in range(9):
             a, dst = new[r], y[r]
             for j in range(m):
@@ -1034,9 +1176,9 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
-    global _beyond
+    global _beyond, _start, _at, _newton, _answer
     global _lane, _fleet, _torques_once, _motion, _sincos
-    global _gradient_block, _rates_block, _block, _advance_blocks, _any
+    global _gradient_block, _rates_block, _block, _advance_blocks, _any, _closest_block
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -1053,8 +1195,10 @@ def _build() -> tuple[Any, Any]:
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
     _motion, _sincos = inlined(_motion), inlined(_sincos)
     _gradient_block, _rates_block = inlined(_gradient_block), inlined(_rates_block)
+    _closest_block = kernel(_closest_block)
     _any = inlined(_any)
     _piece, _nearest, _beyond = map(inlined, (_piece, _nearest, _beyond))
+    _start, _at, _newton, _answer = map(inlined, (_start, _at, _newton, _answer))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
     # one serial kernel each, without the GIL: many vehicles run a share per core in threads

@@ -20,8 +20,12 @@ ROWS = 9
 """The engine's state rows: x, y, θ, a₁, a₂, u₁, u₂, cos θ, sin θ."""
 
 GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE, MOVING = range(10)
-LANE_ONLY = (CURVE, CURVE_DRIVE, MOVING)
-"""Term kinds the block kernel does not write (each vehicle keeps its own closest point)."""
+LANE_ONLY = (MOVING,)
+"""Term kinds the block kernel does not write (a fleet's moving barriers: their centres are
+set lane by lane before each step)."""
+WARM = 5
+"""Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), see
+:func:`dynamics.compiled._closest`."""
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 
@@ -258,13 +262,12 @@ class Law:
         kinds = self.terms[:, 0]
         self.blockable = np.array(
             [
-                self.laws[p, 4] in (0.0, 1.0)
-                and not np.isin(kinds[self.start[p] : self.start[p + 1]], LANE_ONLY).any()
+                not np.isin(kinds[self.start[p] : self.start[p + 1]], LANE_ONLY).any()
                 for p in range(self.phases)
             ]
         )
-        """By phase: a block of vehicles can step it together (no curve, no moving barrier,
-        no path heading law: those go lane by lane)."""
+        """By phase: a block of vehicles can step it together (no moving barrier: the fleet's
+        phases go lane by lane)."""
 
     @property
     def arrays(self) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
@@ -272,8 +275,8 @@ class Law:
         return self.vehicle, self.terms, self.start, self.laws, self.curves, self.flat
 
     def warm_starts(self, n: int) -> NDArray:
-        """(n, curves, 4) warm starts (u, x₀, y₀, r), none yet (r = −1)."""
-        out = np.zeros((n, len(self.curves), 4))
+        """(n, curves, WARM) warm starts (u, x₀, y₀, r, k), none yet (r = −1)."""
+        out = np.zeros((n, len(self.curves), WARM))
         out[..., 3] = -1.0
         return out
 

@@ -14,7 +14,10 @@ from dynamics.strategies import Descent, Phase
 from dynamics.trig import sincos, sincos_array
 from surfaces import GoalBowl, Surface
 
-BLOCKED = ["park", "orient-settle", "sine", "obstacles", "compare-keep-out", "line"]
+BLOCKED = [
+    *("park", "orient-settle", "sine", "obstacles", "compare-keep-out", "line"),
+    *("demo", "figure-eight", "keep-out"),  # curves, the path law (follow, navigate)
+]
 
 
 @pytest.fixture(autouse=True, scope="module")

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import ast
+import re
+from pathlib import Path
+
 import pytest
 
 from app.scenario import guide
@@ -28,7 +32,7 @@ def test_every_builtin_has_a_guide_with_its_description_and_V_star(name):
 
 
 def test_formulas_carry_the_reports_equation_numbers():
-    assert "(6.5.2)" in guide.formula(BUILTINS["line"])  # PT-1
+    assert "(§6.5.2)" in guide.formula(BUILTINS["line"])  # PT-1 (a section of the report)
     assert "PT-2" in guide.formula(BUILTINS["sine"])
     obstacles = guide.formula(BUILTINS["obstacles"])
     assert obstacles.count("(6.5.1") == 3 and "exp(−((x − 10)² + (y − 1)²)/1)" in obstacles
@@ -89,7 +93,8 @@ def test_each_lesson_step_names_the_vehicle_on_screen(k):
 
 
 def test_the_errata_the_lessons_cite_open_on_the_guide_tab(tmp_path):
-    """Lessons say "(ERRATA)": the errata ship with the app and the Guide tab opens them."""
+    """Lessons say "(ERRATA)" and cite equations: the errata and the equations ship with the app
+    and the Guide tab opens them."""
     from app.live.server import start
 
     text = guide.errata()
@@ -97,6 +102,48 @@ def test_the_errata_the_lessons_cite_open_on_the_guide_tab(tmp_path):
     assert any("ERRATA" in step.say for step in guide.LESSONS)
     app = start(BUILTINS["demo"], port=0, resolution=48, save_dir=tmp_path)
     try:
-        assert app.viewer.guide_panel.errata.content == text
+        panel = app.viewer.guide_panel
+        assert panel.errata.content == text
+        assert panel.equations.content == guide.equations()
     finally:
         app.stop()
+
+
+def _shown_strings() -> str:
+    """Every string the app's code writes (not its docstrings, which are for its readers)."""
+    texts = []
+    for path in (Path(__file__).parents[1] / "app").rglob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docs = {
+            id(node.body[0].value)
+            for node in ast.walk(tree)
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef))
+            and node.body
+            and isinstance(node.body[0], ast.Expr)
+        }
+        texts += [
+            n.value
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs
+        ]
+    return "\n".join(texts)
+
+
+def test_every_equation_the_app_cites_opens_written_out_with_its_errata():
+    """An equation cited in a lesson, a hint or the errata, "(6.4.2)", is an entry of the Guide's
+    equations; an entry the errata correct says so (a section is cited "§6.5.2")."""
+    shown = [_shown_strings(), guide.errata()]
+    for lesson in guide.LESSONS:
+        s = BUILTINS[lesson.scenario].with_vehicle_kind(lesson.vehicle)
+        shown.append(guide.guide_text(s, lesson=lesson))
+    shown += [guide.guide_text(s) for s in BUILTINS.values()]
+    numbers = set().union(*map(guide.cited, shown))
+    assert {"6.2.7", "6.4.2", "5.4.9", "6.5.1"} <= numbers  # (the scan finds what is cited)
+    entry = r"\*\*\((\d\.\d\.\d+)\)\*\* (.*?)(?=\n- \*\*|\n\n)"
+    entries = dict(re.findall(entry, guide.equations(), re.S))
+    assert sorted(numbers - set(entries)) == []
+    errata = guide.errata()
+    wrong = re.findall(r"^\d+\. [^(\n]*\((\d\.\d\.\d+)\)", errata, re.M)  # each item's first
+    assert {"5.4.9", "5.4.4", "5.4.3", "6.5.1", "6.4.1", "3.2.2"} <= set(wrong)
+    for number, text in entries.items():  # wrong as printed ⇔ the entry gives the errata's fix
+        assert (number in wrong) == ("*ERRATA" in text), number

@@ -307,7 +307,7 @@ FIELDS: dict[str, Field] = {
     # -- the scenario --
     "vehicle": Field(
         "vehicle",
-        hint="the rolling disk (5.4.1) or the two-wheeled robot (5.4.2)",
+        hint="the rolling disk (§5.4.1) or the two-wheeled robot (§5.4.2)",
         widget="dropdown",
         choices=tuple(VEHICLES),
     ),

@@ -9,6 +9,7 @@ this module; it knows nothing of viser.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -23,6 +24,26 @@ def errata() -> str:
     """The report's errata and checked claims (``ERRATA.md``, shipped with the app), as the
     Guide tab opens them: what the lessons' "(ERRATA)" refers to."""
     return resources.files("app.scenario").joinpath("ERRATA.md").read_text(encoding="utf-8")
+
+
+@cache
+def equations() -> str:
+    """The report's equations that the app's texts cite, written out, each with what the errata
+    say of it (``EQUATIONS.md``, shipped with the app), as the Guide tab opens them."""
+    return resources.files("app.scenario").joinpath("EQUATIONS.md").read_text(encoding="utf-8")
+
+
+CITED = re.compile(r"(?<![\d.§])(\d\.\d\.\d+)(?![\d.])")
+"""An equation number as the app's texts cite it, inside parentheses: "(6.4.2)", "(Fig 6.4,
+6.4.3)" (a section is written "§6.5.2", an example "Example 5.2.4")."""
+
+NOT_EQUATIONS = re.compile(r"\b(?:Examples?|Fig(?:ure)?) \d+(?:\.\d+)*")
+
+
+def cited(text: str) -> set[str]:
+    """The equation numbers that ``text`` cites."""
+    groups = re.findall(r"\(([^()]*)\)", NOT_EQUATIONS.sub("", text))
+    return {n for g in groups for n in CITED.findall(g)}
 
 
 NOISE = 1e-9
@@ -74,15 +95,15 @@ def term_formula(t) -> str:
                 f" − {_n(t.y0)}" if t.y0 else ""
             )
         label = "PT-1" if t.shape == "line" else "PT-2"
-        return f"{_w(t.weight)}½({centre})²   path trough {label} (6.5.2)"
+        return f"{_w(t.weight)}½({centre})²   path trough {label} (§6.5.2)"
     if k == "drive":
         if t.gamma == 0:
-            return f"−{_w(t.weight)}{_n(t.c)} x   drive (6.5.2, 6.5.1)"
+            return f"−{_w(t.weight)}{_n(t.c)} x   drive (§6.5.2, 6.5.1)"
         return f"−{_w(t.weight)}{_n(t.c)} (x cos {_n(t.gamma)} + y sin {_n(t.gamma)})   drive"
     if k == "obstacle":
         return (
             f"{_w(t.weight)}{_n(t.alpha)}/2 · exp(−({_square('x', t.x_o)} + "
-            f"{_square('y', t.y_o)})/{_n(t.beta)})   Gaussian obstacle (6.5.1, section 6.5.3)"
+            f"{_square('y', t.y_o)})/{_n(t.beta)})   Gaussian obstacle (6.5.1, §6.5.3)"
         )
     if k == "barrier":
         return (

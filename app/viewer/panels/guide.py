@@ -21,6 +21,10 @@ class GuidePanel:
             self.lesson_text = gui.add_markdown("")
             self.text = gui.add_markdown("")
             with gui.add_folder(
+                "The report's equations (what '(6.4.2)' refers to)", expand_by_default=False
+            ):
+                self.equations = gui.add_markdown(guide.equations())
+            with gui.add_folder(
                 "The report's errata (what '(ERRATA)' refers to)", expand_by_default=False
             ):
                 self.errata = gui.add_markdown(guide.errata())

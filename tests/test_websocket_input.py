@@ -236,18 +236,21 @@ def test_an_update_of_anything_but_the_value_is_refused_and_the_app_serves_on(ap
 
 
 @pytest.mark.parametrize(
-    "report",
+    ("report", "refused"),
     [
-        {"image_height": 0},
-        {"image_width": 0},
-        {"image_height": -5, "image_width": 1e308},
-        {"fov": 0.0},
-        {"fov": 7.0},
+        ({"image_height": 0}, False),
+        ({"image_width": 0}, False),
+        ({"image_height": -5, "image_width": 1e308}, True),
+        ({"fov": 0.0}, True),
+        ({"fov": 7.0}, True),
+        ({"position": [math.nan, 0.0, 1.0]}, True),
     ],
 )
-def test_a_camera_report_of_no_canvas_fits_that_browser_as_a_default_one(app, report):
+def test_a_camera_report_of_no_canvas_fits_that_browser_as_a_default_one(app, report, refused):
     """Round 3, item 3: a camera report with ``image_height = 0`` made the next change of
-    region pause the run for everyone (``display error: ZeroDivisionError``)."""
+    region pause the run for everyone (``display error: ZeroDivisionError``). A canvas of 0
+    pixels is fitted as a default page; a report no browser sends (a number not finite, no
+    angle for a field of view, a negative canvas) does not reach viser at all."""
     st, v = app.state, app.viewer
     with connect(app) as hostile:
         assert wait_for(lambda: len(app.server.get_clients()) == 1, timeout=20)
@@ -260,4 +263,99 @@ def test_a_camera_report_of_no_canvas_fits_that_browser_as_a_default_one(app, re
         client = next(iter(app.server.get_clients().values()))
         position, look_at = v.camera_pose(client)
         assert all(map(math.isfinite, (*position, *look_at)))
-        assert np.allclose(position, v.camera_pose()[0])  # as a default page's
+        if refused:  # the last report that came through is the 800 x 600 one
+            assert client.camera.image_width == 800 and client.camera.fov == 1.0
+            assert app.viewer.bind.sent.__self__.refused.get("camera", 0) >= 1
+        else:
+            assert np.allclose(position, v.camera_pose()[0])  # as a default page's
+
+
+def _upload_start(upload, transfer: str, size: int, parts: int) -> bytes:
+    return msgspec.msgpack.encode(
+        {
+            "type": "FileTransferStartUpload",
+            "source_component_uuid": upload._impl.uuid,
+            "transfer_uuid": transfer,
+            "filename": "lies.toml",
+            "mime_type": "text/plain",
+            "part_count": parts,
+            "size_bytes": size,
+        }
+    )
+
+
+def _upload_part(upload, transfer: str, index: int, content: bytes) -> bytes:
+    return msgspec.msgpack.encode(
+        {
+            "type": "FileTransferPart",
+            "source_component_uuid": upload._impl.uuid,
+            "transfer_uuid": transfer,
+            "part_index": index,
+            "content": content,
+        }
+    )
+
+
+def test_an_upload_is_counted_by_the_bytes_that_arrive_not_by_what_it_declares(app):
+    """Round 3, item 4: an upload that declared 1,000 bytes and 1,000,000 parts, then sent 60
+    parts of 4 MiB, was buffered whole (240 MiB held). It is dropped at its first part now; a
+    client has at most two uploads under way; nobody adds parts to another client's."""
+    from app.viewer.guard import UPLOADS_AT_ONCE
+
+    upload = next(h for h in gui_inputs(app.server) if h.label.startswith("Load file"))
+    states = app.server.gui._current_file_upload_states
+    guard = app.viewer.bind.sent.__self__
+    with connect(app) as ws, connect(app) as other:
+        assert wait_for(lambda: len(app.server.get_clients()) == 2, timeout=20)
+        ws.send(_upload_start(upload, "lie", 1_000, 1_000_000))
+        assert wait_for(lambda: "lie" in states)
+        part = b"x" * (4 << 20)
+        for k in range(8):
+            ws.send(_upload_part(upload, "lie", k, part))
+        assert wait_for(lambda: "lie" not in states)
+        time.sleep(0.5)
+        assert "lie" not in states and guard.refused.get("upload", 0) >= 1
+        for k in range(UPLOADS_AT_ONCE + 1):  # honest sizes, never finished
+            ws.send(_upload_start(upload, f"slow-{k}", 100, 2))
+        time.sleep(0.5)
+        assert sum(f"slow-{k}" in states for k in range(UPLOADS_AT_ONCE + 1)) == UPLOADS_AT_ONCE
+        other.send(_upload_part(upload, "slow-0", 0, b"y" * 50))  # not its upload
+        time.sleep(0.3)
+        assert states["slow-0"]["transferred_bytes"] == 0
+    assert app.thread.is_alive() and app.state.playing
+
+
+def _flood_leaves_another_served(app, message: bytes, kind: str) -> None:
+    with connect(app) as other:
+        time.sleep(2.0)
+        n0, t0 = other.received, time.time()
+        time.sleep(2.0)
+        quiet = (other.received - n0) / (time.time() - t0)
+        with connect(app) as flood:
+            n0, t0 = other.received, time.time()
+            for _ in range(10_000):
+                flood.send(message)
+            while time.time() - t0 < 3.0:
+                time.sleep(0.05)
+            busy = (other.received - n0) / (time.time() - t0)
+    assert quiet > 10 and busy >= 0.5 * quiet, (quiet, busy)
+    assert app.viewer.bind.sent.__self__.refused.get(kind, 0) > 1_000
+    assert app.thread.is_alive() and app.viewer._last_fault == ""
+
+
+def test_a_flood_of_camera_reports_leaves_another_client_served(app):
+    """Round 3, item 5: camera reports were not rate-limited (GUI updates were)."""
+    _flood_leaves_another_served(app, msgspec.msgpack.encode(CAMERA), "camera")
+
+
+def test_a_flood_of_clicks_leaves_another_client_served(app):
+    """Round 3, item 5: clicks were not rate-limited; each one placed a bump."""
+    click = {
+        "type": "ScenePointerMessage",
+        "event_type": "click",
+        "ray_origin": [0.0, -30.0, 20.0],
+        "ray_direction": [0.0, 0.83, -0.55],
+        "screen_pos": [[0.5, 0.5]],
+        "modifier": None,
+    }
+    _flood_leaves_another_served(app, msgspec.msgpack.encode(click), "click")

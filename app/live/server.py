@@ -7,9 +7,9 @@ on a loopback bind, one addressed to any name but a loopback one (DNS rebinding)
 ``allow_origins`` widens it. viser's share tunnel, which any client may ask for and which would
 publish the app on a public URL, is switched off unless the user asks for it (``--share``).
 
-The file is long because it holds, beside the server's start and stop, the three guards viser
-lacks (origin, share, input updates): they reach into viser's internals, which only this file of
-``app/live`` may import.
+The file is long because it holds, beside the server's start and stop, the origin and share
+guards; the guard of what clients send (inputs, camera reports, clicks, uploads) is
+:mod:`app.viewer.guard`.
 """
 
 from __future__ import annotations
@@ -29,22 +29,20 @@ import signal
 import socket
 import sys
 import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 from urllib.parse import urlsplit
 
 import viser
 import websockets.asyncio.server
-from viser._messages import FileTransferStartUpload, GuiUpdateMessage, ShareUrlRequest
+from viser._messages import ShareUrlRequest
 
 from app.live.autosave import Autosaver
 from app.live.state import AppState
 from app.scenario.model import Scenario
-from app.scenario.toml import MAX_BYTES
 from app.viewer.baseline import BaselinePage, SceneTap
+from app.viewer.guard import UpdateGuard
 from app.viewer.panels.run import KEYS
 from app.viewer.panels.study import CLICKS
 from app.viewer.presenter import SCRIPT as PRESENTER
@@ -192,148 +190,6 @@ def origin_checked(
         yield
     finally:
         websockets.asyncio.server.serve = original  # type: ignore[misc]
-
-
-MAX_TEXT_INPUT = 65536
-"""Characters a text input may send (a path of 500 waypoints fits; a 40 MB name does not)."""
-
-
-def wrong_type(current, value) -> str | None:
-    """Why ``value`` cannot replace an input's ``current`` value (its type), or None."""
-    if isinstance(current, bool):
-        return None if isinstance(value, bool) else "must be true or false"
-    if isinstance(current, int | float):
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        return None if ok and abs(value) < float("inf") else "must be a finite number"
-    if isinstance(current, str):
-        if not isinstance(value, str):
-            return "must be text"
-        return None if len(value) <= MAX_TEXT_INPUT else f"at most {MAX_TEXT_INPUT} characters"
-    if isinstance(current, tuple):
-        if not isinstance(value, list | tuple) or len(value) != len(current):
-            return f"must be {len(current)} values"
-        return next(
-            (why for c, v in zip(current, value, strict=True) if (why := wrong_type(c, v))), None
-        )
-    return None
-
-
-def outside(props, value) -> str | None:
-    """Why ``value`` is not among a dropdown's options or within an input's own min and max."""
-    options = getattr(props, "options", None)
-    if options is not None and value not in options:
-        return "not one of the choices"
-    lo, hi = getattr(props, "min", None), getattr(props, "max", None)
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            low, high = ("-inf" if lo is None else lo), ("inf" if hi is None else hi)
-            return f"must be in [{low}, {high}]"
-    return None
-
-
-class UpdateGuard:
-    """Between viser's websocket and its GUI handler: each client's input updates are checked
-    for type before viser casts them (a string for a number raised inside viser, unseen), and
-    limited to ``rate`` a second (``burst`` at once), so one client cannot crowd out the rest;
-    uploads larger than a scenario file are refused before they arrive. A refusal is told to
-    that client; a fault in a handler is logged and told.
-    """
-
-    def __init__(self, server: viser.ViserServer, rate: float = 60.0, burst: float = 120.0):
-        self.server, self.rate, self.burst = server, rate, burst
-        self.buckets: dict[int, tuple[float, float]] = {}
-        self.dropped: dict[int, float] = {}
-        self.sent: dict[str, Any] = {}
-        """The last value a client sent for each input (by uuid), as it came: viser runs an
-        input's callbacks later, on a thread pool, and by then the render thread may have set
-        the input again (the timeline follows t): the callback reads what was sent here."""
-        gui = server.gui
-        self._inputs = gui._gui_input_handle_from_uuid
-        self._handle = gui._handle_gui_updates
-        ws = server._websock_server
-        ws.unregister_handler(GuiUpdateMessage, self._handle)
-        ws.register_handler(GuiUpdateMessage, self.checked)
-        self._upload = gui._handle_file_transfer_start
-        ws.unregister_handler(FileTransferStartUpload, self._upload)
-        ws.register_handler(FileTransferStartUpload, self.upload)
-        server.on_client_disconnect(self._forget)
-
-    def client_value(self, handle) -> object | None:
-        """What a client last sent for ``handle`` (cast as viser casts it), or None."""
-        if handle._impl.uuid not in self.sent:
-            return None
-        value, current = self.sent[handle._impl.uuid], handle._impl.value
-        if isinstance(current, tuple):
-            kinds = [type(c) for c in current] or [float]
-            return tuple(kinds[min(i, len(kinds) - 1)](v) for i, v in enumerate(value))
-        return type(current)(value)
-
-    def _forget(self, client) -> None:
-        self.buckets.pop(client.client_id, None)
-        self.dropped.pop(client.client_id, None)
-
-    def _tell(self, client_id: int, body: str) -> None:
-        client = self.server.get_clients().get(client_id)
-        if client is not None:
-            client.add_notification("Not applied", body[:300], auto_close_seconds=6.0, color="red")
-
-    def _restore(self, handle) -> None:
-        """Send the input's own value to every client: the sender's input shows the refused one."""
-        update = GuiUpdateMessage(handle._impl.uuid, {"value": handle._impl.value})
-        self.server.gui._websock_interface.queue_message(update)
-
-    def _admit(self, client_id: int) -> bool:
-        now = time.monotonic()
-        tokens, last = self.buckets.get(client_id, (self.burst, now))
-        tokens = min(self.burst, tokens + (now - last) * self.rate)
-        if tokens < 1.0:
-            self.buckets[client_id] = (tokens, now)
-            if now - self.dropped.get(client_id, 0.0) > 2.0:  # say so, at most every 2 s
-                self.dropped[client_id] = now
-                self._tell(client_id, f"too many changes at once (over {self.rate:g} a second)")
-            return False
-        self.buckets[client_id] = (tokens - 1.0, now)
-        return True
-
-    def upload(self, client_id, message: FileTransferStartUpload) -> None:
-        """An upload larger than a scenario file may be is refused before any of it arrives
-        (its parts, unannounced, are then dropped by viser)."""
-        if not 0 <= message.size_bytes <= MAX_BYTES:
-            self._tell(
-                client_id,
-                f"{message.filename[:80]}: {message.size_bytes} bytes; "
-                f"at most {MAX_BYTES // 1_000_000} MB",
-            )
-            return
-        self._upload(client_id, message)
-
-    async def checked(self, client_id, message: GuiUpdateMessage) -> None:
-        """An input's update passes only as a person's browser sends it: ``{"value": v}`` on an
-        input of this app, of the input's type and within its range. Anything else (another
-        property, such as ``props`` or ``update_cb``, which viser would set on the handle for
-        every client) is refused and told."""
-        if not self._admit(client_id):
-            return
-        handle = self._inputs.get(message.uuid)
-        updates = message.updates
-        if handle is None:
-            return  # an input that is gone (or never was): nothing to change
-        if not isinstance(updates, dict) or list(updates) != ["value"]:
-            names = ", ".join(repr(str(k)[:30]) for k in list(updates)[:3]) if updates else "none"
-            self._tell(client_id, f"{handle.label}: only its value can be changed (sent {names})")
-            return
-        value = updates["value"]
-        why = wrong_type(handle._impl.value, value) or outside(handle._impl.props, value)
-        if why is not None:
-            self._tell(client_id, f"{handle.label} = {str(value)[:60]!r}: {why}")
-            self._restore(handle)
-            return
-        self.sent[message.uuid] = value
-        try:
-            await self._handle(client_id, message)
-        except Exception as exc:
-            log.exception("a GUI update failed")
-            self._tell(client_id, f"internal error: {type(exc).__name__}: {exc}")
 
 
 def disable_share(server: viser.ViserServer) -> None:

@@ -3,8 +3,12 @@
 :func:`formula` writes a scenario's V* as Unicode text, one line per term with the report's
 equation numbers; :data:`NOTES` say, for each built-in, what to try, what to notice, and (for the
 report's own figures) why the run does not settle as the report says; :data:`LESSONS` is the
-order a lecture can take through them. The viewer's Guide tab and the run's end message read
-this module; it knows nothing of viser.
+order a lecture can take through them; :func:`errata` and :func:`equations` are the report's
+errata and cited equations, shipped beside it. The viewer's Guide tab and the run's end message
+read this module; it knows nothing of viser.
+
+The file is long because its texts (a note for every built-in, the lesson path) are a table a
+teacher reads and edits in one place.
 """
 
 from __future__ import annotations

@@ -149,3 +149,25 @@ def test_the_live_basin_map_follows_every_edit_and_never_shows_an_old_one(app):
     st.cancel_basins()  # Cancel switches it off
     assert wait_for(lambda: not v.basins_panel.live.value and not st.live_basins.on)
     assert len(st.live_basins.latency) >= 2
+
+
+def test_adding_vehicles_up_to_the_cap_never_breaks_the_display(tmp_path):
+    """Round 3, item 6: pressing *Add vehicle* again and again (within the cap of 50) ended in
+    ``paused: display error: ValueError: zip() …``: a frame drew the snapshot's vehicles with
+    the scenario's, one more by then."""
+    import time
+
+    from app.scenario.fields import MAX_VEHICLES as MAX_OTHERS
+
+    a = start(BUILTINS["demo"], port=0, resolution=48, save_dir=tmp_path, wait_for_browser=False)
+    try:
+        st, v = a.state, a.viewer
+        for _ in range(MAX_OTHERS):
+            st.add_other()
+            time.sleep(0.01)  # (a press every frame or so, as a person cannot)
+        assert len(st.scenario.others) == MAX_OTHERS
+        assert wait_for(lambda: len(v.fleet.others) == MAX_OTHERS, 20)  # all drawn, then
+        time.sleep(0.5)
+        assert v._last_fault == "" and st.playing, v._last_fault
+    finally:
+        a.stop()

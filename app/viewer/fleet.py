@@ -76,6 +76,13 @@ class FleetView:
         self.others, self.movers, self.trails = others, movers, trails  # published whole
 
     def draw(self, s: Scenario, snap: Snapshot, src: MeshSource) -> None:
+        """The other vehicles and movers of ``snap``; drawn only while ``s`` (the scenario now)
+        has as many as the snapshot (a vehicle added since it was taken is drawn next frame)."""
+        movers = 0 if snap.movers is None else len(snap.movers)
+        if len(s.others) != len(snap.others) or (
+            snap.movers is not None and movers != len(s.movers)
+        ):
+            return
         key = (len(snap.others), s.movers, s.others, s.vehicle)
         if key != self.key:
             self._rebuild(s)

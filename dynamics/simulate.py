@@ -83,7 +83,8 @@ def simulate(
 ) -> Trajectory:
     """Run the closed loop from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋."""
     n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
-    t_samples = np.arange(n_samples) * sample_dt
+    # (k·dt can pass t_end by a rounding: 3 · 0.1 > 0.3; the last sample is then t_end itself)
+    t_samples = np.minimum(np.arange(n_samples) * sample_dt, t_end)
     ctrls = controllers(vehicle, strategy)
     ts, ys, taus, phases = [], [], [], []
     switches: list[tuple[float, str]] = []

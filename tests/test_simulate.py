@@ -36,6 +36,13 @@ def test_samples_are_exactly_k_dt():
     ]
 
 
+def test_a_last_sample_a_rounding_past_the_end_is_the_end():
+    """Round 3, item 12: ``simulate line --t-end 0.3 --sample-dt 0.1`` ended in scipy's
+    "Values in t_eval are not within t_span" (3 · 0.1 = 0.30000000000000004 > 0.3)."""
+    _, tr = run("line", 0.3, sample_dt=0.1)
+    assert len(tr.t) == 4 and tr.t[-1] == 0.3 and np.allclose(tr.t, [0.0, 0.1, 0.2, 0.3])
+
+
 @pytest.mark.parametrize("name", REPORT_SCENARIOS)
 def test_default_tolerances_agree_with_1000x_tighter_over_100_s(name):
     _s, a = run(name, 100.0)

@@ -34,6 +34,10 @@ HEADER = 20
 """Numbers in a curve's header for the compiled loop (:meth:`Curve.kernel_tables`)."""
 CHUNK = 16
 """Dense samples per bounding circle of the compiled loop's global search."""
+NEIGHBOURS = 256
+"""Nearest dense samples a batch's global search asks the k-d tree for (at most)."""
+QUERY_BLOCK = 4096
+"""Points a batch's global search asks the k-d tree about at once (its memory: k per point)."""
 
 
 @dataclass(frozen=True)
@@ -613,9 +617,17 @@ class Curve:
             d_far = np.sqrt(np.where(gap > self.window, d2, np.inf).min(axis=1))
             radius = 0.5 * (d_far - np.sqrt(d2[np.arange(len(p)), i]))
             return self._u_dense[i], np.where(np.isfinite(radius), radius, 0.0)
-        k = min(2 * self.window + 2, m)
-        dist, idx = self._tree.query(p, k=k)
-        dist, idx = dist.reshape(len(p), k), np.minimum(idx.reshape(len(p), k), m - 1)
+        # the nearest k: if none of them is beyond the window, every sample beyond it is farther
+        # than the k-th (a lower bound of d_far, so a radius that still holds); k at most
+        # NEIGHBOURS (a nearly straight path of 500 waypoints has a window of ~8,000 samples)
+        # and the points asked in blocks: time and memory bounded for any curve
+        k = min(2 * self.window + 2, m, NEIGHBOURS)
+        dist, idx = np.empty((len(p), k)), np.empty((len(p), k), dtype=np.intp)
+        for a in range(0, len(p), QUERY_BLOCK):
+            d, i = self._tree.query(p[a : a + QUERY_BLOCK], k=k)
+            dist[a : a + QUERY_BLOCK] = np.reshape(d, (-1, k))
+            idx[a : a + QUERY_BLOCK] = np.reshape(i, (-1, k))
+        idx = np.minimum(idx, m - 1)
         gap = np.abs(idx - idx[:, :1])  # (a point that is not finite has no neighbours: index m)
         if self.closed:
             gap = np.minimum(gap, m - 1 - gap)

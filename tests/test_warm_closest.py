@@ -134,3 +134,24 @@ def test_vectorized_path_frames_match_the_scalar_ones():
                 continue
             np.testing.assert_allclose([tx[i], ty[i], k[i], n[i]], want[:4], atol=1e-8)
             assert bool(d[i]) == want[4]
+
+
+def test_a_long_straight_path_of_500_waypoints_is_searched_in_bounded_blocks():
+    """Round 3, item 7: a nearly straight path of 500 waypoints has a window of ~8,000 dense
+    samples; the batch's search asked the k-d tree for 16,000 neighbours of every point (a
+    170 s hang while loading). It asks for at most NEIGHBOURS now, in blocks of points: the
+    nearest sample is the same, and the radius it trusts is one that holds (at most the exact
+    one)."""
+    from surfaces.curve import NEIGHBOURS
+
+    x = np.linspace(-1000.0, 1000.0, 500)
+    c = Curve(np.column_stack([x, 0.001 * np.sin(x / 50)]))
+    assert 2 * c.window + 2 > NEIGHBOURS  # the case the cap is for
+    rng = np.random.default_rng(3)
+    p = np.column_stack([rng.uniform(-1100, 1100, 5000), rng.uniform(-60, 60, 5000)])
+    u, radius = c._global_batch(p)  # 5,000 points: the k-d tree, capped and in blocks
+    for j in rng.choice(len(p), 40, replace=False):
+        exact_u, exact_r = c._global_batch(p[j : j + 1])  # one point: every sample, d_far exact
+        assert u[j] == exact_u[0] and 0.0 <= radius[j] <= exact_r[0] + 1e-12
+    ux, uy = c.closest(p[:, 0], p[:, 1]).x, c.closest(p[:, 0], p[:, 1]).y
+    assert np.all(np.isfinite(ux)) and np.all(np.isfinite(uy))

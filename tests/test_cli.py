@@ -82,6 +82,26 @@ def test_scenario_list_and_export_round_trip(tmp_path):
     assert a.returncode == 0 and a.stdout.splitlines()[:9] == b.stdout.splitlines()[:9]
 
 
+def test_a_save_replaces_only_a_regular_file(tmp_path):
+    """Round 3, item 10: every save renamed a temporary file over its target, so a FIFO, a
+    symbolic link or (as root) ``/dev/full`` itself was replaced by a regular file. Those are
+    refused in one line now, and left as they were; a regular file is replaced."""
+    import os
+
+    fifo, target, link = tmp_path / "fifo", tmp_path / "elsewhere.toml", tmp_path / "link.toml"
+    os.mkfifo(fifo)
+    target.write_text("mine\n")
+    link.symlink_to(target)
+    for path, why in ((fifo, "not a regular file"), (link, "a symbolic link")):
+        out = run("scenario", "export", "line", str(path))
+        assert out.returncode == 2 and why in out.stderr, out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+    assert fifo.is_fifo() and link.is_symlink() and target.read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["elsewhere.toml", "fifo", "link.toml"]
+    assert run("scenario", "export", "line", str(target)).returncode == 0
+    assert target.read_text() != "mine\n" and not target.is_symlink()
+
+
 def test_simulate_writes_the_csv(tmp_path):
     import numpy as np
 

@@ -7,6 +7,7 @@ import http.client
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 import viser
@@ -123,11 +124,20 @@ def test_hosts():
         check_host("")
     with pytest.raises(ValueError, match="not an address or a name"):
         check_host("999.1.1.1")
+    # round 3, item 12: '[::1]' ended in a socket.gaierror traceback (a URL's form, not a
+    # socket's); 127.1 binds loopback but was warned about as open to anyone
+    assert check_host("[::1]") == "::1" and check_host(" 127.0.0.1 ") == "127.0.0.1"
+    assert is_loopback("127.1") and is_loopback("[::1]")
 
 
 @pytest.mark.parametrize(
     "host, says",
-    [("", "empty host binds every interface"), ("999.1.1.1", "not an address or a name")],
+    [
+        ("", "empty host binds every interface"),
+        ("999.1.1.1", "not an address or a name"),
+        ("::ffff:127.0.0.1", "IPv4-mapped address; say --host 127.0.0.1"),  # hung
+        ("fe80::1%lo", "an address with a scope"),  # hung
+    ],
 )
 def test_cli_refuses_bad_hosts_in_one_line(host, says):
     out = subprocess.run(
@@ -138,6 +148,32 @@ def test_cli_refuses_bad_hosts_in_one_line(host, says):
     )
     assert out.returncode == 2 and says in out.stderr
     assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_the_cli_serves_an_ipv6_loopback_written_as_in_a_url():
+    """Round 3, item 12: ``--host '[::1]' --port 0`` hung, and with a port it tracebacked."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "--host", "[::1]", "--port", "0", "--paused"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = ""
+        deadline = time.time() + 90
+        while "serving" not in line and time.time() < deadline:
+            line = proc.stdout.readline()
+        assert "serving 'demo' at http://[::1]:" in line, line
+        port = int(line.split("]:")[1].split()[0])
+        page = http.client.HTTPConnection("::1", port, timeout=10)
+        page.request("GET", "/")
+        assert page.getresponse().status == 200
+        page.close()
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=30)
+    assert "Traceback" not in err and "anyone who can reach" not in err
 
 
 @pytest.mark.parametrize(

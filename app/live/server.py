@@ -54,25 +54,47 @@ log = logging.getLogger(__name__)
 
 
 def is_loopback(host: str) -> bool:
-    """Whether ``host`` names this machine only (127.0.0.0/8, ::1, localhost)."""
-    if host.strip("[]") in LOOPBACK_NAMES:
+    """Whether ``host`` names this machine only (127.0.0.0/8, ::1, localhost, or a name or
+    short form such as ``127.1`` that resolves to those alone)."""
+    name = host.strip().strip("[]")
+    if name in LOOPBACK_NAMES:
         return True
     try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
+        return ipaddress.ip_address(name).is_loopback
     except ValueError:
+        pass
+    try:
+        found = {info[4][0] for info in socket.getaddrinfo(name, None)}
+    except (OSError, UnicodeError):
         return False
+    return bool(found) and all(ipaddress.ip_address(a.split("%")[0]).is_loopback for a in found)
 
 
-def check_host(host: str) -> None:
-    """Raise ValueError unless ``host`` is an address or a name this machine can bind."""
-    if not host.strip():
+def check_host(host: str) -> str:
+    """``host`` as a socket binds it (``[::1]`` is ``::1``); ValueError unless it is an address
+    or a name this machine can bind."""
+    name = host.strip()
+    if not name:
         raise ValueError(
             "--host '': an empty host binds every interface; say --host 0.0.0.0 to mean that"
         )
+    if name.startswith("[") and name.endswith("]"):
+        name = name[1:-1]
+    if "%" in name:
+        raise ValueError(f"--host {host!r}: an address with a scope (%) cannot be served; use ::1")
     try:
-        socket.getaddrinfo(host.strip("[]"), None)
+        address = ipaddress.ip_address(name)
+    except ValueError:
+        address = None
+    if isinstance(address, ipaddress.IPv6Address) and address.ipv4_mapped is not None:
+        raise ValueError(
+            f"--host {host!r}: an IPv4-mapped address; say --host {address.ipv4_mapped}"
+        )
+    try:
+        socket.getaddrinfo(name, None)
     except (OSError, UnicodeError):
         raise ValueError(f"--host {host!r}: not an address or a name of this machine") from None
+    return name
 
 
 def origin_refusal(headers, loopback: bool, allowed: Sequence[str] = ()) -> str | None:
@@ -299,7 +321,7 @@ def build(
     ``paused`` it holds there until Play is pressed; ``quiet`` keeps viser's URL banner off
     the terminal (an off-screen recording has no URL to visit).
     """
-    check_host(host)
+    host = check_host(host)
     check_port_free(host, port)
     loopback = is_loopback(host)
     allowed = tuple(o.rstrip("/") for o in allow_origins)
@@ -376,7 +398,7 @@ def serve(
 ) -> int:
     """Run until Ctrl-C (or SIGTERM). Returns the exit status."""
     try:
-        check_host(host)
+        host = check_host(host)
     except ValueError as exc:
         print(f"virtual-surfaces: error: {exc}", file=sys.stderr)
         return 2

@@ -91,3 +91,37 @@ def test_a_route_across_the_whole_region_and_a_walled_off_goal_are_found_quickly
     assert route is not None and np.allclose(route[-1], (480.0, -480.0))
     ring = [(10 * np.cos(a), 10 * np.sin(a), 1.2) for a in np.linspace(0, 2 * np.pi, 60)]
     assert plan_route((0.0, 0.0), (400.0, 0.0), ring) is None  # walled in: no way out
+
+
+MEMORY_PROBE = """
+import dataclasses, resource
+from app.live.state import AppState
+from app.scenario.builtins import BUILTINS
+s = BUILTINS["keep-out"]
+far = dataclasses.replace(s, strategy=dataclasses.replace(s.strategy, x_f=500.0, y_f=500.0))
+st = AppState(far, resolution=128)
+for _ in range(40):
+    st.advance_exactly(0.05)
+fleet = AppState(BUILTINS["demo"], resolution=128)
+for _ in range(50):
+    fleet.add_other()
+for _ in range(20):
+    fleet.advance_exactly(0.05)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+def test_a_goal_far_away_and_the_fleet_at_its_cap_fit_in_2_gb():
+    """Round 3, item 11: navigate to a goal at the corner of its range, ~710 m away, plans a
+    route of ~1,000 points (a curve of ~64,000 dense samples) whose display searches are
+    bounded; and a fleet at its cap of vehicles. Peak memory of both, in a fresh process,
+    under 2 GB."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    peak = int(out.stdout.split()[-1])
+    assert peak < 2 * 1024**3, peak

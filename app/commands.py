@@ -256,15 +256,32 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    out = Path(args.out)
+MAX_PATH = 255
+"""Characters of a file or folder name (of each part of a path) that file systems take."""
+
+
+def writable_folder(out: str | Path, option: str = "--out") -> Path:
+    """``out`` as a folder to write into (made if need be), checked before any work: not an
+    existing file, no part longer than a file system takes, and writable; else a UsageError in
+    one line."""
+    path = Path(out)
+    shown = str(path)[:200]
+    if any(len(part) > MAX_PATH for part in path.parts):
+        raise UsageError(f"{option} {shown}...: a name longer than {MAX_PATH} characters")
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {shown}: a file, not a folder; give a folder to write into")
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise UsageError(f"--out {str(out)[:200]}: cannot write there ({exc.strerror})") from None
+        raise UsageError(f"{option} {shown}: cannot write there ({exc.strerror})") from None
+    return path
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    out = writable_folder(args.out)
     with tqdm(total=len(FIGURES), desc="figures", unit="fig") as bar:
         summary = reproduce(out, progress=lambda fig: bar.update(1))
     print(f"wrote {summary} and {len(FIGURES)} figures")

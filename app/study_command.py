@@ -4,16 +4,18 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import socket
 import tomllib
 from pathlib import Path
 
 from tqdm import tqdm
 
-from app.commands import UsageError, scenario_arg
+from app.commands import UsageError, scenario_arg, writable_folder
 from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
-from app.experiments.study_run import run_study
+from app.experiments.study_run import ANSWER_SECONDS, run_study
 from app.text import file_stem
 
 STUDY_KEYS = {"scenario", "vary", "starts", "grid", "seed", "t_end", "tol"}
@@ -28,6 +30,8 @@ def study_file(path: str) -> dict | None:
         doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UsageError(f"study file {path}: {exc}") from None
+    except RecursionError:
+        raise UsageError(f"study file {path}: nested too deeply to read") from None
     table = doc.get("study")
     if table is None:
         return None
@@ -44,7 +48,54 @@ def study_file(path: str) -> dict | None:
     vary = table.get("vary", [])
     if not isinstance(vary, list) or not all(isinstance(v, str) for v in vary):
         raise UsageError(f"study file {path}: [study] vary must be a list of 'NAME=SPEC' strings")
+    for key in ("starts", "grid", "seed"):
+        v = table.get(key, 0)
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise UsageError(f"study file {path}: [study] {key} = {v!r}: must be a whole number")
+    for key in ("t_end", "tol"):
+        v = table.get(key, 1.0)
+        if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+            raise UsageError(f"study file {path}: [study] {key} = {v!r}: must be a finite number")
     return table
+
+
+SCHEMES = ("tcp",)
+"""How ``--scheduler`` may reach a Dask scheduler (tls needs certificates this command cannot
+be given; inproc is within one process; ucx needs its own libraries)."""
+
+
+def check_scheduler(address: str) -> str:
+    """``--scheduler``'s address as Dask takes it, ``tcp://HOST:PORT`` (``HOST:PORT`` means the
+    same), checked before any connection; else a UsageError in one line."""
+    shown = address[:100]
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme not in SCHEMES:
+        raise UsageError(
+            f"--scheduler {shown}: {scheme}:// is not served here; give tcp://HOST:PORT"
+        )
+    host, colon, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise UsageError(f"--scheduler {shown}: give tcp://HOST:PORT, a port from 1 to 65535")
+    if len(host) > 253 or any(c in host for c in "/?#@ "):
+        raise UsageError(f"--scheduler {shown}: {host[:40]!r} is not a host name")
+    return f"tcp://[{host}]:{port}" if ":" in host else f"tcp://{host}:{port}"
+
+
+def reach(scheduler: str) -> None:
+    """A UsageError in one line unless something answers at the scheduler's address within
+    :data:`ANSWER_SECONDS` (before the study's progress bar, and before Dask's own retries)."""
+    host, _, port = scheduler.removeprefix("tcp://").rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=ANSWER_SECONDS):
+            pass
+    except OSError as exc:
+        why = "no answer" if isinstance(exc, TimeoutError) else exc.strerror or type(exc).__name__
+        raise UsageError(
+            f"--scheduler {scheduler}: no scheduler answered there in {ANSWER_SECONDS} s ({why})"
+        ) from None
 
 
 def cmd_study(args: argparse.Namespace) -> int:
@@ -65,7 +116,10 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except (TypeError, ValueError) as exc:
         raise UsageError(f"study: {exc}") from None
-    out = Path(args.out or f"study-{file_stem(scenario.name)}")
+    scheduler = check_scheduler(args.scheduler) if args.scheduler else None
+    if scheduler:
+        reach(scheduler)
+    out = writable_folder(args.out or f"study-{file_stem(scenario.name)}")
     jobs = args.jobs or os.cpu_count() or 1
     print(
         f"{study.count} combinations x {study.start_count} starts x {study.t_end:g} s "
@@ -82,7 +136,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 study,
                 out,
                 jobs=jobs,
-                scheduler=args.scheduler,
+                scheduler=scheduler,
                 resume=args.resume,
                 runs=args.runs,
                 progress=progress,

@@ -397,3 +397,53 @@ def test_in_the_browser_a_click_on_the_heat_map_or_a_cell_button_sets_the_gains(
     finally:
         ctx.close()
         app.stop()
+
+
+STUDY = ["study", "line", "--vary", "K_star=2,6", "--starts", "2", "--t-end", "1", "--jobs", "1"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "says"),
+    [
+        (["--scheduler", "junk"], "give tcp://HOST:PORT"),
+        (["--scheduler", "tcp://"], "give tcp://HOST:PORT"),
+        (["--scheduler", "tcp://127.0.0.1:99999"], "a port from 1 to 65535"),
+        (["--scheduler", "inproc://x"], "inproc:// is not served here"),
+        (["--scheduler", "ucx://127.0.0.1:8786"], "ucx:// is not served here"),
+        (["--scheduler", "tls://127.0.0.1:8786"], "tls:// is not served here"),
+        (["--scheduler", "http://127.0.0.1:8786"], "http:// is not served here"),
+        (["--scheduler", "tcp://" + "h" * 300 + ":8786"], "is not a host name"),
+        (["--scheduler", "tcp://127.0.0.1:1"], "no scheduler answered there in 10 s"),
+        (["--out", "/proc/x"], "cannot write there"),
+        (["--out", "/dev/full"], "a file, not a folder"),
+        (["--out", "a" * 300], "a name longer than 255 characters"),
+    ],
+)
+def test_study_is_as_strict_as_the_loader(tmp_path, capsys, extra, says):
+    """Round 3, item 9: each of these ended in a traceback (a scheduler that did not answer,
+    after 20 s); each is one line now, before any work."""
+    if "--out" not in extra:
+        extra = [*extra, "--out", str(tmp_path / "out")]
+    code = main(STUDY + extra)
+    err = capsys.readouterr().err
+    assert code == 2 and says in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("table", "says"),
+    [
+        ("starts = nan", "starts = nan: must be a whole number"),
+        ("grid = 2.5", "grid = 2.5: must be a whole number"),
+        ("t_end = inf", "t_end = inf: must be a finite number"),
+        ("seed = true", "seed = True: must be a whole number"),
+        ("x = " + "[" * 1000 + "]" * 1000, "nested too deeply"),
+    ],
+)
+def test_a_study_file_is_checked_as_a_scenario_file_is(tmp_path, capsys, table, says):
+    path = tmp_path / "s.toml"
+    path.write_text(f'[study]\nscenario = "line"\n{table}\n')
+    code = main(["study", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and says in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

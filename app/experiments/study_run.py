@@ -67,6 +67,10 @@ without it), and its sampling profiler takes the GIL every 10 ms (about 10 %). W
 existing cluster keep their own settings: see the README."""
 
 
+ANSWER_SECONDS = 10
+"""How long a study waits for a named scheduler to answer."""
+
+
 class MissingCluster(StudyError):
     """``--scheduler`` named without the ``cluster`` extra installed."""
 
@@ -84,7 +88,13 @@ def dask_client(scheduler: str | None, workers: int | None):
             ) from None
         return None
     if scheduler:
-        return Client(scheduler, timeout="20s")
+        try:
+            return Client(scheduler, timeout=f"{ANSWER_SECONDS}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StudyError(
+                f"--scheduler {scheduler}: no scheduler answered there in {ANSWER_SECONDS} s "
+                f"({type(exc).__name__})"
+            ) from None
     n = workers or os.cpu_count() or 1
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its start-up chatter
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))

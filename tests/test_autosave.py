@@ -72,6 +72,28 @@ def test_resume_of_a_file_that_cannot_run_starts_the_default_and_keeps_it(tmp_pa
     assert resume(path, BUILTINS[DEFAULT]) == (as_saved(BUILTINS["park"]), f"resuming from {path}")
 
 
+def test_resume_of_a_corrupt_file_in_a_read_only_folder_says_so_and_starts(tmp_path, monkeypatch):
+    """Round 3, item 12: moving a corrupt autosave aside failed in a read-only folder, with a
+    traceback. The rename is made to fail as a read-only folder fails it (the tests run as
+    root, whom no folder's mode stops); the app starts, and the file is left as it was."""
+    import errno
+    from pathlib import Path
+
+    from app.live.autosave import resume
+
+    path = tmp_path / "autosave.toml"
+    path.write_text("[vehicle]\nkind = 'disk'\nm = 'heavy'\n")
+
+    def refused(self, target):
+        raise PermissionError(errno.EACCES, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "replace", refused)
+    scenario, said = resume(path, BUILTINS[DEFAULT])
+    assert scenario == BUILTINS[DEFAULT] and "\n" not in said
+    assert "could not resume" in said and "not moved aside: Permission denied" in said
+    assert "heavy" in path.read_text() and not list(tmp_path.glob("autosave.bad-*"))
+
+
 def start_app(tmp_path, *args):
     env = {
         **os.environ,

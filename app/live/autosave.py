@@ -78,8 +78,11 @@ def resume(path: Path, fallback: Scenario, trial_seconds: float = 0.25) -> tuple
         return scenario, f"resuming from {path}"
     except Exception as exc:  # whatever the cause, the app starts, and the file is kept
         aside = path.with_name(f"{path.stem}.bad-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
-        path.replace(aside)
         cause = " ".join(str(exc).split())[:200] or type(exc).__name__
-        return fallback, (
-            f"could not resume ({cause}); the file is kept as {aside}; starting {fallback.name}"
-        )
+        try:
+            path.replace(aside)
+        except OSError as moved:  # a read-only folder: nothing can overwrite it there either
+            kept = f"the file is left as it is (not moved aside: {moved.strerror})"
+        else:
+            kept = f"the file is kept as {aside}"
+        return fallback, f"could not resume ({cause}); {kept}; starting {fallback.name}"

@@ -359,3 +359,32 @@ def test_a_flood_of_clicks_leaves_another_client_served(app):
         "modifier": None,
     }
     _flood_leaves_another_served(app, msgspec.msgpack.encode(click), "click")
+
+
+def test_a_frame_viser_cannot_read_ends_that_connection_in_one_line(app, capfd, caplog):
+    """Round 3, item 12: each kind of malformed frame logged a full traceback. The connection
+    that sent it ends (viser cannot go on reading it), in one line; the others are served."""
+    frames = [
+        b"\x00\x01junk",
+        msgspec.msgpack.encode({"type": "NoSuchMessage"}),
+        msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": 5}),
+        msgspec.msgpack.encode([1, 2, 3]),
+        "a text frame",
+    ]
+    with connect(app) as other:
+        assert wait_for(lambda: len(app.server.get_clients()) >= 1, timeout=20)
+        for frame in frames:
+            with connect(app) as hostile:
+                hostile.send(frame)
+                time.sleep(0.3)
+        n0 = other.received
+        time.sleep(1.0)
+        assert other.received > n0  # still served
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err
+    said = [r for r in caplog.records if r.name == "websockets.server"]
+    assert [r.getMessage().startswith("a client's connection ended on a frame") for r in said] == [
+        True
+    ] * len(frames)
+    assert not any(r.exc_info or r.exc_text for r in said)  # one line each, no traceback
+    assert app.thread.is_alive() and app.viewer._last_fault == ""

@@ -176,6 +176,23 @@ def viser_page() -> str:
     return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_text()
 
 
+class OneLineFaults(logging.Filter):
+    """A client's connection that ends on a frame viser cannot read (malformed msgpack, an
+    unknown message type, a field missing) is logged in one line, not with a traceback: the
+    other clients are served on, and one hostile client cannot fill the log."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.getMessage() == "connection handler failed" and record.exc_info:
+            kind, exc = record.exc_info[0], record.exc_info[1]
+            name = kind.__name__ if kind else "error"
+            record.msg = f"a client's connection ended on a frame it sent: {name}: {exc}"[:300]
+            record.args, record.exc_info, record.exc_text = (), None, None
+        return True
+
+
+ONE_LINE = OneLineFaults()
+
+
 @contextlib.contextmanager
 def origin_checked(
     refusal: Callable[[object], str | None], policy: str | None = None
@@ -325,6 +342,7 @@ def build(
     check_port_free(host, port)
     loopback = is_loopback(host)
     allowed = tuple(o.rstrip("/") for o in allow_origins)
+    logging.getLogger("websockets.server").addFilter(ONE_LINE)  # (once: the same filter)
     policy = content_security_policy(viser_page(), inline_handlers(KEYS, CLICKS, PRESENTER))
     with origin_checked(lambda headers: origin_refusal(headers, loopback, allowed), policy):
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():

@@ -30,11 +30,11 @@ from app.live.recording import FORMATS, record
 from app.live.server import serve
 from app.live.video import FORMATS as VIDEO_FORMATS
 from app.live.video import GIF_MAX_FPS, MissingExtra, encoder, video
-from app.paths import autosave_path
+from app.paths import autosave_path, whole
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
 from app.scenario.fields import field
 from app.scenario.model import Scenario, ScenarioError
-from app.scenario.toml import save
+from app.scenario.toml import save, write_atomic
 from app.text import file_stem
 from dynamics import engine
 from dynamics.geometry import controllability, evaluate
@@ -185,7 +185,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out:
         header = ",".join(tr.header())
         try:
-            np.savetxt(args.out, tr.table(), delimiter=",", header=header, comments="", fmt="%.17g")
+            with whole(args.out) as tmp:
+                np.savetxt(tmp, tr.table(), delimiter=",", header=header, comments="", fmt="%.17g")
         except OSError as exc:
             raise UsageError(f"cannot write {args.out}: {exc.strerror}") from None
         print(f"wrote {len(tr.t)} rows to {args.out}")
@@ -229,14 +230,15 @@ def cmd_record(args: argparse.Namespace) -> int:
 
         if out.suffix in VIDEO_FORMATS:
             try:
-                v = video(s, t_end, out, fps=fps, view=args.view, progress=progress)
+                with whole(out) as tmp:
+                    v = video(s, t_end, tmp, fps=fps, view=args.view, progress=progress)
             except OSError as exc:
                 raise UsageError(f"cannot write {out}: {exc.strerror or exc}") from None
             frames, t_done, nbytes, status = v.frames, v.t_end, v.nbytes, v.status
         else:
             rec = record(s, t_end, fps=fps, fmt=out.suffix, progress=progress, view=args.view)
             try:
-                out.write_bytes(rec.data)
+                write_atomic(out, rec.data)
             except OSError as exc:
                 raise UsageError(f"cannot write {out}: {exc.strerror}") from None
             frames, t_done, nbytes, status = rec.frames, rec.t_end, len(rec.data), rec.status
@@ -371,8 +373,9 @@ def _basins(args: argparse.Namespace) -> int:
     print(out.summary())
     try:
         prefix.parent.mkdir(parents=True, exist_ok=True)
-        out.write_png(prefix.with_suffix(".png"))
-        out.write_csv(prefix.with_suffix(".csv"))
+        with whole(prefix.with_suffix(".png")) as png, whole(prefix.with_suffix(".csv")) as table:
+            out.write_png(png)
+            out.write_csv(table)
     except OSError as exc:
         raise UsageError(f"cannot write {prefix}: {exc.strerror}") from None
     print(f"wrote {prefix.with_suffix('.png')} and {prefix.with_suffix('.csv')}")

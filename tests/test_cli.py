@@ -213,3 +213,42 @@ def test_engine_reference_maps_the_same_basins_as_the_compiled_engine(tmp_path):
     assert len(tables[0].splitlines()) >= 9
     bad = run("--engine", "fast", "sweep", "demo")
     assert bad.returncode == 2 and "--engine: invalid choice: 'fast'" in bad.stderr
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real file system of 32 KB (a tmpfs): less than a basin map's picture."""
+    where = tmp_path / "small"
+    where.mkdir()
+    made = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=32k", "tmpfs", str(where)], capture_output=True
+    )
+    if made.returncode != 0:
+        pytest.skip(f"mounting a 32 KB tmpfs needs root: {made.stderr.decode()[:80]}")
+    yield where
+    subprocess.run(["umount", str(where)], check=True)
+
+
+def test_a_full_disk_leaves_no_part_of_a_file_behind(small_disk, capsys):
+    """Round 3, item 12: a full disk left partial ``basins.*`` (and ``run.csv``, ``run.gif``)
+    files behind. Each is written beside its name and renamed once whole: a failed write
+    leaves nothing, and an older file of that name stays as it was."""
+    from app.cli import main
+
+    old = small_disk / "b.csv"
+    old.write_text("an older map\n")
+    code = main(["sweep", "bowl", "--grid", "6", "--t-end", "1", "--out", str(small_disk / "b")])
+    err = capsys.readouterr().err
+    assert code == 2 and "No space left on device" in err and "Traceback" not in err
+    assert sorted(p.name for p in small_disk.iterdir()) == ["b.csv"]  # no .png, no .partial
+    assert old.read_text() == "an older map\n"
+    out = small_disk / "run.csv"
+    code = main(["simulate", "line", "--t-end", "20", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "No space left on device" in err
+    assert sorted(p.name for p in small_disk.iterdir()) == ["b.csv"]
+    gif = small_disk / "run.gif"
+    code = main(["record", "line", "--t-end", "2", "--fps", "10", "--out", str(gif)])
+    err = capsys.readouterr().err
+    assert code == 2 and "No space left on device" in err
+    assert sorted(p.name for p in small_disk.iterdir()) == ["b.csv"]

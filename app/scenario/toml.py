@@ -58,16 +58,15 @@ writing, which must agree key for key, sit side by side.
 
 from __future__ import annotations
 
-import errno
 import json
 import os
-import stat
 import tempfile
 import tomllib
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
+from app.paths import check_target
 from app.scenario.fields import (
     MAX_GHOSTS,
     MAX_TERMS,
@@ -481,18 +480,9 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     """Write atomically: a temporary file in the same folder, flushed, fsynced, renamed over
     ``path``. Only a regular file (or none yet) is replaced: a rename over a FIFO, a device or a
     symbolic link would put a new file in its place (as root, ``/dev/full`` itself), so those
-    are refused (an :class:`OSError` whose text says why) and nothing is written."""
+    are refused (:func:`app.paths.check_target`) and nothing is written."""
     p = Path(path)
-    try:
-        st = os.lstat(p)
-    except FileNotFoundError:
-        st = None
-    if st is not None and stat.S_ISLNK(st.st_mode):
-        raise OSError(
-            errno.ELOOP, "a symbolic link (saving would replace the link): give the file itself"
-        )
-    if st is not None and not stat.S_ISREG(st.st_mode):
-        raise OSError(errno.EEXIST, "not a regular file (a FIFO, a device or a folder)")
+    check_target(p)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent or ".")
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -66,15 +66,27 @@ def test_a_click_raises_a_bump_seen_around_it_beyond_the_marker(page, live):
     assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
     x0, y0 = 5.0, 4.0  # on the slope between the path and the region's edge, away from the disk
     z0 = float(st.display.on_mesh(x0, y0))
-    client.camera.position = (x0, y0 - 6.0, z0 + 6.0)
-    client.camera.look_at = (x0, y0, z0)
-    assert wait_for(lambda: np.linalg.norm(client.camera.look_at - [x0, y0, z0]) < 1e-3)
-    time.sleep(1.5)
-    b = canvas_box(page)
+    eye, target = np.array([x0, y0 - 6.0, z0 + 6.0]), np.array([x0, y0, z0])
     u, w = 0.5, 0.5
-    # the browser reports the camera back on its own time (slow under software rendering):
-    # wait until the pose it reports looks at the surface
-    assert wait_for(lambda: v.hit_point(*pixel_ray(client.camera, u, w)) is not None)
+
+    def reported() -> bool:  # the browser's own report of the pose, looking at the surface
+        cam = client.camera
+        there = np.linalg.norm(cam.position - eye) < 1e-3
+        return (
+            there
+            and np.linalg.norm(cam.look_at - target) < 1e-3
+            and (v.hit_point(*pixel_ray(cam, u, w)) is not None)
+        )
+
+    for _ in range(3):  # the browser reports back on its own time (slow in software rendering),
+        with client.atomic():  # and a report sent before our move can overtake it: once more
+            client.camera.position = tuple(eye)
+            client.camera.look_at = tuple(target)
+        time.sleep(1.5)
+        if wait_for(reported, 20):
+            break
+    assert reported()
+    b = canvas_box(page)
     hit = v.hit_point(*pixel_ray(client.camera, u, w))
     assert hit is not None
     before = canvas_pixels(page)

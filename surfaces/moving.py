@@ -140,27 +140,25 @@ class MovingBarriers:
         return self._centres
 
     def value(self, x, y):
+        """V of every barrier at the points, summed (the barriers along a last axis: one numpy
+        pass for a fleet's 50, not a loop)."""
         x, y = as_xy(x, y)
-        out = np.zeros(np.broadcast(x, y).shape)
-        for (cx, cy), R, w, k in zip(
-            self.centres, self.radius, self.width, self.strength, strict=True
-        ):
-            out = out + barrier_profile(np.hypot(x - cx, y - cy), R, w, k)[0]
-        return out
+        shape = np.broadcast(x, y).shape
+        c = self.centres
+        r = np.hypot(x[..., None] - c[:, 0], y[..., None] - c[:, 1])
+        V = barrier_profile(r, self.radius, self.width, self.strength)[0]
+        return np.broadcast_to(V.sum(axis=-1), shape)
 
     def gradient(self, x, y):
         x, y = as_xy(x, y)
-        gx = np.zeros(np.broadcast(x, y).shape)
-        gy = np.zeros_like(gx)
-        for (cx, cy), R, w, k in zip(
-            self.centres, self.radius, self.width, self.strength, strict=True
-        ):
-            dx, dy = x - cx, y - cy
-            r = np.hypot(dx, dy)
-            dV = barrier_profile(r, R, w, k)[1]
-            f = np.where(r > 0, dV / np.where(r > 0, r, 1.0), 0.0)
-            gx, gy = gx + f * dx, gy + f * dy
-        return gx, gy
+        shape = np.broadcast(x, y).shape
+        c = self.centres
+        dx, dy = x[..., None] - c[:, 0], y[..., None] - c[:, 1]
+        r = np.hypot(dx, dy)
+        dV = barrier_profile(r, self.radius, self.width, self.strength)[1]
+        f = np.where(r > 0, dV / np.where(r > 0, r, 1.0), 0.0)
+        gx, gy = (f * dx).sum(axis=-1), (f * dy).sum(axis=-1)
+        return np.broadcast_to(gx, shape), np.broadcast_to(gy, shape)
 
     def _near_list(self, x: float, y: float) -> list[tuple[float, ...]]:
         """The barriers whose reach R + w comes within NEAR of (x, y), as (c_x, c_y, R, R + w,

@@ -98,11 +98,14 @@ class FleetView:
                 p.clear()
         self._t = snap.t
         self._frame += 1
+        at = np.array([(y[0], y[1]) for y in snap.others] + [g for _, _, g in self.others])
+        z = src.height(*at.reshape(-1, 2).T)  # every vehicle's and goal's height in one call
+        m = len(self.others)
         for k, ((model, flag, (gx, gy)), y) in enumerate(
             zip(self.others, snap.others, strict=True)
         ):
-            model.update(y, float(src.height(y[0], y[1])))
-            flag.position = (gx, gy, float(src.height(gx, gy)) + 0.3)
+            model.update(y, float(z[k]))
+            flag.position = (gx, gy, float(z[m + k]) + 0.3)
             pts = self.points[k]
             if not pts or np.hypot(*(np.asarray(pts[-1]) - y[:2])) > 0.05:
                 pts.append((float(y[0]), float(y[1])))
@@ -111,13 +114,12 @@ class FleetView:
                 self.trails[k].points = on_mesh([np.array(pts)], src.height, 0.05)
         if self.rings is not None:
             R = s.separation.radius / 2  # two rings touch when two vehicles are R apart
-            states = (snap.y, *snap.others)
-            rings, colours = [], []
-            for k, y in enumerate(states):
-                seg = on_mesh([circle(float(y[0]), float(y[1]), R, 40)], src.height, 0.08)
-                rings.append(seg)
-                colours.append(np.tile(np.array(colour_of(k), np.uint8), (len(seg), 2, 1)))
-            self.rings.points = np.concatenate(rings)
+            circles = [circle(float(y[0]), float(y[1]), R, 40) for y in (snap.y, *snap.others)]
+            self.rings.points = on_mesh(circles, src.height, 0.08)  # (one call for them all)
+            colours = [
+                np.tile(np.array(colour_of(k), np.uint8), (len(c) - 1, 2, 1))
+                for k, c in enumerate(circles)
+            ]
             self.rings.colors = np.concatenate(colours)
         if snap.movers is not None:
             for h, (x, y) in zip(self.movers, snap.movers, strict=True):

@@ -85,8 +85,13 @@ def joined(polylines) -> np.ndarray:
 
 def on_mesh(polylines, heights, lift: float) -> np.ndarray:
     """Segments (N, 2, 3) of polylines (K, 2) laid on the mesh ``lift`` above it."""
-    lines = [np.asarray(P, dtype=float) for P in polylines]
-    return joined([np.column_stack([P, heights(P[:, 0], P[:, 1]) + lift]) for P in lines])
+    lines = [np.asarray(P, dtype=float).reshape(-1, 2) for P in polylines]
+    if not lines:
+        return joined([])
+    P = np.concatenate(lines)  # the heights in one call (a fleet's rings: 50 at once)
+    Z = heights(P[:, 0], P[:, 1]) + lift
+    ends = np.cumsum([len(L) for L in lines])[:-1]
+    return joined(np.split(np.column_stack([P, Z]), ends))
 
 
 def level_rings(rings, heights, lift: float, n: int = 128) -> np.ndarray:

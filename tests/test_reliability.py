@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import random
 import threading
 import time
@@ -78,6 +79,11 @@ def test_gui_save_writes_only_inside_its_folder(tmp_path):
         assert app.state.scenario.name == "my-run_1"
         app.state.undo()
         assert app.state.scenario.name == DEFAULT
+        # a refused save (the name's file is a FIFO) changes nothing: not even the name
+        os.mkfifo(folder / "pipe.toml")
+        v.files_panel.save_name.value = "pipe"
+        press(v.files_panel.save_button)
+        assert (folder / "pipe.toml").is_fifo() and app.state.scenario.name == DEFAULT
     finally:
         app.stop()
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 from app.scenario.builtins import BUILTINS
@@ -87,14 +88,16 @@ class FilesPanel:
                 raise ScenarioError(
                     f"file name {name[:80]!r}: use letters, digits, '_', '-', '.' only (no folders)"
                 )
-            st.rename(name)  # the file and the screen say the name it is saved under
-            scenario = st.scenario
+            # the file and the screen say the name it is saved under; the rename is applied
+            # once the file holds it (a refused save changes nothing)
+            scenario = replace(st.scenario, name=name)
             path = self.save_dir / f"{name}.toml"
             try:
                 self.save_dir.mkdir(parents=True, exist_ok=True)
                 save(scenario, path)
             except OSError as exc:
                 raise ScenarioError(f"cannot save {path}: {exc.strerror}") from None
+            st.rename(name)
             if event.client is not None:
                 event.client.send_file_download(
                     f"{name}.toml", dumps(scenario).encode(), save_immediately=True

@@ -2,6 +2,9 @@
 
 Each ``cmd_*`` takes the parsed arguments and returns the exit status. A bad value raises
 :class:`UsageError`, which the command line reports in one line with exit status 2.
+
+The file is long because every command's checks sit beside its work, where a reader of one
+command finds them (``study`` has its own file, :mod:`app.study_command`).
 """
 
 from __future__ import annotations

@@ -180,7 +180,7 @@ def test_the_run_stops_at_its_duration_or_loops(state):
 
 
 def test_the_run_record_keeps_the_whole_run_in_bounded_memory():
-    from app.live.record import RunRecord
+    from app.live.history import RunRecord
 
     rec = RunRecord(3, capacity=100, sample_dt=0.01)
     for k in range(100_000):  # 1000 s at a 0.01 s step

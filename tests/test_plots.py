@@ -63,7 +63,7 @@ def test_a_strategy_that_never_switches_has_no_marker():
 
 
 def test_the_distance_to_the_goal_is_plotted_with_the_tolerance_and_when_it_was_reached():
-    from app.live.record import GOAL_TOLERANCE
+    from app.live.history import GOAL_TOLERANCE
 
     app = start(PARK, port=0, resolution=48, wait_for_browser=False)
     try:

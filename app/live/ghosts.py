@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from numpy.typing import NDArray
 
-from app.live.record import RunRecord, reached_goal
+from app.live.history import RunRecord, reached_goal
 from app.live.snapshot import RingBuffer
 from app.scenario.model import Scenario
 from dynamics.integrate import BlowUpError

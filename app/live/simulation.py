@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from app.live.diagnose import cancels, likely_cause, why_stuck
 from app.live.ghosts import Ghost, compare_text
-from app.live.record import (
+from app.live.history import (
     GOAL_TOLERANCE,
     Moment,
     RunRecord,

@@ -2,7 +2,7 @@
 
 Series are named after the vehicle's own coordinates and torques (the robot's read ψ_R, τ_R,
 τ_L), with units; the x axis is t in seconds (uPlot's default would read it as a date). The
-whole run is kept (:class:`app.live.record.RunRecord`) and drawn decimated to about 1,500
+whole run is kept (:class:`app.live.history.RunRecord`) and drawn decimated to about 1,500
 points over t from 0 to the duration; drag on a plot to zoom, double-click to zoom out. Phase
 switches are vertical grey lines on the configuration and torque plots, named above them (and
 marked on the Run tab's timeline). Ghost runs are dashed. "Download CSV" sends the run so far
@@ -19,7 +19,7 @@ import viser
 import viser.uplot
 
 from app.live.ghosts import ghost_hex
-from app.live.record import GOAL_TOLERANCE
+from app.live.history import GOAL_TOLERANCE
 from app.text import file_stem
 from app.viewer.binding import Binding
 

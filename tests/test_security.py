@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import http.client
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -152,6 +153,11 @@ def test_cli_refuses_bad_hosts_in_one_line(host, says):
 
 def test_the_cli_serves_an_ipv6_loopback_written_as_in_a_url():
     """Round 3, item 12: ``--host '[::1]' --port 0`` hung, and with a port it tracebacked."""
+    try:
+        with socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as probe:
+            probe.bind(("::1", 0))
+    except OSError as exc:
+        pytest.skip(f"this machine has no IPv6 loopback to bind ({exc.strerror})")
     proc = subprocess.Popen(
         [sys.executable, "-m", "app", "--host", "[::1]", "--port", "0", "--paused"],
         stdout=subprocess.PIPE,

@@ -95,13 +95,18 @@ class Buckets:
         tokens = min(burst, tokens + (now - last) * rate)
         if tokens < 1.0:
             self.tokens[key] = (tokens, now)
-            if now - self.told.get(key, 0.0) > 2.0:
-                self.told[key] = now
-                what = {"input": "changes", "camera": "camera reports", "click": "clicks"}[kind]
-                self.tell(client_id, f"too many {what} at once (over {rate:g} a second)")
+            what = {"input": "changes", "camera": "camera reports", "click": "clicks"}[kind]
+            self.say(client_id, kind, f"too many {what} at once (over {rate:g} a second)")
             return False
         self.tokens[key] = (tokens - 1.0, now)
         return True
+
+    def say(self, client_id: int, kind: str, body: str) -> None:
+        """Tell the client ``body``, at most every 2 s for each kind."""
+        now = time.monotonic()
+        if now - self.told.get((client_id, kind), 0.0) > 2.0:
+            self.told[(client_id, kind)] = now
+            self.tell(client_id, body)
 
     def forget(self, client_id: int) -> None:
         for table in (self.tokens, self.told):
@@ -174,11 +179,13 @@ class UpdateGuard:
 
         async def gate(client_id, message) -> None:
             if isinstance(message, ViewerCameraMessage):
-                why = camera_refusal(message)
-                if why is not None or not self.buckets.admit(client_id, "camera"):
+                if not self.buckets.admit(client_id, "camera"):
                     self._refuse("camera")
-                    if why is not None:
-                        self._tell(client_id, f"camera report refused: {why}")
+                    return
+                why = camera_refusal(message)
+                if why is not None:
+                    self._refuse("camera")
+                    self.buckets.say(client_id, "camera report", f"camera report refused: {why}")
                     return
             await dispatch(client_id, message)
 

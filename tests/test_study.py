@@ -437,7 +437,8 @@ def test_study_is_as_strict_as_the_loader(tmp_path, capsys, extra, says):
         ("grid = 2.5", "grid = 2.5: must be a whole number"),
         ("t_end = inf", "t_end = inf: must be a finite number"),
         ("seed = true", "seed = True: must be a whole number"),
-        ("x = " + "[" * 1000 + "]" * 1000, "nested too deeply"),
+        # tomllib reads it or runs out of stack, by the machine: one line either way
+        ("vary = " + "[" * 1000 + "]" * 1000, "nested too deeply|vary must be a list of"),
     ],
 )
 def test_a_study_file_is_checked_as_a_scenario_file_is(tmp_path, capsys, table, says):
@@ -445,5 +446,5 @@ def test_a_study_file_is_checked_as_a_scenario_file_is(tmp_path, capsys, table, 
     path.write_text(f'[study]\nscenario = "line"\n{table}\n')
     code = main(["study", str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert code == 2 and says in err, err
+    assert code == 2 and re.search(says, err), err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -59,7 +59,7 @@ from numpy.typing import NDArray
 from dynamics.loop_tables import LAW, U1, U2, WARM, WIDTH, Law, X, Y, pack, unpack, vehicle_row
 from dynamics.loop_tables import law_for as law_for
 from dynamics.loop_tables import translational_mass as translational_mass
-from dynamics.trig import sincos
+from dynamics.trig import exp, sincos
 from dynamics.vehicles import RollingDisk
 
 MAX_ABS = 1e8
@@ -79,6 +79,8 @@ BISECTIONS = 40
 # -- the kernel (compiled by :func:`_build`) --------------------------------------------------
 _sincos = sincos
 """(sin, cos) of one number: :func:`dynamics.trig.sincos` (libm's are not vectorized)."""
+_exp = exp
+"""e^x: :func:`dynamics.trig.exp` (libm's is not vectorized)."""
 
 
 def _piece(flat, off, n, u, guess):
@@ -103,30 +105,68 @@ def _piece(flat, off, n, u, guess):
     return k
 
 
-def _beyond(flat, o, px, py, best):
+def _beyond(flat, o, px, py, reach):
     """Whether every sample of the chunk whose bounding circle is ``flat[o : o + 3]`` is
-    farther from (px, py) than ``best`` (a squared distance), with room for rounding."""
+    farther from (px, py) than ``reach`` (:func:`_reach`): no square root per chunk."""
     ex, ey = flat[o] - px, flat[o + 1] - py
-    d = math.sqrt(ex * ex + ey * ey) - flat[o + 2]
-    return d > 0.0 and d * d > best * (1.0 + 1e-9)
+    lim = flat[o + 2] + reach
+    return ex * ex + ey * ey > lim * lim
 
 
-def _nearest(flat, od, oc, C, a, b, px, py):
-    """The least squared distance from (px, py) to the dense samples a to b − 1 (inf: none),
-    skipping the chunks of C samples (bounding circles at oc) that cannot hold a nearer one."""
+def _reach(best):
+    """The distance whose square is ``best``, rounded up (room for the rounding of the
+    chunk test: a chunk is skipped only if it cannot hold a sample as near as ``best``)."""
+    return math.sqrt(best) * (1.0 + 1e-9) + 1e-300
+
+
+def _d2(flat, od, j, px, py):
+    """The squared distance from (px, py) to dense sample j."""
+    ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
+    return ex * ex + ey * ey
+
+
+def _scan(curves, c, flat, a, b, px, py, reach):
+    """The dense sample of curve ``c`` among a to b − 1 nearest to (px, py): (its squared
+    distance, its index), the first of equals as a scan of every sample in order finds it;
+    (inf, −1): none as near as ``reach``. Every CHUNK² samples and every CHUNK of them whose
+    bounding circle is farther than the nearest so far (or than ``reach``) are skipped."""
+    m, od, C = int(curves[c, 8]), int(curves[c, 9]), int(curves[c, 17])
+    oc, os = int(curves[c, 18]), int(curves[c, 19])
+    CC = C * C
     best = math.inf
+    i = -1
     j = max(a, 0)
+    b = min(b, m)
     while j < b:
-        q = j // C
-        end = min(b, q * C + C)
-        if not _beyond(flat, oc + 3 * q, px, py, best):
-            for k in range(j, end):
-                ex, ey = flat[od + 3 * k] - px, flat[od + 3 * k + 1] - py
-                d2 = ex * ex + ey * ey
-                if d2 < best:
-                    best = d2
-        j = end
-    return best
+        Q = j // CC
+        q_end = min(b, Q * CC + CC)
+        if _beyond(flat, os + 3 * Q, px, py, reach):
+            j = q_end
+            continue
+        while j < q_end:
+            q = j // C
+            end = min(q_end, q * C + C)
+            if not _beyond(flat, oc + 3 * q, px, py, reach):
+                was = best
+                for k in range(j, end):
+                    d2 = _d2(flat, od, k, px, py)
+                    if d2 < best:
+                        best, i = d2, k
+                if best < was:
+                    reach = min(reach, _reach(best))
+            j = end
+    return best, i
+
+
+def _nearest(curves, c, flat, a, b, px, py):
+    """The least squared distance from (px, py) to the dense samples a to b − 1 (inf: none),
+    the range's end samples bounding it from the start (so that few chunks are read)."""
+    od = int(curves[c, 9])
+    j = max(a, 0)
+    if j >= b:
+        return math.inf
+    reach = _reach(min(_d2(flat, od, j, px, py), _d2(flat, od, b - 1, px, py)))
+    return _scan(curves, c, flat, j, b, px, py, reach)[0]
 
 
 def _start(curves, c, flat, warm, px, py):
@@ -144,25 +184,20 @@ def _start(curves, c, flat, warm, px, py):
     # the global search: the nearest dense sample, and the nearest beyond its window
     closed, window = curves[c, 0] != 0.0, int(curves[c, 2])
     m, od = int(curves[c, 8]), int(curves[c, 9])
-    C, oc = int(curves[c, 17]), int(curves[c, 18])
-    best = math.inf
-    i = 0
-    for q in range((m + C - 1) // C):  # in order, as a scan of every sample finds it
-        if _beyond(flat, oc + 3 * q, px, py, best):
-            continue
-        for j in range(q * C, min(m, q * C + C)):
-            ex, ey = flat[od + 3 * j] - px, flat[od + 3 * j + 1] - py
-            d2 = ex * ex + ey * ey
-            if d2 < best:
-                best, i = d2, j
+    # the sample at the last answer bounds the least distance from the start (the chunk
+    # holding the nearest is never skipped: the same i as a scan of every sample)
+    at = min(max(int(warm[c, 0] * ((m - 1) / curves[c, 1]) + 0.5), 0), m - 1)
+    best, i = _scan(curves, c, flat, 0, m, px, py, _reach(_d2(flat, od, at, px, py)))
+    if i < 0:  # (rounding: not seen)
+        best, i = _d2(flat, od, at, px, py), at
     lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
     if closed and lo < 0:
-        far = _nearest(flat, od, oc, C, hi + 1, lo + m, px, py)
+        far = _nearest(curves, c, flat, hi + 1, lo + m, px, py)
     elif closed and hi >= m:
-        far = _nearest(flat, od, oc, C, hi - m + 1, lo, px, py)
+        far = _nearest(curves, c, flat, hi - m + 1, lo, px, py)
     else:
-        far = _nearest(flat, od, oc, C, 0, lo, px, py)
-        far = min(far, _nearest(flat, od, oc, C, hi + 1, m, px, py))
+        far = _nearest(curves, c, flat, 0, lo, px, py)
+        far = min(far, _nearest(curves, c, flat, hi + 1, m, px, py))
     warm[c, 1], warm[c, 2] = px, py
     warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
     return flat[od + 3 * i + 2], -1
@@ -283,6 +318,16 @@ def _closest_all(curves, flat, warm, x, y, cp):
         _closest(curves, c, flat, warm, x, y, cp)
 
 
+def _distances(curves, flat, warm, lanes, x, y, out):
+    """The distance of each point j to curve 0, its closest point found by :func:`_closest`
+    from the point's own warm start ``warm[lanes[j]]`` (as the loop finds a vehicle's)."""
+    cp = np.empty((1, 9))
+    for j in range(lanes.size):
+        _closest(curves, 0, flat, warm[lanes[j]], x[j], y[j], cp)
+        ex, ey = x[j] - cp[0, 1], y[j] - cp[0, 2]
+        out[j] = math.sqrt(ex * ex + ey * ey)
+
+
 def _gradient(terms, lo, hi, x, y, cp):
     """∇V* of the table's rows lo to hi at one point, term by term in the table's order
     (``cp``: the curves' closest points to it, by :func:`_closest_all`)."""
@@ -325,7 +370,7 @@ def _gradient(terms, lo, hi, x, y, cp):
             dx, dy = x - p1, y - p2
             r2 = dx * dx + dy * dy
             if r2 < p5:
-                g = -2.0 * p3 / p4 * math.exp(-r2 / p4)
+                g = -2.0 * p3 / p4 * _exp(-r2 / p4)
                 gx += g * dx
                 gy += g * dy
         elif kind == 7:  # curve trough (curve, w): w (p − c(p))
@@ -668,14 +713,21 @@ def _gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
             for i in range(m):
                 gx[i] += p1
                 gy[i] += p2
-        elif kind == 5:  # Gaussian bump
+        elif kind == 5:  # Gaussian bump (every lane's e^(−r²/β), kept where r² < R²)
+            near = math.inf  # (a bump no lane is near costs one pass, not an e^x a lane)
+            for i in range(m):
+                dx, dy = x[i] - p1, y[i] - p2
+                near = min(near, dx * dx + dy * dy)
+            if not near < p5:
+                continue
+            q = -2.0 * p3 / p4
             for i in range(m):
                 dx, dy = x[i] - p1, y[i] - p2
                 r2 = dx * dx + dy * dy
-                if r2 < p5:
-                    g = -2.0 * p3 / p4 * math.exp(-r2 / p4)
-                    gx[i] += g * dx
-                    gy[i] += g * dy
+                g = q * _exp(-r2 / p4)
+                g = g if r2 < p5 else 0.0
+                gx[i] += g * dx
+                gy[i] += g * dy
         elif kind == 7:  # curve trough
             c = int(p1)
             ccx, ccy = cpb[c, 1], cpb[c, 2]
@@ -1176,9 +1228,10 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
-    global _beyond, _start, _at, _newton, _answer
-    global _lane, _fleet, _torques_once, _motion, _sincos
+    global _beyond, _start, _at, _newton, _answer, _d2, _reach, _scan
+    global _lane, _fleet, _torques_once, _motion, _sincos, _exp
     global _gradient_block, _rates_block, _block, _advance_blocks, _any, _closest_block
+    global _distances
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
     import numba
@@ -1193,11 +1246,12 @@ def _build() -> tuple[Any, Any]:
 
     _torques_once = kernel(_torques_once)  # (the torques now: _torques once, not inlined)
     _gradient, _torques, _rates, _mark = map(inlined, (_gradient, _torques, _rates, _mark))
-    _motion, _sincos = inlined(_motion), inlined(_sincos)
+    _motion, _sincos, _exp = inlined(_motion), inlined(_sincos), inlined(_exp)
     _gradient_block, _rates_block = inlined(_gradient_block), inlined(_rates_block)
     _closest_block = kernel(_closest_block)
     _any = inlined(_any)
-    _piece, _nearest, _beyond = map(inlined, (_piece, _nearest, _beyond))
+    _piece, _nearest, _beyond, _d2 = map(inlined, (_piece, _nearest, _beyond, _d2))
+    _reach, _scan = inlined(_reach), inlined(_scan)
     _start, _at, _newton, _answer = map(inlined, (_start, _at, _newton, _answer))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))
@@ -1206,6 +1260,7 @@ def _build() -> tuple[Any, Any]:
     _advance = kernel(_advance, nogil=True)
     _torques_now = kernel(_torques_now, nogil=True)
     _fleet = kernel(_fleet)
+    _distances = kernel(_distances, nogil=True)
     _block = kernel(_block)
     _advance_blocks = kernel(_advance_blocks, nogil=True)  # (threads: Engine._advance_blocks)
     _warm()
@@ -1213,6 +1268,7 @@ def _build() -> tuple[Any, Any]:
     _compiled["advance"], _compiled["torques"] = _advance, _torques_now
     _compiled["fleet"] = _fleet
     _compiled["blocks"] = _advance_blocks
+    _compiled["distances"] = _distances
     return _advance, _torques_now
 
 
@@ -1533,6 +1589,27 @@ def _switch_py(law: Law, p: int, z: NDArray) -> float:
     """:func:`_switch` in Python (for the few checks outside the kernel)."""
     _build()
     return float(_switch(law.vehicle, law.laws, p, np.ascontiguousarray(z)))
+
+
+class CurveDistance:
+    """The distance from each of n points to a curve (:class:`surfaces.curve.Curve`), point j's
+    closest point found from its last one, as the loop finds a vehicle's (:func:`_closest`):
+    a basin map's measure against a path, at the cost of a few Newton steps a point."""
+
+    def __init__(self, curve, n: int):
+        _build()
+        header, self.flat = curve.kernel_tables()
+        self.header = np.ascontiguousarray(header[None, :])
+        self.warm = np.zeros((n, 1, WARM))
+        self.warm[..., 3] = -1.0  # no answer yet: the first search is global
+
+    def __call__(self, x: NDArray, y: NDArray, lanes: NDArray) -> NDArray:
+        """Distances of the points (x[j], y[j]), point j being number ``lanes[j]``."""
+        out = np.empty(len(lanes))
+        x, y = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float)
+        lanes = np.ascontiguousarray(lanes, dtype=np.int64)
+        _compiled["distances"](self.header, self.flat, self.warm, lanes, x, y, out)
+        return out
 
 
 def available() -> bool:

@@ -63,7 +63,7 @@ class Curves:
         for curve in self.found:
             header, flat = curve.kernel_tables()
             header = header.copy()
-            header[[6, 7, 9, 11, 12, 18]] += at  # its offsets into the one array
+            header[[6, 7, 9, 11, 12, 18, 19]] += at  # its offsets into the one array
             headers.append(header)
             flats.append(flat)
             at += len(flat)

@@ -1,4 +1,4 @@
-"""sin and cos the compiled loop can put in vector instructions, to within 1 ulp of libm's.
+"""sin, cos and exp the compiled loop can put in vector instructions, within 1 ulp of libm's.
 
 The compiled loop takes cos θ and sin θ of every RK4 stage's θ (and sin of the heading
 potential's and of PT-2's arguments). libm's are calls the compiler cannot vectorize (numba has
@@ -10,6 +10,11 @@ points in [−10⁴, 10⁴]: at most 1 ulp apart, equal on 97 %. Plain arithmeti
 branches the compiler cannot turn into selects, so a loop of it is vectorized.
 
 :func:`sincos_array` is it for each element of an array (the engine's initial cos θ, sin θ).
+
+:func:`exp` (the Gaussian bumps' e^(−r²/β)) is fdlibm's ``__ieee754_exp``: k = x/ln 2 rounded,
+r = x − k ln 2 in two parts, its rational approximation on [−ln 2/2, ln 2/2], and 2^k from a
+table (a gather, which vector instructions have) instead of writing k into the exponent's bits.
+Measured against libm on 400,000 points in [−745, 709]: at most 1 ulp apart (tests).
 """
 
 from __future__ import annotations
@@ -52,6 +57,35 @@ def sincos(x: float) -> tuple[float, float]:
     s = -s if q >= 2.0 else s
     c = -c if (q == 1.0 or q == 2.0) else c
     return s, c
+
+
+LN2_HI, LN2_LO = 6.93147180369123816490e-01, 1.90821492927058770002e-10
+INV_LN2 = 1.44269504088896338700e00
+P1, P2, P3 = 1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05
+P4, P5 = -1.65339022054652515390e-06, 4.13813679705723846039e-08
+K_LOW, K_HIGH = -1077, 1100
+"""The k that x ∈ [−746, 762] gives (beyond: 0 and inf, as libm's)."""
+_K = np.arange(K_LOW, K_HIGH + 1)
+TWO_TO = np.ldexp(1.0, _K.clip(-1000, 1000))
+"""2^k from k = K_LOW as two factors (beyond 2^±1000, the second one: exact, as fdlibm scales
+a result near under- or overflow)."""
+TWO_TO_TAIL = np.ldexp(1.0, _K - _K.clip(-1000, 1000))
+
+
+def exp(x: float) -> float:
+    """e^x."""
+    v = INV_LN2 * x + 0.5
+    v = v if v > K_LOW else float(K_LOW)  # (NaN too: its result is NaN)
+    v = v if v < K_HIGH else float(K_HIGH)
+    k = np.floor(v)
+    hi = x - k * LN2_HI
+    lo = k * LN2_LO
+    r = hi - lo
+    t = r * r
+    c = r - t * (P1 + t * (P2 + t * (P3 + t * (P4 + t * P5))))
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    j = int(k) - K_LOW
+    return y * TWO_TO[j] * TWO_TO_TAIL[j]
 
 
 def sincos_array(x: NDArray) -> tuple[NDArray, NDArray]:

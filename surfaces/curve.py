@@ -203,20 +203,24 @@ class Curve:
         header of :data:`HEADER` numbers (offsets into the second array) and one flat array of
         the knots, the pieces' (a_x, b_x, c_x, d_x, a_y, b_y, c_y, d_y), the dense samples'
         (x, y, u), the arc-length spline's knots and its pieces' (a, b, c, d), and a bounding
-        circle (x, y, r) of each :data:`CHUNK` dense samples in a row (the global search skips
-        those that cannot hold a nearer sample). The same search, windows and Newton iteration
-        as :meth:`_closest_scalar` read them."""
+        circle (x, y, r) of each :data:`CHUNK` dense samples in a row and of each CHUNK² (the
+        global search skips those that cannot hold a nearer sample). The same search, windows
+        and Newton iteration as :meth:`_closest_scalar` read them."""
         knots, pieces = self._knots, np.array(self._pieces, dtype=float)
         dense = np.column_stack([self._c_dense, self._u_dense])
         s_knots, s_coef = np.asarray(self._s.x, dtype=float), np.asarray(self._s.c).T
-        circles = []
-        for a in range(0, len(dense), CHUNK):
-            pts = self._c_dense[a : a + CHUNK]
-            centre = pts.mean(axis=0)
-            r = float(np.max(np.hypot(*(pts - centre).T)))
-            circles.append((*centre, r * (1.0 + 1e-9) + 1e-12))  # (rounded up)
+
+        def circles(size: int) -> NDArray:
+            out = []
+            for a in range(0, len(dense), size):
+                pts = self._c_dense[a : a + size]
+                centre = pts.mean(axis=0)
+                r = float(np.max(np.hypot(*(pts - centre).T)))
+                out.append((*centre, r * (1.0 + 1e-9) + 1e-12))  # (rounded up)
+            return np.array(out, dtype=float).ravel()
+
         parts = [knots, pieces.ravel(), dense.ravel(), s_knots, s_coef.ravel()]
-        parts.append(np.array(circles, dtype=float).ravel())
+        parts += [circles(CHUNK), circles(CHUNK * CHUNK)]
         offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
         (x0, y0), (t0x, t0y) = self.waypoints[0], self._t0
         header = np.zeros(HEADER)
@@ -224,7 +228,7 @@ class Curve:
         arc = (len(s_knots), offsets[3], offsets[4], x0, y0, t0x, t0y)
         shape = (float(self.closed), self.u_end, self.window, self._h_max, self._tol)
         header[:17] = (*shape, *sizes, *arc)
-        header[17:19] = CHUNK, offsets[5]
+        header[17:20] = CHUNK, offsets[5], offsets[6]
         return header, np.concatenate(parts)
 
     def point_at_arc(self, s: float) -> tuple[float, float]:

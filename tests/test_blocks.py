@@ -4,6 +4,8 @@ lane) and blow-ups included, on every term kind and heading law it writes, both 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from app.scenario.builtins import BUILTINS
 from dynamics import compiled
 from dynamics.control import Gains, HeadingPotential
 from dynamics.strategies import Descent, Phase
-from dynamics.trig import sincos, sincos_array
+from dynamics.trig import exp, sincos, sincos_array
 from surfaces import GoalBowl, Surface
 
 BLOCKED = [
@@ -82,3 +84,14 @@ def test_sincos_is_within_an_ulp_of_libm():
         assert np.all(np.abs(got - want) <= np.spacing(np.abs(want)) + 1e-300)
     assert [sincos(float(v)) for v in x[:50]] == list(zip(s[:50], c[:50], strict=True))
     assert sincos(0.0) == (0.0, 1.0)
+
+
+def test_exp_is_within_an_ulp_of_libm():
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(-745, 709.7, 20_000), rng.uniform(-40, 0, 20_000)])
+    got = np.array([exp(float(v)) for v in x])
+    want = np.exp(x)
+    assert np.all(np.abs(got - want) <= np.spacing(want))
+    assert exp(0.0) == 1.0 and exp(-800.0) == 0.0 and math.isnan(exp(math.nan))
+    with np.errstate(over="ignore"):
+        assert exp(710.0) == math.inf

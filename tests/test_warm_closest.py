@@ -155,3 +155,23 @@ def test_a_long_straight_path_of_500_waypoints_is_searched_in_bounded_blocks():
         assert u[j] == exact_u[0] and 0.0 <= radius[j] <= exact_r[0] + 1e-12
     ux, uy = c.closest(p[:, 0], p[:, 1]).x, c.closest(p[:, 0], p[:, 1]).y
     assert np.all(np.isfinite(ux)) and np.all(np.isfinite(uy))
+
+
+@pytest.mark.parametrize("name", ["figure-eight", "demo"])
+def test_curve_distance_from_warm_starts_equals_the_global_distance(name):
+    """Basin maps measure against a path by dynamics.compiled.CurveDistance: each point's
+    closest point from its last one, skipping chunks of samples; the global search's answer."""
+    from dynamics.compiled import CurveDistance
+
+    curve = next(t.curve for t in BUILTINS[name].terms if t.kind == "curve")
+    rng = np.random.default_rng(1)
+    n = 500
+    x, y = rng.uniform(-6, 6, n), rng.uniform(-6, 6, n)
+    measure = CurveDistance(curve, n)
+    lanes = np.arange(n)
+    for _ in range(30):  # points that move a little (warm) or jump (global) between calls
+        x += rng.normal(0, 0.05, n) + (rng.random(n) < 0.1) * rng.normal(0, 3, n)
+        y += rng.normal(0, 0.05, n)
+        got = measure(x, y, lanes)
+        cp = curve.closest(x, y)
+        assert np.allclose(got, np.hypot(x - cp.x, y - cp.y), rtol=0, atol=1e-9)

@@ -37,7 +37,7 @@ from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
 from app.live.display import fit_region
 from app.scenario.model import Scenario
-from dynamics import simulate
+from dynamics import compiled, simulate
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
@@ -69,6 +69,22 @@ def target_distance(scenario: Scenario) -> tuple[str, Callable[[NDArray, NDArray
 
             return "curve", d
     raise BasinError(f"scenario {scenario.name!r} has no goal or path to measure a basin against")
+
+
+def lane_distance(scenario: Scenario, n: int) -> Callable[[NDArray, NDArray, NDArray], NDArray]:
+    """:func:`target_distance` for a batch of n starts: ``d(x, y, lanes)``, the points being the
+    starts ``lanes``. To a curve each start's closest point is found from its last one
+    (:class:`dynamics.compiled.CurveDistance`: a few Newton steps, not a global search)."""
+    _, d = target_distance(scenario)
+    curve = next((t.curve for t in scenario.terms if t.kind == "curve"), None)
+    if scenario.goal() is not None or curve is None or not compiled.available():
+        return lambda x, y, lanes: d(x, y)
+    for t in scenario.terms:
+        if t.kind in ("path", "line"):  # target_distance measures against the first of these
+            return lambda x, y, lanes: d(x, y)
+        if t.kind == "curve":
+            break
+    return compiled.CurveDistance(curve, n)
 
 
 @dataclass
@@ -331,8 +347,8 @@ def _outcomes(
     stopped there, or is trapped there (:func:`trap_level`), leaves the batch, and so does one
     that blew up."""
     scenario, starts, steps, dt, tol, still, trap, engine = task
-    _, distance_to = target_distance(scenario)
     strategy = scenario.strategy_object()
+    distance_to = lane_distance(scenario, starts.shape[0])
     batch = batch_for(scenario.vehicle, strategy, starts, dt, engine)
     last_phase = len(strategy.phases) - 1
     level = trap_level(scenario, strategy, tol) if trap else None
@@ -353,7 +369,7 @@ def _outcomes(
         bad = batch.status[active] != 0
         blown[active[bad]] = True
         with np.errstate(invalid="ignore"):
-            d = distance_to(b[0], b[1])
+            d = distance_to(b[0], b[1], active)
         far = d > tol
         last_out[active[far]] = batch.t
         v, w = batch.speed(active), batch.turn_rate(active)
@@ -377,5 +393,5 @@ def _outcomes(
     with np.errstate(invalid="ignore"):
         v, w = batch.speed(every), batch.turn_rate(every)
         still_now = (np.abs(v) < still) & (np.abs(w) < still)
-        dist = np.where(blown, np.inf, distance_to(b[0], b[1]))
+        dist = np.where(blown, np.inf, distance_to(b[0], b[1], every))
     return dist, last_out, still_now, blown, disk_steps

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes, target_distance
+from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes, lane_distance
 from app.scenario.model import Scenario
 from app.scenario.toml import dumps, from_dict, loads, to_dict
 from dynamics import compiled, simulate
@@ -241,7 +241,7 @@ def run_chunk(task: tuple) -> dict:
     k, first, text, starts, t_end, tol, dt, engine = task
     scenario = loads(text)
     vehicle = check_mappable(scenario)
-    _, distance_to = target_distance(scenario)
+    distance_to = lane_distance(scenario, starts.shape[0])
     discs = [(t.x_o, t.y_o, t.radius) for t in scenario.terms if t.kind == "barrier"]
     strategy = scenario.strategy_object()
     batch = batch_for(vehicle, strategy, starts, dt, engine)
@@ -266,13 +266,13 @@ def run_chunk(task: tuple) -> dict:
             peak_torque[active] = np.maximum(peak_torque[active], np.where(bad, 0, torque))
             for cx, cy, R in discs:
                 entered[active] |= np.hypot(b[0] - cx, b[1] - cy) < R
-            d = distance_to(b[0], b[1])
+            d = distance_to(b[0], b[1], active)
             far = d > tol
             last_out[active[far]] = batch.t
             still = np.abs(batch.turn_rate(active)) < 1e-3
             finished = (~far) & (speed < 1e-3) & still & (batch.phase[active] == last_phase)
             active = active[~(finished | bad)]
-        final = np.where(blown, np.inf, distance_to(batch.b[0], batch.b[1]))
+        final = np.where(blown, np.inf, distance_to(batch.b[0], batch.b[1], np.arange(n)))
     reached = final <= tol
     settle = np.where(reached, last_out + CHECK_EVERY * dt * (last_out > 0), np.nan)
     return {

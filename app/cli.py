@@ -12,8 +12,8 @@ import sys
 from collections.abc import Sequence
 
 from app import commands
+from app.bench import bench
 from app.commands import MAX_T_END, package_version
-from app.experiments import bench
 from app.study_command import cmd_study
 from dynamics import compiled, simulate
 from dynamics.vehicles import VEHICLES

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from app.experiments import bench
+from app.bench import bench
 from app.experiments.basins import BasinError, basin_map
 from app.experiments.crossing import crossing, crossing_table
 from app.experiments.obstacles import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
@@ -29,15 +29,15 @@ from app.experiments.pool import to_json
 from app.experiments.reproduce import FIGURES, reproduce
 from app.experiments.tracking import path_tracking, tracking_table
 from app.live.autosave import resume
-from app.live.recording import FORMATS, record
-from app.live.server import serve
 from app.live.video import FORMATS as VIDEO_FORMATS
 from app.live.video import GIF_MAX_FPS, MissingExtra, encoder, video
 from app.paths import autosave_path, whole
+from app.recording import FORMATS, record
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
 from app.scenario.fields import field
 from app.scenario.model import Scenario, ScenarioError
 from app.scenario.toml import save, write_atomic
+from app.server import serve
 from app.text import file_stem
 from dynamics import engine
 from dynamics.geometry import controllability, evaluate

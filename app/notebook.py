@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from app.live.recording import scene_recording
+from app.recording import scene_recording
 from app.scenario.builtins import resolve
 from app.scenario.model import Scenario
 from dynamics.simulate import simulate as integrate

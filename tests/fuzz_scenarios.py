@@ -27,10 +27,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.live.server import build
 from app.scenario import ScenarioError, dumps, from_dict, loads, to_dict
 from app.scenario.builtins import BUILTINS
 from app.scenario.fields import FIELDS
+from app.server import build
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import simulate, simulate_fixed
 

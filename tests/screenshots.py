@@ -11,8 +11,8 @@ import argparse
 import time
 from pathlib import Path
 
-from app.live.server import start
 from app.scenario.builtins import resolve
+from app.server import start
 from tests.conftest import BROWSER_ARGS, CHROMIUM
 
 

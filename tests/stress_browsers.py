@@ -27,8 +27,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.server import start
 from tests.conftest import BROWSER_ARGS, CHROMIUM, PRESS_MS
 
 

@@ -17,8 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS
+from app.server import start
 from tests.stress_browsers import rss_mb
 
 

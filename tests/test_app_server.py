@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import viser
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.server import start
 from tests.conftest import ctrl_c_as_at_a_terminal, gui_inputs
 from tests.conftest import wait_for as _wait_for
 

@@ -8,9 +8,9 @@ import threading
 import numpy as np
 import pytest
 
-from app.live.display import fit_region
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.scenario.region import fit_region
 from surfaces import Surface
 
 
@@ -274,7 +274,7 @@ def test_a_default_click_raises_a_bump_a_teacher_can_see(name):
     """The displayed height at a new default bump's apex rises by at least 5 % of the displayed
     height range, for clicks near the start, the goal, the paths and the obstacles (not inside
     a keep-out disk, where V* is unbounded)."""
-    from app.live.display import key_points
+    from app.scenario.region import key_points
 
     st = AppState(BUILTINS[name], resolution=128)
     src = st.mesh_source()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.live.server import start
 from app.live.state import controllability_text
 from app.scenario.builtins import BUILTINS
+from app.server import start
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 from tests.conftest import wait_for as _wait_for
 

@@ -213,7 +213,7 @@ def test_no_trapping_without_a_single_valued_potential_or_a_goal():
 
 def test_the_basin_and_study_buttons_follow_their_jobs():
     """Compute / Run wait while their job runs; Cancel acts only then."""
-    from app.live.server import start
+    from app.server import start
     from tests.conftest import wait_for
 
     app = start(BUILTINS["line"], port=0, resolution=48, wait_for_browser=False)

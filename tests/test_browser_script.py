@@ -12,10 +12,10 @@ from dataclasses import replace
 
 import pytest
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS
 from app.scenario.model import GhostSpec
 from app.scenario.toml import dumps, loads
+from app.server import start
 from app.text import plain
 from tests.conftest import wait_for
 

@@ -11,8 +11,8 @@ import warnings
 import numpy as np
 import pytest
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS, DEFAULT
+from app.server import start
 from tests.conftest import PRESS_MS
 from tests.conftest import wait_for as _wait_for
 from tests.test_browser import canvas_box, canvas_pixels, pixel_ray, quat_matrix

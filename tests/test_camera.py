@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from app.live.server import build
 from app.scenario.builtins import BUILTINS
+from app.server import build
 from app.viewer.camera import PANEL_PX, TOP, fit_view
 
 FOV, W, H = math.radians(50.0), 1280.0, 800.0

@@ -117,7 +117,7 @@ def test_every_term_field_is_read_from_the_table():
 
 
 def test_the_gui_inputs_take_their_ranges_from_the_table():
-    from app.live.server import start
+    from app.server import start
 
     app = start(BUILTINS["line"], port=0, resolution=64, wait_for_browser=False)
     try:

@@ -150,8 +150,8 @@ def test_fleet_scenario_round_trips_and_refuses_bad_tables():
 
 @pytest.mark.parametrize("kind", ["disk", "robot"])
 def test_app_draws_the_other_vehicles_and_movers(tmp_path, kind):
-    from app.live.server import start
     from app.scenario.builtins import BUILTINS
+    from app.server import start
 
     scenario = BUILTINS["crossing"].with_vehicle_kind(kind)
     app = start(scenario, port=0, resolution=64, save_dir=tmp_path, wait_for_browser=False)

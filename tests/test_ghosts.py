@@ -9,12 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from app.live.server import start
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, COMPARISONS, KEEP_OUT, PARK
 from app.scenario.fields import MAX_GHOSTS
 from app.scenario.model import GhostSpec, ScenarioError
 from app.scenario.toml import dumps, loads
+from app.server import start
 from tests.conftest import assert_round_trips, wait_for
 from tests.test_reliability import press
 

@@ -95,7 +95,7 @@ def test_each_lesson_step_names_the_vehicle_on_screen(k):
 def test_the_errata_the_lessons_cite_open_on_the_guide_tab(tmp_path):
     """Lessons say "(ERRATA)" and cite equations: the errata and the equations ship with the app
     and the Guide tab opens them."""
-    from app.live.server import start
+    from app.server import start
 
     text = guide.errata()
     assert text.startswith("# Errata") and "## Equations that are wrong as printed" in text

@@ -81,8 +81,8 @@ def test_a_keep_out_ring_is_drawn_level_and_never_under_the_mesh(tmp_path):
     corners; the ring (just outside R) is drawn level at the highest of them, not as a zig-zag."""
     import numpy as np
 
-    from app.live.server import build
     from app.scenario.builtins import BUILTINS
+    from app.server import build
     from app.viewer.markers import circle
 
     server, state, viewer = build(BUILTINS["keep-out"], port=0, resolution=96, save_dir=tmp_path)

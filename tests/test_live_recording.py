@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import zstandard
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS
+from app.server import start
 from tests.conftest import wait_for
 from tests.test_reliability import press
 

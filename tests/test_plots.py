@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS, PARK
+from app.server import start
 from app.viewer.panels.plots import NO_VALUES, SWITCH, with_switches
 from tests.conftest import wait_for
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from app.live.recording import record
+from app.recording import record
 from app.scenario.builtins import BUILTINS
 
 

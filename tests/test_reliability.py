@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import viser
 
-from app.live.server import start
 from app.live.state import AppState, EditError
 from app.scenario.builtins import BUILTINS, DEFAULT
 from app.scenario.toml import load
+from app.server import start
 from tests.conftest import gui_inputs, wait_for
 
 CORNERS = [
@@ -246,7 +246,7 @@ def test_markers_far_out_and_high_up_are_drawn_in_float32(tmp_path):
 
     import numpy as np
 
-    from app.live.server import build
+    from app.server import build
 
     s = BUILTINS["obstacles"]
     s = replace(s, start=tuple((k, 232.84 if k == "y" else v) for k, v in s.start))

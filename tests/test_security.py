@@ -16,8 +16,8 @@ import websockets.sync.client
 from viser._messages import ShareUrlRequest
 from websockets.datastructures import Headers
 
-from app.live.server import check_host, is_loopback, origin_refusal, start
 from app.scenario.builtins import BUILTINS
+from app.server import check_host, is_loopback, origin_refusal, start
 
 
 @pytest.fixture(scope="module")

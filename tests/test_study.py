@@ -355,7 +355,7 @@ def test_the_apps_study_runs_in_the_background_and_a_cell_sets_its_gains():
 def test_in_the_browser_a_click_on_the_heat_map_or_a_cell_button_sets_the_gains(chromium):
     """Basins tab → Gain study: Run study, the heat map appears, a cell's button sets K*, a, and
     so does a click on a cell of the heat map."""
-    from app.live.server import start
+    from app.server import start
     from app.viewer.panels.study import LABEL
     from tests.conftest import wait_for
 

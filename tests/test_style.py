@@ -1,8 +1,8 @@
 """The house rules: ruff and mypy pass, and the imports run one way.
 
-app/cli -> app/commands -> app/live/server, app/experiments -> app/viewer -> app/live
--> app/scenario -> dynamics, surfaces. Only the viewer and the server import viser; the offline
-studies never import the viewer; no module imports another's private name; no circles.
+app/cli -> app/commands, app/bench -> app/server, app/recording -> app/viewer -> app/live
+-> app/experiments -> app/scenario -> dynamics, surfaces. Only the viewer and the server import
+viser; no floor imports one above it; no module imports another's private name; no circles.
 """
 
 from __future__ import annotations
@@ -103,18 +103,29 @@ def test_only_the_viewer_and_the_server_import_viser():
         name
         for name, p in modules().items()
         if any(m.split(".")[0] == "viser" for m, _, _ in imports(p))
-        and not (name.startswith("app.viewer") or name == "app.live.server")
+        and not (name.startswith("app.viewer") or name == "app.server")
     ]
     assert offenders == []
 
 
-def test_experiments_never_import_the_viewer():
+TOP = ("app.cli", "app.commands", "app.study_command", "app.bench", "app.server", "app.recording")
+FLOORS = {
+    "app.viewer": TOP,
+    "app.live": (*TOP, "app.viewer"),
+    "app.experiments": (*TOP, "app.viewer", "app.live"),
+    "app.scenario": (*TOP, "app.viewer", "app.live", "app.experiments"),
+}
+"""Each floor of the app and the floors above it, which it never imports."""
+
+
+@pytest.mark.parametrize("floor", FLOORS)
+def test_no_floor_imports_one_above_it(floor):
     offenders = [
         (name, m)
         for name, p in modules().items()
-        if name.startswith("app.experiments")
+        if name == floor or name.startswith(floor + ".")
         for m, _, _ in imports(p)
-        if m.startswith("app.viewer")
+        if any(m == above or m.startswith(above + ".") for above in FLOORS[floor])
     ]
     assert offenders == []
 

@@ -14,8 +14,8 @@ import viser
 import websockets.exceptions
 import websockets.sync.client
 
-from app.live.server import start
 from app.scenario.builtins import BUILTINS
+from app.server import start
 from tests.conftest import gui_inputs, wait_for
 
 JUNK = ["abc", None, [1, 2, 3], {"a": 1}, True, 1e308 * 10, "x" * 200_000, -(2**63)]

@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 
 from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
-from app.live.display import fit_region
 from app.scenario.model import Scenario
+from app.scenario.region import fit_region
 from dynamics import compiled, simulate
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row

@@ -1,1 +1,1 @@
-"""The live app without viser: the state, the simulation, the display, autosave; and the server."""
+"""The live app without viser: the state, the simulation, the display, autosave, the jobs."""

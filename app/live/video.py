@@ -1,7 +1,7 @@
 """A run as a video for slides (MP4 or GIF), rendered off-screen with matplotlib.
 
 The run is simulated headless in the app's live loop, in simulated time, as
-:mod:`app.live.recording` does. Each frame shows the surface as the app draws it (the same
+:mod:`app.recording` does. Each frame shows the surface as the app draws it (the same
 heights and colours: :class:`~app.live.display.HeightShape`), from the app's default camera
 (from the south, 55° down) or from the top with contours (``view="top"``), with the path's
 centre line, the obstacles, the start and goal, and the vehicles with their trails.

@@ -63,7 +63,7 @@ class Binding:
         self.request_sync = request_sync
         """Ask the viewer to rebuild the inputs from the state on its next frame."""
         self.sent = sent
-        """What a client last sent for an input (:meth:`app.live.server.UpdateGuard.client_value`),
+        """What a client last sent for an input (:meth:`app.server.UpdateGuard.client_value`),
         or None: an update's callback runs on viser's thread pool, and meanwhile the render
         thread may have set the input again (the timeline follows t)."""
         self._local = threading.local()

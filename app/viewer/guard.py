@@ -7,7 +7,7 @@ reports must be finite; GUI updates, camera reports and clicks are each limited 
 token bucket: a rate a second, a burst at once), so one client cannot crowd out the others; an
 upload is refused when it declares more than a scenario file may hold, when more bytes arrive than
 it declared, or when a client has too many under way. A refusal is told to that client (at most
-every 2 s per kind); a fault in a handler is logged and told. :mod:`app.live.server` installs it.
+every 2 s per kind); a fault in a handler is logged and told. :mod:`app.server` installs it.
 """
 
 from __future__ import annotations

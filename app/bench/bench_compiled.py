@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench.measure import Figure
 from app.experiments.basins import basin_map
-from app.experiments.measure import Figure
-from app.live.server import start
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
+from app.server import start
 from dynamics import compiled, simulate
 from dynamics.batch import ReferenceBatch
 from dynamics.simulate import LIVE_DT, Stepper

@@ -11,16 +11,16 @@ import json
 import math
 from dataclasses import asdict
 
-from app.experiments import bench_compiled
-from app.experiments.bench_app import basins, browser_click, click_to_mesh, frame_time, memory_hour
-from app.experiments.bench_engine import (
+from app.bench import bench_compiled
+from app.bench.bench_app import basins, browser_click, click_to_mesh, frame_time, memory_hour
+from app.bench.bench_engine import (
     barrier_edits,
     heightfield_edits,
     live_integrator,
     live_obstacles,
 )
-from app.experiments.bench_study import study_throughput
-from app.experiments.measure import Figure, machine
+from app.bench.bench_study import study_throughput
+from app.bench.measure import Figure, machine
 
 SECTIONS = {
     "live": lambda q: live_integrator(5, 1000 if q else 5000),

@@ -8,8 +8,8 @@ import time
 
 import numpy as np
 
+from app.bench.measure import Figure
 from app.experiments.basins import check_mappable
-from app.experiments.measure import Figure
 from app.experiments.study import CHUNK, Study, parse_vary
 from app.experiments.study_run import run_study
 from app.scenario.builtins import BUILTINS

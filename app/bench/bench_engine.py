@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from app.experiments.measure import (
+from app.bench.measure import (
     OBSTACLES,
     Figure,
     line,

@@ -13,8 +13,7 @@ from collections import Counter
 
 import numpy as np
 
-from app.experiments.basins import basin_map
-from app.experiments.measure import (
+from app.bench.measure import (
     OBSTACLES,
     Figure,
     line_with,
@@ -22,8 +21,9 @@ from app.experiments.measure import (
     per_call,
     seconds_each,
 )
-from app.live.server import baseline_page, build, scene_tap, start
+from app.experiments.basins import basin_map
 from app.scenario.builtins import BUILTINS
+from app.server import baseline_page, build, scene_tap, start
 from surfaces.heightfield import HeightField
 
 

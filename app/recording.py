@@ -17,8 +17,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from app.live.server import build
 from app.scenario.model import Scenario
+from app.server import build
 
 FORMATS = (".html", ".viser")
 MAX_FPS = 60.0

@@ -181,7 +181,13 @@ def _start(curves, c, flat, warm, px, py):
     ex, ey = px - warm[c, 1], py - warm[c, 2]
     if warm[c, 3] >= 0.0 and ex * ex + ey * ey < warm[c, 3] * warm[c, 3]:
         return warm[c, 0], int(warm[c, 4])
-    # the global search: the nearest dense sample, and the nearest beyond its window
+    return _global(curves, c, flat, warm, px, py), -1
+
+
+def _global(curves, c, flat, warm, px, py):
+    """:func:`_start`'s global search (a kernel of its own, called by few closest points, so
+    that its loops are compiled once): the u of the nearest dense sample, and ``warm[c]``'s
+    anchor and certified radius."""
     closed, window = curves[c, 0] != 0.0, int(curves[c, 2])
     m, od = int(curves[c, 8]), int(curves[c, 9])
     # the sample at the last answer bounds the least distance from the start (the chunk
@@ -200,7 +206,7 @@ def _start(curves, c, flat, warm, px, py):
         far = min(far, _nearest(curves, c, flat, hi + 1, m, px, py))
     warm[c, 1], warm[c, 2] = px, py
     warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
-    return flat[od + 3 * i + 2], -1
+    return flat[od + 3 * i + 2]
 
 
 def _at(curves, c, flat, u, k):
@@ -1228,7 +1234,7 @@ def _build() -> tuple[Any, Any]:
     process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds, _gradient, _torques, _rates, _rk4, _switch, _bad
     global _advance, _torques_now, _mark, _rates_now, _piece, _closest, _closest_all, _nearest
-    global _beyond, _start, _at, _newton, _answer, _d2, _reach, _scan
+    global _beyond, _start, _at, _newton, _answer, _d2, _reach, _scan, _global
     global _lane, _fleet, _torques_once, _motion, _sincos, _exp
     global _gradient_block, _rates_block, _block, _advance_blocks, _any, _closest_block
     global _distances
@@ -1251,7 +1257,7 @@ def _build() -> tuple[Any, Any]:
     _closest_block = kernel(_closest_block)
     _any = inlined(_any)
     _piece, _nearest, _beyond, _d2 = map(inlined, (_piece, _nearest, _beyond, _d2))
-    _reach, _scan = inlined(_reach), inlined(_scan)
+    _reach, _scan, _global = inlined(_reach), inlined(_scan), kernel(_global)
     _start, _at, _newton, _answer = map(inlined, (_start, _at, _newton, _answer))
     _closest, _closest_all = map(kernel, (_closest, _closest_all))
     _rk4, _switch, _bad, _rates_now, _lane = map(kernel, (_rk4, _switch, _bad, _rates_now, _lane))

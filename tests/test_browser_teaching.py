@@ -407,3 +407,53 @@ def test_record_in_the_page_downloads_one_html_file(page, live):
     assert download.suggested_filename == f"{live.state.scenario.name}.html"
     data = open(download.path(), "rb").read()
     assert len(data) > 100_000 and b"<html" in data[:2000].lower()
+
+
+def test_a_bookmark_keeps_a_view_and_a_moment_and_goes_back_to_both(page, live):
+    """Guide tab, Add: the browser's view and the run's time now; later, Go: the run from the
+    start to that time (the same state), paused, and every browser's camera back there."""
+    st = live.state
+    st.load(BUILTINS[DEFAULT])
+    client = newest_client(live)
+    assert wait_for(lambda: not st.waiting)
+    st.set_playing(True)
+    assert wait_for(lambda: st.stepper.t > 1.5)
+    st.set_playing(False)
+    t_mark, y_mark = st.stepper.t, st.stepper.y.copy()
+    eye, target = np.array([3.0, -14.0, 10.0]), np.array([1.0, 0.5, 0.0])
+
+    def looks(at_eye, at_target) -> bool:
+        cam = client.camera
+        return bool(
+            np.linalg.norm(cam.position - at_eye) < 1e-3
+            and np.linalg.norm(cam.look_at - at_target) < 1e-3
+        )
+
+    for _ in range(3):  # (the browser's report of an earlier pose can overtake ours: again)
+        with client.atomic():
+            client.camera.position = tuple(eye)
+            client.camera.look_at = tuple(target)
+        if wait_for(lambda: looks(eye, target), 20):
+            break
+    page.get_by_role("tab", name="Guide").click()
+    page.get_by_role("button", name="Add", exact=True).click(delay=PRESS_MS)
+    assert wait_for(lambda: len(st.scenario.bookmarks) == 1)
+    b = st.scenario.bookmarks[0]
+    assert b.t == round(t_mark, 6) and b.title == "step 1"
+    assert np.allclose(b.camera, [*eye, *target], atol=1e-3)
+    assert wait_for(lambda: "1. step 1 (t = " in page.locator("body").inner_text())
+
+    st.set_playing(True)  # the run goes on; the view moves away
+    assert wait_for(lambda: st.stepper.t > t_mark + 1.0)
+    st.set_playing(False)
+    away = np.array([-10.0, -10.0, 25.0])
+    with client.atomic():
+        client.camera.position = tuple(away)
+        client.camera.look_at = (0.0, 0.0, 0.0)
+    assert wait_for(lambda: looks(away, np.zeros(3)), 20)
+    page.get_by_role("button", name="Go", exact=True).click(delay=PRESS_MS)
+    assert wait_for(lambda: looks(eye, target), 30)
+    assert abs(st.stepper.t - t_mark) < 1e-6 and not st.playing
+    assert np.allclose(st.stepper.y, y_mark, rtol=0, atol=1e-9)
+    assert "bookmark 1 of 1" in st.status
+    st.load(BUILTINS[DEFAULT])

@@ -65,6 +65,10 @@ KEYS = [
     "goal",
     "line",
     "curve",
+    "bookmarks",
+    "title",
+    "t",
+    "camera",
     "zzz",
 ]
 scalars = st.one_of(
@@ -132,7 +136,9 @@ def test_arbitrary_documents(doc):
     values,
 )
 def test_valid_documents_with_one_bad_entry(name, path, value):
-    check(mutate(to_dict(BUILTINS[name]), path, value))
+    doc = to_dict(BUILTINS[name])
+    doc["bookmarks"] = [{"title": "a", "t": 1.0, "camera": [0.0, -20.0, 12.0, 0.0, 0.0, 0.0]}]
+    check(mutate(doc, path, value))
 
 
 @settings(max_examples=500, deadline=None)

@@ -30,7 +30,7 @@ from app.live.live_basins import LiveBasins
 from app.live.simulation import BlowUp, Moment, Simulation, columns_of
 from app.live.snapshot import Marks, MeshSource, Snapshot, Versions
 from app.live.study import GainStudy
-from app.scenario import guide
+from app.scenario import edits, guide
 from app.scenario.fields import (
     FIELDS,
     MAX_GHOSTS,
@@ -47,7 +47,14 @@ from app.scenario.fields import (
     field,
     start_field,
 )
-from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError, StrategySpec
+from app.scenario.model import (
+    Bookmark,
+    GhostSpec,
+    OtherSpec,
+    Scenario,
+    ScenarioError,
+    StrategySpec,
+)
 from dynamics.engine import project_velocity
 from dynamics.geometry import controllability
 from surfaces import CurveDrive, CurveTrough, GaussianObstacle, Surface
@@ -176,6 +183,8 @@ class AppState:
         self._scrub: tuple[float, int] | None = None
         """(time, the run's generation) the timeline shows, while looking back."""
         self._moment: tuple[tuple, Moment] | None = None
+        self.bookmark: int | None = None
+        """The bookmark gone to (or made) last: Next goes on from it, Add puts one after it."""
         self.sim = Simulation(trail_length=trail_length)
         self.load(scenario)
 
@@ -315,6 +324,7 @@ class AppState:
             if before[0] is not None:
                 self._remember(before[0], before[1], f"load {scenario.name}")
             self._next_id = 1  # ids count from 1 in every scenario
+            self.bookmark = None
             self._reached = ()
             self._strategy_memory = {}
             self.term_ids = tuple(self._new_id() for _ in scenario.terms)
@@ -1069,6 +1079,89 @@ class AppState:
             self.waiting = False
             if playing:
                 self.sim.reset_clock()
+
+    # -- bookmarks: a lesson's steps -------------------------------------------------------------
+    def add_bookmark(self, camera=(), title: str | None = None) -> int:
+        """Bookmark the run's time now (the timeline's, while looking back) seen from
+        ``camera``, after the bookmark gone to last (else at the end): one undoable edit.
+        Returns its index."""
+        with self.lock:
+            s = self.scenario
+            t = self.scrubbed if self.scrubbed is not None else self.stepper.t
+            at = self.bookmark if self.bookmark is not None else None
+            title = f"step {len(s.bookmarks) + 1}" if title in (None, "") else title
+            try:
+                b = edits.new_bookmark(title, round(t, 6), camera)
+                new = edits.add_bookmark(s, b, at)
+            except FieldError as exc:
+                raise EditError(str(exc)) from None
+            k = len(s.bookmarks) if at is None else at + 1
+            self._apply(new, structure=True, what="add a bookmark")
+            self.bookmark = k
+            self.status = f"bookmark {k + 1} of {len(new.bookmarks)} added: t = {b.t:.2f} s"
+            return k
+
+    def update_bookmark(self, k: int, camera=None, title: str | None = None) -> None:
+        """Bookmark ``k`` to the time now and ``camera`` (None: its own), or only retitled."""
+        with self.lock:
+            s = self.scenario
+            try:
+                old = s.bookmarks[edits.bookmark_index(s, k)]
+                if title is not None and camera is None:  # a new title only
+                    b = edits.new_bookmark(title, old.t, old.camera)
+                else:
+                    t = self.scrubbed if self.scrubbed is not None else self.stepper.t
+                    b = edits.new_bookmark(title or old.title, round(t, 6), camera or ())
+                new = edits.replace_bookmark(s, k, b)
+            except FieldError as exc:
+                raise EditError(str(exc)) from None
+            self._apply(new, structure=True, what="change a bookmark")
+            self.bookmark = k
+            self.status = f"bookmark {k + 1} now: t = {b.t:.2f} s"
+
+    def remove_bookmark(self, k: int) -> None:
+        with self.lock:
+            try:
+                new = edits.remove_bookmark(self.scenario, k)
+            except FieldError as exc:
+                raise EditError(str(exc)) from None
+            self._apply(new, structure=True, what="remove a bookmark")
+            self.bookmark = min(k, len(new.bookmarks) - 1) if new.bookmarks else None
+            self.status = f"bookmark {k + 1} removed ({len(new.bookmarks)} left)"
+
+    def go_to_bookmark(self, k: int) -> Bookmark:
+        """Run the scenario as it is from its start to bookmark ``k``'s time and pause there
+        (the same state every time); returns the bookmark (the viewer puts the camera)."""
+        with self.lock:
+            s = self.scenario
+            try:
+                b = s.bookmarks[edits.bookmark_index(s, k)]
+            except FieldError as exc:
+                raise EditError(str(exc)) from None
+            self.sim.start(s)
+            self._scrub, self.ended, self.waiting, self.playing = None, False, False, False
+            until = min(b.t, s.duration)
+
+            def run() -> str | None:
+                said = None
+                while self.stepper.t < until - 1e-9:
+                    t = self.stepper.t
+                    said = self.sim.advance(1 / 30, 1.0, math.inf, until) or said
+                    if self.stepper.t <= t:
+                        break
+                return said
+
+            self._guarded(run)
+            self._sync_display()
+            self.bookmark = k
+            if self._held and self._status.startswith("paused: the simulation blew up"):
+                return b
+            late = f" (the run ends at {s.duration:g} s)" if b.t > s.duration else ""
+            self.hold(
+                f"bookmark {k + 1} of {len(s.bookmarks)}, '{b.title[:60]}': t = "
+                f"{self.stepper.t:.2f} s{late}; press Play to go on"
+            )
+            return b
 
     def rename(self, name: str) -> None:
         """The scenario's name (a Save as under another file name): one undoable edit."""

@@ -49,10 +49,14 @@ MAX_VEHICLES = 50
 MAX_GHOSTS = 4
 """Ghost runs a scenario may compare with (each is stepped with the vehicle)."""
 """Entries of ``[[others]]`` and of ``[[movers]]``."""
+MAX_NUMBERS = 16
+"""Numbers in a list of numbers (a bookmark's camera)."""
 MAX_TEXT = 2000
 """Characters of a name or a description."""
 MAX_CURVE_POINTS = 2000
 """Waypoints of all curve terms together (each costs the live loop's closest-point search)."""
+MAX_BOOKMARKS = 50
+"""Bookmarks (a lesson's steps) in one scenario."""
 MAX_BARRIERS = 200
 """Keep-out barriers in one scenario (each is in every step's V* and the route planner's map)."""
 
@@ -80,7 +84,7 @@ def where(path: str, key: Any) -> str:
     return f"{path}.{key}" if path else key
 
 
-Widget = Literal["number", "slider", "checkbox", "dropdown", "points", "text"]
+Widget = Literal["number", "slider", "checkbox", "dropdown", "points", "text", "numbers"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,8 @@ class Field:
             return f"a list of 2 to {MAX_WAYPOINTS} [x, y] pairs in [{self.low:g}, {self.high:g}]"
         if self.widget == "text":
             return f"a string of at most {MAX_TEXT} characters"
+        if self.widget == "numbers":
+            return f"a list of at most {MAX_NUMBERS} numbers in [{self.low:g}, {self.high:g}]"
         if self.least > 0:
             return f"0 (none) or a number in [{self.least:g}, {self.high:g}]"
         return f"a number in [{self.low:g}, {self.high:g}]"
@@ -134,6 +140,10 @@ class Field:
             return value
         if self.widget == "points":
             return self._points(value, name, error)
+        if self.widget == "numbers":
+            if not isinstance(value, list | tuple) or len(value) > MAX_NUMBERS:
+                raise bad
+            return tuple(self._number(v, bad) for v in value)
         return self._number(value, bad)
 
     def _number(self, value: Any, bad: ValueError) -> float:
@@ -326,6 +336,16 @@ FIELDS: dict[str, Field] = {
         choices=("", *VEHICLE_KINDS),
     ),
     "description": Field("description", widget="text"),
+    "bookmarks.title": Field("title", widget="text", hint="the lesson step's name"),
+    "bookmarks.t": Field("t", 0.0, 1e4, "s", "the run's time the step shows"),
+    "bookmarks.camera": Field(
+        "camera",
+        -1e6,
+        1e6,
+        "",
+        "the view: position x, y, z and look-at x, y, z in the scene (+z up)",
+        widget="numbers",
+    ),
     "duration": Field("duration", 0.1, 1e4, "s", "default run length"),
     # -- run and view (the app) --
     "speed": Field(

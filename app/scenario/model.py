@@ -340,6 +340,30 @@ class GhostSpec:
     kind: ClassVar[str] = "compare"
 
 
+@dataclass(frozen=True)
+class Bookmark:
+    """A step of a lesson a teacher made in the app: ``[[bookmarks]]``. A view of the scene
+    and a time of the run: going to it runs the scenario from its start to ``t`` (the same
+    state every time, on the scenario as it is) and puts the camera there."""
+
+    title: str = "step"
+    t: float = 0.0
+    """The run's time (s)."""
+    camera: tuple[float, ...] = ()
+    """(position x, y, z, look-at x, y, z) in the scene, +z up; (): the app's own framing."""
+
+    kind: ClassVar[str] = "bookmarks"
+
+    def __post_init__(self) -> None:
+        if len(self.camera) not in (0, 6):
+            raise ValueError(
+                f"camera: {len(self.camera)} numbers; must be 6 (position x, y, z, then the "
+                "look-at point x, y, z) or none"
+            )
+        if self.camera and self.camera[:3] == self.camera[3:]:
+            raise ValueError("camera: the position and the look-at point coincide")
+
+
 Vehicle = RollingDisk | TwoWheeledRobot
 
 
@@ -361,6 +385,8 @@ class Scenario:
     """The keep-out barrier around each vehicle that the others see."""
     ghosts: tuple[GhostSpec, ...] = ()
     """Runs to compare with, stepped together with the vehicle (see :class:`GhostSpec`)."""
+    bookmarks: tuple[Bookmark, ...] = ()
+    """A lesson's steps: views and times of the run (see :class:`Bookmark`)."""
 
     @property
     def vehicle_kind(self) -> str:

@@ -52,6 +52,11 @@ Layout::
     kind = "descent"
     K_star = 1.0
 
+    [[bookmarks]]                  # a lesson's steps (optional): a time of the run and a view
+    title = "Before the bump"
+    t = 12.5                       # the run from the start to t is the state it shows
+    camera = [0, -20, 12, 0, 0, 0] # position x, y, z and look-at x, y, z (optional)
+
 The file is long because its docstring shows the whole layout of a file, and reading and
 writing, which must agree key for key, sit side by side.
 """
@@ -68,6 +73,7 @@ from typing import Any
 
 from app.paths import check_target
 from app.scenario.fields import (
+    MAX_BOOKMARKS,
     MAX_GHOSTS,
     MAX_TERMS,
     MAX_VEHICLES,
@@ -82,7 +88,14 @@ from app.scenario.fields import (
     start_field,
     where,
 )
-from app.scenario.model import GhostSpec, OtherSpec, Scenario, ScenarioError, StrategySpec
+from app.scenario.model import (
+    Bookmark,
+    GhostSpec,
+    OtherSpec,
+    Scenario,
+    ScenarioError,
+    StrategySpec,
+)
 from dynamics.control import Gains
 from dynamics.fleet import Separation
 from surfaces.moving import Mover
@@ -105,6 +118,7 @@ TOP = (
     "movers",
     "separation",
     "compare",
+    "bookmarks",
 )
 
 
@@ -282,6 +296,10 @@ def from_dict(doc: Any) -> Scenario:
         _read_ghost(t, f"compare[{i}]", tuple(terms))
         for i, t in enumerate(_array(doc, "compare", MAX_GHOSTS))
     )
+    bookmarks = tuple(
+        _build(Bookmark, _record(t, Bookmark, "bookmarks", f"bookmarks[{i}]"), f"bookmarks[{i}]")
+        for i, t in enumerate(_array(doc, "bookmarks", MAX_BOOKMARKS))
+    )
     sep = _table(doc, "separation", "", {})
     separation = _build(
         Separation, _record(sep, Separation, "separation", "separation"), "separation"
@@ -298,6 +316,7 @@ def from_dict(doc: Any) -> Scenario:
         movers=movers,
         separation=separation,
         ghosts=ghosts,
+        bookmarks=bookmarks,
     )
 
 
@@ -403,8 +422,8 @@ def _plain(obj: Any, *, skip_empty: bool = False) -> dict[str, Any]:
                 out.update(_plain(v))
             else:
                 out[f.name] = _plain(v)
-        elif isinstance(v, tuple):
-            out[f.name] = [list(p) for p in v]
+        elif isinstance(v, tuple):  # points as [x, y] lists; a list of numbers as it is
+            out[f.name] = [list(p) if isinstance(p, tuple) else p for p in v]
         else:
             out[f.name] = v
     return out
@@ -422,6 +441,7 @@ def to_dict(s: Scenario) -> dict:
     if s.separation != Separation():
         doc["separation"] = _plain(s.separation)
     doc["compare"] = [_plain_ghost(g) for g in s.ghosts]
+    doc["bookmarks"] = [_plain(b, skip_empty=True) for b in s.bookmarks]
     return doc
 
 
@@ -473,6 +493,8 @@ def dump_doc(doc: dict) -> str:
             lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
     for t in doc.get("compare", []):
         lines += ["", "[[compare]]", *_dump_tables("compare", t)]
+    for t in doc.get("bookmarks", []):
+        lines += ["", "[[bookmarks]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
     return "\n".join(lines) + "\n"
 
 

@@ -146,7 +146,7 @@ class Viewer:
                 ("Basins", viser.Icon.MAP),
             )
         }
-        self.guide_panel = GuidePanel(bind, tab["Guide"])
+        self.guide_panel = GuidePanel(bind, tab["Guide"], self.show_view)
         self.run_panel = RunPanel(
             bind,
             tab["Run"],
@@ -304,6 +304,18 @@ class Viewer:
             for client in self.server.get_clients().values():
                 self.aim(client)
         self._camera_key = self._view_key(self._src)
+
+    def show_view(self, camera: tuple[float, ...]) -> None:
+        """Every browser's camera at ``camera`` (position, then the look-at point), or fitted
+        to the region for none (a bookmark's view)."""
+        if not camera:
+            self.refit_cameras()
+            return
+        position, look_at = np.asarray(camera[:3], float), np.asarray(camera[3:], float)
+        for client in self.server.get_clients().values():
+            with client.atomic():  # position first: setting it carries the look-at along
+                client.camera.position = position
+                client.camera.look_at = look_at
 
     def refit_cameras(self) -> None:
         """Fit the initial camera and every browser's to the region now."""

@@ -625,3 +625,23 @@ def test_the_region_grows_to_keep_a_vehicle_near_its_edge_in_view():
     assert st.display.grid == h
     st.load(BUILTINS["orient-settle"])
     assert st.display.grid == g
+
+
+@pytest.mark.parametrize("name, kind", [("demo", "park"), ("line", "park"), ("figure-eight", "")])
+def test_a_surface_is_drawn_with_its_own_height_range_and_never_as_a_wall(name, kind):
+    """Switching strategy lays another surface: its heights are fitted to it (park's trough
+    drawn with the demo's range stood as an edge-on wall), and a deep trough is drawn no
+    steeper than MAX_SLOPE where it matters (the figure-eight's walls hid the disk)."""
+    from app.live.display import MAX_SLOPE
+
+    st = AppState(BUILTINS[name], resolution=64)
+    if kind:
+        before = st.display.local_range
+        st.set_strategy_kind(kind)
+        assert st.display.local_range != before
+    d = st.display
+    g, shape = d.grid, d.shape
+    gy, gx = np.gradient(shape.z(d.heightfield.V), g.ys, g.xs)
+    drawn = np.hypot(gx, gy)[d._mask]
+    assert np.percentile(drawn, 75) <= MAX_SLOPE * (1 + 1e-6)
+    assert np.percentile(drawn, 75) > 0.2  # not flattened either

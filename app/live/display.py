@@ -18,6 +18,10 @@ from app.scenario.model import Scenario
 from app.scenario.region import fit_region, key_points
 from surfaces import Grid, HeightField, Surface
 
+MAX_SLOPE = 1.5
+"""The steepest the drawn surface is where it matters (the upper quartile of its slope, at
+exaggeration 1): a deep trough, park's or the figure-eight's, stood as walls at 30 % of the
+region's size and hid the vehicle in it."""
 MAX_HEIGHT = 1e6
 """The highest (and lowest) point drawn, in scene units."""
 
@@ -177,8 +181,9 @@ class Display:
     """The displayed surface sampled on the region's grid, and how high it is drawn.
 
     The height is V* over the range that matters (the 1st to 99th percentile of V* within a few
-    metres of the start, goal, obstacles and paths) drawn as 30 % of the region's size, times
-    the vertical exaggeration; beyond that range it is compressed (asinh), clipped, or, in
+    metres of the start, goal, obstacles and paths) drawn as 30 % of the region's size, or
+    lower where that would draw it steeper than :data:`MAX_SLOPE` there, times the vertical
+    exaggeration; beyond that range it is compressed (asinh), clipped, or, in
     ``linear`` mode, drawn as it is (its range then taken over the whole grid).
     """
 
@@ -190,6 +195,8 @@ class Display:
         self.heightfield: HeightField
         self.local_range = (0.0, 1.0)
         self.full_range = (0.0, 1.0)
+        self.slope = 0.0
+        """|∇V*|'s upper quartile where it matters (what :data:`MAX_SLOPE` holds)."""
         self._mask: NDArray | None = None
 
     def fit(
@@ -202,12 +209,20 @@ class Display:
         self.grid = g = Grid(x0, x1, y0, y1, n, n)
         self.heightfield = HeightField(surface, self.grid)
         self._mask = region_that_matters(scenario, g, 2.0)
-        self._fit_range()
+        self.fit_range()
 
-    def _fit_range(self) -> None:
+    def fit_range(self) -> None:
+        """Fit the height's range to the surface as synced now (another strategy's surface:
+        drawn with the old one's range, park's trough stood as a wall), and its slope."""
         V = self.heightfield.V
         self.local_range = value_range(V, self._mask)
         self.full_range = value_range(V)
+        g = self.grid
+        with np.errstate(invalid="ignore", over="ignore"):
+            gy, gx = np.gradient(V, g.ys, g.xs)
+            slope = np.hypot(gx, gy)[self._mask if self._mask is not None else slice(None)]
+        slope = slope[np.isfinite(slope)]
+        self.slope = float(np.percentile(slope, 75)) if slope.size else 0.0
 
     def near_edge(self, x: float, y: float, share: float = EDGE) -> bool:
         """Whether (x, y) is outside the region shown, or within ``share`` of its size of an
@@ -233,7 +248,10 @@ class Display:
         lo, hi = self.full_range if self.mode == "linear" else self.local_range
         g = self.grid
         size = max(g.x_max - g.x_min, g.y_max - g.y_min)
-        return HeightShape(self.mode, lo, hi, 0.3 * size / (hi - lo) * self.exaggeration)
+        z = 0.3 * size / (hi - lo)
+        if self.slope > 0:  # a deep trough is drawn no steeper than MAX_SLOPE where it matters
+            z = min(z, MAX_SLOPE / self.slope)
+        return HeightShape(self.mode, lo, hi, z * self.exaggeration)
 
     def on_mesh(self, x, y) -> NDArray:
         """The mesh's own height at (x, y): what a marker sits on."""

@@ -436,6 +436,9 @@ class AppState:
         self.sim.run_record.mark(self.sim.stepper.t, what or "undo")
         self._edited()
         self._sync_display()
+        if scenario.strategy.kind != previous.strategy.kind:  # another surface altogether
+            self.display.fit_range()
+            self.surface_version += 1
         if obstacles:
             self.obstacle_version += 1
         if structure:

@@ -454,7 +454,7 @@ def test_undo_restores_a_removed_obstacle_and_redo_removes_it_again():
 
 
 def test_undo_keeps_the_last_50_edits_and_crosses_a_load():
-    from app.live.state import MAX_UNDO
+    from app.live.state_core import MAX_UNDO
 
     st = AppState(BUILTINS["line"], resolution=32)
     for k in range(MAX_UNDO + 10):
@@ -510,7 +510,7 @@ def test_the_trail_keeps_the_path_while_the_vehicle_rests():
 def test_the_status_line_is_the_state_now_in_two_lines(state):
     """What an edit did shows for NOTICE_SECONDS, then goes; a condition (a blow-up's pause)
     stays until the next thing said; always two lines, however many warnings and ghosts."""
-    from app.live.state import NOTICE_SECONDS, STATUS_CHARS
+    from app.live.state_core import NOTICE_SECONDS, STATUS_CHARS
 
     now = [1000.0]
     state.clock = lambda: now[0]
@@ -575,7 +575,7 @@ def test_the_end_message_is_of_the_scenario_as_it_is():
 def test_a_trap_is_named_with_what_holds_the_vehicle():
     """Seen: one default click on the demo's path (at -4.62, 2.51) held the disk ~45 s rocking,
     with no word. Now: stuck, where, and which term pushes back against which."""
-    from app.live.state import STATUS_CHARS
+    from app.live.state_core import STATUS_CHARS
 
     st = AppState(BUILTINS["demo"], resolution=32)
     st.add_obstacle(-4.62, 2.51)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.live.state import controllability_text
 from app.scenario.builtins import BUILTINS
+from app.scenario.guide import controllability_text
 from app.server import start
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 from tests.conftest import wait_for as _wait_for

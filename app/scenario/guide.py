@@ -13,6 +13,7 @@ teacher reads and edits in one place.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from functools import cache
@@ -21,6 +22,7 @@ from importlib import resources
 from app.scenario.builtins import BUILTINS
 from app.scenario.model import Scenario
 from app.text import plain
+from dynamics.geometry import controllability
 
 
 @cache
@@ -418,3 +420,19 @@ def lesson_index(name: str, vehicle: str) -> int | None:
         if lesson.scenario == name and lesson.vehicle == vehicle:
             return i
     return None
+
+
+@functools.lru_cache(maxsize=32)
+def controllability_text(vehicle) -> str:
+    """What the Lie algebra rank check finds for ``vehicle`` (exact brackets), as markdown."""
+    r = controllability(vehicle.vector_fields(), vehicle.coordinates)
+    claim = vehicle.report_rank_claim
+    said = "as the report says" if claim == r.rank else f"the report says {claim}: see ERRATA"
+    text = f"**Controllability (LARC):** rank {r.rank} of dim Q = {r.dimension} ({said}).  \n"
+    if r.controllable:
+        return text + "Every configuration can be reached: small-time locally controllable."
+    kept = ", ".join(str(c) for c in r.conserved) or "a non-linear quantity"
+    return text + (
+        f"Conserved by every motion: **{kept}**; the vehicle moves on its "
+        f"{r.rank}-dimensional level sets."
+    )

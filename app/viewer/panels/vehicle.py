@@ -7,8 +7,8 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Any
 
-from app.live.state import controllability_text
 from app.scenario.fields import FIELDS, STRATEGIES, VEHICLE_KINDS, field, start_field
+from app.scenario.guide import controllability_text
 from app.viewer.binding import Binding, remove
 
 

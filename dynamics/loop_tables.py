@@ -25,7 +25,7 @@ LANE_ONLY = (MOVING,)
 set lane by lane before each step)."""
 WARM = 5
 """Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), see
-:func:`dynamics.compiled._closest`."""
+:mod:`dynamics.kernels.closest`."""
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 

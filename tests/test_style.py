@@ -198,6 +198,6 @@ def test_no_file_is_long_unless_it_says_why():
         for p in (ROOT / package).rglob("*.py"):
             lines = p.read_text().count("\n")
             doc = ast.get_docstring(tree(p)) or ""
-            if lines > 400 and "long because" not in doc:
+            if lines > 600 or (lines > 400 and "long because" not in doc):
                 long.append((str(p.relative_to(ROOT)), lines))
-    assert long == []
+    assert long == []  # none over 600 lines; over 400, the module says why

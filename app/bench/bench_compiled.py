@@ -180,8 +180,8 @@ def basins(quick: bool) -> list[Figure]:
 
 def compile_times(quick: bool) -> list[Figure]:
     """A fresh process that makes the kernels ready: with numba's cache emptied, and again."""
-    cache = Path(compiled.__file__).parent / "__pycache__"
-    saved = {p: p.read_bytes() for p in cache.glob("compiled.*.nb*")}
+    cache = Path(compiled.__file__).parent / "kernels" / "__pycache__"
+    saved = {p: p.read_bytes() for p in cache.glob("*.nb*")}
     timed = "import time; t = time.perf_counter(); {}; print(time.perf_counter() - t)"
     code = timed.format("from dynamics import compiled; compiled.prepare()")
     base = timed.format("import dynamics.simulate")

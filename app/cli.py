@@ -11,9 +11,10 @@ import math
 import sys
 from collections.abc import Sequence
 
-from app import commands
+from app import budget, commands
 from app.bench import bench
 from app.commands import MAX_T_END, package_version
+from app.experiments.pool import WorkerLost
 from app.study_command import cmd_study
 from dynamics import compiled, simulate
 from dynamics.vehicles import VEHICLES
@@ -182,6 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("disk", "robot"),
         help="drive the scenario with this vehicle instead of its own",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the estimate is beyond the budget (5 min of computing or 2 GiB)",
+    )
     p.set_defaults(func=commands.cmd_simulate)
 
     p = sub.add_parser(
@@ -219,6 +225,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("3d", "top"),
         default="3d",
         help="the app's default camera (3d, default) or the top view with contours",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the estimate is beyond the budget (5 min of computing or 2 GiB)",
     )
     p.set_defaults(func=commands.cmd_record)
 
@@ -279,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nominal-only", action="store_true", help="skip the scaled-parameter variants")
     p.add_argument("--jobs", type=_jobs, default=2, help="worker processes (default 2)")
     p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the estimate is beyond the budget (5 min of computing or 2 GiB)",
+    )
     p.set_defaults(func=commands.cmd_sweep)
 
     p = sub.add_parser(
@@ -318,6 +334,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler",
         metavar="tcp://HOST:PORT",
         help="an existing Dask scheduler (needs the cluster extra)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the estimate is beyond the budget (5 min of computing or 2 GiB)",
     )
     p.set_defaults(func=cmd_study)
 
@@ -380,12 +401,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             return commands.cmd_app(args)
         return args.func(args)
-    except commands.UsageError as exc:
+    except (commands.UsageError, budget.BudgetError) as exc:
         print(
             f"virtual-surfaces{' ' + args.command if args.command else ''}: error: {exc}",
             file=sys.stderr,
         )
         return 2
+    except WorkerLost as exc:  # a worker killed under a sweep: one line, not its traceback
+        print(f"virtual-surfaces {args.command}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from app import budget
 from app.bench import bench
 from app.experiments.basins import BasinError, basin_map
 from app.experiments.crossing import crossing, crossing_table
@@ -42,7 +43,7 @@ from app.text import file_stem
 from dynamics import engine
 from dynamics.geometry import controllability, evaluate
 from dynamics.integrate import BlowUpError
-from dynamics.simulate import simulate, simulate_fixed
+from dynamics.simulate import LIVE_DT, simulate, simulate_fixed
 from dynamics.vehicles import VEHICLES
 
 
@@ -59,6 +60,10 @@ MAX_SAMPLES = 2_000_000
 """Samples ``simulate`` keeps (t_end / sample_dt); more would not fit a CSV one reads."""
 MAX_STARTS = 1_000_000
 """Starts of one basin map (grid² × headings), about 1 GB of batch state at most."""
+
+
+SIM_BAR = "{desc}: {percentage:3.0f}% |{bar}| t = {n:.1f} of {total:g} s [{elapsed}<{remaining}]"
+"""simulate's progress bar: simulated seconds, and how long the rest will take."""
 
 
 class UsageError(ValueError):
@@ -166,8 +171,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"--t-end {t_end:g} / --sample-dt {args.sample_dt:g} is more than "
             f"{MAX_SAMPLES:,} samples; sample less often"
         )
+    samples = t_end / args.sample_dt
+    budget.check(budget.simulate_cost(s.name, 1 + len(s.others), t_end, samples), args.force)
+    bar = tqdm(total=t_end, unit="s", desc=f"simulating {s.name}", bar_format=SIM_BAR, leave=False)
+
+    def progress(t: float) -> None:
+        bar.update(min(t, t_end) - bar.n)
+
     try:
-        tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt)
+        tr = simulate(
+            s.vehicle,
+            s.strategy_object(),
+            s.initial_state(),
+            t_end,
+            args.sample_dt,
+            progress=progress,
+        )
     except BlowUpError as exc:
         if "integrator failed" not in exc.reason:
             print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
@@ -179,12 +198,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
         print(note, file=sys.stderr)
         try:
+            bar.reset()
             tr = simulate_fixed(
-                s.vehicle, s.strategy_object(), s.initial_state(), t_end, args.sample_dt
+                s.vehicle,
+                s.strategy_object(),
+                s.initial_state(),
+                t_end,
+                args.sample_dt,
+                progress=progress,
             )
         except BlowUpError as exc2:
             print(f"virtual-surfaces simulate: {exc2}", file=sys.stderr)
             return 1
+    finally:
+        bar.close()
     if args.out:
         header = ",".join(tr.header())
         try:
@@ -220,6 +247,9 @@ def cmd_record(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--t-end {t_end:g} at --fps {args.fps:g}: more than {MAX_SAMPLES:,} frames"
         )
+    frames = t_end * (min(args.fps, GIF_MAX_FPS) if out.suffix == ".gif" else args.fps)
+    cost = budget.record_cost(s.name, 1 + len(s.others), t_end, frames, out.suffix)
+    budget.check(cost, args.force)
     if out.suffix in VIDEO_FORMATS:
         try:
             encoder(out.suffix)  # before any work: say which extra is missing
@@ -359,6 +389,9 @@ def _basins(args: argparse.Namespace) -> int:
             f"--grid {args.grid} x --headings {args.headings}: {starts:,} starts; "
             f"at most {MAX_STARTS:,}"
         )
+    steps = round((args.t_end or 60.0) / LIVE_DT)
+    what = f"sweep {scenario.name} --grid {args.grid} --headings {args.headings}"
+    budget.check(budget.batch_cost(what, starts, steps), args.force)
     prefix = Path(args.out or f"basins-{file_stem(scenario.name)}")
     with tqdm(total=1000, desc=f"{args.grid}x{args.grid} starts", unit="‰") as bar:
         try:

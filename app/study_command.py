@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from app import budget
 from app.commands import UsageError, scenario_arg, writable_folder
 from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
@@ -98,12 +99,14 @@ def reach(scheduler: str) -> None:
         ) from None
 
 
-def cmd_study(args: argparse.Namespace) -> int:
+def make_study(args: argparse.Namespace) -> Study:
+    """The study the command line and its study file (if ``args.scenario`` is one) describe,
+    every value checked: else :class:`UsageError`, one line."""
     table = study_file(args.scenario) or {}
     scenario = scenario_arg(table.get("scenario", args.scenario))
     try:
         varies = tuple(parse_vary(v) for v in (args.vary or table.get("vary", [])))
-        study = Study(
+        return Study(
             scenario,
             varies,
             starts=args.starts or table.get("starts", 200),
@@ -116,11 +119,21 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except (TypeError, ValueError) as exc:
         raise UsageError(f"study: {exc}") from None
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    study = make_study(args)
+    scenario = study.scenario
     scheduler = check_scheduler(args.scheduler) if args.scheduler else None
     if scheduler:
         reach(scheduler)
-    out = writable_folder(args.out or f"study-{file_stem(scenario.name)}")
     jobs = args.jobs or os.cpu_count() or 1
+    steps = round(study.t_end / study.dt)
+    cost = budget.batch_cost(
+        f"study {scenario.name}", study.count * study.start_count, steps, held=jobs * CHUNK
+    )
+    budget.check(cost, args.force)
+    out = writable_folder(args.out or f"study-{file_stem(scenario.name)}")
     print(
         f"{study.count} combinations x {study.start_count} starts x {study.t_end:g} s "
         f"({study.count * len(range(0, study.start_count, CHUNK))} chunks) -> {out}"

@@ -8,6 +8,8 @@ loop by fixed RK4 steps for the live app, checking the switch after every step.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,8 +82,12 @@ def simulate(
     *,
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
+    progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
-    """Run the closed loop from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋."""
+    """Run the closed loop from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋.
+
+    ``progress(t)`` is told the integrator's time about every 0.2 s of computing (it reads
+    the right-hand side's calls: the steps are the same with it or without)."""
     n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
     # (k·dt can pass t_end by a rounding: 3 · 0.1 > 0.3; the last sample is then t_end itself)
     t_samples = np.minimum(np.arange(n_samples) * sample_dt, t_end)
@@ -111,7 +117,7 @@ def simulate(
         t_eval = t_samples[(t_samples >= t0) & (t_samples > last_sample)]
         if t_end > t0:
             sol = solve(
-                vehicle_rhs(vehicle, ctrl),
+                _told(vehicle_rhs(vehicle, ctrl), progress),
                 (t0, t_end),
                 y,
                 t_eval=t_eval,
@@ -142,6 +148,22 @@ def simulate(
     )
 
 
+def _told(rhs: Callable, progress: Callable[[float], None] | None) -> Callable:
+    """``rhs``, telling ``progress`` its time t at most every 0.2 s of computing."""
+    if progress is None:
+        return rhs
+    last = [time.monotonic()]
+
+    def told(t, y):
+        now = time.monotonic()
+        if now - last[0] > 0.2:
+            last[0] = now
+            progress(float(t))
+        return rhs(t, y)
+
+    return told
+
+
 def simulate_fixed(
     vehicle,
     strategy,
@@ -149,6 +171,7 @@ def simulate_fixed(
     t_end: float = 20.0,
     sample_dt: float = 0.01,
     max_dt: float = 0.005,
+    progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
     """The same run by fixed RK4 steps (the live integrator), sampled at t = k·sample_dt.
 
@@ -159,8 +182,10 @@ def simulate_fixed(
     st = Stepper(vehicle, strategy, y0, dt=sample_dt / per)
     n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
     ys, taus, phases = [st.y.copy()], [st.torques()], [st.phase]
-    for _ in range(n_samples - 1):
+    for k in range(n_samples - 1):
         st.step(per)
+        if progress is not None and k % 100 == 99:
+            progress(st.t)
         ys.append(st.y.copy())
         taus.append(st.torques())
         phases.append(st.phase)

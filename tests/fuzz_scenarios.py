@@ -2,11 +2,13 @@
 
     python tests/fuzz_scenarios.py [--docs 20000] [--jobs 2] [--seed 0]
 
-Each generated document (every strategy and term kind, more vehicles and movers, wrong types at
-every level, numbers at the float limits, degenerate geometry, sizes at and past the caps) goes
-through what a user's file goes through: the loader (from the parsed table, and as TOML text),
+Each generated document (every strategy and term kind, more vehicles and movers, the fleet at
+its cap, wrong types at every level, numbers at the float limits, a denormal at every number,
+strings that try HTML in every string field, degenerate geometry, sizes at and past the caps)
+goes through what a user's file goes through: the loader (from the parsed table, and as TOML text),
 the live state, 20 frames of the real viewer on a real viser server, and a 1 s ``simulate``,
-under a time and a memory budget. It prints its counts: documents refused with the one-line
+under a time and a memory budget, and no Markdown the viewer shows may hold raw HTML. One in ten
+is a study file instead, through what ``study`` reads before it runs. It prints its counts: documents refused with the one-line
 error, accepted and run, tracebacks (distinct), hangs and memory errors. What it finds becomes a
 regression test (tests/test_hostile_files.py).
 """
@@ -15,11 +17,14 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import multiprocessing
 import random
+import re
 import resource
 import signal
 import sys
+import tempfile
 import time
 import traceback
 from collections import Counter
@@ -27,10 +32,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import viser
+
+from app.commands import UsageError
 from app.scenario import ScenarioError, dumps, from_dict, loads, to_dict
 from app.scenario.builtins import BUILTINS
 from app.scenario.fields import FIELDS
 from app.server import build
+from app.study_command import make_study
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import simulate, simulate_fixed
 
@@ -69,7 +78,18 @@ WEIRD = [
     [[0, 0], [1, 0], [2, 0]],
     [[0, 0], [1e-8, 0], [1, 1]],
     {"kind": "goal"},
+    *(
+        "<script>document.title='XSS'</script>",
+        "<img src=x onerror=\"document.title='XSS'\">",
+        "<iframe srcdoc=\"<script>parent.document.title='XSS'</script>\"></iframe>",
+        "[click](javascript:document.title='XSS')",
+        "<b>bold</b> **md** `code` # heading",
+    ),
 ]
+HTML = [w for w in WEIRD if isinstance(w, str) and ("<" in w or "javascript:" in w)]
+"""Strings that try HTML or script: they must reach every screen as text."""
+RAW_HTML = re.compile(r"(?<!\\)<(script|img|iframe|b)\b|(?<!\\)\]\(javascript:")
+"""Markdown that a browser would render as HTML (plain() escapes every < and every ](... )."""
 KEYS = sorted({k.split(".")[-1] for k in FIELDS} | {"kind", "surface", "others", "movers"})
 BUDGET_S = 20.0
 """Seconds one document may take (load, 20 frames, 1 s simulate): more is a hang."""
@@ -151,8 +171,29 @@ def mutate(rng: random.Random, doc: dict) -> dict:
             node[rng.choice(KEYS)] = junk(rng)  # a key that may not belong there
         else:
             node[where[-1]] = junk(rng)
+    if rng.random() < 0.1:  # strings that try HTML in every string field
+        for where in list(paths(doc))[1:]:
+            node = doc
+            for key in where[:-1]:
+                node = node[key]
+            if isinstance(node[where[-1]], str) and where[-1] != "kind":
+                node[where[-1]] = rng.choice(HTML)
+    if rng.random() < 0.05:  # a denormal at every number
+        denormal = rng.choice([5e-324, -5e-324, 1e-310])
+        for where in list(paths(doc))[1:]:
+            node = doc
+            for key in where[:-1]:
+                node = node[key]
+            v = node[where[-1]]
+            if isinstance(v, float) or (isinstance(v, int) and not isinstance(v, bool)):
+                node[where[-1]] = denormal
     r = rng.random()
-    if r < 0.05:  # sizes at and past the caps
+    if r < 0.03:  # the fleet at its cap
+        doc["others"] = [
+            {"x": rng.uniform(-30, 30), "y": rng.uniform(-30, 30), "x_f": 0.0, "y_f": 0.0}
+            for _ in range(rng.choice([50, 51]))
+        ]
+    elif r < 0.05:  # sizes at and past the caps
         doc["surface"] = [
             {
                 "kind": "barrier",
@@ -170,6 +211,18 @@ def mutate(rng: random.Random, doc: dict) -> dict:
             {"kind": "barrier", "x_o": 0.0, "y_o": 0.0, "radius": 50.0}
         )
     return doc
+
+
+def shown_markdown(viewer) -> list[str]:
+    """The Markdown and HTML the viewer and its panels show now."""
+    kinds = (viser.GuiMarkdownHandle, viser.GuiHtmlHandle)
+    owners = [viewer, *(v for v in vars(viewer).values() if hasattr(v, "__dict__"))]
+    return [
+        h.content
+        for owner in owners
+        for h in vars(owner).values()
+        if isinstance(h, kinds) and isinstance(h.content, str)
+    ]
 
 
 def seeds() -> list[dict]:
@@ -211,9 +264,87 @@ def run_one(args) -> tuple[str, str]:
         signal.alarm(0)
 
 
+STUDY = {
+    "scenario": "park",
+    "vary": ["K_star=2:8:3", "a=1,2"],
+    "starts": 20,
+    "grid": 0,
+    "seed": 0,
+    "t_end": 5.0,
+    "tol": 0.05,
+}
+"""A valid study file's [study] table, to mutate."""
+
+
+def toml_value(v) -> str:
+    """``v`` as TOML (what tomllib cannot read is written anyway: the reader must refuse it)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return (
+            "nan" if v != v else ("inf" if v > 0 else "-inf") if abs(v) == float("inf") else repr(v)
+        )
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return (
+            "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(x)}" for k, x in v.items()) + "}"
+        )
+    return json.dumps(str(v))
+
+
+def study_one(rng: random.Random) -> tuple[str, str]:
+    """A mutated study file through what ``study`` reads before it runs anything."""
+    table = copy.deepcopy(STUDY)
+    for _ in range(rng.randint(1, 3)):
+        key = rng.choice([*table, "zzz"])
+        r = rng.random()
+        if key == "vary" and r < 0.5:
+            table["vary"] = [
+                rng.choice(["K_star", "a", "x", "", "theta_f"])
+                + "="
+                + rng.choice(
+                    ["1:2:3", "1,2", "nan", "1:2:0", "1:2:100000", "a,b", "", "1e400", "<b>1</b>"]
+                )
+                for _ in range(rng.randint(0, 4))
+            ]
+        elif r < 0.7:
+            table[key] = junk(rng)
+        else:
+            table[key] = plausible(rng, key)
+    text = "[study]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in table.items())
+    if rng.random() < 0.05:
+        text = "[study]\nvary = " + "[" * 1000 + "]" * 1000 + "\n"
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+        fh.write(text)
+    ns = argparse.Namespace(
+        scenario=fh.name, vary=None, starts=None, grid=None, seed=None, t_end=None, tol=None
+    )
+    try:
+        make_study(ns)
+    except UsageError as exc:
+        msg = str(exc)
+        return (
+            ("refused", "") if "\n" not in msg and len(msg) < 400 else ("long message", msg[:200])
+        )
+    finally:
+        Path(fh.name).unlink()
+    return "ran", ""
+
+
 def _run_one(args) -> tuple[str, str]:
     k, seed = args
     rng = random.Random(seed * 1_000_003 + k)
+    if rng.random() < 0.1:  # a study file
+        try:
+            return study_one(rng)
+        except Exception:
+            tb = traceback.format_exc().strip().splitlines()
+            return "traceback", f"study file: {tb[-1][:160]}"
     base = rng.choice(seeds())
     doc = mutate(rng, base) if rng.random() < 0.97 else base
     _, state, viewer = _app
@@ -235,6 +366,10 @@ def _run_one(args) -> tuple[str, str]:
         for _ in range(20):
             state.advance(1 / 50)
             viewer.render()
+        shown = shown_markdown(viewer)
+        raw = next((c for c in shown if RAW_HTML.search(c)), None)
+        if raw is not None:
+            return "raw html", RAW_HTML.search(raw).group(0) + " in " + raw[:120]
         t_end = min(1.0, s.duration)
         try:
             simulate(s.vehicle, s.strategy_object(), s.initial_state(), t_end, 0.01)
@@ -296,11 +431,11 @@ def main() -> int:
     print("\ndistinct findings:")
     for (outcome, detail), n in distinct.most_common(40):
         print(f"  {n:5d} {outcome}: {detail}")
-    bad = sum(counts[k] for k in ("traceback", "hang", "memory", "long message"))
+    bad = sum(counts[k] for k in ("traceback", "hang", "memory", "long message", "raw html"))
     print(
         f"\n{args.docs} documents: refused {counts['refused']}, ran {counts['ran']}, "
         f"tracebacks {counts['traceback']}, hangs {counts['hang']}, memory {counts['memory']}, "
-        f"long messages {counts['long message']}"
+        f"long messages {counts['long message']}, raw html {counts['raw html']}"
     )
     return 1 if bad else 0
 

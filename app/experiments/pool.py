@@ -7,9 +7,14 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 T = TypeVar("T")
+
+
+class WorkerLost(RuntimeError):
+    """A worker process died under a sweep: the system killed it (most likely for memory)."""
 
 
 def run_pool(
@@ -35,10 +40,17 @@ def run_pool(
     with ProcessPoolExecutor(
         max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=one_thread
     ) as pool:
-        for r in pool.map(fn, tasks, chunksize=chunksize):
-            results.append(r)
-            if progress:
-                progress()
+        try:
+            for r in pool.map(fn, tasks, chunksize=chunksize):
+                results.append(r)
+                if progress:
+                    progress()
+        except BrokenProcessPool:
+            raise WorkerLost(
+                f"a worker process died after {len(results)} of {len(tasks)} tasks: the system "
+                f"killed it, most likely for memory (each of the {jobs} workers holds its share "
+                "of the work); run less at once (fewer starts or --jobs) or give it more memory"
+            ) from None
     return results
 
 

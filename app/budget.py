@@ -16,9 +16,10 @@ WORK_SECONDS = 300.0
 MEMORY_BYTES = 2 * 2**30
 """Estimated memory beyond which a command asks for ``--force`` (2 GiB)."""
 
-SIMULATE_RATE = 40.0
-"""× real time of ``simulate`` per vehicle (the reference integrator): the slowest built-ins
-measured 44-95× (crossing's five vehicles, keep-out)."""
+SIMULATE_RATE = 10.0
+"""× real time of ``simulate`` (the reference integrator) on the slow built-ins, measured:
+keep-out 11x (100 s in 9 s), figure-eight 3x (its adaptive solve fails where the path crosses
+itself and it goes on by fixed steps), the demo 60x."""
 SIMULATE_SAMPLE_BYTES = 400.0
 """Memory per kept sample of ``simulate`` (the state, the torques, the CSV row)."""
 RECORD_FRAME = {".html": (0.005, 600.0), ".viser": (0.005, 600.0), ".gif": (0.04, 5e5)}

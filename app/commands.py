@@ -172,7 +172,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{MAX_SAMPLES:,} samples; sample less often"
         )
     samples = t_end / args.sample_dt
-    budget.check(budget.simulate_cost(s.name, 1 + len(s.others), t_end, samples), args.force)
+    budget.check(budget.simulate_cost(s.name, 1, t_end, samples), args.force)  # (one vehicle)
     bar = tqdm(total=t_end, unit="s", desc=f"simulating {s.name}", bar_format=SIM_BAR, leave=False)
 
     def progress(t: float) -> None:

@@ -20,7 +20,7 @@ from operator import is_, is_not
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle
+from surfaces.terms import TRUNCATION_TOL, BarrierObstacle, GaussianObstacle, barrier_profile
 
 FEW = 16
 """Up to this many bumps, a batch of points meets every bump (grouping them costs more)."""
@@ -205,6 +205,33 @@ def add_barriers(barriers: tuple, x: NDArray, y: NDArray, V, Gx, Gy) -> None:
                     out.reshape(-1)[where] += part
 
 
+ALL_AT_ONCE = 50_000
+"""Points × barriers up to which every barrier meets every point in one array operation (the
+integrator's one point against 200 barriers: 200 small operations each were 20x slower)."""
+
+
+def barrier_table(barriers: tuple) -> NDArray:
+    """(5, B): each barrier's x_o, y_o, R, width and strength, for :func:`add_barriers_at_once`."""
+    rows = [(b.x_o, b.y_o, b.radius, b.width, b.strength) for b in barriers]
+    return np.array(rows, dtype=float).reshape(-1, 5).T.copy()
+
+
+def add_barriers_at_once(table: NDArray, x: NDArray, y: NDArray, V, Gx, Gy) -> None:
+    """:func:`add_barriers` for few points: every point against every barrier at once (the
+    same profile, :func:`surfaces.terms.barrier_profile`, term by term)."""
+    xo, yo, R, w, k = table
+    px, py = x.reshape(-1, 1), y.reshape(-1, 1)
+    dx, dy = px - xo, py - yo
+    r = np.hypot(dx, dy)
+    v, dv = barrier_profile(r, R, w, k)
+    if V is not None:
+        V.reshape(-1)[:] += v.sum(axis=1)
+    if Gx is not None:
+        q = np.where(r > 0, dv / np.where(r > 0, r, 1.0), 0.0)
+        Gx.reshape(-1)[:] += (q * dx).sum(axis=1)
+        Gy.reshape(-1)[:] += (q * dy).sum(axis=1)
+
+
 @dataclass(frozen=True)
 class Surface:
     """V*(x, y) as a sum of terms (the report's surfaces "added together")."""
@@ -252,6 +279,10 @@ class Surface:
         return self._kinds[3]
 
     @cached_property
+    def _barrier_table(self) -> NDArray:
+        return barrier_table(self.barriers)
+
+    @cached_property
     def _index(self) -> ObstacleIndex:
         return ObstacleIndex(self.obstacles)
 
@@ -275,7 +306,10 @@ class Surface:
         if self.barriers:  # the sums above are fresh arrays (a sum of 0-d ones is a scalar)
             if shape == ():
                 V, Gx, Gy = (None if a is None else np.array(a, dtype=float) for a in (V, Gx, Gy))
-            add_barriers(self.barriers, x, y, V, Gx, Gy)
+            if x.size * len(self.barriers) <= ALL_AT_ONCE:
+                add_barriers_at_once(self._barrier_table, x, y, V, Gx, Gy)
+            else:
+                add_barriers(self.barriers, x, y, V, Gx, Gy)
             if shape == ():
                 V, Gx, Gy = (None if a is None else a[()] for a in (V, Gx, Gy))
         return V, Gx, Gy

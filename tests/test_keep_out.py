@@ -9,7 +9,7 @@ from app.scenario import DescentSpec, Scenario
 from dynamics.control import Gains, rolling_energy
 from dynamics.simulate import simulate
 from dynamics.vehicles import RollingDisk
-from surfaces import BarrierObstacle, Drive, GaussianObstacle, GoalBowl
+from surfaces import BarrierObstacle, Drive, GaussianObstacle, GoalBowl, Surface
 
 BARRIERS = (
     BarrierObstacle(-5.0, 0.6, 1.0),
@@ -105,3 +105,27 @@ def test_a_keep_out_ring_is_drawn_level_and_never_under_the_mesh(tmp_path):
             assert z.min() >= mesh.max() + 0.5 * lift  # above the mesh all the way round
     finally:
         server.stop()
+
+
+def test_few_points_meet_every_barrier_at_once_with_the_same_numbers():
+    """The integrator's one point against 200 barriers goes through one array operation
+    (surfaces.surface.add_barriers_at_once: 10x faster there); the same V* and ∇V* as the
+    barrier by barrier path, inside, on the rim, beyond and at a centre."""
+    from surfaces.surface import add_barriers, add_barriers_at_once, barrier_table
+
+    rng = np.random.default_rng(3)
+    bars = tuple(
+        BarrierObstacle(x_o=float(x), y_o=float(y), radius=0.5)
+        for x, y in rng.uniform(-10, 10, (200, 2))
+    )
+    x = np.concatenate([rng.uniform(-10, 10, 300), [bars[0].x_o, bars[1].x_o + 0.5]])
+    y = np.concatenate([rng.uniform(-10, 10, 300), [bars[0].y_o, bars[1].y_o]])
+    one = [np.zeros_like(x) for _ in range(3)]
+    every = [np.zeros_like(x) for _ in range(3)]
+    add_barriers(bars, x, y, *one)
+    add_barriers_at_once(barrier_table(bars), x, y, *every)
+    for a, b in zip(one, every, strict=True):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+    s = Surface(bars)
+    gx, gy = s.gradient(x[:1], y[:1])
+    assert np.allclose([gx[0], gy[0]], s.gradient_at(float(x[0]), float(y[0])), rtol=1e-12)

@@ -202,8 +202,14 @@ class Tracebacks(logging.Handler):
         self.found: Counter = Counter()
 
     def emit(self, record: logging.LogRecord) -> None:
+        if record.name.startswith("websockets.client"):
+            return  # the fuzzing client's own side of a connection the server closed
         if record.exc_info or "Traceback" in record.getMessage():
-            self.found[f"{record.name}: {record.getMessage()[:160]}"] += 1
+            last = ""
+            if record.exc_info and record.exc_info[1] is not None:
+                e = record.exc_info[1]
+                last = f" [{type(e).__name__}: {str(e)[:120]}]"
+            self.found[f"{record.name}: {record.getMessage()[:100]}{last}"] += 1
 
 
 def main() -> int:

@@ -388,3 +388,25 @@ def test_a_frame_viser_cannot_read_ends_that_connection_in_one_line(app, capfd, 
     ] * len(frames)
     assert not any(r.exc_info or r.exc_text for r in said)  # one line each, no traceback
     assert app.thread.is_alive() and app.viewer._last_fault == ""
+
+
+def test_a_message_viser_reads_but_cannot_handle_is_dropped_in_one_line(app, capfd, caplog):
+    """Found by tests/fuzz_websocket.py: a CommandTriggerMessage whose uuid is a list raised
+    in viser's handler ('unhashable type'), logged as an asyncio task's traceback; an update to
+    the upload button with a dict for its value raised in viser's UploadedFile. Each is one line
+    now, and the other client is served."""
+    upload = next(h for h in gui_inputs(app.server) if type(h).__name__ == "GuiUploadButtonHandle")
+    with connect(app) as other, connect(app) as hostile:
+        assert wait_for(lambda: len(app.server.get_clients()) >= 2, timeout=20)
+        hostile.send(msgspec.msgpack.encode({"type": "CommandTriggerMessage", "uuid": [1.5, 2.5]}))
+        send_update(hostile, upload._impl.uuid, {"name": "x"})
+        time.sleep(1.0)
+        n0 = other.received
+        time.sleep(1.0)
+        assert other.received > n0
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err
+    assert not any(r.exc_info or r.exc_text for r in caplog.records)
+    dropped = [r.getMessage() for r in caplog.records if "dropped a" in r.getMessage()]
+    assert dropped and dropped[0].startswith("dropped a CommandTriggerMessage from client")
+    assert app.thread.is_alive() and app.viewer._last_fault == ""

@@ -62,7 +62,23 @@ def wrong_type(current, value) -> str | None:
         return next(
             (why for c, v in zip(current, value, strict=True) if (why := wrong_type(c, v))), None
         )
-    return None
+    return "set by the page itself (a file picker's upload), never by an update"
+
+
+async def passed(dispatch, client_id, message) -> None:
+    """``dispatch(client_id, message)``; a message viser's handlers cannot read (its fields of
+    the wrong types: a page never sends one) is dropped with one line in the log, not a task's
+    traceback."""
+    try:
+        await dispatch(client_id, message)
+    except Exception as exc:
+        log.warning(
+            "dropped a %s from client %s that viser could not read: %s: %s",
+            type(message).__name__,
+            client_id,
+            type(exc).__name__,
+            " ".join(str(exc).split())[:160],
+        )
 
 
 def outside(props, value) -> str | None:
@@ -172,7 +188,7 @@ class UpdateGuard:
         if isinstance(message, CLICKS) and not self.buckets.admit(client_id, "click"):
             self._refuse("click")
             return
-        await self._server_dispatch(client_id, message)
+        await passed(self._server_dispatch, client_id, message)
 
     def _gate_connection(self, connection) -> None:
         dispatch = connection._handle_incoming_message
@@ -187,7 +203,7 @@ class UpdateGuard:
                     self._refuse("camera")
                     self.buckets.say(client_id, "camera report", f"camera report refused: {why}")
                     return
-            await dispatch(client_id, message)
+            await passed(dispatch, client_id, message)
 
         setattr(connection, "_handle_incoming_message", gate)  # noqa: B010 (a method)
 

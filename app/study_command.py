@@ -17,10 +17,16 @@ from app.commands import UsageError, scenario_arg, writable_folder
 from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
 from app.experiments.study_run import ANSWER_SECONDS, run_study
+from app.scenario.fields import shown
 from app.text import file_stem
 
 STUDY_KEYS = {"scenario", "vary", "starts", "grid", "seed", "t_end", "tol"}
 """What a study file's ``[study]`` table may say (the command line's options win)."""
+
+
+MAX_WHOLE = 10**9
+"""The largest whole number a study file's starts, grid or seed may be (a 400-digit one made a
+400-digit message)."""
 
 
 def study_file(path: str) -> dict | None:
@@ -51,12 +57,17 @@ def study_file(path: str) -> dict | None:
         raise UsageError(f"study file {path}: [study] vary must be a list of 'NAME=SPEC' strings")
     for key in ("starts", "grid", "seed"):
         v = table.get(key, 0)
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise UsageError(f"study file {path}: [study] {key} = {v!r}: must be a whole number")
+        if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= MAX_WHOLE:
+            raise UsageError(
+                f"study file {path}: [study] {key} = {shown(v)}: must be a whole number "
+                f"from 0 to {MAX_WHOLE:,}"
+            )
     for key in ("t_end", "tol"):
         v = table.get(key, 1.0)
         if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-            raise UsageError(f"study file {path}: [study] {key} = {v!r}: must be a finite number")
+            raise UsageError(
+                f"study file {path}: [study] {key} = {shown(v)}: must be a finite number"
+            )
     return table
 
 

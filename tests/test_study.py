@@ -437,6 +437,9 @@ def test_study_is_as_strict_as_the_loader(tmp_path, capsys, extra, says):
         ("grid = 2.5", "grid = 2.5: must be a whole number"),
         ("t_end = inf", "t_end = inf: must be a finite number"),
         ("seed = true", "seed = True: must be a whole number"),
+        ("starts = -3", "starts = -3: must be a whole number from 0 to 1,000,000,000"),
+        # found by tests/fuzz_scenarios.py: a 400-digit message
+        ("starts = " + "9" * 400, r"starts = 9{18}\.\.\.9{19}: must be a whole number from 0"),
         # tomllib reads it or runs out of stack, by the machine: one line either way
         ("vary = " + "[" * 1000 + "]" * 1000, "nested too deeply|vary must be a list of"),
     ],

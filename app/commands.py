@@ -35,7 +35,7 @@ from app.live.video import GIF_MAX_FPS, MissingExtra, encoder, video
 from app.paths import autosave_path, whole
 from app.recording import FORMATS, record
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
-from app.scenario.fields import field
+from app.scenario.fields import field, shown
 from app.scenario.model import Scenario, ScenarioError
 from app.scenario.toml import save, write_atomic
 from app.server import serve
@@ -135,10 +135,10 @@ def scenario_arg(name_or_path: str) -> Scenario:
     except ScenarioError as exc:
         if not any(c in name_or_path for c in "/\\.") and name_or_path not in BUILTINS:
             raise UsageError(
-                f"scenario {name_or_path!r}: not a built-in ({', '.join(BUILTINS)}) "
+                f"scenario {shown(name_or_path)}: not a built-in ({', '.join(BUILTINS)}) "
                 f"and not a readable file"
             ) from None
-        raise UsageError(f"scenario {name_or_path}: {exc}") from None
+        raise UsageError(f"scenario {shown(name_or_path)[1:-1]}: {exc}") from None
 
 
 def cmd_scenario_list(args: argparse.Namespace) -> int:

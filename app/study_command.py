@@ -64,7 +64,8 @@ def study_file(path: str) -> dict | None:
             )
     for key in ("t_end", "tol"):
         v = table.get(key, 1.0)
-        if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+        number = isinstance(v, int | float) and not isinstance(v, bool)
+        if not number or (isinstance(v, int) and abs(v) > MAX_WHOLE) or not math.isfinite(v):
             raise UsageError(
                 f"study file {path}: [study] {key} = {shown(v)}: must be a finite number"
             )

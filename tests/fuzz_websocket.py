@@ -16,6 +16,7 @@ its rate with no fuzz. What it finds becomes a case in tests/test_websocket_inpu
 from __future__ import annotations
 
 import argparse
+import bisect
 import dataclasses
 import logging
 import random
@@ -192,7 +193,8 @@ class Reader:
             pass
 
     def rate(self, since: float) -> float:
-        n = sum(1 for t in self.times[-20000:] if t >= since)
+        """Messages a second sent to B since ``since`` (every one: its times are in order)."""
+        n = len(self.times) - bisect.bisect_left(self.times, since)
         return n / max(1e-9, time.monotonic() - since)
 
 

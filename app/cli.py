@@ -1,6 +1,7 @@
 """The ``virtual-surfaces`` command line: the parser and the dispatch, one sub-parser per task.
 
-What each task does is in :mod:`app.commands`.
+What each task does is in :mod:`app.commands`. The file is long because every option of every
+task is declared here, with its help, its type check and its default, in one parser.
 """
 
 from __future__ import annotations

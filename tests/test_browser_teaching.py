@@ -412,10 +412,12 @@ def test_record_in_the_page_downloads_one_html_file(page, live):
 def test_a_bookmark_keeps_a_view_and_a_moment_and_goes_back_to_both(page, live):
     """Guide tab, Add: the browser's view and the run's time now; later, Go: the run from the
     start to that time (the same state), paused, and every browser's camera back there."""
-    st = live.state
+    st, v = live.state, live.viewer
     st.load(BUILTINS[DEFAULT])
     client = newest_client(live)
     assert wait_for(lambda: not st.waiting)
+    fitted = np.array(v.camera_pose(client)[0])  # the load's refit first: it moves the camera
+    assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
     st.set_playing(True)
     assert wait_for(lambda: st.stepper.t > 1.5)
     st.set_playing(False)
@@ -433,8 +435,10 @@ def test_a_bookmark_keeps_a_view_and_a_moment_and_goes_back_to_both(page, live):
         with client.atomic():
             client.camera.position = tuple(eye)
             client.camera.look_at = tuple(target)
+        time.sleep(1.5)
         if wait_for(lambda: looks(eye, target), 20):
             break
+    assert looks(eye, target)
     page.get_by_role("tab", name="Guide").click()
     page.get_by_role("button", name="Add", exact=True).click(delay=PRESS_MS)
     assert wait_for(lambda: len(st.scenario.bookmarks) == 1)

@@ -49,6 +49,20 @@ def newest_client(live):
     return client
 
 
+def camera_settles(client, quiet: float = 2.0, timeout: float = 30.0) -> bool:
+    """True once ``client``'s camera has not moved for ``quiet`` seconds (within ``timeout``)."""
+    start = last_move = time.monotonic()
+    pose = None
+    while time.monotonic() - start < timeout:
+        now = (*client.camera.position, *client.camera.look_at)
+        if pose is None or not np.allclose(now, pose, atol=1e-6):
+            pose, last_move = now, time.monotonic()
+        elif time.monotonic() - last_move >= quiet:
+            return True
+        time.sleep(0.1)
+    return False
+
+
 def test_the_first_page_starts_the_run_at_t_0(page, live):
     st = live.state
     assert wait_for(lambda: not st.waiting and st.playing)
@@ -412,12 +426,11 @@ def test_record_in_the_page_downloads_one_html_file(page, live):
 def test_a_bookmark_keeps_a_view_and_a_moment_and_goes_back_to_both(page, live):
     """Guide tab, Add: the browser's view and the run's time now; later, Go: the run from the
     start to that time (the same state), paused, and every browser's camera back there."""
-    st, v = live.state, live.viewer
+    st = live.state
     st.load(BUILTINS[DEFAULT])
     client = newest_client(live)
     assert wait_for(lambda: not st.waiting)
-    fitted = np.array(v.camera_pose(client)[0])  # the load's refit first: it moves the camera
-    assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
+    assert camera_settles(client)  # the load's refit first: it moves the camera
     st.set_playing(True)
     assert wait_for(lambda: st.stepper.t > 1.5)
     st.set_playing(False)
@@ -436,7 +449,11 @@ def test_a_bookmark_keeps_a_view_and_a_moment_and_goes_back_to_both(page, live):
             client.camera.position = tuple(eye)
             client.camera.look_at = tuple(target)
         time.sleep(1.5)
-        if wait_for(lambda: looks(eye, target), 20):
+        if (
+            wait_for(lambda: looks(eye, target), 20)
+            and camera_settles(client)
+            and looks(eye, target)
+        ):
             break
     assert looks(eye, target)
     page.get_by_role("tab", name="Guide").click()

@@ -7,16 +7,20 @@ past ``max_abs``; neither ever returns a trajectory full of NaN.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.integrate
+import scipy.optimize
 from numpy.typing import NDArray
 
 from dynamics import engine
 
 Rhs = Callable[[float, NDArray], NDArray]
+
+EPS = float(np.finfo(float).eps)
 
 MAX_ABS = 1e8
 """A state component larger than this is treated as a blow-up."""
@@ -116,8 +120,18 @@ def solve(
     method: str = "DOP853",
     max_abs: float = MAX_ABS,
     max_evaluations: int | None = None,
+    watch: float | None = None,
+    max_step: float = np.inf,
 ) -> Solution:
-    """Integrate with scipy's adaptive ``solve_ivp``; events locate switching times.
+    """Integrate with scipy's adaptive solvers (DOP853 by default); events locate switches.
+
+    The steps are scipy's own, taken one at a time as ``solve_ivp`` takes them, with the same
+    samples (the step's dense output at ``t_eval``) and the same event roots (``brentq`` on the
+    dense output, to 4 ulp). An event is a function e(t, y) with the attributes ``terminal``
+    and ``direction`` of ``solve_ivp``. ``solve_ivp`` looks for a sign change of e only between
+    the ends of a step, so a condition that holds for less than a step is missed; with
+    ``watch`` = w, e is also evaluated on the dense output every w seconds or less inside each
+    step, so any window of at least w is found (at its first rise).
 
     The right-hand side is guarded: a non-finite derivative or a state past ``max_abs`` raises
     :class:`BlowUpError` at the time it happens, and so does an integration that crawls (more
@@ -126,9 +140,9 @@ def solve(
     time (:data:`EVALUATIONS_BASE` + :data:`EVALUATIONS_PER_SECOND` per second), so the cost of
     a simulated second is bounded whatever the system.
     """
+    t0, t1 = float(t_span[0]), float(t_span[1])
     if max_evaluations is None:
-        span = abs(float(t_span[1]) - float(t_span[0]))
-        max_evaluations = int(EVALUATIONS_BASE + EVALUATIONS_PER_SECOND * span)
+        max_evaluations = int(EVALUATIONS_BASE + EVALUATIONS_PER_SECOND * abs(t1 - t0))
     count = [0]
 
     def guarded(t, y):
@@ -146,27 +160,75 @@ def solve(
             raise BlowUpError(t, y, "non-finite derivative")
         return dy
 
-    sol = scipy.integrate.solve_ivp(
-        guarded,
-        t_span,
-        np.asarray(y0, dtype=float),
-        method=method,
-        t_eval=t_eval,
-        events=events,
-        rtol=rtol,
-        atol=atol,
-        dense_output=False,
+    y0 = np.asarray(y0, dtype=float)
+    evs = [] if events is None else [events] if callable(events) else list(events)
+    samples = None if t_eval is None else np.sort(np.asarray(t_eval, dtype=float))
+    if samples is not None and samples.size and (samples[0] < t0 or samples[-1] > t1):
+        raise ValueError(f"t_eval = {samples[0]:g}..{samples[-1]:g}: must be within t_span")
+    solver = getattr(scipy.integrate, method)(
+        guarded, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step
     )
-    if sol.status == -1:
-        raise BlowUpError(sol.t[-1], sol.y[:, -1], f"integrator failed: {sol.message}")
+    ts: list = [np.array([t0])] if samples is None else []
+    ys: list = [y0[None, :]] if samples is None else []
+    t_events: list[list[float]] = [[] for _ in evs]
+    y_events: list[list[NDArray]] = [[] for _ in evs]
+    g = [float(e(t0, y0)) for e in evs]
+    next_sample, terminated = 0, False
+    while solver.status == "running" and not terminated:
+        solver.step()
+        if solver.status == "failed":
+            raise BlowUpError(solver.t, solver.y, "integrator failed: step size too small")
+        t_old, t, y = solver.t_old, solver.t, solver.y
+        dense = solver.dense_output()
+        if evs:
+            t, y, g, terminated = _events(evs, g, dense, t_old, t, y, watch, t_events, y_events)
+        if samples is None:
+            ts.append(np.array([t]))
+            ys.append(y[None, :])
+        else:
+            upto = int(np.searchsorted(samples, t, side="right"))
+            if upto > next_sample:
+                ts.append(samples[next_sample:upto])
+                ys.append(dense(samples[next_sample:upto]).T)
+                next_sample = upto
     return Solution(
-        t=sol.t,
-        y=sol.y.T,
-        t_events=list(sol.t_events) if sol.t_events is not None else [],
-        y_events=list(sol.y_events) if sol.y_events is not None else [],
-        terminated=sol.status == 1,
-        nfev=sol.nfev,
+        t=np.concatenate(ts) if ts else np.zeros(0),
+        y=np.concatenate(ys) if ys else np.zeros((0, y0.size)),
+        t_events=[np.array(te) for te in t_events],
+        y_events=[np.array(ye).reshape(len(ye), y0.size) for ye in y_events],
+        terminated=terminated,
+        nfev=solver.nfev,
     )
+
+
+def _events(evs, g, dense, t_old, t, y, watch, t_events, y_events):
+    """The events' roots in the step (t_old, t] as ``solve_ivp`` finds them, looking also every
+    ``watch`` seconds inside it: (t, y, g at the end, terminated), t the terminal root if any."""
+    pieces = 1 if not watch else max(1, math.ceil((t - t_old) / watch - 1e-9))
+    for k in range(1, pieces + 1):
+        tb = t if k == pieces else t_old + (t - t_old) * k / pieces
+        yb = y if k == pieces else dense(tb)
+        gb = [float(e(tb, yb)) for e in evs]
+        ta = t_old if k == 1 else t_old + (t - t_old) * (k - 1) / pieces
+        roots = []
+        for i, e in enumerate(evs):
+            d = getattr(e, "direction", 0.0)
+            up, down = g[i] <= 0 <= gb[i], g[i] >= 0 >= gb[i]
+            if (up and d >= 0) or (down and d <= 0):
+                if up and down:  # zero at both ends: the first
+                    root = ta
+                else:
+                    root = scipy.optimize.brentq(
+                        lambda s, e=e: e(s, dense(s)), ta, tb, xtol=4 * EPS, rtol=4 * EPS
+                    )
+                roots.append((root, i))
+        for root, i in sorted(roots):
+            t_events[i].append(root)
+            y_events[i].append(dense(root))
+            if getattr(evs[i], "terminal", False):
+                return root, dense(root), gb, True
+        g = gb
+    return t, y, g, False
 
 
 def generic_rhs(system: engine.MechanicalSystem, force: Callable) -> Rhs:

@@ -66,6 +66,13 @@ class Trajectory:
         return np.linalg.norm(np.einsum("naj,nj->na", omega, self.qdot), axis=1)
 
 
+SWITCH_WATCH = 0.005
+"""s: :func:`simulate` looks for a phase's switch at least this often inside each of its
+integrator's steps (half the live loop's step), not only at the steps' ends: a switching
+condition that holds for a window of 5 ms or more is found at its first rise, where the live
+loop, which checks after each 10 ms step, finds it too."""
+
+
 def controllers(vehicle, strategy) -> list[VirtualSurfaceController]:
     return [
         VirtualSurfaceController(vehicle, p.surface, p.gains, heading=p.heading)
@@ -124,6 +131,7 @@ def simulate(
                 events=events,
                 rtol=rtol,
                 atol=atol,
+                watch=SWITCH_WATCH,
             )
             ts.append(sol.t)
             ys.append(sol.y)

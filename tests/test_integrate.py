@@ -103,3 +103,44 @@ def test_events_locate_a_switching_time():
     sol = solve(lambda t, y: np.ones(1), (0, 1), np.zeros(1), events=[event])
     assert sol.terminated
     assert abs(sol.t_events[0][0] - 0.3) < 1e-12
+
+
+def test_a_condition_that_holds_inside_one_step_is_found_when_watched():
+    """y' = 1: the condition 0.01² − (y − 0.5)² > 0 holds only for t in (0.49, 0.51), far inside
+    one of the integrator's steps (it steps a linear system in one go). solve_ivp's rule looks
+    only at the steps' ends and misses it; watching every 5 ms finds its first rise."""
+
+    def window(t, y):
+        return 0.01**2 - (y[0] - 0.5) ** 2
+
+    window.terminal = True
+    window.direction = 1.0
+    blind = solve(lambda t, y: np.ones(1), (0, 1), np.zeros(1), events=[window])
+    assert not blind.terminated and blind.t[-1] == 1.0
+    seen = solve(lambda t, y: np.ones(1), (0, 1), np.zeros(1), events=[window], watch=0.005)
+    assert seen.terminated
+    assert abs(seen.t_events[0][0] - 0.49) < 1e-12
+    assert abs(seen.y[-1][0] - 0.49) < 1e-12
+
+
+def test_samples_and_event_roots_are_solve_ivps():
+    """The step loop takes scipy's steps: the same samples and event roots as solve_ivp."""
+    import scipy.integrate
+
+    def f(t, y):
+        return np.array([y[1], -np.sin(y[0]) - 0.1 * y[1]])
+
+    def ev(t, y):
+        return y[0] - 0.5
+
+    ev.terminal = True
+    ev.direction = -1.0
+    t_eval = np.linspace(0, 20, 201)
+    ours = solve(f, (0, 20), np.array([2.0, 0.0]), t_eval=t_eval, events=[ev])
+    ref = scipy.integrate.solve_ivp(
+        f, (0, 20), [2.0, 0.0], method="DOP853", t_eval=t_eval, events=[ev], rtol=1e-10, atol=1e-12
+    )
+    assert ours.terminated and ref.status == 1
+    assert np.array_equal(ours.t, ref.t)
+    assert np.array_equal(ours.y, ref.y.T)
+    assert ours.t_events[0][0] == ref.t_events[0][0]

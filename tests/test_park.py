@@ -125,3 +125,18 @@ def test_live_stepper_switches_where_the_generic_path_does(kind):
 def test_park_scenario_round_trips():
     s = park_scenario((1.0, 2.0, 0.3), (4.0, -1.0, 2.0), max_speed=1.5, K_theta=9.0)
     assert loads(dumps(s)) == s
+
+
+@pytest.mark.parametrize("draw", [7, 8, 14, 18])
+def test_the_accurate_run_switches_when_the_live_loop_does(draw):
+    """Draws 7, 8, 14 and 18 of the parking sweep: the approach's switching condition holds on
+    the trajectory for only 27-99 ms, inside one of the adaptive integrator's steps, which
+    saw it ~1.2 s late. Watched inside each step, the switch times equal the live loop's."""
+    from app.experiments.parking import _scenario, draws
+
+    s = _scenario("park", "nominal", draws(20, seed=0)[draw])
+    tr = simulate(s.vehicle, s.strategy_object(), s.initial_state(), 14.0, 0.02)
+    st = Stepper(s.vehicle, s.strategy_object(), s.initial_state())
+    st.step(1400)
+    assert [n for _, n in tr.switches] == [n for _, n in st.switches] == ["turn", "roll"]
+    assert np.allclose([t for t, _ in tr.switches], [t for t, _ in st.switches], atol=1e-3)

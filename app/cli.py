@@ -17,7 +17,7 @@ from app.bench import bench
 from app.commands import MAX_T_END, package_version
 from app.experiments.pool import WorkerLost
 from app.study_command import cmd_study
-from dynamics import compiled, simulate
+from dynamics import compiled, controller
 from dynamics.vehicles import VEHICLES
 
 
@@ -383,7 +383,7 @@ takes it too; ``simulate`` and ``reproduce`` solve adaptively)."""
 def _engine_option(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument(
         "--engine",
-        choices=simulate.ENGINES,
+        choices=controller.ENGINES,
         default=default,
         help="the closed loop that steps every run: compiled (default; numba, compiled once "
         "and cached) or reference (the vehicle's accelerations under the reference controller "
@@ -395,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    simulate.ENGINE = args.engine
+    controller.ENGINE = args.engine
     if args.engine == "compiled" and args.command in STEPPING:  # one line while it compiles
         compiled.prepare(say=lambda line: print(line, file=sys.stderr, flush=True))
     try:

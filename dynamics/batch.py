@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics import compiled, simulate
+from dynamics import compiled, controller, simulate
 from dynamics.integrate import BlowUpError
 
 
@@ -61,11 +61,11 @@ class ReferenceBatch:
 
 def batch_for(vehicle, strategy, starts: NDArray, dt: float, engine: str | None = None):
     """Many starts under one strategy: the compiled engine (either vehicle) where it writes the
-    strategy, else (or if ``engine``, default :data:`dynamics.simulate.ENGINE`, is "reference")
+    strategy, else (or if ``engine``, default :data:`dynamics.controller.ENGINE`, is "reference")
     every start on the reference path. Each has ``b`` (rows x, y first), ``phase``, ``status``,
     ``t``, ``advance(count, lanes)``, ``speed(lanes)``, ``turn_rate(lanes)`` and
     ``torques(lanes)``."""
-    if (engine or simulate.ENGINE) == "reference":
+    if (engine or controller.ENGINE) == "reference":
         return ReferenceBatch(vehicle, strategy, starts, dt)
     law = compiled.law_for(vehicle, strategy)
     if law is not None and compiled.prepare():

@@ -374,8 +374,7 @@ class Engine:
         """(N, 2): each vehicle's two torques now (disk (τ_θ, τ_φ), robot (τ_R, τ_L))."""
         idx = self._all if lanes is None else np.asarray(lanes, dtype=np.int64)
         out = np.empty((2, idx.size))
-        L = self.law
-        _compiled["torques"](*L.arrays, self.warm, self.b, self.phase, idx, out)
+        torques_into(self.law, self.warm, self.b, self.phase, idx, out)
         return out.T
 
     @property
@@ -391,6 +390,14 @@ class Engine:
         if self.disk:
             return np.array([x, y, th, a2, v * c, v * s, w, u2])
         return np.array([x, y, th, a1, a2, v * c, v * s, w, u1, u2])
+
+
+def torques_into(
+    law: Law, warm: NDArray, b: NDArray, phase: NDArray, lanes: NDArray, out: NDArray
+) -> None:
+    """The torques now of the vehicles ``lanes`` of the engine states ``b`` (each in its row of
+    ``phase``, its closest points from ``warm``, which it updates) into ``out`` (2, lanes)."""
+    _compiled["torques"](*law.arrays, warm, b, phase, lanes, out)
 
 
 def _spread(kernel, args: tuple, lanes: NDArray) -> None:

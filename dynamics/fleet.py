@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics import compiled, simulate
+from dynamics import compiled, controller
 from dynamics.loop_tables import fleet_law, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.strategies import with_terms
@@ -85,7 +85,7 @@ class Fleet:
     def _compiled_law(self, members: Sequence):
         """The whole fleet as one law of the compiled loop (None: the reference path, for
         ``engine="reference"`` or members of different vehicles)."""
-        if simulate.ENGINE != "compiled" or not self.steppers:
+        if controller.ENGINE != "compiled" or not self.steppers:
             return None
         vehicle = self.steppers[0].vehicle
         rows = [vehicle_row(st.vehicle) for st in self.steppers]
@@ -181,9 +181,8 @@ class Fleet:
             old, new = st.phase, int(eng.phase[i] - eng.first[i])
             for p in range(old + 1, new + 1):
                 ts, xs, ys = eng.switch_t[i, eng.first[i] + p]
-                st.switches.append((float(ts), st.strategy.phases[p].name))
-                st.switch_points.append((float(xs), float(ys)))
-            st.phase, st.y, st.t = new, y[i].copy(), st.t + done * self.dt
+                st.control.enter_next(ts, (xs, ys))
+            st.y, st.t = y[i].copy(), st.t + done * self.dt
         self.t = times[done]
         self.closest, self.closest_mover = math.sqrt(near[0]), float(near[1])
         self._update()

@@ -10,13 +10,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics import compiled
+from dynamics import compiled, controller
 from dynamics.control import VirtualSurfaceController
+from dynamics.controller import Controller
+from dynamics.controller import controllers as controllers
 from dynamics.integrate import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
@@ -73,13 +75,6 @@ condition that holds for a window of 5 ms or more is found at its first rise, wh
 loop, which checks after each 10 ms step, finds it too."""
 
 
-def controllers(vehicle, strategy) -> list[VirtualSurfaceController]:
-    return [
-        VirtualSurfaceController(vehicle, p.surface, p.gains, heading=p.heading)
-        for p in strategy.phases
-    ]
-
-
 def simulate(
     vehicle,
     strategy,
@@ -98,21 +93,17 @@ def simulate(
     n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
     # (k·dt can pass t_end by a rounding: 3 · 0.1 > 0.3; the last sample is then t_end itself)
     t_samples = np.minimum(np.arange(n_samples) * sample_dt, t_end)
-    ctrls = controllers(vehicle, strategy)
+    ctl = Controller(vehicle, strategy, engine="reference")
     ts, ys, taus, phases = [], [], [], []
-    switches: list[tuple[float, str]] = []
     t0, y = 0.0, np.asarray(y0, dtype=float)
     n = vehicle.n
-    phase = 0
     last_sample = -np.inf
     while True:
-        ctrl = ctrls[phase]
-        g = strategy.switch_function(phase)
+        phase, ref = ctl.phase, ctl.controller
+        g = ctl.switch_function()
         events = None
         if g is not None:
-            if g(y[:n], y[n:]) > 0:  # already met when the phase starts: switch now
-                phase += 1
-                switches.append((t0, strategy.phases[phase].name))
+            if ctl.observe(t0, y[:n], y[n:]):  # already met when the phase starts: switch now
                 continue
 
             def event(t, yy, g=g):
@@ -124,7 +115,7 @@ def simulate(
         t_eval = t_samples[(t_samples >= t0) & (t_samples > last_sample)]
         if t_end > t0:
             sol = solve(
-                _told(vehicle_rhs(vehicle, ctrl), progress),
+                _told(vehicle_rhs(vehicle, ref), progress),
                 (t0, t_end),
                 y,
                 t_eval=t_eval,
@@ -135,7 +126,7 @@ def simulate(
             )
             ts.append(sol.t)
             ys.append(sol.y)
-            taus.append(ctrl.torques(sol.y[:, :n], sol.y[:, n:]) if len(sol.t) else sol.y[:, :0])
+            taus.append(ref.torques(sol.y[:, :n], sol.y[:, n:]) if len(sol.t) else sol.y[:, :0])
             phases.append(np.full(len(sol.t), phase))
             if len(sol.t):
                 last_sample = sol.t[-1]
@@ -143,8 +134,7 @@ def simulate(
             break
         t0 = float(sol.t_events[0][0])
         y = sol.y_events[0][0]
-        phase += 1
-        switches.append((t0, strategy.phases[phase].name))
+        ctl.enter_next(t0, (y[0], y[1]))
     k = vehicle.input_matrix().shape[1]
     return Trajectory(
         vehicle=vehicle,
@@ -152,7 +142,7 @@ def simulate(
         y=np.concatenate(ys) if ys else np.zeros((0, 2 * n)),
         tau=np.concatenate(taus) if taus else np.zeros((0, k)),
         phase=np.concatenate(phases).astype(int) if phases else np.zeros(0, dtype=int),
-        switches=tuple(switches),
+        switches=tuple(ctl.switches),
     )
 
 
@@ -207,17 +197,13 @@ def simulate_fixed(
     )
 
 
-ENGINES = ("compiled", "reference")
-ENGINE = "compiled"
-"""The engine a :class:`Stepper` takes unless told (``Stepper(..., engine="reference")``
-runs one on the reference path, as ``--engine reference`` does on the command line)."""
+ENGINES = controller.ENGINES
 
 LIVE_DT = 0.01
 """The live loop's RK4 step (s): within 1e-6 of a tight adaptive solve over 20 s on the report's
 scenarios and the demo (10x smaller than that on ``line``), and a 1000x-real-time budget."""
 
 
-@dataclass
 class Stepper:
     """Fixed-step RK4 of the closed loop for the live app, with latched phase switching.
 
@@ -226,60 +212,78 @@ class Stepper:
     :class:`dynamics.control.VirtualSurfaceController`, by RK4 on D (:meth:`_advance`), which
     keeps the constraint residual at rounding level for any step size. A step that would leave
     the state non-finite or past ``MAX_ABS`` raises :class:`BlowUpError` and leaves the state as
-    it was.
+    it was. Its phase and switches are its :class:`dynamics.controller.Controller`'s
+    (:attr:`control`), which it shows each state it reaches, as a plant shows its own.
+
+    ``engine``: "compiled" steps by :mod:`dynamics.compiled` where it writes the strategy (else
+    as "reference"); "reference": the generic engine, for checking. None takes
+    :data:`dynamics.controller.ENGINE`.
     """
 
-    vehicle: Vehicle
-    strategy: Strategy
-    y: NDArray
-    dt: float = LIVE_DT
-    t: float = 0.0
-    phase: int = 0
-    switches: list = field(default_factory=list)
-    """(time, name of the phase that starts) for every switch."""
-    switch_points: list = field(default_factory=list)
-    """(x, y) where each switch happened, for markers."""
-    engine: str = field(default_factory=lambda: ENGINE)
-    """"compiled": steps by :mod:`dynamics.compiled` where it writes the strategy (else as
-    "reference"); "reference": the generic engine, for checking. :data:`ENGINE` is the
-    default."""
-
-    def __post_init__(self) -> None:
-        if self.engine not in ENGINES:
-            raise ValueError(f"Stepper.engine = {self.engine!r}: must be one of {ENGINES}")
-        self.y = np.array(self.y, dtype=float)
-        self._law = (
-            compiled.law_for(self.vehicle, self.strategy) if self.engine == "compiled" else None
-        )
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        strategy: Strategy,
+        y: NDArray,
+        dt: float = LIVE_DT,
+        t: float = 0.0,
+        phase: int = 0,
+        engine: str | None = None,
+    ):
+        self.vehicle, self.strategy = vehicle, strategy
+        self.y = np.array(y, dtype=float)
+        self.dt, self.t = float(dt), float(t)
+        self.control = Controller(vehicle, strategy, engine=engine, phase=phase)
+        """The strategy's controller: the phase, the switches and the reference's torques."""
+        self.engine = self.control.engine
+        self._law = self.control.law
         self._compiled: compiled.Engine | None = None
         self._left: tuple = ()
         """(y, t, phase) as the compiled loop left them: unless they were set since, it goes on
         from its own state (no conversion)."""
-        self._ctrls = controllers(self.vehicle, self.strategy)
-        self._rhs = [vehicle_rhs(self.vehicle, c) for c in self._ctrls]
+        self._rhs = [vehicle_rhs(self.vehicle, c) for c in self.control.controllers]
         self._base = list(self.vehicle.base)
         self._check_switch()
+
+    @property
+    def phase(self) -> int:
+        return self.control.phase
+
+    @phase.setter
+    def phase(self, value: int) -> None:
+        self.control.phase = int(value)
+
+    @property
+    def switches(self) -> list[tuple[float, str]]:
+        """(time, name of the phase that starts) for every switch."""
+        return self.control.switches
+
+    @switches.setter
+    def switches(self, value: list) -> None:
+        self.control.switches = list(value)
+
+    @property
+    def switch_points(self) -> list[tuple[float, float]]:
+        """(x, y) where each switch happened, for markers."""
+        return self.control.switch_points
+
+    @switch_points.setter
+    def switch_points(self, value: list) -> None:
+        self.control.switch_points = list(value)
 
     @property
     def loop(self) -> str:
         """Which closed loop steps this run: "compiled", "reference", or "reference
         (compiling)" while the compiled one is being prepared."""
-        if self._law is None:
-            return "reference"
-        return "compiled" if compiled.ready() else "reference (compiling)"
+        return self.control.loop
 
     @property
     def controller(self) -> VirtualSurfaceController:
-        return self._ctrls[self.phase]
+        return self.control.controller
 
     def _check_switch(self) -> None:
         n = self.vehicle.n
-        g = self.strategy.switch_function(self.phase)
-        while g is not None and g(self.y[:n], self.y[n:]) > 0:
-            self.phase += 1
-            self.switches.append((self.t, self.strategy.phases[self.phase].name))
-            self.switch_points.append((float(self.y[0]), float(self.y[1])))
-            g = self.strategy.switch_function(self.phase)
+        self.control.observe(self.t, self.y[:n], self.y[n:])
 
     def _advance(self, y: NDArray, h: float) -> NDArray:
         """One reference RK4 step of size h from y, on D: RK4 of (q, r), r the base variables'
@@ -324,9 +328,7 @@ class Stepper:
         if eng.phase[0] != phase:
             for p in range(phase + 1, int(eng.phase[0]) + 1):
                 t, x, y = eng.switch_t[0, p]
-                self.switches.append((float(t), self.strategy.phases[p].name))
-                self.switch_points.append((float(x), float(y)))
-            self.phase = int(eng.phase[0])
+                self.control.enter_next(t, (x, y))
         self.y = eng.y1()
         bad = int(eng.status[0])
         self.t = self.t + (bad - 1 if bad else count) * self.dt
@@ -344,13 +346,13 @@ class Stepper:
         n = self.vehicle.n
         t0, y0 = self.t, self.y
         y = self._advance(y0, self.dt)
-        g = self.strategy.switch_function(self.phase)
-        if g is not None and g(y[:n], y[n:]) > 0:
+        due = self.control.due
+        if due(y[:n], y[n:]):
             lo, hi = 0.0, self.dt
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
                 ym = self._advance(y0, mid)
-                lo, hi = (lo, mid) if g(ym[:n], ym[n:]) > 0 else (mid, hi)
+                lo, hi = (lo, mid) if due(ym[:n], ym[n:]) else (mid, hi)
             self.y, self.t = self._advance(y0, hi), t0 + hi
             self._check_switch()  # enters the next phase at the located time
             y = self._advance(self.y, self.dt - hi)
@@ -358,5 +360,6 @@ class Stepper:
         self._check_switch()
 
     def torques(self) -> NDArray:
+        """The torques now, from its controller (the compiled kernel's where it steps)."""
         n = self.vehicle.n
-        return self.controller.torques(self.y[:n], self.y[n:])
+        return self.control.torques(self.y[:n], self.y[n:])

@@ -220,14 +220,14 @@ def test_vehicles_and_movers_are_added_moved_and_removed_in_the_app():
 def fleet_run(name: str, kind: str, engine: str, steps: int, calls: int = 100):
     from app.scenario.build import run_for
     from app.scenario.builtins import BUILTINS
-    from dynamics import simulate
+    from dynamics import controller
 
     s = BUILTINS[name].with_vehicle_kind(kind)
-    was, simulate.ENGINE = simulate.ENGINE, engine
+    was, controller.ENGINE = controller.ENGINE, engine
     try:
         _, fleet = run_for(s, s.strategy_object(), s.initial_state())
     finally:
-        simulate.ENGINE = was
+        controller.ENGINE = was
     assert fleet is not None and fleet.loop.startswith(engine)
     for _ in range(steps // calls):
         fleet.step(calls)
@@ -258,7 +258,7 @@ def test_the_compiled_fleet_is_the_reference_fleet(kind):
 
 
 def test_a_fleet_member_that_blows_up_raises_as_the_reference():
-    from dynamics import compiled, simulate
+    from dynamics import compiled, controller
     from dynamics.integrate import BlowUpError
 
     compiled.prepare()
@@ -271,11 +271,11 @@ def test_a_fleet_member_that_blows_up_raises_as_the_reference():
     y1[0] = 8.0
     seen = []
     for engine in ("compiled", "reference"):
-        was, simulate.ENGINE = simulate.ENGINE, engine
+        was, controller.ENGINE = controller.ENGINE, engine
         try:
             fleet = Fleet([(disk, strong, y0), (disk, calm, y1)], MovingBarriers)
         finally:
-            simulate.ENGINE = was
+            controller.ENGINE = was
         assert (fleet._law is not None) == (engine == "compiled")
         with pytest.raises(BlowUpError) as info:
             fleet.step(10_000)

@@ -25,7 +25,7 @@ from app.experiments.basins import basin_map
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from app.server import start
-from dynamics import compiled, simulate
+from dynamics import compiled, controller
 from dynamics.batch import ReferenceBatch
 from dynamics.simulate import LIVE_DT, Stepper
 
@@ -217,11 +217,11 @@ def compile_times(quick: bool) -> list[Figure]:
 def _fleet_rate(name: str, kind: str, engine: str, seconds: float) -> float:
     """× real time of a fleet stepped in calls of 100 steps (as the app's frames do)."""
     s = BUILTINS[name].with_vehicle_kind(kind)
-    was, simulate.ENGINE = simulate.ENGINE, engine
+    was, controller.ENGINE = controller.ENGINE, engine
     try:
         _, fleet = run_for(s, s.strategy_object(), s.initial_state())
     finally:
-        simulate.ENGINE = was
+        controller.ENGINE = was
     assert fleet is not None
     t0 = time.perf_counter()
     for _ in range(round(seconds / LIVE_DT) // 100):

@@ -37,7 +37,7 @@ from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
 from app.scenario.model import Scenario
 from app.scenario.region import fit_region
-from dynamics import compiled, simulate
+from dynamics import compiled, controller
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
@@ -295,11 +295,11 @@ def basin_map(
     jobs = max(1, min(jobs, starts.shape[0]))
     if jobs == 1:
         dist, last_out, still_now, blown, disk_steps = _outcomes(
-            (scenario, starts, steps, dt, tol, still, trap, simulate.ENGINE), progress, cancel
+            (scenario, starts, steps, dt, tol, still, trap, controller.ENGINE), progress, cancel
         )
     else:
         tasks = [
-            (scenario, starts[k::jobs], steps, dt, tol, still, trap, simulate.ENGINE)
+            (scenario, starts[k::jobs], steps, dt, tol, still, trap, controller.ENGINE)
             for k in range(jobs)
         ]
         done = [0]

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes, lane_distance
 from app.scenario.model import Scenario
 from app.scenario.toml import dumps, from_dict, loads, to_dict
-from dynamics import compiled, simulate
+from dynamics import compiled, controller
 from dynamics.batch import batch_for
 from dynamics.simulate import LIVE_DT
 
@@ -134,7 +134,7 @@ class Study:
     t_end: float = 60.0
     tol: float = 0.05
     dt: float = LIVE_DT
-    engine: str = field(default_factory=lambda: simulate.ENGINE)
+    engine: str = field(default_factory=lambda: controller.ENGINE)
     """The closed loop that steps it: "compiled" (where it writes the strategy) or
     "reference" (:func:`dynamics.batch.batch_for`; the same numbers, to rounding)."""
 

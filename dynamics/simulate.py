@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,22 +77,38 @@ loop, which checks after each 10 ms step, finds it too."""
 
 def simulate(
     vehicle,
-    strategy,
-    y0: NDArray,
+    strategy=None,
+    y0: NDArray | None = None,
     t_end: float = 20.0,
     sample_dt: float = 0.01,
     *,
+    torques: Callable[[float, NDArray, NDArray], NDArray] | None = None,
+    breakpoints: Sequence[float] = (),
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
-    """Run the closed loop from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋.
+    """Run from y0 to t_end; samples at t = k·sample_dt for k = 0..⌊t_end/dt⌋.
+
+    Closed loop: ``strategy`` (its controller's torques, each phase switch located by event
+    detection). Open loop: ``torques=f`` instead, f(t, q, q̇) returning the torques (k,), with
+    the integrator's steps ending exactly at each of ``breakpoints`` (where f may jump), so no
+    step straddles a jump. y0 defaults to the vehicle at rest at the origin.
 
     ``progress(t)`` is told the integrator's time about every 0.2 s of computing (it reads
     the right-hand side's calls: the steps are the same with it or without)."""
+    if (strategy is None) == (torques is None):
+        raise TypeError(
+            "simulate: give a strategy (closed loop) or torques=f (open loop), not both"
+        )
+    y0 = np.zeros(2 * vehicle.n) if y0 is None else np.asarray(y0, dtype=float)
     n_samples = int(np.floor(t_end / sample_dt + 1e-9)) + 1
     # (k·dt can pass t_end by a rounding: 3 · 0.1 > 0.3; the last sample is then t_end itself)
     t_samples = np.minimum(np.arange(n_samples) * sample_dt, t_end)
+    if torques is not None:
+        return _open_loop(vehicle, torques, y0, t_samples, breakpoints, rtol, atol, progress)
+    if breakpoints:
+        raise TypeError("simulate: breakpoints are for torques=f (a strategy's switches are found)")
     ctl = Controller(vehicle, strategy, engine="reference")
     ts, ys, taus, phases = [], [], [], []
     t0, y = 0.0, np.asarray(y0, dtype=float)
@@ -144,6 +160,38 @@ def simulate(
         phase=np.concatenate(phases).astype(int) if phases else np.zeros(0, dtype=int),
         switches=tuple(ctl.switches),
     )
+
+
+def _open_loop(vehicle, f, y0, t_samples, breakpoints, rtol, atol, progress) -> Trajectory:
+    """:func:`simulate` under the torques f(t, q, q̇), its steps ending at each breakpoint."""
+    n, k = vehicle.n, vehicle.input_matrix().shape[1]
+    t_end = float(t_samples[-1]) if len(t_samples) else 0.0
+
+    def tau(t, q, qdot):
+        out = np.asarray(f(t, q, qdot), dtype=float)
+        if out.shape != (k,):
+            raise ValueError(
+                f"simulate: torques(t, q, qdot) returned shape {out.shape}: need ({k},), "
+                f"the torques {', '.join(vehicle.torques)}"
+            )
+        return out
+
+    cuts = sorted({float(b) for b in breakpoints if 0.0 < float(b) < t_end})
+    rhs = _told(vehicle_rhs(vehicle, tau), progress)
+    ts, ys = [t_samples[:1]], [y0[None, :]]
+    y, taken = y0, 1
+    pieces = zip([0.0, *cuts], [*cuts, t_end], strict=True) if t_end > 0 else []
+    for a, b in pieces:
+        upto = int(np.searchsorted(t_samples, b, side="right"))
+        at = np.append(t_samples[taken:upto], b)  # the samples in (a, b], then b itself
+        sol = solve(rhs, (a, b), y, t_eval=at, rtol=rtol, atol=atol)
+        y = sol.y[-1]
+        ts.append(sol.t[:-1])
+        ys.append(sol.y[:-1])
+        taken = upto
+    t, Y = np.concatenate(ts), np.concatenate(ys)
+    T = np.array([tau(ti, yi[:n], yi[n:]) for ti, yi in zip(t, Y, strict=True)]).reshape(-1, k)
+    return Trajectory(vehicle, t, Y, T, np.zeros(len(t), dtype=int))
 
 
 def _told(rhs: Callable, progress: Callable[[float], None] | None) -> Callable:

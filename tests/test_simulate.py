@@ -158,3 +158,45 @@ def test_stepper_stops_on_blow_up_and_keeps_the_last_good_state():
         st.step(10_000)
     assert np.all(np.isfinite(st.y)) and np.max(np.abs(st.y)) <= 1e8
     assert err.value.t == pytest.approx(st.t + 0.005)
+
+
+def test_open_loop_steps_end_at_the_breakpoints_where_the_torques_jump():
+    """The disk under τ_φ = 1 until t = 1.234, then −2 (τ_θ = 0), from rest heading along x:
+    φ̈ = τ_φ/(J_roll + mρ²) (5.4.6), so φ and x = ρφ are piecewise quadratic. With the jump as
+    a breakpoint the run is exact to the integrator's tolerance (4e-12); without, a step
+    straddles it and the error is 35x that (1.5e-10)."""
+    from dynamics.vehicles import RollingDisk
+
+    disk = RollingDisk(m=2.0, rho=0.5, J_spin=0.3, J_roll=0.2)
+    t_b = 1.234
+
+    def torques(t, q, qdot):
+        return np.array([0.0, 1.0 if t < t_b else -2.0])
+
+    a1, a2 = 1.0 / (0.2 + 2.0 * 0.25), -2.0 / (0.2 + 2.0 * 0.25)
+
+    def phi(t):
+        after = np.maximum(t - t_b, 0.0)
+        before = np.minimum(t, t_b)
+        return 0.5 * a1 * before**2 + a1 * t_b * after + 0.5 * a2 * after**2
+
+    tight = {"rtol": 1e-12, "atol": 1e-14}
+    tr = simulate(disk, torques=torques, t_end=3.0, sample_dt=0.01, breakpoints=[t_b], **tight)
+    assert len(tr.t) == 301 and tr.t[-1] == 3.0
+    assert np.max(np.abs(tr.q[:, 3] - phi(tr.t))) < 1e-9
+    assert np.max(np.abs(tr.q[:, 0] - 0.5 * phi(tr.t))) < 1e-9
+    assert np.array_equal(tr.tau[:, 1], np.where(tr.t < t_b, 1.0, -2.0))
+    blind = simulate(disk, torques=torques, t_end=3.0, sample_dt=0.01, **tight)
+    assert np.max(np.abs(blind.q[:, 3] - phi(blind.t))) > 10.0 * np.max(
+        np.abs(tr.q[:, 3] - phi(tr.t))
+    )
+
+
+def test_open_loop_says_what_is_wrong():
+    from dynamics.vehicles import TwoWheeledRobot
+
+    robot = TwoWheeledRobot()
+    with pytest.raises(ValueError, match=r"returned shape \(3,\): need \(2,\), the torques tau_R"):
+        simulate(robot, torques=lambda t, q, qd: np.zeros(3), t_end=1.0)
+    with pytest.raises(TypeError, match=r"a strategy \(closed loop\) or torques=f"):
+        simulate(robot, t_end=1.0)

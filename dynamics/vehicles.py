@@ -183,24 +183,38 @@ class RollingDisk:
 class TwoWheeledRobot:
     """Two-wheeled differential-drive robot, q = (x, y, θ, ψ_R, ψ_L) (Examples 5.2.3-5.4.8).
 
+    The parameters are lumped, as in the metric (5.4.7); :meth:`from_parts` makes them from a
+    chassis and two wheels. The model keeps the centre of mass on the wheels' axle, midway
+    between the wheels (where (x, y) is).
+
     Parameters
     ----------
     m
-        Mass of the whole robot.
+        Mass of the whole robot: chassis and both wheels, m = m_c + 2 m_w.
     rho
         Wheel radius ρ.
     I_body
-        Moment of inertia of the body about the vertical axis through its centre.
+        Yaw inertia of the whole robot about the vertical through the axle's centre: the
+        chassis's own, I_c, and each wheel's yaw inertia (about a diameter, J_d) and its offset
+        d/2 from the centre, I_body = I_c + 2 (J_d + m_w d²/4).
     J_roll
-        Moment of inertia of each wheel about its axle.
+        Moment of inertia of each wheel about its axle, J_s.
     d
-        Distance between the wheels.
+        Distance between the wheels (the track; each wheel is d/2 from the centre).
+
+    A rigid robot needs a wheel whose mass lies within its radius (J_s ≤ m_w ρ², so
+    2 J_roll ≤ m ρ²) and a yaw inertia at least its wheels' (J_d ≥ J_s/2 for a body of
+    revolution, so I_body ≥ J_roll (1 + d²/(2ρ²))); a set that breaks either is refused. The
+    defaults are the robot of :data:`DEFAULT_PARTS`: a 1 kg chassis with I_c = 0.5 and two
+    0.5 kg ring wheels of radius 1 at d = 1. Its inertias mρ² + 2J_roll = 3 and
+    2I_body ρ² + J_roll d² = 3 are those of the earlier unit set (m = I_body = J_roll = 1),
+    which no rigid robot has, so every run under torques is the same as with that set.
     """
 
-    m: float = 1.0
+    m: float = 2.0
     rho: float = 1.0
-    I_body: float = 1.0
-    J_roll: float = 1.0
+    I_body: float = 1.25
+    J_roll: float = 0.5
     d: float = 1.0
 
     name = "two-wheeled robot"
@@ -215,6 +229,14 @@ class TwoWheeledRobot:
 
     def __post_init__(self) -> None:
         _positive(self)
+        why = rigid_robot_problem(self.m, self.rho, self.I_body, self.J_roll, self.d)
+        if why:
+            raise ValueError(why)
+
+    @classmethod
+    def from_parts(cls, parts: RobotParts) -> TwoWheeledRobot:
+        """The lumped robot of a chassis and two wheels (see :class:`RobotParts`)."""
+        return cls(**parts.lumped())
 
     @property
     def n(self) -> int:
@@ -298,6 +320,102 @@ class TwoWheeledRobot:
     def heading_invariant(self, q: NDArray) -> NDArray:
         """θ − (ρ/d)(ψ_R − ψ_L): constant along every motion (ERRATA, "Claims that do not hold")."""
         return q[..., 2] - self.rho / self.d * (q[..., 3] - q[..., 4])
+
+
+def rigid_robot_problem(m: float, rho: float, I_body: float, J_roll: float, d: float) -> str:
+    """Why no rigid robot has these lumped parameters ("" if one does): its wheels' mass m_w
+    ≤ m/2 must hold J_roll within radius ρ (J_roll ≤ m_w ρ²), and its yaw inertia must hold
+    the wheels' own, J_d ≥ J_roll/2 each at d/2: I_body ≥ J_roll (1 + d²/(2ρ²))."""
+    if 2.0 * J_roll > m * rho**2 * (1 + 1e-12):
+        return (
+            f"robot J_roll = {J_roll:g} with m = {m:g}, rho = {rho:g}: no rigid robot, its "
+            f"wheels (at most m/2 each) would hold it only if J_roll <= m rho²/2 = "
+            f"{m * rho**2 / 2:g}"
+        )
+    least = J_roll * (1.0 + d**2 / (2.0 * rho**2))
+    if I_body < least * (1 - 1e-12):
+        return (
+            f"robot I_body = {I_body:g}: no rigid robot, its wheels alone (J_roll = {J_roll:g}"
+            f" at d = {d:g}, rho = {rho:g}) give it at least J_roll (1 + d²/(2 rho²)) = "
+            f"{least:g}"
+        )
+    return ""
+
+
+@dataclass(frozen=True)
+class RobotParts:
+    """A two-wheeled robot by its parts: a chassis and two equal wheels, the centre of mass on
+    the axle. :meth:`lumped` gives :class:`TwoWheeledRobot`'s parameters:
+
+        m = m_c + 2 m_w,   I_body = I_c + 2 (J_d + m_w d²/4),   J_roll = J_s.
+
+    Parameters
+    ----------
+    chassis_mass
+        m_c, the chassis without its wheels.
+    chassis_inertia
+        I_c, the chassis's yaw inertia about the vertical through the axle's centre.
+    wheel_mass
+        m_w, each wheel.
+    wheel_spin_inertia
+        J_s, each wheel about its axle (≤ m_w ρ²: a thin ring has m_w ρ², a uniform disk
+        m_w ρ²/2).
+    wheel_diameter_inertia
+        J_d, each wheel about a diameter (≥ J_s/2: a thin ring or disk has exactly J_s/2).
+    rho
+        Wheel radius ρ.
+    d
+        Distance between the wheels.
+    """
+
+    chassis_mass: float = 1.0
+    chassis_inertia: float = 0.5
+    wheel_mass: float = 0.5
+    wheel_spin_inertia: float = 0.5
+    wheel_diameter_inertia: float = 0.25
+    rho: float = 1.0
+    d: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = isinstance(value, int | float) and np.isfinite(value)
+            if not ok or value < 0 or (value == 0 and f.name in ("wheel_mass", "rho", "d")):
+                raise ValueError(
+                    f"RobotParts.{f.name} = {value!r}: must be a finite number "
+                    + ("> 0" if f.name in ("wheel_mass", "rho", "d") else ">= 0")
+                )
+        m_w, J_s, J_d, rho = (
+            self.wheel_mass,
+            self.wheel_spin_inertia,
+            self.wheel_diameter_inertia,
+            self.rho,
+        )
+        if J_s > m_w * rho**2 * (1 + 1e-12):
+            raise ValueError(
+                f"wheel_spin_inertia = {J_s:g}: a wheel of mass {m_w:g} and radius {rho:g} "
+                f"has at most m_w rho² = {m_w * rho**2:g} (all its mass at the rim)"
+            )
+        if J_d < J_s / 2 * (1 - 1e-12):
+            raise ValueError(
+                f"wheel_diameter_inertia = {J_d:g}: a wheel of spin inertia {J_s:g} has at "
+                f"least half of it, {J_s / 2:g}, about a diameter"
+            )
+
+    def lumped(self) -> dict[str, float]:
+        """m, rho, I_body, J_roll, d of :class:`TwoWheeledRobot`."""
+        m_w, d = self.wheel_mass, self.d
+        return {
+            "m": self.chassis_mass + 2 * m_w,
+            "rho": self.rho,
+            "I_body": self.chassis_inertia + 2 * (self.wheel_diameter_inertia + m_w * d**2 / 4),
+            "J_roll": self.wheel_spin_inertia,
+            "d": d,
+        }
+
+
+DEFAULT_PARTS = RobotParts()
+"""The default robot's parts (:class:`TwoWheeledRobot`'s defaults are their lumped values)."""
 
 
 def lift(vehicle: Vehicle, q: NDArray, base_rates: NDArray) -> NDArray:

@@ -24,7 +24,7 @@ def wait_for(cond, timeout=10.0):
 
 
 def test_controllability_readout_says_what_the_check_found():
-    robot = controllability_text(TwoWheeledRobot(rho=0.5, d=2.0))
+    robot = controllability_text(TwoWheeledRobot(rho=0.5, d=2.0, J_roll=0.2, I_body=2.0))
     assert "rank 4 of dim Q = 5" in robot and "ERRATA" in robot
     assert "psi_R" in robot and "0.25" in robot  # θ − (ρ/d)(ψ_R − ψ_L) with ρ/d = 1/4
     disk = controllability_text(RollingDisk())

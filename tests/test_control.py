@@ -96,7 +96,7 @@ def test_projection_matching_reproduces_the_disk_closed_form(state, Vx, Vy, K, a
     np.testing.assert_allclose(matched, closed, rtol=1e-10, atol=1e-10 * (1 + np.abs(closed).max()))
 
 
-@given(vehicle_states(robots), grad, grad, gain, gain)
+@given(vehicle_states(robots()), grad, grad, gain, gain)
 def test_robot_torques_satisfy_the_matching_condition(state, Vx, Vy, K, a):
     robot, q, qd, _ = state
     F = virtual_force(robot, q, qd, Vx, Vy, K, a)

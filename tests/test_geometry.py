@@ -56,7 +56,7 @@ def test_disk_is_controllable(disk):
 
 
 @settings(max_examples=20, deadline=None)
-@given(robots)
+@given(robots())
 def test_robot_rank_is_four_and_the_check_finds_the_conserved_quantity(robot):
     report = controllability(robot.vector_fields(), robot.coordinates)
     assert report.rank == 4 and not report.controllable  # the report claims 5
@@ -66,7 +66,7 @@ def test_robot_rank_is_four_and_the_check_finds_the_conserved_quantity(robot):
 
 
 def test_robot_conserved_quantity_holds_along_a_forced_run():
-    robot = TwoWheeledRobot(rho=0.4, d=0.9, I_body=2.0)
+    robot = TwoWheeledRobot(rho=0.4, d=0.9, I_body=2.0, J_roll=0.1)
     torque = lambda t, q, qd: np.array([np.sin(3 * t), 0.5 * np.cos(t)])  # noqa: E731
     y0 = np.zeros(10)
     y0[2] = 0.3

@@ -22,7 +22,7 @@ SURFACE = Surface(
 )
 VEHICLES = [
     RollingDisk(m=1.5, rho=0.7, J_spin=0.4, J_roll=1.3),
-    TwoWheeledRobot(m=1.5, rho=0.7, I_body=0.4, J_roll=1.3, d=0.9),
+    TwoWheeledRobot(m=1.5, rho=0.7, I_body=0.8, J_roll=0.3, d=0.9),
 ]
 
 

@@ -24,7 +24,7 @@ from app.scenario.fields import field
 from app.scenario.toml import as_saved
 from dynamics import engine
 from dynamics.control import Gains
-from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+from dynamics.vehicles import RollingDisk, TwoWheeledRobot, rigid_robot_problem
 from surfaces import CurveTrough, Drive, GaussianObstacle, GoalBowl, LineTrough, PathTrough
 from tests.conftest import assert_round_trips
 
@@ -79,6 +79,13 @@ def record(cls, owner: str, **fixed):
     )
 
 
+buildable_robots = (
+    st.fixed_dictionaries({f.name: within("robot", f.name) for f in fields(TwoWheeledRobot)})
+    .filter(lambda kw: not rigid_robot_problem(**kw))
+    .map(lambda kw: TwoWheeledRobot(**kw))
+)
+"""A lumped robot within the table's ranges that a rigid robot can have."""
+
 term_strategy = st.one_of(
     record(GoalBowl, "goal"),
     record(LineTrough, "line"),
@@ -90,7 +97,7 @@ term_strategy = st.one_of(
 
 @given(
     st.lists(term_strategy, max_size=6),
-    record(RollingDisk, "disk") | record(TwoWheeledRobot, "robot"),
+    record(RollingDisk, "disk") | buildable_robots,
     st.text(max_size=40),
     within("start", "x"),
     st.booleans(),
@@ -281,3 +288,52 @@ def test_saved_files_hold_12_digits_and_no_noise():
     assert "e-1" not in text
     for builtin in BUILTINS.values():
         assert_round_trips(builtin)
+
+
+ROBOT_FILE = """name = "r"
+[vehicle]
+kind = "robot"
+{vehicle}
+[start]
+x = 1.0
+[strategy]
+kind = "descent"
+[[surface]]
+kind = "goal"
+"""
+
+
+def test_a_robot_file_takes_its_parts_and_makes_the_lumped_set():
+    parts = "\n".join(
+        [
+            "chassis_mass = 3.0",
+            "chassis_inertia = 0.7",
+            "wheel_mass = 0.4",
+            "wheel_spin_inertia = 0.05",
+            "wheel_diameter_inertia = 0.03",
+            "rho = 0.4",
+            "d = 0.9",
+        ]
+    )
+    s = loads(ROBOT_FILE.format(vehicle=parts))
+    v = s.vehicle
+    assert (v.m, v.rho, v.J_roll, v.d) == (3.8, 0.4, 0.05, 0.9)
+    assert v.I_body == pytest.approx(0.7 + 2 * (0.03 + 0.4 * 0.9**2 / 4), rel=1e-15)
+    assert loads(dumps(s)).vehicle == as_saved(s).vehicle  # saved as the lumped set it makes
+
+
+@pytest.mark.parametrize(
+    "vehicle, message",
+    [
+        ("m = 1.0\nI_body = 1.0\nJ_roll = 1.0", "vehicle: robot J_roll = 1 with m = 1, rho = 1:"),
+        ("I_body = 0.6", "vehicle: robot I_body = 0.6: no rigid robot"),
+        ("wheel_mass = 0.1\nwheel_spin_inertia = 0.5", "vehicle: wheel_spin_inertia = 0.5: a whee"),
+        ("wheel_mass = 0.5\nm = 2.0", "vehicle: m with a robot's parts"),
+        ("wheel_mass = -1.0", "vehicle.wheel_mass = -1.0: must be a number in [0.01, 100]"),
+    ],
+)
+def test_a_robot_no_one_can_build_is_refused_in_one_line(vehicle, message):
+    with pytest.raises(ScenarioError) as err:
+        loads(ROBOT_FILE.format(vehicle=vehicle))
+    text = str(err.value)
+    assert text.startswith(message) and "\n" not in text, text

@@ -98,7 +98,10 @@ class AppState(RunState):
             v = self.scenario.vehicle
             if name not in {f.name for f in fields(v)}:
                 raise EditError(f"vehicle parameter {name!r}: not a parameter of the {v.name}")
-            new = replace(v, **{name: check(self.scenario.vehicle_kind, name, value)})
+            try:
+                new = replace(v, **{name: check(self.scenario.vehicle_kind, name, value)})
+            except ValueError as exc:  # a set no rigid robot has
+                raise EditError(str(exc)) from None
             self._apply(replace(self.scenario, vehicle=new))
 
     def set_gain(self, name: str, value, phase: str | None = None) -> None:

@@ -221,6 +221,18 @@ FIELDS: dict[str, Field] = {
     "J_roll": Field("J_roll", 0.001, 100.0, "kg m²", "moment of inertia about the wheel's axle"),
     "I_body": Field("I_body", 0.001, 100.0, "kg m²", "the robot body's inertia about the vertical"),
     "d": Field("d", 0.05, 20.0, "m", "the robot's wheel track (distance between the wheels)"),
+    # -- a robot by its parts (dynamics.vehicles.RobotParts; the lumped set is made from them) --
+    "chassis_mass": Field("chassis mass", 0.0, 100.0, "kg", "m_c: the chassis without wheels"),
+    "chassis_inertia": Field(
+        "chassis inertia", 0.0, 100.0, "kg m²", "I_c: the chassis's yaw inertia about the axle"
+    ),
+    "wheel_mass": Field("wheel mass", 0.01, 100.0, "kg", "m_w: each wheel"),
+    "wheel_spin_inertia": Field(
+        "wheel spin inertia", 0.001, 100.0, "kg m²", "J_s: each wheel about its axle"
+    ),
+    "wheel_diameter_inertia": Field(
+        "wheel diameter inertia", 0.0005, 100.0, "kg m²", "J_d: each wheel about a diameter"
+    ),
     # -- start pose and rates --
     "start.x": Field("start x", -XY, XY, "m", "start position x (also: click mode 'set start')"),
     "start.y": Field("start y", -XY, XY, "m", "start position y"),

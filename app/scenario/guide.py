@@ -357,7 +357,10 @@ LESSONS: tuple[Lesson, ...] = (
         try_="Open the Vehicle tab: read the rank and the conserved quantity; press Reset and "
         "watch it stay constant while the robot converges to y = 0.",
         notice="The robot tracks the line: the same surface as step 4, its two wheel torques "
-        "from the same matching (6.2.7).",
+        "from the same matching (6.2.7). Its parameters are lumped, the centre of mass on "
+        "the axle: m = m_c + 2m_w, I_body = I_c + 2(J_d + m_w d²/4) (the chassis's yaw "
+        "inertia and each wheel's about a diameter, at d/2), J_roll = J_s (a wheel about its "
+        "axle); d is the distance between the wheels. A file may give the parts instead.",
     ),
     Lesson(
         "crossing",

@@ -16,6 +16,9 @@ Layout::
     [vehicle]                      # kind = "disk" | "robot", then its parameters
     kind = "disk"
     m = 1.0
+                                   # a robot: m, rho, I_body, J_roll, d, or its parts
+                                   # (chassis_mass, chassis_inertia, wheel_mass,
+                                   # wheel_spin_inertia, wheel_diameter_inertia, rho, d)
 
     [start]                        # the configuration, and rates of the base variables
     x = -6.0
@@ -98,6 +101,7 @@ from app.scenario.model import (
 )
 from dynamics.control import Gains
 from dynamics.fleet import Separation
+from dynamics.vehicles import RobotParts
 from surfaces.moving import Mover
 
 MAX_BYTES = 10_000_000
@@ -202,6 +206,22 @@ def _build(cls: type, kwargs: dict, path: str):
         raise ScenarioError(f"{path}: {exc}") from None
 
 
+def _read_vehicle(vt: dict, kind: str, cls: type):
+    """The [vehicle] table: its lumped parameters, or (a robot) its parts, from which the
+    lumped set is made (:class:`dynamics.vehicles.RobotParts`)."""
+    parts = {f.name for f in fields(RobotParts)} - {"rho", "d"}
+    if kind == "robot" and parts & vt.keys():
+        lumped = sorted({"m", "I_body", "J_roll"} & vt.keys())
+        if lumped:
+            raise ScenarioError(
+                f"vehicle: {', '.join(lumped)} with a robot's parts ({', '.join(sorted(parts))}):"
+                " give one form or the other"
+            )
+        kw = _record(vt, RobotParts, kind, "vehicle", extra_keys={"kind"})
+        return _build(cls.from_parts, {"parts": _build(RobotParts, kw, "vehicle")}, "vehicle")
+    return _build(cls, _record(vt, cls, kind, "vehicle", extra_keys={"kind"}), "vehicle")
+
+
 def _read_strategy(doc: dict, terms: tuple, path: str = "") -> StrategySpec:
     table = _table(doc, "strategy", path, {"kind": "descent"})
     at = where(path, "strategy")
@@ -257,7 +277,7 @@ def from_dict(doc: Any) -> Scenario:
     vt = _table(doc, "vehicle")
     kind = _kind(vt, "vehicle", tuple(VEHICLE_KINDS))
     cls = VEHICLE_KINDS[kind]
-    vehicle = _build(cls, _record(vt, cls, kind, "vehicle", extra_keys={"kind"}), "vehicle")
+    vehicle = _read_vehicle(vt, kind, cls)
 
     st = _table(doc, "start", "", {})
     names = [*cls.coordinates, *(f"{cls.coordinates[i]}dot" for i in cls.actuated)]

@@ -101,7 +101,7 @@ from app.scenario.model import (
 )
 from dynamics.control import Gains
 from dynamics.fleet import Separation
-from dynamics.vehicles import RobotParts
+from dynamics.vehicles import RobotParts, TwoWheeledRobot
 from surfaces.moving import Mover
 
 MAX_BYTES = 10_000_000
@@ -218,7 +218,8 @@ def _read_vehicle(vt: dict, kind: str, cls: type):
                 " give one form or the other"
             )
         kw = _record(vt, RobotParts, kind, "vehicle", extra_keys={"kind"})
-        return _build(cls.from_parts, {"parts": _build(RobotParts, kw, "vehicle")}, "vehicle")
+        parts = _build(RobotParts, kw, "vehicle")
+        return _build(TwoWheeledRobot.from_parts, {"parts": parts}, "vehicle")
     return _build(cls, _record(vt, cls, kind, "vehicle", extra_keys={"kind"}), "vehicle")
 
 

@@ -70,6 +70,7 @@ import json
 import os
 import tempfile
 import tomllib
+from collections.abc import Callable
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -199,7 +200,7 @@ def _record(
     return out
 
 
-def _build(cls: type, kwargs: dict, path: str):
+def _build(cls: Callable[..., Any], kwargs: dict, path: str):
     try:
         return cls(**kwargs)
     except ValueError as exc:  # e.g. a curve's waypoints that coincide

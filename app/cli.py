@@ -185,6 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="drive the scenario with this vehicle instead of its own",
     )
     p.add_argument(
+        "--plant",
+        choices=("ours", "mujoco"),
+        default="ours",
+        help="ours: our equations, solved accurately (default); mujoco: the scenario's "
+        "controller run on a MuJoCo model of the vehicle, rolling held by contact friction, "
+        "1 ms steps (the mujoco extra)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="run even when the estimate is beyond the budget (5 min of computing or 2 GiB)",

@@ -40,7 +40,8 @@ from app.scenario.model import Scenario, ScenarioError
 from app.scenario.toml import save, write_atomic
 from app.server import serve
 from app.text import file_stem
-from dynamics import engine
+from dynamics import engine, mujoco_plant
+from dynamics.controller import Controller
 from dynamics.geometry import controllability, evaluate
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, simulate, simulate_fixed
@@ -159,6 +160,24 @@ def cmd_scenario_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _on_mujoco(s: Scenario, t_end: float, sample_dt: float, progress):
+    """The scenario's controller run on the MuJoCo plant of its vehicle (1 ms steps, the
+    controller shown the state every step)."""
+    if s.is_fleet:
+        raise UsageError(f"--plant mujoco: {s.name} is a fleet; the MuJoCo plant is one vehicle")
+    steps = sample_dt / mujoco_plant.TIMESTEP
+    if abs(steps - round(steps)) > 1e-9 or steps < 1:
+        raise UsageError(
+            f"--plant mujoco --sample-dt {sample_dt:g}: must be a whole number of MuJoCo's "
+            f"{mujoco_plant.TIMESTEP * 1e3:g} ms steps"
+        )
+    try:
+        plant = mujoco_plant.MujocoPlant(s.vehicle, s.initial_state())
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
+    return mujoco_plant.run(plant, Controller(s), t_end, sample_dt=sample_dt, progress=progress)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     s = scenario_arg(args.scenario)
     if args.vehicle:
@@ -179,14 +198,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         bar.update(min(t, t_end) - bar.n)
 
     try:
-        tr = simulate(
-            s.vehicle,
-            s.strategy_object(),
-            s.initial_state(),
-            t_end,
-            args.sample_dt,
-            progress=progress,
-        )
+        if getattr(args, "plant", "ours") == "mujoco":
+            tr = _on_mujoco(s, t_end, args.sample_dt, progress)
+        else:
+            tr = simulate(
+                s.vehicle,
+                s.strategy_object(),
+                s.initial_state(),
+                t_end,
+                args.sample_dt,
+                progress=progress,
+            )
     except BlowUpError as exc:
         if "integrator failed" not in exc.reason:
             print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)

@@ -2,7 +2,10 @@
 
 :func:`simulate` samples the trajectory at t = k·dt exactly, from scipy's adaptive integrator,
 with each phase switch located by event detection. :class:`Stepper` advances the same closed
-loop by fixed RK4 steps for the live app, checking the switch after every step.
+loop by fixed RK4 steps for the live app, checking the switch after every step. Both keep the
+phase in the strategy's :class:`dynamics.controller.Controller`. ``simulate(vehicle,
+torques=f, ...)`` runs open loop. The file is long because the three runners (accurate,
+open-loop, live) share the trajectory they fill and the switch rules they follow.
 """
 
 from __future__ import annotations

@@ -5,8 +5,12 @@ needs (coordinates, metric G, constraints Ω), what the geometry needs (the vect
 D, the principal-bundle split and the local connection A), and closed-form accelerations for
 fast, vectorized simulation. The closed forms are checked against :mod:`dynamics.engine`.
 
+A robot can also be given by its parts (:class:`RobotParts`: a chassis and two wheels), from
+which its lumped parameters are made; a lumped set no rigid robot has is refused.
+
 Array conventions: ``q`` and ``qdot`` have shape (..., n), torques ``tau`` shape (..., k);
-leading axes are a batch.
+leading axes are a batch. The file is long because each vehicle carries every structure the
+report gives it (G, Ω, X_i, A, T_eL_g, the closed forms), with their equation numbers.
 """
 
 from __future__ import annotations

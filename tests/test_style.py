@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("app", "dynamics", "surfaces")
-LAZY = {"viser", "matplotlib", "playwright", "PIL", "imageio_ffmpeg", "dask", "numba"}
+LAZY = {"viser", "matplotlib", "playwright", "PIL", "imageio_ffmpeg", "dask", "numba", "mujoco"}
 """What may be imported inside a function: heavy or optional, at the program's edge."""
 
 

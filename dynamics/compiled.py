@@ -59,10 +59,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.kernels import blocked, closest, slope, stepping
-from dynamics.loop_tables import LAW, U1, U2, WARM, WIDTH, Law, X, Y, pack, unpack, vehicle_row
+from dynamics.loop_tables import (
+    LAW,
+    U1,
+    U2,
+    WARM,
+    WIDTH,
+    Law,
+    X,
+    Y,
+    column,
+    pack,
+    unpack,
+    vehicle_row,
+)
 from dynamics.loop_tables import law_for as law_for
 from dynamics.loop_tables import translational_mass as translational_mass
-from dynamics.trig import sincos
 from dynamics.vehicles import RollingDisk
 
 MAX_ABS = 1e8
@@ -257,13 +269,7 @@ class Engine:
 
     def load(self, y: NDArray, t: float, phase: int) -> None:
         """One vehicle's state, time and phase, to go on from (the live loop's Stepper)."""
-        v = y.tolist()
-        th = v[2]
-        if self.disk:  # b = (x, y, θ, θ, φ, θ̇, φ̇, cos θ, sin θ)
-            col = [v[0], v[1], th, th, v[3], v[6], v[7], *sincos(th)[::-1]]
-        else:  # b = (x, y, θ, ψ_R, ψ_L, ψ̇_R, ψ̇_L, cos θ, sin θ)
-            col = [v[0], v[1], th, v[3], v[4], v[8], v[9], *sincos(th)[::-1]]
-        self.b[:, 0] = col
+        self.b[:, 0] = column(self.disk, y.tolist())
         self.t0 = self.t = float(t)
         self.steps = 0
         self.phase[:] = self.first + phase
@@ -339,7 +345,7 @@ class Engine:
     def _settle(self, idx: NDArray) -> None:
         for i in idx:
             while self.phase[i] < self.last[i]:
-                g = _switch_py(self.law, int(self.phase[i]), self.b[:, i])
+                g = switch_at(self.law, int(self.phase[i]), self.b[:, i])
                 if g <= 0.0:
                     break
                 self.phase[i] += 1
@@ -438,8 +444,9 @@ def _pool() -> ThreadPoolExecutor:
     return _executor[0]
 
 
-def _switch_py(law: Law, p: int, z: NDArray) -> float:
-    """:func:`_switch` in Python (for the few checks outside the kernel)."""
+def switch_at(law: Law, p: int, z: NDArray) -> float:
+    """g of phase p's switch (row p of the law) at the engine state z (:data:`ROWS`,): the
+    kernel's own, for the few checks outside it (−1 where the phase has none)."""
     _build()
     return float(stepping.switch(law.vehicle, law.laws, p, np.ascontiguousarray(z)))
 

@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 
 from dynamics import compiled
 from dynamics.control import VirtualSurfaceController
-from dynamics.loop_tables import pack
+from dynamics.loop_tables import ROWS, column
+from dynamics.vehicles import RollingDisk
 
 ENGINES = ("compiled", "reference")
 ENGINE = "compiled"
@@ -74,7 +75,11 @@ class Controller:
         """The compiled loop's tables of this strategy (None: it runs on the reference)."""
         self._warm: NDArray | None = None
         self._lane = np.zeros(1, dtype=np.int64)
+        self._phase = np.zeros(1, dtype=np.int64)
+        self._b = np.zeros((ROWS, 1))
         self._out = np.empty((2, 1))
+        self._disk = isinstance(vehicle, RollingDisk)
+        self._key: tuple = ()
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:
@@ -106,9 +111,26 @@ class Controller:
         return self.strategy.switch_function(self.phase if phase is None else phase)
 
     def due(self, q: NDArray, qdot: NDArray) -> bool:
-        """Whether the phase now ends at the state (q, q̇): its switch holds there."""
+        """Whether the phase now ends at the state (q, q̇): its switch holds there (the
+        compiled kernel's switch where it steps, else the strategy's g)."""
+        law = self.law
+        if law is not None and self._fast(q):
+            z = self._load(q, qdot)
+            return compiled.switch_at(law, int(law.first[0]) + self.phase, z) > 0
         g = self.switch_function()
         return g is not None and bool(g(q, qdot) > 0)
+
+    def _fast(self, q) -> bool:
+        """Whether the compiled kernel gives the torques and switches at a state q."""
+        return self.law is not None and np.ndim(q) == 1 and compiled.prepare(True)
+
+    def _load(self, q, qdot) -> NDArray:
+        """The kernel's state column of (q, q̇), kept for the torques at the same state."""
+        key = (*q.tolist(), *qdot.tolist())
+        if key != self._key:
+            self._key = key
+            self._b[:, 0] = column(self._disk, list(key))
+        return self._b[:, 0]
 
     def enter_next(self, t: float, where: tuple[float, float]) -> None:
         """Enter the next phase at time t, at the point ``where`` (x, y)."""
@@ -119,6 +141,7 @@ class Controller:
     def observe(self, t: float, q: NDArray, qdot: NDArray) -> bool:
         """Enter the next phase while the switch of the phase now holds at (q, q̇); whether it
         switched."""
+        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
         switched = False
         while self.due(q, qdot):
             self.enter_next(t, (q[0], q[1]))
@@ -130,10 +153,10 @@ class Controller:
         for a batch of states (..., n)."""
         q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
         law, warm = self.law, self._warm
-        if law is not None and warm is not None and q.ndim == 1 and compiled.prepare(True):
-            b = pack(self.vehicle, np.concatenate([q, qdot])[None, :])
-            phase = law.first[:1] + self.phase
-            compiled.torques_into(law, warm, b, phase, self._lane, self._out)
+        if law is not None and warm is not None and self._fast(q):
+            self._load(q, qdot)
+            self._phase[0] = law.first[0] + self.phase
+            compiled.torques_into(law, warm, self._b, self._phase, self._lane, self._out)
             return self._out[:, 0].copy()
         return self.controller.torques(q, qdot)
 

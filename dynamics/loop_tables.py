@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from dynamics.control import HeadingPotential, PathHeading
 from dynamics.strategies import Descent, OrientSettle, Park
-from dynamics.trig import sincos_array
+from dynamics.trig import sincos, sincos_array
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
 
 X, Y, TH, A1, A2, U1, U2, C, S = range(9)
@@ -320,6 +320,16 @@ def pack(vehicle, y: NDArray) -> NDArray:
         out[A1], out[A2], out[U1], out[U2] = y[:, 3], y[:, 4], y[:, 8], y[:, 9]
     out[S], out[C] = sincos_array(y[:, 2])  # as the kernel takes them
     return out
+
+
+def column(disk: bool, y: list[float]) -> list[float]:
+    """One vehicle's engine state (the :data:`ROWS` rows) from its state y = (q, q̇) as a list:
+    :func:`pack` for one, with no arrays between."""
+    th = y[2]
+    s, c = sincos(th)
+    if disk:  # b = (x, y, θ, θ, φ, θ̇, φ̇, cos θ, sin θ)
+        return [y[0], y[1], th, th, y[3], y[6], y[7], c, s]
+    return [y[0], y[1], th, y[3], y[4], y[8], y[9], c, s]  # (x, y, θ, ψ_R, ψ_L, ψ̇_R, ψ̇_L, ..)
 
 
 def unpack(vehicle, b: NDArray, row: NDArray) -> NDArray:

@@ -26,7 +26,7 @@ from dynamics.control import Gains, HeadingPotential, VirtualSurfaceController
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
 from dynamics.strategies import Descent, OrientSettle, Park, Phase
-from dynamics.vehicles import RollingDisk, TwoWheeledRobot
+from dynamics.vehicles import RollingDisk
 from surfaces import (
     BarrierObstacle,
     CurveDrive,
@@ -38,7 +38,7 @@ from surfaces import (
     PathTrough,
     Surface,
 )
-from tests.strategies import vehicle_states
+from tests.strategies import robots, vehicle_states
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -153,14 +153,7 @@ def table_scenarios(draw):
     vehicle = draw(
         st.one_of(
             st.builds(RollingDisk, m=positive, rho=positive, J_spin=positive, J_roll=positive),
-            st.builds(
-                TwoWheeledRobot,
-                m=positive,
-                rho=positive,
-                I_body=positive,
-                J_roll=positive,
-                d=positive,
-            ),
+            robots(),
         )
     )
     kinds = draw(st.lists(st.sampled_from(range(9)), min_size=1, max_size=5))

@@ -109,3 +109,16 @@ def test_simulate_on_the_mujoco_plant_from_the_command_line():
     )
     assert bad.returncode == 2
     assert bad.stderr.strip().endswith("crossing is a fleet; the MuJoCo plant is one vehicle")
+
+
+def test_the_readmes_mujoco_robot_parks_as_written():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("## The controller on any plant")[1].split("```python\n")[1]
+    namespace: dict = {}
+    exec(compile(block.split("```")[0], "README MuJoCo snippet", "exec"), namespace)
+    ctl, q = namespace["ctl"], namespace["q"]
+    assert len(block.split("```")[0].strip().splitlines()) <= 12
+    assert ctl.phase_name == "roll" and [n for _, n in ctl.switches] == ["turn", "roll"]
+    assert math.hypot(q[0], q[1]) < 0.01 and abs(q[2]) < 0.01

@@ -115,14 +115,15 @@ def controller_cost(kind: str) -> tuple[float, float]:
     """µs a call: the Controller (compiled torques) and the reference VirtualSurfaceController."""
     s = BUILTINS["park"].with_vehicle_kind(kind)
     fast, ref = Controller(s), Controller(s, engine="reference")
-    y = s.initial_state()
-    q, qdot = y[: s.vehicle.n], y[s.vehicle.n :]
+    y, n = s.initial_state(), s.vehicle.n
+    states = [(y[:n] + 1e-3 * k, y[n:] + 1e-3 * k) for k in range(100)]  # a new state each call
     out = []
     for ctl, calls in ((fast, 20000), (ref, 1000)):
         best = math.inf
         for _ in range(5):
             t0 = time.perf_counter()
-            for _ in range(calls):
+            for k in range(calls):
+                q, qdot = states[k % 100]
                 ctl(0.0, q, qdot)
             best = min(best, (time.perf_counter() - t0) / calls * 1e6)
         out.append(best)
@@ -146,7 +147,7 @@ def main() -> None:
     for errs, extra in loops.values():
         ratios = "/".join(f"{errs[i] / errs[i + 1]:.3f}" for i in range(len(errs) - 1))
         cells.append(
-            f"{', '.join(f'{e:.2e}' for e in errs)} m (ratios {ratios}); extrapolated {extra:.1e}"
+            f"{', '.join(f'{e:.2e}' for e in errs)} (ratios {ratios}); extrapolated {extra:.1e}"
         )
     print(
         f"| open loop, max abs(q − ours) to {T_OPEN:g} s at steps {steps} ms | {' | '.join(cells)} |"

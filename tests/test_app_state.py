@@ -72,6 +72,16 @@ def test_error_messages_name_field_value_and_range(state):
         state.add_obstacle(0, 0, beta=-1.0)
 
 
+def test_a_robot_no_one_can_build_is_refused_in_one_line_and_changes_nothing(state):
+    state.set_vehicle_kind("robot")
+    before = state.scenario
+    with pytest.raises(EditError, match=r"^robot J_roll = 2 with m = 2, rho = 1: no rigid robot"):
+        state.set_vehicle_param("J_roll", 2.0)
+    assert state.scenario == before
+    state.set_vehicle_param("J_roll", 0.25)  # one a robot can have
+    assert state.scenario.vehicle.J_roll == 0.25
+
+
 def test_obstacles_by_id_survive_other_removals(state):
     a = state.add_obstacle(1.0, 0.0)
     b = state.add_obstacle(5.0, 0.0)

@@ -655,3 +655,15 @@ def test_a_surface_is_drawn_with_its_own_height_range_and_never_as_a_wall(name, 
     drawn = np.hypot(gx, gy)[d._mask]
     assert np.percentile(drawn, 75) <= MAX_SLOPE * (1 + 1e-6)
     assert np.percentile(drawn, 75) > 0.2  # not flattened either
+
+
+@pytest.mark.parametrize("before", ["bowl", "keep-out", "figure-eight"])
+def test_what_is_drawn_of_a_scenario_does_not_depend_on_the_scenario_before(before):
+    """Whether a drive is drawn depends on the grid; the region is placed first, so loading
+    demo after another scenario draws what loading it first draws (it used the last grid)."""
+    fresh = AppState(BUILTINS["demo"], resolution=64)
+    other = AppState(BUILTINS[before], resolution=64)
+    other.load(BUILTINS["demo"])
+    assert other.display.grid == fresh.display.grid
+    assert np.array_equal(other.display.heightfield.V, fresh.display.heightfield.V)
+    assert other.display.local_range == fresh.display.local_range

@@ -204,11 +204,20 @@ class Display:
     ) -> None:
         """Fit the region to ``scenario`` (and the points ``also``) and the height's range to
         ``surface`` on it."""
+        self.place(scenario, also)
+        self.draw(surface)
+
+    def place(self, scenario: Scenario, also: tuple[tuple[float, float], ...] = ()) -> None:
+        """The region fitted to ``scenario`` (and the points ``also``): the grid, before what
+        is drawn on it (which terms are drawn can depend on the grid)."""
         x0, x1, y0, y1 = fit_region(scenario, also=also)
         n = self.resolution
         self.grid = g = Grid(x0, x1, y0, y1, n, n)
-        self.heightfield = HeightField(surface, self.grid)
         self._mask = region_that_matters(scenario, g, 2.0)
+
+    def draw(self, surface: Surface) -> None:
+        """``surface`` on the placed grid, the height's range fitted to it."""
+        self.heightfield = HeightField(surface, self.grid)
         self.fit_range()
 
     def fit_range(self) -> None:

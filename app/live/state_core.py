@@ -320,7 +320,10 @@ class StateCore:
             self.surface_version += 1
 
     def _fit(self) -> None:
-        self.display.fit(self.scenario, self.display_surface(), self._reached)
+        # the new region first: whether a drive is drawn depends on the grid it is drawn on
+        # (on the last scenario's grid, the demo's drive was left out after a load)
+        self.display.place(self.scenario, self._reached)
+        self.display.draw(self.display_surface())
         self.surface_version += 1
 
     def keep_in_view(self, x: float, y: float) -> bool:

@@ -227,7 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="run.html",
         metavar="FILE",
         help="run.html (default), run.viser, or a video for slides: run.mp4 (needs the video "
-        "extra: pip install 'virtual-surfaces[video]') or run.gif (half size, at most 15 fps)",
+        "extra: pip install 'virtual-surfaces[video]') or run.gif (half size, at most 15 fps); "
+        "or a still, run.png (the last frame)",
     )
     p.add_argument(
         "--view",

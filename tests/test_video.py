@@ -37,6 +37,18 @@ def test_a_gif_has_every_frame_and_they_change(tmp_path):
     assert changed.mean() < 0.2  # while the surface stayed as it was
 
 
+def test_a_png_is_the_last_frame_of_the_gif(tmp_path):
+    """A still (a page's picture): the frame the GIF ends on, at full size."""
+    png, gif = tmp_path / "run.png", tmp_path / "run.gif"
+    v = video(BUILTINS["demo"], 2.0, png, fps=GIF_MAX_FPS)
+    video(BUILTINS["demo"], 2.0, gif, fps=GIF_MAX_FPS)
+    still = np.asarray(Image.open(png).convert("RGB"), dtype=np.int16)
+    assert v.frames == 1 and abs(v.t_end - 2.0) <= 0.01 + 1e-9 and still.shape[1::-1] == SIZE
+    last = gif_frames(gif)[-1]
+    half = np.asarray(Image.open(png).convert("RGB").resize(last.shape[1::-1]), dtype=np.int16)
+    assert np.abs(half - last).sum(axis=2).mean() < 20  # the same picture, rescaled
+
+
 def test_an_mp4_has_every_frame_and_they_change(tmp_path):
     import imageio_ffmpeg
 

@@ -11,7 +11,8 @@ restores that picture and draws the moving parts over it (matplotlib's blitting)
 costs milliseconds, not a re-render of the mesh.
 
 MP4 is encoded by ``imageio-ffmpeg`` (its wheel carries ffmpeg; the optional ``video`` extra).
-GIF needs nothing more (Pillow): at half size, at most 15 frames a second, for a slide.
+GIF needs nothing more (Pillow): at half size, at most 15 frames a second, for a slide. PNG
+is one frame, the run's at its end (a still for a page or a slide).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from app.live.ghosts import ghost_hex
 from app.live.state import AppState
 from app.scenario.model import Scenario
 
-FORMATS = (".mp4", ".gif")
+FORMATS = (".mp4", ".gif", ".png")
 VIEWS = ("3d", "top")
 SIZE = (1024, 576)
 """Pixels of an MP4 frame (16:9, multiples of 16 as H.264 likes); a GIF is half of it."""
@@ -83,7 +84,8 @@ def video(
     resolution: int = 96,
     progress: Callable[[int, int], None] | None = None,
 ) -> Video:
-    """Simulate ``scenario`` for ``t_end`` s and write its video to ``out`` (.mp4 or .gif)."""
+    """Simulate ``scenario`` for ``t_end`` s and write its video to ``out`` (.mp4 or .gif), or
+    its last frame (.png)."""
     fmt = out.suffix
     ffmpeg = encoder(fmt)
     if view not in VIEWS:
@@ -104,6 +106,14 @@ def video(
         )  # fmt: skip
         writer.send(None)
     images = []
+    if fmt == ".png":  # one frame: the run's at t_end (stepped by frames: its trail too)
+        try:
+            for _ in range(frames):
+                state.advance_exactly(1.0 / fps)
+            pil_image(canvas.draw()).save(out, optimize=True)
+        finally:
+            canvas.close()
+        return Video(1, state.stepper.t, state.status, size, out.stat().st_size)
     try:
         for k in range(frames):
             state.advance_exactly(1.0 / fps)
@@ -125,11 +135,18 @@ def video(
     return Video(frames, state.stepper.t, state.status, size, out.stat().st_size)
 
 
+def pil_image(rgb: NDArray):
+    """The RGB image as a Pillow image."""
+    from PIL import Image
+
+    return Image.fromarray(rgb)
+
+
 def gif_frame(rgb: NDArray):
     """One GIF frame: the RGB image on an adaptive 128-colour palette."""
     from PIL import Image
 
-    return Image.fromarray(rgb).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    return pil_image(rgb).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
 
 
 class Frames:

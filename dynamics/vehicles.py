@@ -191,6 +191,14 @@ class TwoWheeledRobot:
     chassis and two wheels. The model keeps the centre of mass on the wheels' axle, midway
     between the wheels (where (x, y) is).
 
+    A rigid robot needs a wheel whose mass lies within its radius (J_s ≤ m_w ρ², so
+    2 J_roll ≤ m ρ²) and a yaw inertia at least its wheels' (J_d ≥ J_s/2 for a body of
+    revolution, so I_body ≥ J_roll (1 + d²/(2ρ²))); a set that breaks either is refused. The
+    defaults are the robot of :data:`DEFAULT_PARTS`: a 1 kg chassis with I_c = 0.5 and two
+    0.5 kg ring wheels of radius 1 at d = 1. Its inertias mρ² + 2J_roll = 3 and
+    2I_body ρ² + J_roll d² = 3 are those of the earlier unit set (m = I_body = J_roll = 1),
+    which no rigid robot has, so every run under torques is the same as with that set.
+
     Parameters
     ----------
     m
@@ -205,14 +213,6 @@ class TwoWheeledRobot:
         Moment of inertia of each wheel about its axle, J_s.
     d
         Distance between the wheels (the track; each wheel is d/2 from the centre).
-
-    A rigid robot needs a wheel whose mass lies within its radius (J_s ≤ m_w ρ², so
-    2 J_roll ≤ m ρ²) and a yaw inertia at least its wheels' (J_d ≥ J_s/2 for a body of
-    revolution, so I_body ≥ J_roll (1 + d²/(2ρ²))); a set that breaks either is refused. The
-    defaults are the robot of :data:`DEFAULT_PARTS`: a 1 kg chassis with I_c = 0.5 and two
-    0.5 kg ring wheels of radius 1 at d = 1. Its inertias mρ² + 2J_roll = 3 and
-    2I_body ρ² + J_roll d² = 3 are those of the earlier unit set (m = I_body = J_roll = 1),
-    which no rigid robot has, so every run under torques is the same as with that set.
     """
 
     m: float = 2.0

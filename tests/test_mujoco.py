@@ -111,10 +111,10 @@ def test_simulate_on_the_mujoco_plant_from_the_command_line():
     assert bad.stderr.strip().endswith("crossing is a fleet; the MuJoCo plant is one vehicle")
 
 
-def test_the_readmes_mujoco_robot_parks_as_written():
+def test_the_docs_mujoco_robot_parks_as_written():
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "python.md").read_text()
     block = readme.split("## The controller on any plant")[1].split("```python\n")[1]
     namespace: dict = {}
     exec(compile(block.split("```")[0], "README MuJoCo snippet", "exec"), namespace)

@@ -12,7 +12,8 @@ import pytest
 from app.notebook import simulate
 from app.scenario.builtins import BUILTINS
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+README = Path(__file__).resolve().parent.parent / "docs" / "guide" / "python.md"
+"""The page with the notebook snippet (the README links to it)."""
 
 
 def test_simulate_gives_the_columns_of_the_cli_and_the_end_state():
@@ -29,7 +30,7 @@ def test_simulate_gives_the_columns_of_the_cli_and_the_end_state():
 
 def test_the_readme_snippet_runs_and_show_writes_a_replay(monkeypatch):
     block = re.search(r"## From a notebook.*?```python\n(.*?)```", README.read_text(), re.S)
-    assert block, "the README has a 'From a notebook' snippet"
+    assert block, "docs/guide/python.md has a 'From a notebook' snippet"
     opened: list[str] = []
     monkeypatch.setattr(webbrowser, "open", lambda url, *a, **k: opened.append(url) or True)
     namespace: dict = {}

@@ -339,7 +339,9 @@ FIELDS: dict[str, Field] = {
         widget="dropdown",
         choices=tuple(STRATEGIES),
     ),
-    "name": Field("name", widget="text"),
+    "name": Field(
+        "name", widget="text", hint="the scenario's name (the status line; default file names)"
+    ),
     "compare.label": Field("label", widget="text", hint="the ghost's name in the status line"),
     "compare.vehicle": Field(
         "ghost vehicle",
@@ -347,7 +349,9 @@ FIELDS: dict[str, Field] = {
         widget="dropdown",
         choices=("", *VEHICLE_KINDS),
     ),
-    "description": Field("description", widget="text"),
+    "description": Field(
+        "description", widget="text", hint="what it shows: the Guide tab's first paragraph"
+    ),
     "bookmarks.title": Field("title", widget="text", hint="the lesson step's name"),
     "bookmarks.t": Field("t", 0.0, 1e4, "s", "the run's time the step shows"),
     "bookmarks.camera": Field(

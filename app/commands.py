@@ -98,7 +98,10 @@ def _fmt_vector(v: np.ndarray, names: Sequence[str]) -> str:
 def cmd_check(args: argparse.Namespace) -> int:
     kinds = list(VEHICLES) if args.vehicle == "all" else [args.vehicle]
     for kind in kinds:
-        vehicle = VEHICLES[kind](**_parse_params(args.param, kind))
+        try:
+            vehicle = VEHICLES[kind](**_parse_params(args.param, kind))
+        except ValueError as exc:  # a set no rigid robot has
+            raise UsageError(f"--param: {exc}") from None
         names = vehicle.coordinates
         q = np.zeros(vehicle.n)
         q[2] = np.pi / 6

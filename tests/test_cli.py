@@ -41,7 +41,8 @@ def test_check_reports_ranks_and_the_robot_invariant():
 
 
 def test_check_with_parameters():
-    out = run("check", "robot", "--param", "rho=0.5", "--param", "d=2")
+    rigid = ("--param", "J_roll=0.2", "--param", "I_body=2")  # a robot one can build at rho, d
+    out = run("check", "robot", "--param", "rho=0.5", "--param", "d=2", *rigid)
     assert out.returncode == 0, out.stderr
     assert "theta - 0.25*psi_R + 0.25*psi_L" in out.stdout
 
@@ -52,6 +53,7 @@ def test_check_with_parameters():
         (["check", "--param", "rho=-1"], "--param rho = -1.0: must be a number in [0.05, 10]"),
         (["check", "--param", "mass=1"], "NAME one of"),
         (["check", "car"], "invalid choice"),
+        (["check", "robot", "--param", "J_roll=3"], "--param: robot J_roll = 3 with m = 2, rho"),
         (["nonsense"], "invalid choice"),
     ],
 )

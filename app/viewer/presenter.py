@@ -29,9 +29,9 @@ STYLE = (
     "background:rgba(255,255,255,.9);border-radius:10px;padding:10px 18px;color:#111;"
     "font-family:system-ui,sans-serif;pointer-events:none;box-shadow:0 2px 10px rgba(0,0,0,.2)}"
     # type scales with the window: a projector's 1920 px gets the largest, a laptop less
-    "body.vs-present .vs-live{left:16px;top:16px;font-size:clamp(18px,2.2vw,30px);"
+    "body.vs-present .vs-live{left:16px;top:16px;font-size:clamp(26px,2.6vw,30px);"
     "line-height:1.3;max-width:62vw}"
-    "body.vs-present .vs-live small{font-size:clamp(12px,1.3vw,18px);color:#555}"
+    "body.vs-present .vs-live small{font-size:clamp(15px,1.5vw,18px);color:#555}"
     "body.vs-present .vs-bar{left:16px;bottom:16px;font-size:clamp(12px,1.4vw,20px);"
     "max-width:min(800px,60vw)}"
     "body.vs-present .vs-bar img{display:block;width:min(760px,56vw);max-width:100%}"

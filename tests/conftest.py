@@ -7,6 +7,7 @@ import shutil
 import signal
 import time
 
+import numpy as np
 import pytest
 from hypothesis import settings
 
@@ -145,3 +146,17 @@ def assert_round_trips(s) -> None:
     back = loads(text)
     assert close_values(back, s), (back, s)
     assert dumps(back) == text
+
+
+def camera_settles(client, quiet: float = 2.0, timeout: float = 30.0) -> bool:
+    """True once ``client``'s camera has not moved for ``quiet`` seconds (within ``timeout``)."""
+    start = last_move = time.monotonic()
+    pose = None
+    while time.monotonic() - start < timeout:
+        now = (*client.camera.position, *client.camera.look_at)
+        if pose is None or not np.allclose(now, pose, atol=1e-6):
+            pose, last_move = now, time.monotonic()
+        elif time.monotonic() - last_move >= quiet:
+            return True
+        time.sleep(0.1)
+    return False

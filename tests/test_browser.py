@@ -11,7 +11,7 @@ import pytest
 
 from app.scenario.builtins import BUILTINS, DEFAULT
 from app.server import start
-from tests.conftest import PRESS_MS
+from tests.conftest import PRESS_MS, camera_settles
 from tests.conftest import wait_for as _wait_for
 
 pytestmark = pytest.mark.browser
@@ -89,16 +89,16 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     client = clients[max(clients)]  # this page's (the newest) connection
     # wait until the browser has reported its camera, and the app's fitted view has arrived
     assert wait_for(lambda: client.camera.fov > 0 and client.camera.aspect > 0)
-    fitted = np.array(v.camera_pose(client)[0])
-    assert wait_for(lambda: np.linalg.norm(client.camera.position - fitted) < 1e-3)
-    time.sleep(0.5)
+    assert camera_settles(client)  # the app's fitted view first (it moves the camera)
     # look closely at a point of the surface so that a pixel is a few hundredths of a unit
     x0, y0 = -4.0, -1.0
     z0 = float(st.display.on_mesh(x0, y0))
-    client.camera.position = (x0, y0 - 5.0, z0 + 5.0)  # first: it carries the look-at along
+    # 5 above the point, and above the surface under the camera (the trough's wall rises south)
+    zc = max(z0, float(st.display.on_mesh(x0, y0 - 5.0))) + 5.0
+    client.camera.position = (x0, y0 - 5.0, zc)  # first: it carries the look-at along
     client.camera.look_at = (x0, y0, z0)
     assert wait_for(
-        lambda: np.linalg.norm(client.camera.position - np.array([x0, y0 - 5, z0 + 5])) < 1e-3
+        lambda: np.linalg.norm(client.camera.position - np.array([x0, y0 - 5, zc])) < 1e-3
     )
     time.sleep(1.0)
     b = canvas_box(page)

@@ -13,7 +13,7 @@ import pytest
 
 from app.scenario.builtins import BUILTINS, DEFAULT
 from app.server import start
-from tests.conftest import PRESS_MS
+from tests.conftest import PRESS_MS, camera_settles
 from tests.conftest import wait_for as _wait_for
 from tests.test_browser import canvas_box, canvas_pixels, pixel_ray, quat_matrix
 
@@ -47,20 +47,6 @@ def newest_client(live):
     client = clients[max(clients)]
     assert wait_for(lambda: client.camera.fov > 0 and client.camera.aspect > 0)
     return client
-
-
-def camera_settles(client, quiet: float = 2.0, timeout: float = 30.0) -> bool:
-    """True once ``client``'s camera has not moved for ``quiet`` seconds (within ``timeout``)."""
-    start = last_move = time.monotonic()
-    pose = None
-    while time.monotonic() - start < timeout:
-        now = (*client.camera.position, *client.camera.look_at)
-        if pose is None or not np.allclose(now, pose, atol=1e-6):
-            pose, last_move = now, time.monotonic()
-        elif time.monotonic() - last_move >= quiet:
-            return True
-        time.sleep(0.1)
-    return False
 
 
 def test_the_first_page_starts_the_run_at_t_0(page, live):

@@ -95,12 +95,17 @@ def test_a_click_on_a_known_surface_point_adds_one_obstacle_there(page, live):
     z0 = float(st.display.on_mesh(x0, y0))
     # 5 above the point, and above the surface under the camera (the trough's wall rises south)
     zc = max(z0, float(st.display.on_mesh(x0, y0 - 5.0))) + 5.0
-    client.camera.position = (x0, y0 - 5.0, zc)  # first: it carries the look-at along
-    client.camera.look_at = (x0, y0, z0)
-    assert wait_for(
-        lambda: np.linalg.norm(client.camera.position - np.array([x0, y0 - 5, zc])) < 1e-3
-    )
-    time.sleep(1.0)
+    eye = np.array([x0, y0 - 5.0, zc])
+
+    def ours() -> bool:
+        return bool(np.linalg.norm(client.camera.position - eye) < 1e-3)
+
+    for _ in range(3):  # (a late refit of the load can overtake ours: then again)
+        client.camera.position = tuple(eye)  # first: it carries the look-at along
+        client.camera.look_at = (x0, y0, z0)
+        if wait_for(ours, 20) and camera_settles(client) and ours():
+            break
+    assert ours()
     b = canvas_box(page)
     px, py = (
         round(b["x"] + 0.3 * b["width"]),

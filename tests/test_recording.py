@@ -93,9 +93,11 @@ def test_the_html_replays_from_file_with_no_server(chromium, tmp_path):
         time.sleep(1.0)
         first = shot()
     assert len(np.unique(first.reshape(-1, 3) // 16, axis=0)) >= 30  # the 3D view is drawn
-    time.sleep(3.0)
-    second = shot()
-    changed = (np.abs(first.astype(float) - second).max(axis=2) > 30).sum()
+    changed, t1 = 0, time.time()  # (a loaded machine draws the replay's frames slowly)
+    while changed <= 200 and time.time() - t1 < 20:
+        time.sleep(3.0)
+        second = shot()
+        changed = (np.abs(first.astype(float) - second).max(axis=2) > 30).sum()
     assert changed > 200  # the replay moves: the disk, its trail
     ctx.close()
 

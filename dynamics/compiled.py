@@ -80,7 +80,7 @@ from dynamics.vehicles import RollingDisk
 MAX_ABS = 1e8
 """|state| beyond which a vehicle has blown up (as :data:`dynamics.integrate.MAX_ABS`)."""
 
-BLOCK = 256
+BLOCK = closest.LANES
 """Vehicles a thread steps together: each operation runs over a block in a row, which the
 compiler turns into vector instructions."""
 

@@ -125,7 +125,7 @@ def _block(
     nc = curves.shape[0]
     cp = np.empty((nc, 9))
     cpb = np.empty((nc, 9, m))  # the lanes' closest points at a stage
-    work = np.empty((13, m))  # their Newton steps' state
+    work = np.empty(closest.WORK)  # their Newton steps' state
     saved = np.empty((m, nc, WARM))  # their warm starts before this step (a leaver's put back)
     for j in range(m):
         ids[j] = order[lo + j]

@@ -4,6 +4,10 @@ dense samples, which skips the chunks that cannot hold a nearer one), Newton's s
 closest point's numbers, as :class:`surfaces.curve.Curve` finds them for one point; for one
 vehicle (:func:`closest_point`), every lane of a block (:func:`closest_block`) and a batch of
 points (:func:`distances`). The tables are :meth:`surfaces.curve.Curve.kernel_tables`.
+
+The file is long because the one-point path and the block's vectorized rounds share every
+step of the arithmetic (so that a lane in a block is, bit for bit, the vehicle stepped alone)
+and are read together.
 """
 
 from __future__ import annotations
@@ -139,28 +143,34 @@ def _global(curves, c, flat, warm, px, py):
     return flat[od + 3 * i + 2]
 
 
-def _at(curves, c, flat, u, k):
-    """Curve c at u: (k, c_x, c_y, c'_x, c'_y, c''_x, c''_y) by Horner on its piece k (the
-    argument a guess of it)."""
-    nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
-    k = _piece(flat, ok, nk, u, k)
-    h = u - flat[ok + k]
-    b = op + 8 * k
-    ax, bx, cx_, dx_ = flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
-    ay, by, cy_, dy_ = flat[b + 4], flat[b + 5], flat[b + 6], flat[b + 7]
+def _poly(ax, bx, cx_, dx_, ay, by, cy_, dy_, h):
+    """A cubic piece (a, b, c, d per axis) at h: (c_x, c_y, c'_x, c'_y, c''_x, c''_y), by
+    Horner."""
     cx = ((ax * h + bx) * h + cx_) * h + dx_
     cy = ((ay * h + by) * h + cy_) * h + dy_
     dx1 = (3 * ax * h + 2 * bx) * h + cx_
     dy1 = (3 * ay * h + 2 * by) * h + cy_
-    return k, cx, cy, dx1, dy1, 6 * ax * h + 2 * bx, 6 * ay * h + 2 * by
+    return cx, cy, dx1, dy1, 6 * ax * h + 2 * bx, 6 * ay * h + 2 * by
 
 
-def _newton(curves, c, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2):
+def _at(curves, c, flat, u, k):
+    """Curve c at u: (k, c_x, c_y, c'_x, c'_y, c''_x, c''_y) on its piece k (the argument a
+    guess of it)."""
+    nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
+    k = _piece(flat, ok, nk, u, k)
+    b = op + 8 * k
+    a0, a1, a2, a3 = flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
+    a4, a5, a6, a7 = flat[b + 4], flat[b + 5], flat[b + 6], flat[b + 7]
+    cx, cy, dx1, dy1, dx2, dy2 = _poly(a0, a1, a2, a3, a4, a5, a6, a7, u - flat[ok + k])
+    return k, cx, cy, dx1, dy1, dx2, dy2
+
+
+def _newton(closed, u_end, h_max, tol, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2):
     """One Newton step on c'(u)·(c(u) − p) = 0 from u (the curve there given), at most one
-    dense spacing long: (u, left, extra, moved, stop, final). ``left`` Newton steps and
+    dense spacing (h_max) long: (u, left, extra, moved, stop, final). ``left`` Newton steps and
     ``extra`` clipped ones remain; stop: it did not move; final: it has converged (one more
-    evaluation, at the new u), as ``Curve._closest_scalar`` decides."""
-    closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
+    evaluation, at the new u), as ``Curve._closest_scalar`` decides. (The curve's numbers come
+    as arguments: in a block's loop they stay in registers.)"""
     ex, ey = cx - px, cy - py
     F = dx1 * ex + dy1 * ey
     dF = dx1 * dx1 + dy1 * dy1 + dx2 * ex + dy2 * ey
@@ -190,10 +200,19 @@ def _newton(curves, c, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2)
     return u, left, extra, moved, moved == 0.0, final
 
 
-def _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2):
-    """The closest point's numbers from u and the curve there: (u, c_x, c_y, t_x, t_y,
-    arc-gradient scale, κ, signed offset, s)."""
-    closed, u_end = curves[c, 0] != 0.0, curves[c, 1]
+def _arc_piece(curves, c, flat, u):
+    """The arc-length spline's piece at u: (h, a, b, c, d), s(u) = ((a h + b) h + c) h + d."""
+    u_end, ns, osk, osc = curves[c, 1], int(curves[c, 10]), int(curves[c, 11]), int(curves[c, 12])
+    j = min(int(u * ((ns - 1) / u_end)), ns - 2)  # (s's knots: the dense samples' u, evenly)
+    j = _piece(flat, osk, ns, u, j)
+    b = osc + 4 * j
+    return u - flat[osk + j], flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
+
+
+def _answer_of(closed, u_end, x0, y0, t0x, t0y, u, px, py, cx, cy, dx1, dy1, dx2, dy2, arc):
+    """The closest point's numbers from u, the curve there and its arc-length piece ``arc``
+    (:func:`_arc_piece`): (u, c_x, c_y, t_x, t_y, arc-gradient scale, κ, signed offset, s);
+    (x0, y0), (t0x, t0y): an open curve's start and its tangent there."""
     speed2 = dx1 * dx1 + dy1 * dy1
     denom = speed2 + dx2 * (cx - px) + dy2 * (cy - py)
     scale = speed2 / denom if denom > 0.5 * speed2 else 2.0
@@ -205,17 +224,21 @@ def _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2):
     speed = math.sqrt(speed2)
     tx, ty = dx1 / speed, dy1 / speed
     if not closed and u <= 0.0:  # behind the start s runs on along the start's tangent
-        s = (px - curves[c, 13]) * curves[c, 15] + (py - curves[c, 14]) * curves[c, 16]
+        s = (px - x0) * t0x + (py - y0) * t0y
     else:
-        ns, osk, osc = int(curves[c, 10]), int(curves[c, 11]), int(curves[c, 12])
-        j = min(int(u * ((ns - 1) / u_end)), ns - 2)  # (s's knots: the dense samples' u, evenly)
-        j = _piece(flat, osk, ns, u, j)
-        h = u - flat[osk + j]
-        b = osc + 4 * j
-        s = ((flat[b] * h + flat[b + 1]) * h + flat[b + 2]) * h + flat[b + 3]
+        h, a, b, c_, d = arc
+        s = ((a * h + b) * h + c_) * h + d
     kappa = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
     offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
     return u, cx, cy, tx, ty, scale, kappa, offset, s
+
+
+def _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2):
+    """:func:`_answer_of` for curve c."""
+    closed, u_end = curves[c, 0] != 0.0, curves[c, 1]
+    arc = _arc_piece(curves, c, flat, u)
+    x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
+    return _answer_of(closed, u_end, x0, y0, t0x, t0y, u, px, py, cx, cy, dx1, dy1, dx2, dy2, arc)
 
 
 NEWTON = 6
@@ -227,6 +250,7 @@ def _closest(curves, c, flat, warm, px, py, cp):
     numbers), as ``Curve._closest_scalar`` finds it: Newton from :func:`_start`, each step
     :func:`_newton`, until it stops or has converged; ``warm[c]`` keeps the answer."""
     u, k = _start(curves, c, flat, warm, px, py)
+    closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
     left, extra = NEWTON, 2 * int(curves[c, 2])
     final = False
     prev = 0.0
@@ -235,7 +259,7 @@ def _closest(curves, c, flat, warm, px, py, cp):
         if final or left == 0:
             break
         u, left, extra, moved, stop, final = _newton(
-            curves, c, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2
+            closed, u_end, h_max, tol, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2
         )
         if stop:  # held at an end (or F = 0): the curve there is the one just found
             break
@@ -264,51 +288,120 @@ def distances(curves, flat, warm, lanes, x, y, out):
         out[j] = math.sqrt(ex * ex + ey * ey)
 
 
-def closest_block(curves, flat, warm, ids, x, y, cpb, work, m):
+LANES = 256
+"""The most lanes :func:`closest_block` takes (``dynamics.compiled.BLOCK``): the rows of its room
+to work in are LANES apart, a constant, so the compiler can see that a lane's numbers never
+overlap another's and vectorize the loops over the lanes."""
+(U, K, LEFT, EXTRA, FINAL, PREV, DONE, CX, CY, DX1, DY1, DX2, DY2) = [r * LANES for r in range(13)]
+(H, A0, A1, A2, A3, A4, A5, A6, A7) = [r * LANES for r in range(13, 22)]
+OUT = 22 * LANES
+"""Where the answers' 9 rows start (:func:`_answer_of`'s order)."""
+WORK = 31 * LANES
+"""The size of :func:`closest_block`'s room to work in (rows U to OUT + 8, LANES apart)."""
+
+
+def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
     """Each lane's closest points on every curve, from its own warm starts (``warm[ids[j]]``),
-    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, the lanes' Newton steps
-    taken in turn (each lane's chain of divisions waits on itself only, so the processor
-    overlaps the lanes'); ``work`` (13 rows) is room for the lanes' Newton state."""
-    U, K, LEFT, EXTRA = work[0], work[1], work[2], work[3]
-    FINAL, PREV, DONE = work[4], work[5], work[6]
-    CX, CY, DX1, DY1, DX2, DY2 = work[7], work[8], work[9], work[10], work[11], work[12]
+    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, in rounds. In a round each
+    lane still iterating finds its piece and gathers its coefficients (a loop of loads), then
+    one loop over the block, with no branch a lane could take alone, evaluates the curve and
+    takes the Newton step where the lane's own run would (the compiler vectorizes it; each lane's
+    numbers are its run's, bit for bit). ``w`` (:data:`WORK` numbers, rows :data:`LANES` apart)
+    is room for the lanes' Newton state."""
     for c in range(curves.shape[0]):
+        closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
+        nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
+        extra0 = 2.0 * int(curves[c, 2])
+        for j in range(m):  # :func:`_start`, the warm start read in place (a view costs)
+            i = ids[j]
+            ex, ey, r = x[j] - warm[i, c, 1], y[j] - warm[i, c, 2], warm[i, c, 3]
+            if r >= 0.0 and ex * ex + ey * ey < r * r:
+                w[U + j], w[K + j] = warm[i, c, 0], warm[i, c, 4]
+            else:
+                w[U + j], w[K + j] = _global(curves, c, flat, warm[i], x[j], y[j]), -1.0
         for j in range(m):
-            U[j], k = _start(curves, c, flat, warm[ids[j]], x[j], y[j])
-            K[j] = k
-            LEFT[j], EXTRA[j] = NEWTON, 2 * int(curves[c, 2])
-            FINAL[j] = PREV[j] = DONE[j] = 0.0
+            w[LEFT + j], w[EXTRA + j] = NEWTON, extra0
+            w[FINAL + j] = w[PREV + j] = w[DONE + j] = 0.0
         active = m
         while active > 0:
-            for j in range(m):
-                if DONE[j] != 0.0:
-                    continue
-                k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, U[j], int(K[j]))
-                K[j], CX[j], CY[j], DX1[j], DY1[j], DX2[j], DY2[j] = k, cx, cy, dx1, dy1, dx2, dy2
-                if FINAL[j] != 0.0 or LEFT[j] == 0.0:
-                    DONE[j] = 1.0
-                    active -= 1
-                    continue
-                xj, yj, left, extra = x[j], y[j], int(LEFT[j]), int(EXTRA[j])
+            for j in range(m):  # each iterating lane's piece and its coefficients
+                if w[DONE + j] == 0.0:
+                    k = _piece(flat, ok, nk, w[U + j], int(w[K + j]))
+                    b = op + 8 * k
+                    w[K + j], w[H + j] = k, w[U + j] - flat[ok + k]
+                    w[A0 + j], w[A1 + j] = flat[b], flat[b + 1]
+                    w[A2 + j], w[A3 + j] = flat[b + 2], flat[b + 3]
+                    w[A4 + j], w[A5 + j] = flat[b + 4], flat[b + 5]
+                    w[A6 + j], w[A7 + j] = flat[b + 6], flat[b + 7]
+            active = 0
+            for j in range(m):  # (a lane that is done keeps its numbers: selects, no branch)
+                it = w[DONE + j] == 0.0
+                a0, a1, a2, a3 = w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j]
+                a4, a5, a6, a7 = w[A4 + j], w[A5 + j], w[A6 + j], w[A7 + j]
+                cx, cy, dx1, dy1, dx2, dy2 = _poly(a0, a1, a2, a3, a4, a5, a6, a7, w[H + j])
+                w[CX + j] = cx if it else w[CX + j]
+                w[CY + j] = cy if it else w[CY + j]
+                w[DX1 + j] = dx1 if it else w[DX1 + j]
+                w[DY1 + j] = dy1 if it else w[DY1 + j]
+                w[DX2 + j] = dx2 if it else w[DX2 + j]
+                w[DY2 + j] = dy2 if it else w[DY2 + j]
+                uj, lj, ej, pj = w[U + j], w[LEFT + j], w[EXTRA + j], w[PREV + j]
+                ends = w[FINAL + j] != 0.0 or lj == 0.0
                 u, left, extra, moved, stop, final = _newton(
-                    curves, c, U[j], left, extra, PREV[j], xj, yj, cx, cy, dx1, dy1, dx2, dy2
+                    closed,
+                    u_end,
+                    h_max,
+                    tol,
+                    uj,
+                    lj,
+                    ej,
+                    pj,
+                    x[j],
+                    y[j],
+                    cx,
+                    cy,
+                    dx1,
+                    dy1,
+                    dx2,
+                    dy2,
                 )
-                U[j], LEFT[j], EXTRA[j] = u, left, extra
-                if stop:
-                    DONE[j] = 1.0
-                    active -= 1
-                    continue
-                FINAL[j] = 1.0 if final else 0.0
-                PREV[j] = moved
-        for j in range(m):
+                step = it and not ends
+                goes = step and not stop
+                w[U + j] = u if step else uj
+                w[LEFT + j] = left if step else lj
+                w[EXTRA + j] = extra if step else ej
+                w[FINAL + j] = (1.0 if final else 0.0) if goes else w[FINAL + j]
+                w[PREV + j] = moved if goes else pj
+                w[DONE + j] = 0.0 if goes else 1.0
+                active += 1 if goes else 0
+        for j in range(m):  # the warm starts, and the arc-length spline's piece of each lane
             i = ids[j]
-            warm[i, c, 0] = U[j]
-            warm[i, c, 4] = K[j]
-            r = _answer(
-                curves, c, flat, U[j], x[j], y[j], CX[j], CY[j], DX1[j], DY1[j], DX2[j], DY2[j]
+            warm[i, c, 0], warm[i, c, 4] = w[U + j], w[K + j]
+            arc = _arc_piece(curves, c, flat, w[U + j])
+            w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j] = arc
+        x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
+        for j in range(m):
+            arc = (w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j])
+            uj, cx, cy = w[U + j], w[CX + j], w[CY + j]
+            dx1, dy1, dx2, dy2 = w[DX1 + j], w[DY1 + j], w[DX2 + j], w[DY2 + j]
+            r = _answer_of(
+                closed, u_end, x0, y0, t0x, t0y, uj, x[j], y[j], cx, cy, dx1, dy1, dx2, dy2, arc
             )
-            for q in range(9):
-                cpb[c, q, j] = r[q]
+            w[OUT + j], w[OUT + LANES + j], w[OUT + 2 * LANES + j] = r[0], r[1], r[2]
+            w[OUT + 3 * LANES + j], w[OUT + 4 * LANES + j], w[OUT + 5 * LANES + j] = (
+                r[3],
+                r[4],
+                r[5],
+            )
+            w[OUT + 6 * LANES + j], w[OUT + 7 * LANES + j], w[OUT + 8 * LANES + j] = (
+                r[6],
+                r[7],
+                r[8],
+            )
+        for q in range(9):
+            dst, o = cpb[c, q], OUT + q * LANES
+            for j in range(m):
+                dst[j] = w[o + j]
 
 
 KERNELS = {
@@ -320,8 +413,11 @@ KERNELS = {
     "_nearest": "inline",
     "_start": "inline",
     "_global": "kernel",
+    "_poly": "inline",
     "_at": "inline",
     "_newton": "inline",
+    "_arc_piece": "inline",
+    "_answer_of": "inline",
     "_answer": "inline",
     "_closest": "kernel",
     "closest_all": "kernel",

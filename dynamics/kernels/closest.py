@@ -200,10 +200,17 @@ def _newton(closed, u_end, h_max, tol, u, left, extra, prev, px, py, cx, cy, dx1
     return u, left, extra, moved, moved == 0.0, final
 
 
-def _arc_piece(curves, c, flat, u):
-    """The arc-length spline's piece at u: (h, a, b, c, d), s(u) = ((a h + b) h + c) h + d."""
-    u_end, ns, osk, osc = curves[c, 1], int(curves[c, 10]), int(curves[c, 11]), int(curves[c, 12])
-    j = min(int(u * ((ns - 1) / u_end)), ns - 2)  # (s's knots: the dense samples' u, evenly)
+def _arc_table(curves, c):
+    """Where curve c's arc-length spline lies in ``flat``: (knots, their offset, the pieces'
+    offset, knots per unit of u); its knots are the dense samples' u, evenly spaced."""
+    ns = int(curves[c, 10])
+    return ns, int(curves[c, 11]), int(curves[c, 12]), (ns - 1) / curves[c, 1]
+
+
+def _arc_piece(flat, ns, osk, osc, per_u, u):
+    """The arc-length spline's piece at u (its table by :func:`_arc_table`): (h, a, b, c, d),
+    s(u) = ((a h + b) h + c) h + d."""
+    j = min(int(u * per_u), ns - 2)
     j = _piece(flat, osk, ns, u, j)
     b = osc + 4 * j
     return u - flat[osk + j], flat[b], flat[b + 1], flat[b + 2], flat[b + 3]
@@ -236,7 +243,8 @@ def _answer_of(closed, u_end, x0, y0, t0x, t0y, u, px, py, cx, cy, dx1, dy1, dx2
 def _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2):
     """:func:`_answer_of` for curve c."""
     closed, u_end = curves[c, 0] != 0.0, curves[c, 1]
-    arc = _arc_piece(curves, c, flat, u)
+    ns, osk, osc, per_u = _arc_table(curves, c)
+    arc = _arc_piece(flat, ns, osk, osc, per_u, u)
     x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
     return _answer_of(closed, u_end, x0, y0, t0x, t0y, u, px, py, cx, cy, dx1, dy1, dx2, dy2, arc)
 
@@ -312,6 +320,7 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
         closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
         nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
         extra0 = 2.0 * int(curves[c, 2])
+        ns, osk, osc, per_u = _arc_table(curves, c)
         for j in range(m):  # :func:`_start`, the warm start read in place (a view costs)
             i = ids[j]
             ex, ey, r = x[j] - warm[i, c, 1], y[j] - warm[i, c, 2], warm[i, c, 3]
@@ -377,7 +386,7 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
         for j in range(m):  # the warm starts, and the arc-length spline's piece of each lane
             i = ids[j]
             warm[i, c, 0], warm[i, c, 4] = w[U + j], w[K + j]
-            arc = _arc_piece(curves, c, flat, w[U + j])
+            arc = _arc_piece(flat, ns, osk, osc, per_u, w[U + j])
             w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j] = arc
         x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
         for j in range(m):
@@ -416,6 +425,7 @@ KERNELS = {
     "_poly": "inline",
     "_at": "inline",
     "_newton": "inline",
+    "_arc_table": "inline",
     "_arc_piece": "inline",
     "_answer_of": "inline",
     "_answer": "inline",

@@ -45,6 +45,7 @@ phase, threads, the switches that hold at the start, states in and out) sits wit
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 import subprocess
@@ -58,6 +59,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics import loop_tables, trig
 from dynamics.kernels import blocked, closest, slope, stepping
 from dynamics.loop_tables import (
     LAW,
@@ -99,6 +101,48 @@ compile_seconds: float | None = None
 _preparing: dict[str, Any] = {}
 
 
+def cache_key(sources: list[Path], numba_version: str) -> str:
+    """A name for the kernels' machine code: a hash of every source file they are compiled
+    from and of numba's version. (numba checks a cached function against its own file only:
+    a change in a function it inlines or calls from another file would load stale code.)"""
+    h = hashlib.sha256(numba_version.encode())
+    for path in sources:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return "loop-" + h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where numba keeps the kernels' machine code: a directory named by :func:`cache_key`,
+    beside the kernels' sources where that can be written (as numba's own cache), else in
+    the user's cache. Another source, another directory: nothing stale is ever loaded."""
+    import numba
+
+    modules = (*KERNEL_MODULES, trig, loop_tables)
+    sources = [Path(str(m.__file__)) for m in modules]
+    key = cache_key(sources, str(numba.__version__))
+    base = Path(str(closest.__file__)).parent / "__pycache__"
+    try:
+        base.mkdir(exist_ok=True)
+        if os.access(base, os.W_OK):
+            return base / key
+    except OSError:
+        pass
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "virtual-surfaces" / key
+
+
+def _forget_other_builds(here: Path) -> None:
+    """Remove the machine code of other sources beside ``here`` (and numba's own in-tree cache
+    of the kernels, from before the directories had names)."""
+    import shutil
+
+    for old in here.parent.glob("loop-*"):
+        if old != here and old.is_dir():
+            shutil.rmtree(old, ignore_errors=True)
+    for old in [*here.parent.glob("*.nbi"), *here.parent.glob("*.nbc")]:
+        old.unlink(missing_ok=True)
+
+
 def _build() -> tuple[Any, Any]:
     """Compile the kernels once per process (numba caches the machine code on disk: another
     process loads it); the time goes to :data:`compile_seconds`. Each kernel module says how
@@ -110,15 +154,22 @@ def _build() -> tuple[Any, Any]:
     import numba
 
     t0 = time.perf_counter()
-    for module in KERNEL_MODULES:
-        for name, kind in module.KERNELS.items():
-            f = getattr(module, name)
-            if kind == "inline":
-                f = numba.njit(cache=True, error_model="numpy", inline="always")(f)
-            else:
-                f = numba.njit(cache=True, error_model="numpy", nogil=kind == "nogil")(f)
-            setattr(module, name, f)
+    here = cache_dir()
+    saved = numba.config.CACHE_DIR  # type: ignore[attr-defined]
+    numba.config.CACHE_DIR = str(here)  # type: ignore[attr-defined]  # (read as each is made)
+    try:
+        for module in KERNEL_MODULES:
+            for name, kind in module.KERNELS.items():
+                f = getattr(module, name)
+                if kind == "inline":
+                    f = numba.njit(cache=True, error_model="numpy", inline="always")(f)
+                else:
+                    f = numba.njit(cache=True, error_model="numpy", nogil=kind == "nogil")(f)
+                setattr(module, name, f)
+    finally:
+        numba.config.CACHE_DIR = saved  # type: ignore[attr-defined]
     _warm()
+    _forget_other_builds(here)
     compile_seconds = time.perf_counter() - t0
     _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
     _compiled["fleet"] = stepping.fleet
@@ -206,12 +257,9 @@ def prepare(background: bool = False, say=None) -> bool:
 
 
 def cached() -> bool:
-    """Whether numba's on-disk cache seems to hold the kernels of this source (an index newer
-    than this file): then loading them takes about a second and needs no child process."""
-    here = Path(__file__).parent / "kernels"
-    index = list((here / "__pycache__").glob("stepping.advance-*.nbi"))
-    newest = max(p.stat().st_mtime for p in here.glob("*.py"))
-    return any(i.stat().st_mtime >= newest for i in index)
+    """Whether numba's on-disk cache holds the kernels of these sources (:func:`cache_dir`):
+    then loading them takes about a second and needs no child process."""
+    return any(cache_dir().rglob("stepping.advance-*.nbi"))
 
 
 def _prepare_in_child() -> None:

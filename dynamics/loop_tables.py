@@ -23,9 +23,9 @@ GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE, MOVI
 LANE_ONLY = (MOVING,)
 """Term kinds the block kernel does not write (a fleet's moving barriers: their centres are
 set lane by lane before each step)."""
-WARM = 5
-"""Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), see
-:mod:`dynamics.kernels.closest`."""
+WARM = 13
+"""Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), the curve at u
+(c, c', c'') and its last global search's (i₀, d_far), see :mod:`dynamics.kernels.closest`."""
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 
@@ -275,7 +275,7 @@ class Law:
         return self.vehicle, self.terms, self.start, self.laws, self.curves, self.flat
 
     def warm_starts(self, n: int) -> NDArray:
-        """(n, curves, WARM) warm starts (u, x₀, y₀, r, k), none yet (r = −1)."""
+        """(n, curves, WARM) warm starts (see :data:`WARM`), none yet (r = −1)."""
         out = np.zeros((n, len(self.curves), WARM))
         out[..., 3] = -1.0
         return out

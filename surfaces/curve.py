@@ -184,11 +184,14 @@ class Curve(BatchSearch):
         start_tangent = self._d1(0.0)
         self._t0 = (start_tangent / np.linalg.norm(start_tangent)).tolist()
         self._near: tuple | None = None
-        """(x0, y0, radius, i0): for any point within radius of (x0, y0) the nearest dense
-        sample is within the window of i0 (see :meth:`_start_u`)."""
+        """(x0, y0, radius, i0, d_far): for any point within radius of (x0, y0) the nearest
+        dense sample is within the window of i0, and every sample outside that window is at
+        least d_far from (x0, y0) (see :meth:`_start_u`)."""
         self._warm_u: tuple | None = None
         self.global_searches = 0
         """How many closest points were searched globally (the rest started warm)."""
+        self.recertified = 0
+        """How many warm starts the check within the window trusted (:meth:`_start_u`)."""
         self._warm_batch: dict[int, tuple] = {}
         """(u, anchors, radii, the curve at u) of the last batch of K points, by K, for the
         last few sizes (see :meth:`_start_u_batch`): a batch's stages ask with its size, a
@@ -335,15 +338,34 @@ class Curve(BatchSearch):
         :attr:`window` samples from the nearest one, i0. Each sample's distance is 1-Lipschitz in
         p, so within (d_far − d_near)/2 of p0 the nearest sample stays within the window: the last
         answer (from that stretch of the curve) starts Newton in the same basin, and it converges
-        to the same point. Near a crossing of the curve with itself, or after a jump, the radius
-        is small or exceeded, and the global search runs again.
+        to the same point. Farther from p0, the samples outside the window are still at least
+        d_far − |p − p0| away: if the nearest sample within the window is nearer than that, the
+        nearest of all is still in the window, and p becomes the anchor (with that bound as its
+        d_far) without a global search: a far start, whose radius is tiny, costs 2·window + 1
+        distances a stage, not all of them. Near a crossing of the curve with itself, or after a
+        jump, neither holds, and the global search runs again.
         """
         near, warm = self._near, self._warm_u
         if near is not None and warm is not None and self.warm_start:
-            x0, y0, r, _ = near
+            x0, y0, r, i0, d_far = near
             dx, dy = px - x0, py - y0
-            if dx * dx + dy * dy < r * r:
+            dd = dx * dx + dy * dy
+            if dd < r * r:
                 return warm
+            bound = d_far - math.sqrt(dd)  # the least distance outside the window about i0
+            if bound > 0.0:
+                idx = np.arange(i0 - self.window, i0 + self.window + 1)
+                idx = (
+                    idx % len(self._c_dense)
+                    if self.closed
+                    else idx[(idx >= 0) & (idx < len(self._c_dense))]
+                )
+                cd = self._c_dense[idx]
+                d_in = math.sqrt(float(((cd[:, 0] - px) ** 2 + (cd[:, 1] - py) ** 2).min()))
+                if d_in < bound:
+                    self.recertified += 1
+                    self._near = (px, py, 0.5 * (bound - d_in), i0, bound)
+                    return warm
         self.global_searches += 1
         cd = self._c_dense
         d2 = (cd[:, 0] - px) ** 2 + (cd[:, 1] - py) ** 2
@@ -353,7 +375,7 @@ class Curve(BatchSearch):
         idx = np.arange(i - self.window, i + self.window + 1)
         away[idx % m if self.closed else idx[(idx >= 0) & (idx < m)]] = False
         d_far = math.sqrt(float(d2[away].min())) if away.any() else math.inf
-        self._near = (px, py, 0.5 * (d_far - math.sqrt(float(d2[i]))), i)
+        self._near = (px, py, 0.5 * (d_far - math.sqrt(float(d2[i]))), i, d_far)
         return float(self._u_dense[i])
 
     def unique_radius(self, px: float, py: float) -> float:

@@ -267,3 +267,23 @@ def test_a_blow_up_is_the_references():
         out.append((info.value.t, info.value.reason, st_.t))
     assert out[0][1] == out[1][1]  # the same reason
     assert abs(out[0][0] - out[1][0]) < 1e-9 and abs(out[0][2] - out[1][2]) < 1e-9
+
+
+def test_the_machine_code_is_named_by_every_source_it_is_compiled_from(tmp_path):
+    """numba checks a cached kernel against its own file only: a change in a function it
+    inlines from another file (closest.py into blocked.py's kernel, say) would load stale
+    code. The cache's directory is named by all of them, so such a change is a new build."""
+    files = []
+    for name, text in (("closest.py", "a = 1\n"), ("blocked.py", "b = 2\n")):
+        files.append(tmp_path / name)
+        files[-1].write_text(text)
+    key = compiled.cache_key(files, "0.68.1")
+    assert key == compiled.cache_key(files, "0.68.1")
+    files[0].write_text("a = 2\n")  # the inlined file changes, the caller's does not
+    assert compiled.cache_key(files, "0.68.1") != key
+    files[0].write_text("a = 1\n")
+    assert compiled.cache_key(files, "0.68.1") == key
+    assert compiled.cache_key(files, "0.69.0") != key  # another numba, another build
+    here = compiled.cache_dir()
+    assert here.name.startswith("loop-") and compiled.cached()  # (the kernels are loaded)
+    assert any(here.rglob("blocked._block-*.nbi"))

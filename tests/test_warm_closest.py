@@ -65,6 +65,31 @@ def test_a_jump_falls_back_to_the_global_search():
     assert c.global_searches == before + 1
 
 
+def test_a_far_start_closing_on_the_path_is_checked_within_its_window_not_searched():
+    """A start far from the figure-eight (its certified radius tiny: many samples almost as
+    near) that drives towards the curve: the nearest sample in the last window beats the bound
+    on those outside it at most points, so the global search runs 7-21 times in 400 points, not
+    50-68 (the radius alone); every answer is the global search's."""
+    from app.scenario.builtins import lemniscate
+
+    c, twin = Curve(np.array(lemniscate()), True), Curve(np.array(lemniscate()), True)
+    worst, points = 0.0, 0
+    for start in ((9.0, 6.0), (-8.0, -7.0), (0.5, 7.5)):
+        c._near = c._warm_u = c._last_scalar = None
+        before, again = c.global_searches, c.recertified
+        for k in range(400):  # 5 mm a point, towards the lemniscate's lobe at (2, 0)
+            f = k / 400
+            x, y = (1 - f) * start[0] + f * 2.0, (1 - f) * start[1]
+            warm, glob = c._closest_scalar(x, y, 6), twin.closest_global(x, y)
+            du = abs(warm[0] - glob[0])
+            worst = max(worst, min(du, c.u_end - du), abs(warm[1] - glob[1]))
+            points += 1
+        assert c.global_searches - before < 25  # (by the radius alone: 50, 68 and 50)
+        assert c.recertified - again > 80
+    assert worst < 1e-9, worst
+    assert points == 1200
+
+
 @pytest.mark.parametrize("name", ["demo", "figure-eight"])
 def test_a_batch_of_moving_points_gets_the_global_answer_every_step(name):
     """The batch path (basin maps): each point warm within its trusted radius, else global."""

@@ -107,13 +107,16 @@ def _start(curves, c, flat, warm, px, py):
     """Where Newton starts on curve ``c`` (header ``curves[c]``, numbers ``flat``, see
     :meth:`surfaces.curve.Curve.kernel_tables`) for (px, py): (u, k), k a guess of u's piece.
 
-    ``warm[c]`` = (u, x₀, y₀, r, k) is the vehicle's last answer and where its last global
-    search was: within r of (x₀, y₀) Newton starts from u (r < 0: none yet), with its piece k
-    as the first guess of :func:`_piece` (which checks it: any guess gives the same piece);
-    else from the nearest dense sample (the global search), and r becomes the certified radius
-    of that search (``Curve._start_u``)."""
+    ``warm[c]`` = (u, x₀, y₀, r, k, the curve at u, i₀, d_far) is the vehicle's last answer and
+    its anchor: within r of (x₀, y₀), or where :func:`_recertify` holds, Newton starts from u
+    (r < 0: none yet) on its piece k, the curve there already known (as
+    ``Curve._closest_scalar`` keeps it); else from the nearest dense sample (the global
+    search), k = −1, and r, i₀, d_far become that search's (``Curve._start_u``)."""
     ex, ey = px - warm[c, 1], py - warm[c, 2]
-    if warm[c, 3] >= 0.0 and ex * ex + ey * ey < warm[c, 3] * warm[c, 3]:
+    dd = ex * ex + ey * ey
+    if warm[c, 3] >= 0.0 and (
+        dd < warm[c, 3] * warm[c, 3] or _recertify(curves, c, flat, warm, px, py, dd)
+    ):
         return warm[c, 0], int(warm[c, 4])
     return _global(curves, c, flat, warm, px, py), -1
 
@@ -140,7 +143,36 @@ def _global(curves, c, flat, warm, px, py):
         far = min(far, _nearest(curves, c, flat, hi + 1, m, px, py))
     warm[c, 1], warm[c, 2] = px, py
     warm[c, 3] = 0.5 * (math.sqrt(far) - math.sqrt(best))
+    warm[c, 11], warm[c, 12] = i, math.sqrt(far)
     return flat[od + 3 * i + 2]
+
+
+def _recertify(curves, c, flat, warm, px, py, dd):
+    """Whether the warm start ``warm[c]`` still holds at (px, py), ``dd`` the squared distance
+    from its anchor, beyond its radius: the nearest dense sample within the window about its
+    last global search's nearest one is nearer than the bound d_far − √dd on every sample
+    outside it (each distance is 1-Lipschitz); then (px, py) is the anchor, with that bound as
+    its d_far, as ``Curve._start_u`` decides."""
+    bound = warm[c, 12] - math.sqrt(dd)
+    if not bound > 0.0:
+        return False
+    closed, window = curves[c, 0] != 0.0, int(curves[c, 2])
+    m, od, i0 = int(curves[c, 8]), int(curves[c, 9]), int(warm[c, 11])
+    best = math.inf
+    for q in range(i0 - window, i0 + window + 1):
+        if closed:
+            j = q % m
+        elif q < 0 or q >= m:
+            continue
+        else:
+            j = q
+        best = min(best, _d2(flat, od, j, px, py))
+    d_in = math.sqrt(best)
+    if not d_in < bound:
+        return False
+    warm[c, 1], warm[c, 2] = px, py
+    warm[c, 3], warm[c, 12] = 0.5 * (bound - d_in), bound
+    return True
 
 
 def _poly(ax, bx, cx_, dx_, ay, by, cy_, dy_, h):
@@ -255,25 +287,37 @@ NEWTON = 6
 
 def _closest(curves, c, flat, warm, px, py, cp):
     """The closest point on curve ``c`` to (px, py) into ``cp[c]`` (:func:`_answer`'s
-    numbers), as ``Curve._closest_scalar`` finds it: Newton from :func:`_start`, each step
-    :func:`_newton`, until it stops or has converged; ``warm[c]`` keeps the answer."""
+    numbers), as ``Curve._closest_scalar`` finds it: Newton from :func:`_start` (from a warm
+    start, the curve at u is the one kept), each step :func:`_newton`, until it stops or has
+    converged; ``warm[c]`` keeps the answer and the curve there."""
     u, k = _start(curves, c, flat, warm, px, py)
+    if k >= 0:
+        cx, cy, dx1, dy1 = warm[c, 5], warm[c, 6], warm[c, 7], warm[c, 8]
+        dx2, dy2 = warm[c, 9], warm[c, 10]
+    else:
+        k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, k)
     closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
     left, extra = NEWTON, 2 * int(curves[c, 2])
     final = False
     prev = 0.0
-    while True:
-        k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, k)
-        if final or left == 0:
-            break
+    while not final and left != 0:
         u, left, extra, moved, stop, final = _newton(
             closed, u_end, h_max, tol, u, left, extra, prev, px, py, cx, cy, dx1, dy1, dx2, dy2
         )
         if stop:  # held at an end (or F = 0): the curve there is the one just found
             break
         prev = moved
+        k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, k)
     warm[c, 0] = u
     warm[c, 4] = k
+    warm[c, 5], warm[c, 6], warm[c, 7], warm[c, 8], warm[c, 9], warm[c, 10] = (
+        cx,
+        cy,
+        dx1,
+        dy1,
+        dx2,
+        dy2,
+    )
     r = _answer(curves, c, flat, u, px, py, cx, cy, dx1, dy1, dx2, dy2)
     for j in range(9):
         cp[c, j] = r[j]
@@ -310,12 +354,12 @@ WORK = 31 * LANES
 
 def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
     """Each lane's closest points on every curve, from its own warm starts (``warm[ids[j]]``),
-    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, in rounds. In a round each
-    lane still iterating finds its piece and gathers its coefficients (a loop of loads), then
-    one loop over the block, with no branch a lane could take alone, evaluates the curve and
-    takes the Newton step where the lane's own run would (the compiler vectorizes it; each lane's
-    numbers are its run's, bit for bit). ``w`` (:data:`WORK` numbers, rows :data:`LANES` apart)
-    is room for the lanes' Newton state."""
+    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, in rounds. In a round one
+    loop over the block, with no branch a lane could take alone, takes the Newton step where the
+    lane's own run would; each lane that moved finds its piece and gathers its coefficients (a
+    loop of loads); one more loop evaluates the curve there (the compiler vectorizes both; each
+    lane's numbers are its run's, bit for bit). ``w`` (:data:`WORK` numbers, rows
+    :data:`LANES` apart) is room for the lanes' Newton state."""
     for c in range(curves.shape[0]):
         closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
         nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
@@ -324,37 +368,27 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
         for j in range(m):  # :func:`_start`, the warm start read in place (a view costs)
             i = ids[j]
             ex, ey, r = x[j] - warm[i, c, 1], y[j] - warm[i, c, 2], warm[i, c, 3]
-            if r >= 0.0 and ex * ex + ey * ey < r * r:
+            dd = ex * ex + ey * ey
+            if r >= 0.0 and (dd < r * r or _recertify(curves, c, flat, warm[i], x[j], y[j], dd)):
                 w[U + j], w[K + j] = warm[i, c, 0], warm[i, c, 4]
+                w[CX + j], w[CY + j], w[DX1 + j] = warm[i, c, 5], warm[i, c, 6], warm[i, c, 7]
+                w[DY1 + j], w[DX2 + j], w[DY2 + j] = warm[i, c, 8], warm[i, c, 9], warm[i, c, 10]
             else:
-                w[U + j], w[K + j] = _global(curves, c, flat, warm[i], x[j], y[j]), -1.0
+                u = _global(curves, c, flat, warm[i], x[j], y[j])
+                k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, -1)
+                w[U + j], w[K + j] = u, k
+                w[CX + j], w[CY + j], w[DX1 + j] = cx, cy, dx1
+                w[DY1 + j], w[DX2 + j], w[DY2 + j] = dy1, dx2, dy2
         for j in range(m):
             w[LEFT + j], w[EXTRA + j] = NEWTON, extra0
             w[FINAL + j] = w[PREV + j] = w[DONE + j] = 0.0
-        active = m
-        while active > 0:
-            for j in range(m):  # each iterating lane's piece and its coefficients
-                if w[DONE + j] == 0.0:
-                    k = _piece(flat, ok, nk, w[U + j], int(w[K + j]))
-                    b = op + 8 * k
-                    w[K + j], w[H + j] = k, w[U + j] - flat[ok + k]
-                    w[A0 + j], w[A1 + j] = flat[b], flat[b + 1]
-                    w[A2 + j], w[A3 + j] = flat[b + 2], flat[b + 3]
-                    w[A4 + j], w[A5 + j] = flat[b + 4], flat[b + 5]
-                    w[A6 + j], w[A7 + j] = flat[b + 6], flat[b + 7]
+        while True:
             active = 0
-            for j in range(m):  # (a lane that is done keeps its numbers: selects, no branch)
+            for j in range(m):  # a Newton step (a lane that is done keeps its numbers)
                 it = w[DONE + j] == 0.0
-                a0, a1, a2, a3 = w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j]
-                a4, a5, a6, a7 = w[A4 + j], w[A5 + j], w[A6 + j], w[A7 + j]
-                cx, cy, dx1, dy1, dx2, dy2 = _poly(a0, a1, a2, a3, a4, a5, a6, a7, w[H + j])
-                w[CX + j] = cx if it else w[CX + j]
-                w[CY + j] = cy if it else w[CY + j]
-                w[DX1 + j] = dx1 if it else w[DX1 + j]
-                w[DY1 + j] = dy1 if it else w[DY1 + j]
-                w[DX2 + j] = dx2 if it else w[DX2 + j]
-                w[DY2 + j] = dy2 if it else w[DY2 + j]
                 uj, lj, ej, pj = w[U + j], w[LEFT + j], w[EXTRA + j], w[PREV + j]
+                cx, cy, dx1, dy1 = w[CX + j], w[CY + j], w[DX1 + j], w[DY1 + j]
+                dx2, dy2 = w[DX2 + j], w[DY2 + j]
                 ends = w[FINAL + j] != 0.0 or lj == 0.0
                 u, left, extra, moved, stop, final = _newton(
                     closed,
@@ -383,9 +417,33 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
                 w[PREV + j] = moved if goes else pj
                 w[DONE + j] = 0.0 if goes else 1.0
                 active += 1 if goes else 0
+            if active == 0:
+                break
+            for j in range(m):  # each lane that moved: its piece and its coefficients
+                if w[DONE + j] == 0.0:
+                    k = _piece(flat, ok, nk, w[U + j], int(w[K + j]))
+                    b = op + 8 * k
+                    w[K + j], w[H + j] = k, w[U + j] - flat[ok + k]
+                    w[A0 + j], w[A1 + j] = flat[b], flat[b + 1]
+                    w[A2 + j], w[A3 + j] = flat[b + 2], flat[b + 3]
+                    w[A4 + j], w[A5 + j] = flat[b + 4], flat[b + 5]
+                    w[A6 + j], w[A7 + j] = flat[b + 6], flat[b + 7]
+            for j in range(m):  # the curve there (selects, no branch: vectorized)
+                it = w[DONE + j] == 0.0
+                a0, a1, a2, a3 = w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j]
+                a4, a5, a6, a7 = w[A4 + j], w[A5 + j], w[A6 + j], w[A7 + j]
+                cx, cy, dx1, dy1, dx2, dy2 = _poly(a0, a1, a2, a3, a4, a5, a6, a7, w[H + j])
+                w[CX + j] = cx if it else w[CX + j]
+                w[CY + j] = cy if it else w[CY + j]
+                w[DX1 + j] = dx1 if it else w[DX1 + j]
+                w[DY1 + j] = dy1 if it else w[DY1 + j]
+                w[DX2 + j] = dx2 if it else w[DX2 + j]
+                w[DY2 + j] = dy2 if it else w[DY2 + j]
         for j in range(m):  # the warm starts, and the arc-length spline's piece of each lane
             i = ids[j]
             warm[i, c, 0], warm[i, c, 4] = w[U + j], w[K + j]
+            warm[i, c, 5], warm[i, c, 6], warm[i, c, 7] = w[CX + j], w[CY + j], w[DX1 + j]
+            warm[i, c, 8], warm[i, c, 9], warm[i, c, 10] = w[DY1 + j], w[DX2 + j], w[DY2 + j]
             arc = _arc_piece(flat, ns, osk, osc, per_u, w[U + j])
             w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j] = arc
         x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
@@ -422,6 +480,7 @@ KERNELS = {
     "_nearest": "inline",
     "_start": "inline",
     "_global": "kernel",
+    "_recertify": "kernel",
     "_poly": "inline",
     "_at": "inline",
     "_newton": "inline",

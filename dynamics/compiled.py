@@ -48,6 +48,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -134,8 +135,6 @@ def cache_dir() -> Path:
 def _forget_other_builds(here: Path) -> None:
     """Remove the machine code of other sources beside ``here`` (and numba's own in-tree cache
     of the kernels, from before the directories had names)."""
-    import shutil
-
     for old in here.parent.glob("loop-*"):
         if old != here and old.is_dir():
             shutil.rmtree(old, ignore_errors=True)

@@ -193,13 +193,12 @@ def _warm() -> None:
     b = pack(disk, np.zeros((1, 8)))
     one = np.zeros(1, dtype=np.int64)
     phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
-    stepping.advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, one)
+    skip = np.zeros(1, dtype=np.int64)
+    stepping.advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, skip, one)
     stepping.torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
     stepping.rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
     order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
-    blocked.advance_blocks(
-        *law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, order, bounds
-    )
+    blocked.advance_blocks(*law.arrays, warm, law.last, b, phase, 0.01, 1, order, bounds, skip)
     centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
     mv = (law.last, law.moving, centres, radii, b, phase, status)
     stepping.fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
@@ -307,6 +306,9 @@ class Engine:
         self.phase = self.first.copy()
         self.status = np.zeros(self.n, dtype=np.int64)
         """0 while a vehicle runs; else the step (from 1) at which it would have blown up."""
+        self.skip = np.zeros(self.n, dtype=np.int64)
+        """The steps of this call a vehicle took in its block before it left it (0: none, or
+        it did not leave): it takes the rest lane by lane."""
         self.switch_t = np.full((self.n, law.phases, 3), np.nan)
         """switch_t[i, p]: (t, x, y) where vehicle i entered phase p (NaN: not yet)."""
         self.warm = law.warm_starts(self.n)
@@ -356,15 +358,17 @@ class Engine:
                 args = (
                     *L.arrays,
                     *(self.warm, self.last, self.b, self.phase, self.status),
-                    *(float(self.t), float(self.dt), int(k), self.switch_t),
+                    *(float(self.t), float(self.dt), int(k), self.switch_t, self.skip),
                 )
                 _spread(_compiled["advance"], args, rest)
+                self.skip[rest] = 0
             self.steps += k
             self.t = self.t0 + self.steps * self.dt
 
     def _advance_blocks(self, idx: NDArray, count: int) -> NDArray:
         """Step the vehicles of ``idx`` in a phase a block can step, in blocks of up to
-        :data:`BLOCK` of one phase (:func:`_block`); returns the others (and those stopped)."""
+        :data:`BLOCK` of one phase (:func:`_block`); returns the others (and those stopped)
+        and those that left their block during the call (from the step in :attr:`skip`)."""
         idx = idx[self.status[idx] == 0]
         ph = self.phase[idx]
         ok = self.law.blockable[ph]
@@ -377,16 +381,19 @@ class Engine:
             bounds = [b for a, e in itertools.pairwise(groups) for b in range(a, e, BLOCK)]
             bounds.append(ph.size)
             order = np.ascontiguousarray(lanes)
-            args = (
-                *self.law.arrays,
-                *(self.warm, self.last, self.b, self.phase, self.status),
-                *(float(self.t), float(self.dt), int(count), self.switch_t, order),
-            )
+            args = (*self.law.arrays, self.warm, self.last, self.b, self.phase)
+            args = (*args, float(self.dt), int(count), order)
             shares = _shares(bounds)
+            self.skip[lanes] = -1  # (a vehicle that leaves its block: the step it left at)
             if len(shares) == 1:
-                _compiled["blocks"](*args, shares[0])
+                _compiled["blocks"](*args, shares[0], self.skip)
             else:
-                list(_pool().map(lambda share: _compiled["blocks"](*args, share), shares))
+                run = _compiled["blocks"]
+                list(_pool().map(lambda share: run(*args, share, self.skip), shares))
+            gone = self.skip[lanes] >= 0
+            self.skip[lanes[~gone]] = 0
+            if gone.any():
+                return np.concatenate([idx[~ok], lanes[gone]])
         return idx[~ok]
 
     def _settle(self, idx: NDArray) -> None:

@@ -98,20 +98,21 @@ def _block(
     last,
     state,
     phase,
-    status,
-    t0,
     h,
     count,
-    switch_t,
     order,
     lo,
     hi,
+    skip,
 ):
     """``count`` steps of the vehicles ``order[lo:hi]`` (all in one phase p that
     :func:`_blockable` says a block can step) together: :func:`_rk4`'s arithmetic, each
     operation over the block. After each step, a vehicle whose switch fires or that would
-    blow up leaves the block: it goes on from the state before that step lane by lane
-    (:func:`_lane`, which locates the switch), so its numbers are a single run's."""
+    blow up leaves the block: its state and warm starts go back to those before that step and
+    ``skip[i]`` becomes that step's number, from which the engine steps it lane by lane
+    (:func:`dynamics.kernels.stepping.advance`, which locates the switch), so its numbers are
+    a single run's. (The lane kernel is not called here: this kernel's machine code would
+    hold a copy of it.)"""
     m = hi - lo
     p = phase[order[lo]]
     ids = np.empty(m, dtype=np.int64)
@@ -121,9 +122,8 @@ def _block(
     g = np.empty((3, m))
     y0 = np.empty((7, m))  # the first stage's inputs, in the stages' row order
     flag = np.empty(m)  # a vehicle that would blow up at this step
-    z, nw, md, zz = np.empty(9), np.empty(9), np.empty(9), np.empty(9)
+    zz = np.empty(9)
     nc = curves.shape[0]
-    cp = np.empty((nc, 9))
     cpb = np.empty((nc, 9, m))  # the lanes' closest points at a stage
     work = np.empty(closest.WORK)  # their Newton steps' state
     saved = np.empty((m, nc, WARM))  # their warm starts before this step (a leaver's put back)
@@ -211,29 +211,7 @@ def _block(
             for c in range(nc):  # its warm starts as they were before the step
                 for r in range(WARM):
                     warm[i, c, r] = saved[j, c, r]
-            bad = stepping.lane(
-                veh,
-                terms,
-                start,
-                laws,
-                curves,
-                flat,
-                warm[i],
-                last[i],
-                state,
-                state,
-                phase,
-                i,
-                t0 + step * h,
-                h,
-                count - step,
-                switch_t,
-                z,
-                nw,
-                md,
-                cp,
-            )
-            status[i] = step + bad if bad else 0
+            skip[i] = step  # it goes on lane by lane from here (the engine)
             m -= 1
             if j < m:  # the last one takes its place
                 ids[j] = ids[m]
@@ -271,13 +249,11 @@ def advance_blocks(
     last,
     state,
     phase,
-    status,
-    t0,
     h,
     count,
-    switch_t,
     order,
     bounds,
+    skip,
 ):
     """:func:`_block` on each block ``order[bounds[b] : bounds[b + 1]]``, one after the other,
     without the GIL: the engine runs a share of the blocks on each core in threads (numba's
@@ -294,14 +270,12 @@ def advance_blocks(
             last,
             state,
             phase,
-            status,
-            t0,
             h,
             count,
-            switch_t,
             order,
             bounds[b],
             bounds[b + 1],
+            skip,
         )
 
 

@@ -244,15 +244,18 @@ def advance(
     h,
     count,
     switch_t,
+    skip,
     lanes,
 ):
     """``count`` steps of size h of the vehicles ``lanes`` of ``state`` (ROWS, N), each in its
-    own phase (:func:`_lane`); one that would blow up stops where it was, its status set to
-    the number of that step."""
+    own phase (:func:`_lane`), vehicle i from step ``skip[i]`` on (0, or where it left its
+    block: :func:`dynamics.kernels.blocked._block`); one that would blow up stops where it
+    was, its status set to the number of that step."""
     for q in range(lanes.shape[0]):
         i = lanes[q]
         if status[i] != 0:
             continue
+        done = skip[i]
         z, new, mid = np.empty(9), np.empty(9), np.empty(9)
         cp = np.empty((curves.shape[0], 9))
         status[i] = lane(
@@ -268,15 +271,17 @@ def advance(
             state,
             phase,
             i,
-            t0,
+            t0 + done * h,
             h,
-            count,
+            count - done,
             switch_t,
             z,
             new,
             mid,
             cp,
         )
+        if status[i] != 0:
+            status[i] += done
 
 
 def fleet(
@@ -318,7 +323,8 @@ def fleet(
                 terms[row, 6], terms[row, 7] = state[0, j], state[1, j]
             else:
                 terms[row, 6], terms[row, 7] = centres[k, -1 - j, 0], centres[k, -1 - j, 1]
-        ph[:] = phase
+        for i in range(n):
+            ph[i] = phase[i]
         for i in range(n):
             if lane(
                 veh,
@@ -344,8 +350,10 @@ def fleet(
             ):
                 status[i] = 1
                 return k
-        state[:, :] = out
-        phase[:] = ph
+        for i in range(n):  # (loops: an array assignment compiles its shape errors' messages)
+            phase[i] = ph[i]
+            for r in range(9):
+                state[r, i] = out[r, i]
         for i in range(n):
             for j in range(i + 1, n):
                 dx, dy = state[0, i] - state[0, j], state[1, i] - state[1, j]

@@ -144,16 +144,31 @@ def _forget_other_builds(here: Path) -> None:
 
 def _build() -> tuple[Any, Any]:
     """Compile the kernels once per process (numba caches the machine code on disk: another
-    process loads it); the time goes to :data:`compile_seconds`. Each kernel module says how
-    each of its functions is compiled (``KERNELS``): inlined into its callers, or a kernel of
-    its own (the lanes' and blocks' loops run in threads without the GIL)."""
+    process loads it); the time goes to :data:`compile_seconds`."""
     global compile_seconds
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
+    t0 = time.perf_counter()
+    here = _decorate()
+    _warm()
+    _forget_other_builds(here)
+    compile_seconds = time.perf_counter() - t0
+    _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
+    _compiled["fleet"] = stepping.fleet
+    _compiled["blocks"] = blocked.advance_blocks
+    _compiled["distances"] = closest.distances
+    return _compiled["advance"], _compiled["torques"]
+
+
+def _decorate() -> Path:
+    """Make each kernel module's functions numba's, as its ``KERNELS`` says (inlined into
+    their callers, or a kernel of their own: the lanes' and blocks' loops run in threads
+    without the GIL), caching their machine code in :func:`cache_dir` (returned)."""
     import numba
 
-    t0 = time.perf_counter()
     here = cache_dir()
+    if "decorated" in _preparing:
+        return here
     saved = numba.config.CACHE_DIR  # type: ignore[attr-defined]
     numba.config.CACHE_DIR = str(here)  # type: ignore[attr-defined]  # (read as each is made)
     try:
@@ -167,23 +182,56 @@ def _build() -> tuple[Any, Any]:
                 setattr(module, name, f)
     finally:
         numba.config.CACHE_DIR = saved  # type: ignore[attr-defined]
-    _warm()
-    _forget_other_builds(here)
-    compile_seconds = time.perf_counter() - t0
-    _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
-    _compiled["fleet"] = stepping.fleet
-    _compiled["blocks"] = blocked.advance_blocks
-    _compiled["distances"] = closest.distances
-    return _compiled["advance"], _compiled["torques"]
+    _preparing["decorated"] = True
+    return here
+
+
+PARTS = ("lanes", "blocks")
+"""The kernels in two halves that share little (the lane kernels with the fleet's and the
+torques'; the blocks'): a first start compiles them at once, a child process a core
+(:func:`build_part`), and loads them both from numba's cache."""
+
+
+def build_part(part: str) -> None:
+    """Compile one of :data:`PARTS` (or ``"all"``, one kernel after the other) into numba's
+    cache (a child process's work)."""
+    _decorate()
+    _warm(part)
+
+
+def _compile_apart() -> list[int | None]:
+    """A first compile on two cores or more: :data:`PARTS` at once in child processes, which
+    write numba's on-disk cache without holding this process's GIL; returns their exit codes.
+    (What a child leaves undone, :func:`_build` compiles here after.)"""
+    parts = PARTS if _threads() >= 2 else ("all",)
+    env = dict(os.environ)  # the children import these sources, wherever they are
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    code = "from dynamics import compiled; compiled.build_part({!r})"
+    children = []
+    try:
+        for part in parts:
+            cmd = [sys.executable, "-c", code.format(part)]
+            out = subprocess.DEVNULL
+            children.append(subprocess.Popen(cmd, env=env, stdout=out, stderr=out))
+    except OSError:
+        pass  # then it is compiled here
+    for child in children:
+        try:
+            child.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+    return [child.returncode for child in children]
 
 
 PARALLEL_FROM = 64
 """Vehicles from which a call spreads them over the cores, in threads (fewer: this thread)."""
 
 
-def _warm() -> None:
-    """Call every kernel once on one vehicle: numba compiles them (or loads them from its
-    cache) for the types every later call has."""
+def _warm(part: str = "all") -> None:
+    """Call every kernel (of ``part``: one of :data:`PARTS`, or all) once on one vehicle:
+    numba compiles them (or loads them from its cache) for the types every later call has."""
     disk = RollingDisk()
     terms = np.zeros((1, WIDTH))  # a goal bowl at the origin
     terms[0, 3] = 1.0
@@ -194,14 +242,16 @@ def _warm() -> None:
     one = np.zeros(1, dtype=np.int64)
     phase, status, sw, warm = one.copy(), one.copy(), np.zeros((1, 1, 3)), law.warm_starts(1)
     skip = np.zeros(1, dtype=np.int64)
-    stepping.advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, skip, one)
-    stepping.torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
-    stepping.rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
-    order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
-    blocked.advance_blocks(*law.arrays, warm, law.last, b, phase, 0.01, 1, order, bounds, skip)
-    centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
-    mv = (law.last, law.moving, centres, radii, b, phase, status)
-    stepping.fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
+    if part != "blocks":
+        stepping.advance(*law.arrays, warm, law.last, b, phase, status, 0.0, 0.01, 1, sw, skip, one)
+        stepping.torques_now(*law.arrays, warm, b, phase, one, np.empty((2, 1)))
+        stepping.rates_now(*law.arrays, warm[0], 0, b[:, 0].copy(), np.empty(5))
+        centres, radii, near = np.zeros((2, 0, 2)), np.zeros(0), np.zeros(2)
+        mv = (law.last, law.moving, centres, radii, b, phase, status)
+        stepping.fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
+    if part != "lanes":
+        order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
+        blocked.advance_blocks(*law.arrays, warm, law.last, b, phase, 0.01, 1, order, bounds, skip)
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -225,13 +275,13 @@ def ready() -> bool:
 def prepare(background: bool = False, say=None) -> bool:
     """Make the kernels ready; True once they are.
 
-    ``background=False``: now, in this process (a command line; ``say(line)`` is called once
-    if it takes over a second, which is a first compile: a later start loads numba's cache).
-    ``background=True``: return at once (False until ready) and compile in a child process,
-    which writes numba's on-disk cache without holding this process's GIL for the ~20 s of a
-    first compile, then load the kernels from that cache here (about a second). The live app
-    serves meanwhile on the reference path (:class:`dynamics.simulate.Stepper` takes the
-    compiled loop only once :func:`ready`).
+    A first compile runs in child processes, the two :data:`PARTS` at once on two cores or
+    more (:func:`_compile_apart`), which write numba's on-disk cache; this process then loads
+    the kernels from it (about a second, as every later start does).
+    ``background=False``: now (a command line; ``say(line)`` is called once if it takes over
+    a second, which is a first compile). ``background=True``: return at once (False until
+    ready) and do it in a thread; the live app serves meanwhile on the reference path
+    (:class:`dynamics.simulate.Stepper` takes the compiled loop only once :func:`ready`).
     """
     if ready():
         return True
@@ -242,6 +292,8 @@ def prepare(background: bool = False, say=None) -> bool:
             timer.daemon = True
             timer.start()
         try:
+            if not cached():
+                _compile_apart()
             _build()
         finally:
             if timer is not None:
@@ -257,22 +309,14 @@ def prepare(background: bool = False, say=None) -> bool:
 def cached() -> bool:
     """Whether numba's on-disk cache holds the kernels of these sources (:func:`cache_dir`):
     then loading them takes about a second and needs no child process."""
-    return any(cache_dir().rglob("stepping.advance-*.nbi"))
+    here = cache_dir()
+    entries = ("stepping.advance-*.nbi", "blocked.advance_blocks-*.nbi")
+    return all(any(here.rglob(entry)) for entry in entries)
 
 
 def _prepare_in_child() -> None:
-    if cached():
-        _prepare_here()
-        return
-    try:
-        subprocess.run(
-            [sys.executable, "-c", "from dynamics import compiled; compiled.prepare()"],
-            check=False,
-            capture_output=True,
-            timeout=600,
-        )
-    except (OSError, subprocess.SubprocessError):
-        pass  # then it is compiled here
+    if not cached():
+        _compile_apart()
     _prepare_here()
 
 
@@ -381,8 +425,8 @@ class Engine:
             bounds = [b for a, e in itertools.pairwise(groups) for b in range(a, e, BLOCK)]
             bounds.append(ph.size)
             order = np.ascontiguousarray(lanes)
-            args = (*self.law.arrays, self.warm, self.last, self.b, self.phase)
-            args = (*args, float(self.dt), int(count), order)
+            state = (self.warm, self.last, self.b, self.phase)
+            args = (*self.law.arrays, *state, float(self.dt), int(count), order)
             shares = _shares(bounds)
             self.skip[lanes] = -1  # (a vehicle that leaves its block: the step it left at)
             if len(shares) == 1:

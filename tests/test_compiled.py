@@ -287,3 +287,13 @@ def test_the_machine_code_is_named_by_every_source_it_is_compiled_from(tmp_path)
     here = compiled.cache_dir()
     assert here.name.startswith("loop-") and compiled.cached()  # (the kernels are loaded)
     assert any(here.rglob("blocked._block-*.nbi"))
+
+
+def test_a_first_compile_runs_in_child_processes_that_fill_the_cache():
+    """A first start compiles the two halves of the kernels at once, a child process each
+    (here they find the cache full and load it): each imports these sources and exits 0."""
+    compiled.prepare()
+    codes = compiled._compile_apart()
+    assert codes and all(code == 0 for code in codes)
+    assert len(codes) == (len(compiled.PARTS) if compiled._threads() >= 2 else 1)
+    assert compiled.cached()

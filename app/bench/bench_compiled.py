@@ -12,11 +12,11 @@ RK4 on D, in Python) in the same run.
 
 from __future__ import annotations
 
+import shutil
 import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -179,29 +179,45 @@ def basins(quick: bool) -> list[Figure]:
 
 
 def compile_times(quick: bool) -> list[Figure]:
-    """A fresh process that makes the kernels ready: with numba's cache emptied, and again."""
-    cache = Path(compiled.__file__).parent / "kernels" / "__pycache__"
-    saved = {p: p.read_bytes() for p in cache.glob("*.nb*")}
+    """A fresh process that makes the kernels ready: with their cache emptied (the two halves
+    compiled at once in child processes; beside it, all of them in the one process, one after
+    the other, as before), and again with the cache."""
+    here = compiled.cache_dir()
+    aside = here.parent / f"aside-{here.name}"  # (not loop-*: a build removes other loop-*)
     timed = "import time; t = time.perf_counter(); {}; print(time.perf_counter() - t)"
     code = timed.format("from dynamics import compiled; compiled.prepare()")
+    serial = timed.format("from dynamics import compiled; compiled.build_part('all')")
     base = timed.format("import dynamics.simulate")
 
     def fresh(src: str) -> float:
         done = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True)
         return float(done.stdout.strip().splitlines()[-1])
 
+    def cold(src: str) -> float:
+        shutil.rmtree(here, ignore_errors=True)
+        return fresh(src)
+
     try:
-        for p in saved:
-            p.unlink()
-        cold = fresh(code)
+        if here.exists():
+            here.rename(aside)
+        one_process = cold(serial)
+        apart = cold(code)
         warm = statistics.median(fresh(code) for _ in range(3))
         plain = statistics.median(fresh(base) for _ in range(3))
     finally:
-        for p, data in saved.items():
-            if not p.exists():
-                p.write_bytes(data)
+        if aside.exists():
+            shutil.rmtree(here, ignore_errors=True)
+            aside.rename(here)
     return [
-        Figure("compile the loop, cold (no cache)", cold, "s", "<= 20", cold <= 20.0),
+        Figure(
+            "compile the loop, cold (no cache)",
+            apart,
+            "s",
+            "<= 20",
+            apart <= 20.0,
+            one_process,
+            "all of it in one process, one kernel after the other (before), same run",
+        ),
         Figure(
             "load the loop, warm (numba's cache)",
             warm,

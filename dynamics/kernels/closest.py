@@ -130,7 +130,8 @@ def _global(curves, c, flat, warm, px, py):
     # the sample at the last answer bounds the least distance from the start (the chunk
     # holding the nearest is never skipped: the same i as a scan of every sample)
     at = min(max(int(warm[c, 0] * ((m - 1) / curves[c, 1]) + 0.5), 0), m - 1)
-    best, i = _scan(curves, c, flat, 0, m, px, py, _reach(_d2(flat, od, at, px, py)))
+    # (from at − at: an int, where the literal 0 would compile a second _scan for itself)
+    best, i = _scan(curves, c, flat, at - at, m, px, py, _reach(_d2(flat, od, at, px, py)))
     if i < 0:  # (rounding: not seen)
         best, i = _d2(flat, od, at, px, py), at
     lo, hi = i - window, i + window  # the window about i (2 window + 1 ≤ m)
@@ -477,7 +478,7 @@ KERNELS = {
     "_beyond": "inline",
     "_reach": "inline",
     "_d2": "inline",
-    "_scan": "inline",
+    "_scan": "kernel",
     "_nearest": "inline",
     "_start": "inline",
     "_global": "kernel",

@@ -316,6 +316,7 @@ def fleet(
     out, ph = np.empty_like(state), np.empty_like(phase)
     z, new, mid = np.empty(9), np.empty(9), np.empty(9)
     cp = np.empty((curves.shape[0], 9))
+    one = count - count + 1  # (an int, where the literal 1 would compile a second lane)
     for k in range(count):
         for r in range(moving.shape[1]):
             row, j = moving[0, r], moving[1, r]
@@ -341,7 +342,7 @@ def fleet(
                 i,
                 t0 + k * h,
                 h,
-                1,
+                one,
                 switch_t,
                 z,
                 new,

@@ -292,8 +292,7 @@ def prepare(background: bool = False, say=None) -> bool:
             timer.daemon = True
             timer.start()
         try:
-            if not cached():
-                _compile_apart()
+            _compile_first()
             _build()
         finally:
             if timer is not None:
@@ -314,9 +313,19 @@ def cached() -> bool:
     return all(any(here.rglob(entry)) for entry in entries)
 
 
+def _compile_first() -> None:
+    """:func:`_compile_apart` unless the cache holds the kernels; one thread at a time (the
+    app's background start and a command's own wait for the same children)."""
+    with _first_compile:
+        if not cached():
+            _compile_apart()
+
+
+_first_compile = threading.Lock()
+
+
 def _prepare_in_child() -> None:
-    if not cached():
-        _compile_apart()
+    _compile_first()
     _prepare_here()
 
 

@@ -148,16 +148,22 @@ def _build() -> tuple[Any, Any]:
     global compile_seconds
     if "advance" in _compiled:
         return _compiled["advance"], _compiled["torques"]
-    t0 = time.perf_counter()
-    here = _decorate()
-    _warm()
-    _forget_other_builds(here)
-    compile_seconds = time.perf_counter() - t0
-    _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
-    _compiled["fleet"] = stepping.fleet
-    _compiled["blocks"] = blocked.advance_blocks
-    _compiled["distances"] = closest.distances
-    return _compiled["advance"], _compiled["torques"]
+    with _building:  # (the app's background start and a command's own, one at a time)
+        if "advance" in _compiled:
+            return _compiled["advance"], _compiled["torques"]
+        t0 = time.perf_counter()
+        here = _decorate()
+        _warm()
+        _forget_other_builds(here)
+        compile_seconds = time.perf_counter() - t0
+        _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
+        _compiled["fleet"] = stepping.fleet
+        _compiled["blocks"] = blocked.advance_blocks
+        _compiled["distances"] = closest.distances
+        return _compiled["advance"], _compiled["torques"]
+
+
+_building = threading.RLock()
 
 
 def _decorate() -> Path:

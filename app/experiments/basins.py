@@ -45,9 +45,8 @@ from dynamics.simulate import LIVE_DT
 CHECK_EVERY = 10
 """Steps between outcome checks (the reach time is known to CHECK_EVERY · dt)."""
 TRAP_EVERY = 5
-"""Outcome checks between two trap tests (:func:`trap_level`): a trapped start leaves the
-batch at most that many checks later, still within tol (the test evaluates V* in Python, a
-closest point on each curve among its terms: every check, it was ~15 % of a 50² map)."""
+"""Outcome checks between two trap tests (:func:`trap_level`; V* in Python, ~15 % of a 50²
+map at every check): a trapped start leaves at most that many checks later, within tol."""
 
 
 class BasinError(ValueError):
@@ -379,8 +378,7 @@ def _outcomes(
         v, w = batch.speed(active), batch.turn_rate(active)
         finished = (~far) & (np.abs(v) < still) & (np.abs(w) < still)
         finished &= batch.phase[active] == last_phase
-        if level is not None and (done // CHECK_EVERY) % TRAP_EVERY == 0:
-            # within tol with too little energy to leave: trapped there
+        if level is not None and (done // CHECK_EVERY) % TRAP_EVERY == 0:  # trapped there?
             near = np.flatnonzero((~far) & (batch.phase[active] == last_phase) & ~finished)
             if near.size:
                 W = last_surface.value(b[0, near], b[1, near]) + half_m * v[near] ** 2

@@ -158,7 +158,7 @@ def _build() -> tuple[Any, Any]:
         compile_seconds = time.perf_counter() - t0
         _compiled["advance"], _compiled["torques"] = stepping.advance, stepping.torques_now
         _compiled["fleet"] = stepping.fleet
-        _compiled["blocks"] = blocked.advance_blocks
+        _compiled["block"] = blocked._block
         _compiled["distances"] = closest.distances
         return _compiled["advance"], _compiled["torques"]
 
@@ -256,8 +256,8 @@ def _warm(part: str = "all") -> None:
         mv = (law.last, law.moving, centres, radii, b, phase, status)
         stepping.fleet(*law.arrays, warm, *mv, 0.0, 0.01, 1, sw, near)
     if part != "lanes":
-        order, bounds = np.zeros(1, dtype=np.int64), np.array([0, 1], dtype=np.int64)
-        blocked.advance_blocks(*law.arrays, warm, law.last, b, phase, 0.01, 1, order, bounds, skip)
+        order = np.zeros(1, dtype=np.int64)
+        blocked._block(*law.arrays, warm, law.last, b, phase, 0.01, 1, order, 0, 1, skip)
 
 
 def rates(law: Law, phase: int, z: NDArray) -> NDArray:
@@ -315,7 +315,7 @@ def cached() -> bool:
     """Whether numba's on-disk cache holds the kernels of these sources (:func:`cache_dir`):
     then loading them takes about a second and needs no child process."""
     here = cache_dir()
-    entries = ("stepping.advance-*.nbi", "blocked.advance_blocks-*.nbi")
+    entries = ("stepping.advance-*.nbi", "blocked._block-*.nbi")
     return all(any(here.rglob(entry)) for entry in entries)
 
 
@@ -437,18 +437,18 @@ class Engine:
                 by = np.argsort(ph, kind="stable")
                 lanes, ph = lanes[by], ph[by]
             groups = np.concatenate([[0], np.flatnonzero(np.diff(ph)) + 1, [ph.size]])
-            bounds = [b for a, e in itertools.pairwise(groups) for b in range(a, e, BLOCK)]
-            bounds.append(ph.size)
             order = np.ascontiguousarray(lanes)
             state = (self.warm, self.last, self.b, self.phase)
             args = (*self.law.arrays, *state, float(self.dt), int(count), order)
-            shares = _shares(bounds)
+            cores = _threads()
+            spans = [s for a, e in itertools.pairwise(groups) for s in _blocks(a, e, cores)]
             self.skip[lanes] = -1  # (a vehicle that leaves its block: the step it left at)
-            if len(shares) == 1:
-                _compiled["blocks"](*args, shares[0], self.skip)
-            else:
-                run = _compiled["blocks"]
-                list(_pool().map(lambda share: run(*args, share, self.skip), shares))
+            run = _compiled["block"]
+            if cores == 1 or len(spans) == 1:
+                for lo, hi in spans:
+                    run(*args, lo, hi, self.skip)
+            else:  # (each thread takes the next block: none waits while blocks are left)
+                list(_pool().map(lambda span: run(*args, span[0], span[1], self.skip), spans))
             gone = self.skip[lanes] >= 0
             self.skip[lanes[~gone]] = 0
             if gone.any():
@@ -530,12 +530,16 @@ def _spread(kernel, args: tuple, lanes: NDArray) -> None:
     list(_pool().map(lambda share: kernel(*args, share), shares))
 
 
-def _shares(bounds: list[int]) -> list[NDArray]:
-    """The blocks' bounds cut into one run of whole blocks per core (each its own bounds)."""
-    blocks = len(bounds) - 1
-    cores = min(_threads(), blocks)
-    cuts = [round(k * blocks / cores) for k in range(cores + 1)]
-    return [np.array(bounds[a : b + 1], dtype=np.int64) for a, b in itertools.pairwise(cuts)]
+def _blocks(a: int, e: int, cores: int) -> list[tuple[int, int]]:
+    """The vehicles ``order[a:e]`` (of one phase) cut into blocks of up to :data:`BLOCK`, of
+    equal sizes, as many as a multiple of ``cores`` (so that no core waits on a longer block)
+    where each still holds :data:`PARALLEL_FROM` / 2 vehicles or more."""
+    n = e - a
+    k = -(-n // BLOCK)
+    if cores > 1 and n >= cores * (PARALLEL_FROM // 2):
+        k = -(-k // cores) * cores
+    cuts = [a + (j * n) // k for j in range(k + 1)]
+    return list(itertools.pairwise(cuts))
 
 
 def _threads() -> int:

@@ -112,7 +112,9 @@ def _block(
     ``skip[i]`` becomes that step's number, from which the engine steps it lane by lane
     (:func:`dynamics.kernels.stepping.advance`, which locates the switch), so its numbers are
     a single run's. (The lane kernel is not called here: this kernel's machine code would
-    hold a copy of it.)"""
+    hold a copy of it. Nor is it called by a kernel looping over the blocks: the compiler
+    would inline it there and optimise its whole body again, ~6 s of a first compile; the
+    engine calls it once a block, in threads, without the GIL.)"""
     m = hi - lo
     p = phase[order[lo]]
     ids = np.empty(m, dtype=np.int64)
@@ -238,53 +240,11 @@ def _any(flag, m):
     return False
 
 
-def advance_blocks(
-    veh,
-    terms,
-    start,
-    laws,
-    curves,
-    flat,
-    warm,
-    last,
-    state,
-    phase,
-    h,
-    count,
-    order,
-    bounds,
-    skip,
-):
-    """:func:`_block` on each block ``order[bounds[b] : bounds[b + 1]]``, one after the other,
-    without the GIL: the engine runs a share of the blocks on each core in threads (numba's
-    parallel loop around it would compile for 20 s more)."""
-    for b in range(bounds.shape[0] - 1):
-        _block(
-            veh,
-            terms,
-            start,
-            laws,
-            curves,
-            flat,
-            warm,
-            last,
-            state,
-            phase,
-            h,
-            count,
-            order,
-            bounds[b],
-            bounds[b + 1],
-            skip,
-        )
-
-
 KERNELS = {
     "_sincos": "inline",
     "_rates_block": "inline",
-    "_block": "kernel",
+    "_block": "nogil",
     "_any": "inline",
-    "advance_blocks": "nogil",
 }
 """How :func:`dynamics.compiled.prepare` compiles each function here: inlined into its callers,
 or a kernel of its own (nogil: run in threads without the GIL)."""

@@ -66,12 +66,6 @@ def _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s,
     return veh[4] * G + veh[6] * tau - a * u1, veh[5] * G + veh[7] * tau - a * u2
 
 
-def _rates(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
-    """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at one state under phase ``p``."""
-    t1, t2 = _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2)
-    return _motion(veh, t1, t2, c, s, u1, u2)
-
-
 def _motion(veh, t1, t2, c, s, u1, u2):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) on D under the torques (τ₁, τ₂)."""
     v = veh[0] * u1 + veh[1] * u2
@@ -85,7 +79,9 @@ def _motion(veh, t1, t2, c, s, u1, u2):
 
 
 def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
-    """One RK4 step of size h of the state ``z`` (9 rows) under phase ``p``, into ``out``.
+    """One RK4 step of size h of the state ``z`` (9 rows) under phase ``p``, into ``out``
+    (rows 0 to 8; rows 9 and 10: the torques at ``z``, its first stage's). h < 0: only those
+    torques (:func:`torques_now`: no copy of the torques is compiled besides this one).
 
     The four stages are one loop around one call of the rates (compiled once, not four
     times); the sums are the classic formula's, term for term."""
@@ -96,11 +92,15 @@ def _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, h, out):
     cx = cy = ct = c1r = c2r = dx = dy = dt = d1r = d2r = 0.0
     b1 = b2 = c1 = c2 = d1 = d2 = 0.0
     for k in range(4):
-        rx, ry, rt, r1, r2 = _rates(
+        t1, t2 = _torques(
             veh, terms, start, laws, curves, flat, warm, cp, p, X, Y_, T, C_, S_, U1_, U2_
         )
+        rx, ry, rt, r1, r2 = _motion(veh, t1, t2, C_, S_, U1_, U2_)
         f = h2 if k < 2 else h  # the next stage's reach
         if k == 0:
+            out[9], out[10] = t1, t2
+            if h < 0.0:
+                return
             ax, ay, at, a1r, a2r = rx, ry, rt, r1, r2
         elif k == 1:
             bx, by, bt, b1r, b2r = rx, ry, rt, r1, r2
@@ -256,7 +256,7 @@ def advance(
         if status[i] != 0:
             continue
         done = skip[i]
-        z, new, mid = np.empty(9), np.empty(9), np.empty(9)
+        z, new, mid = np.empty(9), np.empty(11), np.empty(11)
         cp = np.empty((curves.shape[0], 9))
         status[i] = lane(
             veh,
@@ -314,7 +314,7 @@ def fleet(
     ``radii``) after any step, at the movers' ``centres[k + 1]``."""
     n = state.shape[1]
     out, ph = np.empty_like(state), np.empty_like(phase)
-    z, new, mid = np.empty(9), np.empty(9), np.empty(9)
+    z, new, mid = np.empty(9), np.empty(11), np.empty(11)
     cp = np.empty((curves.shape[0], 9))
     one = count - count + 1  # (an int, where the literal 1 would compile a second lane)
     for k in range(count):
@@ -368,54 +368,33 @@ def fleet(
     return count
 
 
-def _torques_once(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2):
-    """:func:`_torques`, compiled on its own (the torques now are not a hot loop)."""
-    return _torques(veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2)
-
-
 def torques_now(veh, terms, start, laws, curves, flat, warm, state, phase, lanes, out):
-    """(τ₁, τ₂) now of the vehicles ``lanes`` into out (2, len(lanes))."""
+    """(τ₁, τ₂) now of the vehicles ``lanes`` into out (2, len(lanes)): :func:`_rk4`'s first
+    stage."""
+    z, r = np.empty(9), np.empty(11)
+    cp = np.empty((curves.shape[0], 9))
     for q in range(lanes.shape[0]):
         i = lanes[q]
-        cp = np.empty((curves.shape[0], 9))
-        t1, t2 = _torques_once(
-            veh,
-            terms,
-            start,
-            laws,
-            curves,
-            flat,
-            warm[i],
-            cp,
-            phase[i],
-            state[0, i],
-            state[1, i],
-            state[2, i],
-            state[7, i],
-            state[8, i],
-            state[5, i],
-            state[6, i],
-        )
-        out[0, q] = t1
-        out[1, q] = t2
+        for j in range(9):
+            z[j] = state[j, i]
+        _rk4(veh, terms, start, laws, curves, flat, warm[i], cp, phase[i], z, -1.0, r)
+        out[0, q] = r[9]
+        out[1, q] = r[10]
 
 
 def rates_now(veh, terms, start, laws, curves, flat, warm, p, z, out):
     """(ẋ, ẏ, θ̇, u̇₁, u̇₂) at the state ``z`` (9 rows) under phase ``p``, into ``out``."""
     cp = np.empty((curves.shape[0], 9))
-    x, y, th, c, s, u1, u2 = z[0], z[1], z[2], z[7], z[8], z[5], z[6]
-    t1, t2 = _torques_once(
-        veh, terms, start, laws, curves, flat, warm, cp, p, x, y, th, c, s, u1, u2
-    )
-    r = _motion(veh, t1, t2, c, s, u1, u2)
+    r = np.empty(11)
+    _rk4(veh, terms, start, laws, curves, flat, warm, cp, p, z, -1.0, r)
+    m = _motion(veh, r[9], r[10], z[7], z[8], z[5], z[6])
     for j in range(5):
-        out[j] = r[j]
+        out[j] = m[j]
 
 
 KERNELS = {
     "_sincos": "inline",
     "_torques": "inline",
-    "_rates": "inline",
     "_motion": "inline",
     "_rk4": "kernel",
     "switch": "kernel",
@@ -424,7 +403,6 @@ KERNELS = {
     "lane": "kernel",
     "advance": "nogil",
     "fleet": "kernel",
-    "_torques_once": "kernel",
     "torques_now": "nogil",
     "rates_now": "kernel",
 }

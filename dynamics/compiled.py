@@ -387,13 +387,18 @@ class Engine:
 
     def speed(self, lanes: NDArray | None = None) -> NDArray:
         """v, each vehicle's velocity along its heading."""
-        b = self.b if lanes is None else self.b[:, lanes]
-        return self.law.vehicle[0] * b[U1] + self.law.vehicle[1] * b[U2]
+        u = self._rates_u(lanes)
+        return self.law.vehicle[0] * u[0] + self.law.vehicle[1] * u[1]
 
     def turn_rate(self, lanes: NDArray | None = None) -> NDArray:
         """ω = θ̇."""
-        b = self.b if lanes is None else self.b[:, lanes]
-        return self.law.vehicle[2] * b[U1] + self.law.vehicle[3] * b[U2]
+        u = self._rates_u(lanes)
+        return self.law.vehicle[2] * u[0] + self.law.vehicle[3] * u[1]
+
+    def _rates_u(self, lanes: NDArray | None) -> NDArray:
+        """The rows u₁, u₂ of the vehicles ``lanes`` (only those two gathered)."""
+        u = self.b[U1 : U2 + 1]
+        return u if lanes is None else u[:, lanes]
 
     def check_switches(self) -> None:
         """Enter the next phase where a switch already holds (at the start, as the reference)."""

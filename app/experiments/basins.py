@@ -368,11 +368,11 @@ def _outcomes(
         batch.advance(k, active)
         disk_steps += k * active.size
         done += k
-        b = batch.b[:, active]
+        x, y = batch.b[0, active], batch.b[1, active]
         bad = batch.status[active] != 0
         blown[active[bad]] = True
         with np.errstate(invalid="ignore"):
-            d = distance_to(b[0], b[1], active)
+            d = distance_to(x, y, active)
         far = d > tol
         last_out[active[far]] = batch.t
         v, w = batch.speed(active), batch.turn_rate(active)
@@ -381,7 +381,7 @@ def _outcomes(
         if level is not None and (done // CHECK_EVERY) % TRAP_EVERY == 0:  # trapped there?
             near = np.flatnonzero((~far) & (batch.phase[active] == last_phase) & ~finished)
             if near.size:
-                W = last_surface.value(b[0, near], b[1, near]) + half_m * v[near] ** 2
+                W = last_surface.value(x[near], y[near]) + half_m * v[near] ** 2
                 finished[near[W < level]] = True
         finished |= bad
         active = active[~finished]

@@ -16,8 +16,9 @@ from app.live.jobs import LiveBasinWorker
 
 LIVE_GRID = 50
 """Starts per side of a live map."""
-QUIET = 0.25
-"""Seconds without a new edit before a map is asked for (a drag is many edits)."""
+QUIET = 0.1
+"""Seconds without a new edit before a map is asked for (a drag is many edits, a frame or two
+apart; a map under way is dropped at a newer edit anyway)."""
 
 
 class LiveBasins:

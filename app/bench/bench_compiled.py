@@ -180,8 +180,9 @@ def basins(quick: bool) -> list[Figure]:
 
 def compile_times(quick: bool) -> list[Figure]:
     """A fresh process that makes the kernels ready: with their cache emptied (the two halves
-    compiled at once in child processes; beside it, all of them in the one process, one after
-    the other, as before), and again with the cache."""
+    compiled at once in child processes; beside it, the same kernels all in one process, one
+    after the other, as a first start compiled them before session 18), and again with the
+    cache."""
     here = compiled.cache_dir()
     aside = here.parent / f"aside-{here.name}"  # (not loop-*: a build removes other loop-*)
     timed = "import time; t = time.perf_counter(); {}; print(time.perf_counter() - t)"
@@ -216,7 +217,7 @@ def compile_times(quick: bool) -> list[Figure]:
             "<= 20",
             apart <= 20.0,
             one_process,
-            "all of it in one process, one kernel after the other (before), same run",
+            "the same kernels all in one process, one after the other, same run",
         ),
         Figure(
             "load the loop, warm (numba's cache)",

@@ -320,14 +320,11 @@ def cached() -> bool:
 
 
 def _compile_first() -> None:
-    """:func:`_compile_apart` unless the cache holds the kernels; one thread at a time (the
-    app's background start and a command's own wait for the same children)."""
-    with _first_compile:
+    """:func:`_compile_apart` unless the cache holds the kernels; under :func:`_build`'s lock
+    (the app's background start and a command's own wait for the same children)."""
+    with _building:
         if not cached():
             _compile_apart()
-
-
-_first_compile = threading.Lock()
 
 
 def _prepare_in_child() -> None:
@@ -536,9 +533,8 @@ def _spread(kernel, args: tuple, lanes: NDArray) -> None:
 
 
 def _blocks(a: int, e: int, cores: int) -> list[tuple[int, int]]:
-    """The vehicles ``order[a:e]`` (of one phase) cut into blocks of up to :data:`BLOCK`, of
-    equal sizes, as many as a multiple of ``cores`` (so that no core waits on a longer block)
-    where each still holds :data:`PARALLEL_FROM` / 2 vehicles or more."""
+    """The vehicles ``order[a:e]`` (of one phase) in blocks of up to :data:`BLOCK`, of equal
+    sizes, as many as a multiple of ``cores`` where each holds PARALLEL_FROM / 2 or more."""
     n = e - a
     k = -(-n // BLOCK)
     if cores > 1 and n >= cores * (PARALLEL_FROM // 2):

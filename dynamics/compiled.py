@@ -66,7 +66,6 @@ from dynamics.loop_tables import (
     LAW,
     U1,
     U2,
-    WARM,
     WIDTH,
     Law,
     X,
@@ -370,6 +369,8 @@ class Engine:
         self.warm = law.warm_starts(self.n)
         """Each vehicle's warm start on each curve (see :func:`_closest`)."""
         self._all = np.arange(self.n, dtype=np.int64)
+        self._tables = (*law.arrays, self.warm, self.last, self.b, self.phase, self.status)
+        """The lane kernel's first arguments (each array changed in place, never replaced)."""
         self.check_switches()
 
     def load(self, y: NDArray, t: float, phase: int) -> None:
@@ -416,13 +417,10 @@ class Engine:
             k = min(part, count - done)
             rest = self._advance_blocks(idx, k) if blocks else idx
             if rest.size:
-                args = (
-                    *L.arrays,
-                    *(self.warm, self.last, self.b, self.phase, self.status),
-                    *(float(self.t), float(self.dt), int(k), self.switch_t, self.skip),
-                )
+                args = (*self._tables, float(self.t), self.dt, int(k), self.switch_t, self.skip)
                 _spread(_compiled["advance"], args, rest)
-                self.skip[rest] = 0
+                if blocks:  # (only a block sets a vehicle's skip)
+                    self.skip[rest] = 0
             self.steps += k
             self.t = self.t0 + self.steps * self.dt
 
@@ -524,8 +522,7 @@ def torques_into(
 def _spread(kernel, args: tuple, lanes: NDArray) -> None:
     """``kernel(*args, lanes)``, the lanes cut into a share per core run in threads (the kernel
     holds no GIL) from :data:`PARALLEL_FROM` vehicles."""
-    cores = _threads() if lanes.size >= PARALLEL_FROM else 1
-    if cores == 1:
+    if lanes.size < PARALLEL_FROM or (cores := _threads()) == 1:
         kernel(*args, lanes)
         return
     shares = [np.ascontiguousarray(a) for a in np.array_split(lanes, cores)]
@@ -578,7 +575,7 @@ class CurveDistance:
         _build()
         header, self.flat = curve.kernel_tables()
         self.header = np.ascontiguousarray(header[None, :])
-        self.warm = np.zeros((n, 1, WARM))
+        self.warm = np.zeros((n, 1, closest.WARM))
         self.warm[..., 3] = -1.0  # no answer yet: the first search is global
 
     def __call__(self, x: NDArray, y: NDArray, lanes: NDArray) -> NDArray:

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.control import HeadingPotential, PathHeading
+from dynamics.kernels.closest import WARM
 from dynamics.strategies import Descent, OrientSettle, Park
 from dynamics.trig import sincos, sincos_array
 from dynamics.vehicles import RollingDisk, TwoWheeledRobot
@@ -23,9 +24,6 @@ GOAL, LINE, PATH_LINE, PATH_SINE, DRIVE, BUMP, BARRIER, CURVE, CURVE_DRIVE, MOVI
 LANE_ONLY = (MOVING,)
 """Term kinds the block kernel does not write (a fleet's moving barriers: their centres are
 set lane by lane before each step)."""
-WARM = 13
-"""Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), the curve at u
-(c, c', c'') and its last global search's (i₀, d_far), see :mod:`dynamics.kernels.closest`."""
 WIDTH = 8
 """Numbers per term in a surface's table: its kind, then up to seven parameters."""
 

@@ -11,20 +11,21 @@ import math
 import numpy as np
 
 from dynamics.kernels import closest, slope, stepping
-from dynamics.loop_tables import WARM
+from dynamics.kernels.closest import LANES, ROWS, SECTION, WARM
 from dynamics.trig import sincos
 
 _sincos = sincos
 
 
-def _rates_block(veh, terms, start, laws, curves, flat, warm, ids, cpb, work, p, z, g, out, m):
+def _rates_block(veh, terms, start, laws, curves, flat, work, one, cpb, p, z, g, out, m):
     """:func:`_rates` of phase ``p`` at the block's stage points ``z`` (rows x, y, θ, u₁, u₂,
     cos θ, sin θ) into ``out`` (rows ẋ, ẏ, θ̇, u̇₁, u̇₂); ``g`` (3 rows) is room to work in,
-    ``cpb`` and ``work`` room for the lanes' closest points (:func:`_closest_block`)."""
+    ``cpb`` room for the lanes' closest points, ``work`` their warm starts and room for their
+    Newton steps, ``one`` for one lane's (:func:`dynamics.kernels.closest.closest_block`)."""
     x, y, th, u1, u2, c, s = z[0], z[1], z[2], z[3], z[4], z[5], z[6]
     Vx, Vy, tau = g[0], g[1], g[2]
     if curves.shape[0]:
-        closest.closest_block(curves, flat, warm, ids, x, y, cpb, work, m)
+        closest.closest_block(curves, flat, work, x, y, cpb, one, m)
     slope.gradient_block(terms, start[p], start[p + 1], x, y, cpb, Vx, Vy, m)
     K = laws[p, 0]
     if laws[p, 4] == 0.0:  # τ* of (6.4.2)
@@ -127,12 +128,19 @@ def _block(
     zz = np.empty(9)
     nc = curves.shape[0]
     cpb = np.empty((nc, 9, m))  # the lanes' closest points at a stage
-    work = np.empty(closest.WORK)  # their Newton steps' state
-    saved = np.empty((m, nc, WARM))  # their warm starts before this step (a leaver's put back)
+    work = np.empty((nc, SECTION))  # their warm starts (lane by lane) and Newton steps
+    one = np.empty((nc, WARM))  # one lane's warm starts
+    saved = np.empty((nc, WARM, m))  # the lanes' warm starts before this step
     for j in range(m):
         ids[j] = order[lo + j]
         for r in range(9):
             y[r, j] = state[r, ids[j]]
+    for c in range(nc):
+        for r in range(WARM):
+            dst = work[c, r * LANES : r * LANES + m]
+            for j in range(m):
+                dst[j] = warm[ids[j], c, r]
+        closest.no_pieces(work[c], m)
     h2 = 0.5 * h
     q = h / 6.0
     watch = laws[p, 8] != 0.0
@@ -142,15 +150,14 @@ def _block(
         for j in range(m):
             y0[0, j], y0[1, j], y0[2, j] = y[0, j], y[1, j], y[2, j]
             y0[3, j], y0[4, j], y0[5, j], y0[6, j] = y[5, j], y[6, j], y[7, j], y[8, j]
-        for j in range(m if nc else 0):
-            for c in range(nc):
-                for r in range(WARM):
-                    saved[j, c, r] = warm[ids[j], c, r]
+        for c in range(nc):
+            for r in range(WARM):
+                dst, src = saved[c, r], work[c, r * LANES : r * LANES + m]
+                for j in range(m):
+                    dst[j] = src[j]
         for k in range(4):
             zin = y0 if k == 0 else st[k - 1]
-            _rates_block(
-                veh, terms, start, laws, curves, flat, warm, ids, cpb, work, p, zin, g, R[k], m
-            )
+            _rates_block(veh, terms, start, laws, curves, flat, work, one, cpb, p, zin, g, R[k], m)
             if k < 3:
                 f = h2 if k < 2 else h
                 nxt, rk = st[k], R[k]
@@ -212,7 +219,7 @@ def _block(
                 state[r, i] = y[r, j]
             for c in range(nc):  # its warm starts as they were before the step
                 for r in range(WARM):
-                    warm[i, c, r] = saved[j, c, r]
+                    warm[i, c, r] = saved[c, r, j]
             skip[i] = step  # it goes on lane by lane from here (the engine)
             m -= 1
             if j < m:  # the last one takes its place
@@ -223,7 +230,9 @@ def _block(
                     new[r, j] = new[r, m]
                 for c in range(nc):
                     for r in range(WARM):
-                        saved[j, c, r] = saved[m, c, r]
+                        saved[c, r, j] = saved[c, r, m]
+                    for r in range(ROWS):
+                        work[c, r * LANES + j] = work[c, r * LANES + m]
         for r in range(9):
             a, dst = new[r], y[r]
             for j in range(m):
@@ -231,6 +240,11 @@ def _block(
     for j in range(m):
         for r in range(9):
             state[r, ids[j]] = y[r, j]
+    for c in range(nc):
+        for r in range(WARM):
+            src = work[c, r * LANES : r * LANES + m]
+            for j in range(m):
+                warm[ids[j], c, r] = src[j]
 
 
 def _any(flag, m):

@@ -346,41 +346,67 @@ LANES = 256
 """The most lanes :func:`closest_block` takes (``dynamics.compiled.BLOCK``): the rows of its room
 to work in are LANES apart, a constant, so the compiler can see that a lane's numbers never
 overlap another's and vectorize the loops over the lanes."""
-(U, K, LEFT, EXTRA, FINAL, PREV, DONE, CX, CY, DX1, DY1, DX2, DY2) = [r * LANES for r in range(13)]
-(H, A0, A1, A2, A3, A4, A5, A6, A7) = [r * LANES for r in range(13, 22)]
-OUT = 22 * LANES
+WARM = 13
+"""Numbers a vehicle keeps per curve between closest points: (u, x₀, y₀, r, k), the curve at u
+(c, c', c'') and its last global search's (i₀, d_far), in the order of the rows below."""
+(U, X0, Y0, R, K, CX, CY, DX1, DY1, DX2, DY2, I0, DFAR) = [r * LANES for r in range(WARM)]
+"""The rows of the lanes' warm starts on a curve (a vehicle's ``warm[c]``, lane by lane): the
+block keeps them here over its steps, Newton starts from them and leaves its answer in them."""
+(LEFT, EXTRA, FINAL, PREV, DONE) = [r * LANES for r in range(13, 18)]
+(A0, A1, A2, A3, A4, A5, A6, A7, CK, KNOT, LO, HI) = [r * LANES for r in range(18, 30)]
+"""A lane's piece: its coefficients, its index, its first knot and where u lies in it (u in
+[LO, HI): this piece, as :func:`_piece` would find it; −∞ and +∞ at the ends, where it clips).
+Kept over a block's calls: a lane's next u is mostly in the same piece, so nothing is gathered."""
+(ALO, AHI, AKNOT, S0, S1, S2, S3) = [r * LANES for r in range(30, 37)]
+"""The same of the lane's piece of the arc-length spline (:func:`_arc_piece`)."""
+OUT = 37 * LANES
 """Where the answers' 9 rows start (:func:`_answer_of`'s order)."""
-WORK = 31 * LANES
-"""The size of :func:`closest_block`'s room to work in (rows U to OUT + 8, LANES apart)."""
+ROWS = 46
+"""The rows of one curve's section of :func:`closest_block`'s room (U to OUT + 8)."""
+SECTION = ROWS * LANES
 
 
-def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
-    """Each lane's closest points on every curve, from its own warm starts (``warm[ids[j]]``),
-    into ``cpb[c, :, j]``: :func:`_closest`'s steps for each lane, in rounds. In a round one
-    loop over the block, with no branch a lane could take alone, takes the Newton step where the
-    lane's own run would; each lane that moved finds its piece and gathers its coefficients (a
-    loop of loads); one more loop evaluates the curve there (the compiler vectorizes both; each
-    lane's numbers are its run's, bit for bit). ``w`` (:data:`WORK` numbers, rows
-    :data:`LANES` apart) is room for the lanes' Newton state."""
+def no_pieces(w, m):
+    """A curve's section ``w`` of :func:`closest_block`'s room with no lane's pieces known yet."""
+    for j in range(m):
+        w[LO + j] = w[ALO + j] = math.inf
+        w[HI + j] = w[AHI + j] = -math.inf
+
+
+def closest_block(curves, flat, work, x, y, cpb, one, m):
+    """Each lane's closest points on every curve into ``cpb[c, :, j]``: :func:`_closest`'s
+    steps for each lane, in rounds, from its warm starts, which ``work[c]`` (:data:`SECTION`
+    numbers, rows :data:`LANES` apart: a constant, as the compiler must see) holds in its first
+    :data:`WARM` rows and keeps for the next call. In a round one loop over the block, with no
+    branch a lane could take alone, takes the Newton step where the lane's own run would; each
+    lane that moved finds its piece and gathers its coefficients (a loop of loads); one more
+    loop evaluates the curve there (the compiler vectorizes both; each lane's numbers are its
+    run's, bit for bit). A lane whose warm start does not hold at once is checked (or searched
+    for) on its own, its warm starts copied to ``one`` (curves, WARM) and back."""
     for c in range(curves.shape[0]):
         closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
         nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
         extra0 = 2.0 * int(curves[c, 2])
         ns, osk, osc, per_u = _arc_table(curves, c)
-        for j in range(m):  # :func:`_start`, the warm start read in place (a view costs)
-            i = ids[j]
-            ex, ey, r = x[j] - warm[i, c, 1], y[j] - warm[i, c, 2], warm[i, c, 3]
+        w = work[c]
+        for j in range(m):  # :func:`_start`: within the radius, the warm start holds
+            ex, ey, r = x[j] - w[X0 + j], y[j] - w[Y0 + j], w[R + j]
+            w[DONE + j] = 0.0 if r >= 0.0 and ex * ex + ey * ey < r * r else 1.0
+        for j in range(m):  # the others, one by one: recertified, or a global search
+            if w[DONE + j] == 0.0:
+                continue
+            for q in range(WARM):
+                one[c, q] = w[q * LANES + j]
+            ex, ey = x[j] - one[c, 1], y[j] - one[c, 2]
             dd = ex * ex + ey * ey
-            if r >= 0.0 and (dd < r * r or _recertify(curves, c, flat, warm[i], x[j], y[j], dd)):
-                w[U + j], w[K + j] = warm[i, c, 0], warm[i, c, 4]
-                w[CX + j], w[CY + j], w[DX1 + j] = warm[i, c, 5], warm[i, c, 6], warm[i, c, 7]
-                w[DY1 + j], w[DX2 + j], w[DY2 + j] = warm[i, c, 8], warm[i, c, 9], warm[i, c, 10]
-            else:
-                u = _global(curves, c, flat, warm[i], x[j], y[j])
+            if not (one[c, 3] >= 0.0 and _recertify(curves, c, flat, one, x[j], y[j], dd)):
+                u = _global(curves, c, flat, one, x[j], y[j])
                 k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, -1)
-                w[U + j], w[K + j] = u, k
-                w[CX + j], w[CY + j], w[DX1 + j] = cx, cy, dx1
-                w[DY1 + j], w[DX2 + j], w[DY2 + j] = dy1, dx2, dy2
+                one[c, 0], one[c, 4] = u, k
+                one[c, 5], one[c, 6], one[c, 7] = cx, cy, dx1
+                one[c, 8], one[c, 9], one[c, 10] = dy1, dx2, dy2
+            for q in range(WARM):
+                w[q * LANES + j] = one[c, q]
         for j in range(m):
             w[LEFT + j], w[EXTRA + j] = NEWTON, extra0
             w[FINAL + j] = w[PREV + j] = w[DONE + j] = 0.0
@@ -392,23 +418,9 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
                 cx, cy, dx1, dy1 = w[CX + j], w[CY + j], w[DX1 + j], w[DY1 + j]
                 dx2, dy2 = w[DX2 + j], w[DY2 + j]
                 ends = w[FINAL + j] != 0.0 or lj == 0.0
+                px, py = x[j], y[j]
                 u, left, extra, moved, stop, final = _newton(
-                    closed,
-                    u_end,
-                    h_max,
-                    tol,
-                    uj,
-                    lj,
-                    ej,
-                    pj,
-                    x[j],
-                    y[j],
-                    cx,
-                    cy,
-                    dx1,
-                    dy1,
-                    dx2,
-                    dy2,
+                    closed, u_end, h_max, tol, uj, lj, ej, pj, px, py, cx, cy, dx1, dy1, dx2, dy2
                 )
                 step = it and not ends
                 goes = step and not stop
@@ -421,52 +433,55 @@ def closest_block(curves, flat, warm, ids, x, y, cpb, w, m):
                 active += 1 if goes else 0
             if active == 0:
                 break
-            for j in range(m):  # each lane that moved: its piece and its coefficients
-                if w[DONE + j] == 0.0:
-                    k = _piece(flat, ok, nk, w[U + j], int(w[K + j]))
-                    b = op + 8 * k
-                    w[K + j], w[H + j] = k, w[U + j] - flat[ok + k]
-                    w[A0 + j], w[A1 + j] = flat[b], flat[b + 1]
-                    w[A2 + j], w[A3 + j] = flat[b + 2], flat[b + 3]
-                    w[A4 + j], w[A5 + j] = flat[b + 4], flat[b + 5]
-                    w[A6 + j], w[A7 + j] = flat[b + 6], flat[b + 7]
+            for j in range(m):  # each lane that moved out of its piece: the new one's numbers
+                u = w[U + j]
+                if w[DONE + j] == 0.0 and not (w[LO + j] <= u < w[HI + j]):
+                    k = _piece(flat, ok, nk, u, int(w[K + j]))
+                    o = op + 8 * k
+                    w[A0 + j], w[A1 + j] = flat[o], flat[o + 1]
+                    w[A2 + j], w[A3 + j] = flat[o + 2], flat[o + 3]
+                    w[A4 + j], w[A5 + j] = flat[o + 4], flat[o + 5]
+                    w[A6 + j], w[A7 + j] = flat[o + 6], flat[o + 7]
+                    w[CK + j], w[KNOT + j] = k, flat[ok + k]
+                    w[LO + j] = -math.inf if k == 0 else flat[ok + k]
+                    w[HI + j] = math.inf if k == nk - 2 else flat[ok + k + 1]
             for j in range(m):  # the curve there (selects, no branch: vectorized)
                 it = w[DONE + j] == 0.0
                 a0, a1, a2, a3 = w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j]
                 a4, a5, a6, a7 = w[A4 + j], w[A5 + j], w[A6 + j], w[A7 + j]
-                cx, cy, dx1, dy1, dx2, dy2 = _poly(a0, a1, a2, a3, a4, a5, a6, a7, w[H + j])
+                cx, cy, dx1, dy1, dx2, dy2 = _poly(
+                    a0, a1, a2, a3, a4, a5, a6, a7, w[U + j] - w[KNOT + j]
+                )
+                w[K + j] = w[CK + j] if it else w[K + j]
                 w[CX + j] = cx if it else w[CX + j]
                 w[CY + j] = cy if it else w[CY + j]
                 w[DX1 + j] = dx1 if it else w[DX1 + j]
                 w[DY1 + j] = dy1 if it else w[DY1 + j]
                 w[DX2 + j] = dx2 if it else w[DX2 + j]
                 w[DY2 + j] = dy2 if it else w[DY2 + j]
-        for j in range(m):  # the warm starts, and the arc-length spline's piece of each lane
-            i = ids[j]
-            warm[i, c, 0], warm[i, c, 4] = w[U + j], w[K + j]
-            warm[i, c, 5], warm[i, c, 6], warm[i, c, 7] = w[CX + j], w[CY + j], w[DX1 + j]
-            warm[i, c, 8], warm[i, c, 9], warm[i, c, 10] = w[DY1 + j], w[DX2 + j], w[DY2 + j]
-            arc = _arc_piece(flat, ns, osk, osc, per_u, w[U + j])
-            w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j] = arc
+        for j in range(m):  # the arc-length spline's piece of each lane (where it moved out)
+            u = w[U + j]
+            if not (w[ALO + j] <= u < w[AHI + j]):
+                i = _piece(flat, osk, ns, u, min(int(u * per_u), ns - 2))
+                o = osc + 4 * i
+                w[S0 + j], w[S1 + j] = flat[o], flat[o + 1]
+                w[S2 + j], w[S3 + j] = flat[o + 2], flat[o + 3]
+                w[AKNOT + j] = flat[osk + i]
+                w[ALO + j] = -math.inf if i == 0 else flat[osk + i]
+                w[AHI + j] = math.inf if i == ns - 2 else flat[osk + i + 1]
         x0, y0, t0x, t0y = curves[c, 13], curves[c, 14], curves[c, 15], curves[c, 16]
         for j in range(m):
-            arc = (w[H + j], w[A0 + j], w[A1 + j], w[A2 + j], w[A3 + j])
-            uj, cx, cy = w[U + j], w[CX + j], w[CY + j]
+            uj = w[U + j]
+            arc = (uj - w[AKNOT + j], w[S0 + j], w[S1 + j], w[S2 + j], w[S3 + j])
+            cx, cy = w[CX + j], w[CY + j]
             dx1, dy1, dx2, dy2 = w[DX1 + j], w[DY1 + j], w[DX2 + j], w[DY2 + j]
             r = _answer_of(
                 closed, u_end, x0, y0, t0x, t0y, uj, x[j], y[j], cx, cy, dx1, dy1, dx2, dy2, arc
             )
-            w[OUT + j], w[OUT + LANES + j], w[OUT + 2 * LANES + j] = r[0], r[1], r[2]
-            w[OUT + 3 * LANES + j], w[OUT + 4 * LANES + j], w[OUT + 5 * LANES + j] = (
-                r[3],
-                r[4],
-                r[5],
-            )
-            w[OUT + 6 * LANES + j], w[OUT + 7 * LANES + j], w[OUT + 8 * LANES + j] = (
-                r[6],
-                r[7],
-                r[8],
-            )
+            o = OUT + j
+            w[o], w[o + LANES], w[o + 2 * LANES] = r[0], r[1], r[2]
+            w[o + 3 * LANES], w[o + 4 * LANES], w[o + 5 * LANES] = r[3], r[4], r[5]
+            w[o + 6 * LANES], w[o + 7 * LANES], w[o + 8 * LANES] = r[6], r[7], r[8]
         for q in range(9):
             dst, o = cpb[c, q], OUT + q * LANES
             for j in range(m):
@@ -493,6 +508,7 @@ KERNELS = {
     "_closest": "kernel",
     "closest_all": "kernel",
     "distances": "nogil",
+    "no_pieces": "inline",
     "closest_block": "kernel",
 }
 """How :func:`dynamics.compiled.prepare` compiles each function here: inlined into its callers,

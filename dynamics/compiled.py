@@ -53,14 +53,13 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics import loop_tables, trig
+from dynamics import cores, loop_tables, trig
 from dynamics.kernels import blocked, closest, slope, stepping
 from dynamics.loop_tables import (
     LAW,
@@ -208,7 +207,7 @@ def _compile_apart() -> list[int | None]:
     """A first compile on two cores or more: :data:`PARTS` at once in child processes, which
     write numba's on-disk cache without holding this process's GIL; returns their exit codes.
     (What a child leaves undone, :func:`_build` compiles here after.)"""
-    parts = PARTS if _threads() >= 2 else ("all",)
+    parts = PARTS if cores.count() >= 2 else ("all",)
     env = dict(os.environ)  # the children import these sources, wherever they are
     root = str(Path(__file__).resolve().parent.parent)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
@@ -440,15 +439,11 @@ class Engine:
             order = np.ascontiguousarray(lanes)
             state = (self.warm, self.last, self.b, self.phase)
             args = (*self.law.arrays, *state, float(self.dt), int(count), order)
-            cores = _threads()
-            spans = [s for a, e in itertools.pairwise(groups) for s in _blocks(a, e, cores)]
+            n_cores = cores.count()
+            spans = [s for a, e in itertools.pairwise(groups) for s in _blocks(a, e, n_cores)]
             self.skip[lanes] = -1  # (a vehicle that leaves its block: the step it left at)
             run = _compiled["block"]
-            if cores == 1 or len(spans) == 1:
-                for lo, hi in spans:
-                    run(*args, lo, hi, self.skip)
-            else:  # (each thread takes the next block: none waits while blocks are left)
-                list(_pool().map(lambda span: run(*args, span[0], span[1], self.skip), spans))
+            cores.each_next(lambda span: run(*args, span[0], span[1], self.skip), spans, n_cores)
             gone = self.skip[lanes] >= 0
             self.skip[lanes[~gone]] = 0
             if gone.any():
@@ -522,41 +517,22 @@ def torques_into(
 def _spread(kernel, args: tuple, lanes: NDArray) -> None:
     """``kernel(*args, lanes)``, the lanes cut into a share per core run in threads (the kernel
     holds no GIL) from :data:`PARALLEL_FROM` vehicles."""
-    if lanes.size < PARALLEL_FROM or (cores := _threads()) == 1:
+    if lanes.size < PARALLEL_FROM or (n_cores := cores.count()) == 1:
         kernel(*args, lanes)
         return
-    shares = [np.ascontiguousarray(a) for a in np.array_split(lanes, cores)]
-    list(_pool().map(lambda share: kernel(*args, share), shares))
+    shares = [np.ascontiguousarray(a) for a in np.array_split(lanes, n_cores)]
+    cores.each_next(lambda share: kernel(*args, share), shares, n_cores)
 
 
-def _blocks(a: int, e: int, cores: int) -> list[tuple[int, int]]:
+def _blocks(a: int, e: int, n_cores: int) -> list[tuple[int, int]]:
     """The vehicles ``order[a:e]`` (of one phase) in blocks of up to :data:`BLOCK`, of equal
-    sizes, as many as a multiple of ``cores`` where each holds PARALLEL_FROM / 2 or more."""
+    sizes, as many as a multiple of ``n_cores`` where each holds PARALLEL_FROM / 2 or more."""
     n = e - a
     k = -(-n // BLOCK)
-    if cores > 1 and n >= cores * (PARALLEL_FROM // 2):
-        k = -(-k // cores) * cores
+    if n_cores > 1 and n >= n_cores * (PARALLEL_FROM // 2):
+        k = -(-k // n_cores) * n_cores
     cuts = [a + (j * n) // k for j in range(k + 1)]
     return list(itertools.pairwise(cuts))
-
-
-def _threads() -> int:
-    """The cores to spread over: numba's setting (``NUMBA_NUM_THREADS``, one in a pool's
-    worker), read without starting numba's own threads."""
-    import numba
-
-    return max(1, int(numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
-
-
-_executor: list[ThreadPoolExecutor] = []
-os.register_at_fork(after_in_child=_executor.clear)  # a forked child makes its own threads
-
-
-def _pool() -> ThreadPoolExecutor:
-    """Threads for the blocks (the kernel holds no GIL), one per numba thread."""
-    if not _executor:
-        _executor.append(ThreadPoolExecutor(max_workers=_threads(), thread_name_prefix="blocks"))
-    return _executor[0]
 
 
 def switch_at(law: Law, p: int, z: NDArray) -> float:

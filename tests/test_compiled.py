@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from app.scenario.build import path_heading
 from app.scenario.builtins import BUILTINS, lemniscate
-from dynamics import compiled, engine, loop_tables
+from dynamics import compiled, cores, engine, loop_tables
 from dynamics.control import Gains, HeadingPotential, VirtualSurfaceController
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, Stepper
@@ -295,5 +295,5 @@ def test_a_first_compile_runs_in_child_processes_that_fill_the_cache():
     compiled.prepare()
     codes = compiled._compile_apart()
     assert codes and all(code == 0 for code in codes)
-    assert len(codes) == (len(compiled.PARTS) if compiled._threads() >= 2 else 1)
+    assert len(codes) == (len(compiled.PARTS) if cores.count() >= 2 else 1)
     assert compiled.cached()

@@ -393,9 +393,10 @@ class Engine:
         return self.law.vehicle[2] * u[0] + self.law.vehicle[3] * u[1]
 
     def _rates_u(self, lanes: NDArray | None) -> NDArray:
-        """The rows u₁, u₂ of the vehicles ``lanes`` (only those two gathered)."""
+        """The rows u₁, u₂ of the vehicles ``lanes`` (only those two gathered; ``take``: a
+        fancy index on the second axis costs ~5x as much)."""
         u = self.b[U1 : U2 + 1]
-        return u if lanes is None else u[:, lanes]
+        return u if lanes is None else np.take(u, lanes, axis=1)
 
     def check_switches(self) -> None:
         """Enter the next phase where a switch already holds (at the start, as the reference)."""

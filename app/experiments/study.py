@@ -257,7 +257,7 @@ def run_chunk(task: tuple) -> dict:
             k_steps = min(CHECK_EVERY, steps - done)
             batch.advance(k_steps, active)
             done += k_steps
-            b = batch.b[:, active]
+            b = np.take(batch.b, active, axis=1)  # (a fancy index on axis 1 costs more)
             bad = batch.status[active] != 0
             blown[active[bad]] = True
             speed = np.abs(batch.speed(active))

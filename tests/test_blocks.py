@@ -95,3 +95,24 @@ def test_exp_is_within_an_ulp_of_libm():
     assert exp(0.0) == 1.0 and exp(-800.0) == 0.0 and math.isnan(exp(math.nan))
     with np.errstate(over="ignore"):
         assert exp(710.0) == math.inf
+
+
+@pytest.mark.parametrize("name", ["demo", "keep-out"])
+def test_vehicles_that_leave_a_block_on_curves_leave_the_others_their_own_warm_starts(name):
+    """A vehicle that blows up leaves its block, and the block's last lane takes its place,
+    with that lane's warm starts and pieces (kept in the block's rows): every vehicle left is,
+    bit for bit, the one stepped alone."""
+    s, y0 = many(name, "disk", 300)
+    gone = y0[::7]  # every 7th: its wheel's angle passes MAX_ABS (10⁸) at steps 2 to ~60
+    gone[:, 3] = 1e8 - np.random.default_rng(3).uniform(1e4, 5e5, len(gone))
+    gone[:, 7] = 1e6
+    y0[::7] = gone
+    law = compiled.law_for(s.vehicle, s.strategy_object())
+    assert law is not None and law.curves.shape[0] and law.blockable.all()
+    fleet = compiled.Engine(s.vehicle, law, y0, 0.01)
+    fleet.advance(100)
+    assert np.count_nonzero(fleet.status[::7] > 1) == len(gone)  # (they left the block)
+    for i in range(300):
+        one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
+        one.advance(100)
+        assert np.array_equal(one.b[:, 0], fleet.b[:, i]) and one.status[0] == fleet.status[i], i

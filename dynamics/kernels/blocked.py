@@ -114,7 +114,7 @@ def _block(
     (:func:`dynamics.kernels.stepping.advance`, which locates the switch), so its numbers are
     a single run's. (The lane kernel is not called here: this kernel's machine code would
     hold a copy of it. Nor is it called by a kernel looping over the blocks: the compiler
-    would inline it there and optimise its whole body again, ~6 s of a first compile; the
+    would inline it there and optimise its whole body again, ~8 s of a first compile; the
     engine calls it once a block, in threads, without the GIL.)"""
     m = hi - lo
     p = phase[order[lo]]

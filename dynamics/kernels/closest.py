@@ -356,7 +356,8 @@ block keeps them here over its steps, Newton starts from them and leaves its ans
 (A0, A1, A2, A3, A4, A5, A6, A7, CK, KNOT, LO, HI) = [r * LANES for r in range(18, 30)]
 """A lane's piece: its coefficients, its index, its first knot and where u lies in it (u in
 [LO, HI): this piece, as :func:`_piece` would find it; −∞ and +∞ at the ends, where it clips).
-Kept over a block's calls: a lane's next u is mostly in the same piece, so nothing is gathered."""
+Kept over the block kernel's steps: a lane's next u is mostly in the same piece, so nothing is
+gathered (and what they say holds of the curve, whichever lane's they were)."""
 (ALO, AHI, AKNOT, S0, S1, S2, S3) = [r * LANES for r in range(30, 37)]
 """The same of the lane's piece of the arc-length spline (:func:`_arc_piece`)."""
 OUT = 37 * LANES

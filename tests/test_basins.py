@@ -86,6 +86,20 @@ def test_sweep_scenario_writes_png_and_csv(tmp_path, capsys):
     assert "25 starts" in capsys.readouterr().out
 
 
+def test_the_csv_has_a_column_for_every_number_of_a_row(tmp_path):
+    """Each row names its numbers: the starts inside a keep-out disc and those that blew up
+    each in their own column (the header once lacked ``inside``, so ``blew_up`` read it)."""
+    m = basin_map(BUILTINS["keep-out"], n=7, t_end=0.5, span=(-10.0, 0.0, -4.0, 4.0))
+    assert m.inside.any() and not m.blew_up.any()  # the check is not vacuous
+    path = tmp_path / "b.csv"
+    m.write_csv(path)
+    rows = list(csv.reader(path.open()))
+    assert all(len(r) == len(rows[0]) for r in rows)
+    table = list(csv.DictReader(path.open()))
+    assert [int(r["inside"]) for r in table] == [int(v) for v in m.inside.ravel()]
+    assert [int(r["blew_up"]) for r in table] == [int(v) for v in m.blew_up.ravel()]
+
+
 @pytest.mark.parametrize(
     "args, says",
     [

@@ -135,7 +135,9 @@ class BasinMap:
     def write_csv(self, path: Path) -> None:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["x", "y", "theta", "final_distance", "time_to_reach", "stuck", "blew_up"])
+            w.writerow(
+                ["x", "y", "theta", "final_distance", "time_to_reach", "stuck", "inside", "blew_up"]
+            )
             for h, th in enumerate(self.headings):
                 for i, y in enumerate(self.ys):
                     for j, x in enumerate(self.xs):

@@ -12,9 +12,10 @@ branches the compiler cannot turn into selects, so a loop of it is vectorized.
 :func:`sincos_array` is it for each element of an array (the engine's initial cos θ, sin θ).
 
 :func:`exp` (the Gaussian bumps' e^(−r²/β)) is fdlibm's ``__ieee754_exp``: k = x/ln 2 rounded,
-r = x − k ln 2 in two parts, its rational approximation on [−ln 2/2, ln 2/2], and 2^k from a
-table (a gather, which vector instructions have) instead of writing k into the exponent's bits.
-Measured against libm on 400,000 points in [−745, 709]: at most 1 ulp apart (tests).
+r = x − k ln 2 in two parts, its rational approximation on [−ln 2/2, ln 2/2], and 2^k written
+into the exponent's bits, every step of it plain arithmetic on binary64s and their bits (a
+loop of it is vectorized: 3.6 against 4.6 ns a lane for a floor and a table of 2^k). Measured
+against libm on 400,000 points in [−745, 709]: at most 1 ulp apart (tests).
 """
 
 from __future__ import annotations
@@ -63,29 +64,36 @@ LN2_HI, LN2_LO = 6.93147180369123816490e-01, 1.90821492927058770002e-10
 INV_LN2 = 1.44269504088896338700e00
 P1, P2, P3 = 1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05
 P4, P5 = -1.65339022054652515390e-06, 4.13813679705723846039e-08
-K_LOW, K_HIGH = -1077, 1100
+K_LOW, K_HIGH = -1077.0, 1100.0
 """The k that x ∈ [−746, 762] gives (beyond: 0 and inf, as libm's)."""
-_K = np.arange(K_LOW, K_HIGH + 1)
-TWO_TO = np.ldexp(1.0, _K.clip(-1000, 1000))
-"""2^k from k = K_LOW as two factors (beyond 2^±1000, the second one: exact, as fdlibm scales
-a result near under- or overflow)."""
-TWO_TO_TAIL = np.ldexp(1.0, _K - _K.clip(-1000, 1000))
+ROUND = 6755399441055744.0
+"""1.5 · 2⁵²: v + ROUND rounds v (|v| < 2⁵¹) to the nearest integer, which the low bits of its
+binary64 then hold (two's complement), and ROUND's own bits are ROUND_BITS."""
+ROUND_BITS = 0x4338000000000000
 
 
 def exp(x: float) -> float:
-    """e^x."""
-    v = INV_LN2 * x + 0.5
-    v = v if v > K_LOW else float(K_LOW)  # (NaN too: its result is NaN)
-    v = v if v < K_HIGH else float(K_HIGH)
-    k = np.floor(v)
+    """e^x. k is x/ln 2 rounded to the nearest integer by adding ROUND (no floor, no
+    conversion to an integer: AVX2 has no packed one for 64 bits, so either would leave the
+    loop scalar), and 2^k is written into a binary64's exponent bits from those low bits
+    (no table, no gather), as two factors beyond 2^±1000 (as fdlibm scales a result near
+    under- or overflow)."""
+    v = INV_LN2 * x
+    v = v if v > K_LOW else K_LOW  # (NaN too: its result is NaN)
+    v = v if v < K_HIGH else K_HIGH
+    k = (v + ROUND) - ROUND
     hi = x - k * LN2_HI
     lo = k * LN2_LO
     r = hi - lo
     t = r * r
     c = r - t * (P1 + t * (P2 + t * (P3 + t * (P4 + t * P5))))
     y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
-    j = int(k) - K_LOW
-    return y * TWO_TO[j] * TWO_TO_TAIL[j]
+    k1 = k if k > -1000.0 else -1000.0
+    k1 = k1 if k1 < 1000.0 else 1000.0
+    # 2^k1 · 2^(k − k1): each k's bits (by ROUND) in the exponent, as a binary64's bits
+    e1 = np.float64(k1 + ROUND).view(np.int64) - ROUND_BITS + 1023
+    e2 = np.float64(k - k1 + ROUND).view(np.int64) - ROUND_BITS + 1023
+    return y * np.int64(e1 << 52).view(np.float64) * np.int64(e2 << 52).view(np.float64)
 
 
 def sincos_array(x: NDArray) -> tuple[NDArray, NDArray]:

@@ -12,6 +12,7 @@ import pytest
 from app.scenario.builtins import BUILTINS
 from dynamics import compiled
 from dynamics.control import Gains, HeadingPotential
+from dynamics.kernels import slope
 from dynamics.strategies import Descent, Phase
 from dynamics.trig import exp, sincos, sincos_array
 from surfaces import GoalBowl, Surface
@@ -95,6 +96,19 @@ def test_exp_is_within_an_ulp_of_libm():
     assert exp(0.0) == 1.0 and exp(-800.0) == 0.0 and math.isnan(exp(math.nan))
     with np.errstate(over="ignore"):
         assert exp(710.0) == math.inf
+
+
+def test_the_compiled_exp_is_the_python_one_bit_for_bit():
+    """Its 2^k is written into a binary64's bits by numpy's view of a scalar: numba's compiled
+    view must give the same bits (near under- and overflow too, where it is two factors)."""
+    x = np.concatenate(
+        [np.random.default_rng(1).uniform(-760, 720, 2_000), [-745.2, -708.4, 709.7, -0.0]]
+    )
+    assert hasattr(slope._exp, "py_func")  # numba's (the kernels are prepared)
+    with np.errstate(over="ignore"):
+        want = [exp(float(v)) for v in x]
+        got = [slope._exp(float(v)) for v in x]
+    assert got == want
 
 
 @pytest.mark.parametrize("name", ["demo", "keep-out"])

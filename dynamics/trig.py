@@ -6,8 +6,10 @@ no vector maths library here): across a block of vehicles they would cost more t
 a stage. :func:`sincos` is fdlibm's: a Cody-Waite reduction by π/2 in two parts (exact for
 |x| < 2²⁰·π/2 ≈ 1.6e6, a few ulps beyond) and its minimax polynomials ``__kernel_sin`` and
 ``__kernel_cos`` on [−π/4, π/4] with the reduction's tail. Measured against libm on 400,000
-points in [−10⁴, 10⁴]: at most 1 ulp apart, equal on 97 %. Plain arithmetic and one floor, no
-branches the compiler cannot turn into selects, so a loop of it is vectorized.
+points in [−10⁴, 10⁴]: at most 1 ulp apart, equal on 97 %. Plain arithmetic and floors of
+binary64s (numba's ``math.floor`` returns an int64, and AVX2 has no packed conversion to one:
+a loop of it ran 5.3 against 3.7 ns a lane), no branches the compiler cannot turn into
+selects, so a loop of it is vectorized.
 
 :func:`sincos_array` is it for each element of an array (the engine's initial cos θ, sin θ).
 
@@ -19,8 +21,6 @@ against libm on 400,000 points in [−745, 709]: at most 1 ulp apart (tests).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,7 +38,7 @@ PIO2_1T = 6.07710050650619224932e-11
 
 def sincos(x: float) -> tuple[float, float]:
     """(sin x, cos x)."""
-    k = math.floor(x * TWO_OVER_PI + 0.5)
+    k = float(np.floor(x * TWO_OVER_PI + 0.5))  # (math.floor: an int64 in numba, see above)
     r = x - k * PIO2_1
     w = k * PIO2_1T
     hi = r - w
@@ -51,7 +51,7 @@ def sincos(x: float) -> tuple[float, float]:
     hz = 0.5 * z
     ww = 1.0 - hz
     cs = ww + (((1.0 - ww) - hz) + (z * cr - hi * lo))
-    q = k - 4.0 * math.floor(0.25 * k)  # the quadrant, 0 to 3
+    q = k - 4.0 * float(np.floor(0.25 * k))  # the quadrant, 0 to 3
     odd = q == 1.0 or q == 3.0
     s = cs if odd else sn
     c = sn if odd else cs

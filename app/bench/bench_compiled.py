@@ -75,7 +75,7 @@ def live(quick: bool) -> list[Figure]:
                     f">= {LIVE_TARGET:,.0f}",
                     fast >= LIVE_TARGET,
                     base,
-                    "the plain-float closed form (the live loop before it), same run",
+                    "the reference (its controller's accelerations, RK4 on D in Python), same run",
                 )
             )
     return out

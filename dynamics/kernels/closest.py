@@ -382,8 +382,10 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
     branch a lane could take alone, takes the Newton step where the lane's own run would; each
     lane that moved finds its piece and gathers its coefficients (a loop of loads); one more
     loop evaluates the curve there (the compiler vectorizes both; each lane's numbers are its
-    run's, bit for bit). A lane whose warm start does not hold at once is checked (or searched
-    for) on its own, its warm starts copied to ``one`` (curves, WARM) and back."""
+    run's, bit for bit). The rounds end when no lane would step again (a round that only ends
+    them cost a quarter to a third of the whole: demo 45 against 33-38 ns a lane). A lane
+    whose warm start does not hold at once is checked (or searched for) on its own, its warm
+    starts copied to ``one`` (curves, WARM) and back."""
     for c in range(curves.shape[0]):
         closed, u_end, h_max, tol = curves[c, 0] != 0.0, curves[c, 1], curves[c, 3], curves[c, 4]
         nk, ok, op = int(curves[c, 5]), int(curves[c, 6]), int(curves[c, 7])
@@ -460,6 +462,12 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
                 w[DY1 + j] = dy1 if it else w[DY1 + j]
                 w[DX2 + j] = dx2 if it else w[DX2 + j]
                 w[DY2 + j] = dy2 if it else w[DY2 + j]
+            more = 0  # (a loop of its own: counted in the Newton step's, that ran slower)
+            for j in range(m):  # the lanes that step again; with none, a round would only end them
+                again = w[DONE + j] == 0.0 and w[FINAL + j] == 0.0 and w[LEFT + j] != 0.0
+                more += 1 if again else 0
+            if more == 0:
+                break
         for j in range(m):  # the arc-length spline's piece of each lane (where it moved out)
             u = w[U + j]
             if not (w[ALO + j] <= u < w[AHI + j]):

@@ -436,7 +436,11 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
                 active += 1 if goes else 0
             if active == 0:
                 break
-            for j in range(m):  # each lane that moved out of its piece: the new one's numbers
+            out = 0  # (counted first, vectorized: mostly no lane left its piece)
+            for j in range(m):
+                u = w[U + j]
+                out += 1 if w[DONE + j] == 0.0 and not (w[LO + j] <= u < w[HI + j]) else 0
+            for j in range(m if out else 0):  # each that left its piece: the new one's numbers
                 u = w[U + j]
                 if w[DONE + j] == 0.0 and not (w[LO + j] <= u < w[HI + j]):
                     k = _piece(flat, ok, nk, u, int(w[K + j]))

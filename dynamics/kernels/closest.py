@@ -150,30 +150,44 @@ def _global(curves, c, flat, warm, px, py):
 
 def _recertify(curves, c, flat, warm, px, py, dd):
     """Whether the warm start ``warm[c]`` still holds at (px, py), ``dd`` the squared distance
-    from its anchor, beyond its radius: the nearest dense sample within the window about its
-    last global search's nearest one is nearer than the bound d_far − √dd on every sample
-    outside it (each distance is 1-Lipschitz); then (px, py) is the anchor, with that bound as
-    its d_far, as ``Curve._start_u`` decides."""
-    bound = warm[c, 12] - math.sqrt(dd)
+    from its anchor, beyond its radius (:func:`_recheck`); then (px, py) is the anchor, with
+    the bound as its d_far, as ``Curve._start_u`` decides."""
+    holds, r, bound = _recheck(curves, c, flat, int(warm[c, 11]), warm[c, 12], px, py, dd)
+    if holds:
+        warm[c, 1], warm[c, 2] = px, py
+        warm[c, 3], warm[c, 12] = r, bound
+    return holds
+
+
+def _recheck(curves, c, flat, i0, d_far, px, py, dd):
+    """(holds, its new radius, its new d_far) of a warm start whose last global search found
+    the dense sample i0 nearest and d_far beyond its window, at (px, py), ``dd`` the squared
+    distance from its anchor: it holds if the nearest sample within the window about i0 is
+    nearer than the bound d_far − √dd on every sample outside it (each distance is
+    1-Lipschitz). The window is read as one or two runs of samples (no index taken modulo m:
+    an integer division a sample, ~0.6 µs a check on the figure-eight's 157)."""
+    bound = d_far - math.sqrt(dd)
     if not bound > 0.0:
-        return False
-    closed, window = curves[c, 0] != 0.0, int(curves[c, 2])
-    m, od, i0 = int(curves[c, 8]), int(curves[c, 9]), int(warm[c, 11])
-    best = math.inf
-    for q in range(i0 - window, i0 + window + 1):
-        if closed:
-            j = q % m
-        elif q < 0 or q >= m:
-            continue
-        else:
-            j = q
-        best = min(best, _d2(flat, od, j, px, py))
+        return False, 0.0, 0.0
+    window, m, od = int(curves[c, 2]), int(curves[c, 8]), int(curves[c, 9])
+    lo, hi = i0 - window, i0 + window + 1  # (2 window + 1 ≤ m: at most one end is passed)
+    best = _least_d2(flat, od, max(lo, 0), min(hi, m), px, py, math.inf)
+    if curves[c, 0] != 0.0:  # a closed curve's window goes on round its seam
+        if lo < 0:
+            best = _least_d2(flat, od, lo + m, m, px, py, best)
+        if hi > m:
+            best = _least_d2(flat, od, 0, hi - m, px, py, best)
     d_in = math.sqrt(best)
     if not d_in < bound:
-        return False
-    warm[c, 1], warm[c, 2] = px, py
-    warm[c, 3], warm[c, 12] = 0.5 * (bound - d_in), bound
-    return True
+        return False, 0.0, 0.0
+    return True, 0.5 * (bound - d_in), bound
+
+
+def _least_d2(flat, od, a, b, px, py, best):
+    """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1."""
+    for j in range(a, b):
+        best = min(best, _d2(flat, od, j, px, py))
+    return best
 
 
 def _poly(ax, bx, cx_, dx_, ay, by, cy_, dy_, h):
@@ -398,16 +412,21 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
         for j in range(m):  # the others, one by one: recertified, or a global search
             if w[DONE + j] == 0.0:
                 continue
+            px, py = x[j], y[j]
+            ex, ey = px - w[X0 + j], py - w[Y0 + j]
+            dd = ex * ex + ey * ey
+            if w[R + j] >= 0.0:  # (as :func:`_recertify`, in the lane's rows)
+                holds, r, bound = _recheck(curves, c, flat, int(w[I0 + j]), w[DFAR + j], px, py, dd)
+                if holds:
+                    w[X0 + j], w[Y0 + j], w[R + j], w[DFAR + j] = px, py, r, bound
+                    continue
             for q in range(WARM):
                 one[c, q] = w[q * LANES + j]
-            ex, ey = x[j] - one[c, 1], y[j] - one[c, 2]
-            dd = ex * ex + ey * ey
-            if not (one[c, 3] >= 0.0 and _recertify(curves, c, flat, one, x[j], y[j], dd)):
-                u = _global(curves, c, flat, one, x[j], y[j])
-                k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, -1)
-                one[c, 0], one[c, 4] = u, k
-                one[c, 5], one[c, 6], one[c, 7] = cx, cy, dx1
-                one[c, 8], one[c, 9], one[c, 10] = dy1, dx2, dy2
+            u = _global(curves, c, flat, one, px, py)
+            k, cx, cy, dx1, dy1, dx2, dy2 = _at(curves, c, flat, u, -1)
+            one[c, 0], one[c, 4] = u, k
+            one[c, 5], one[c, 6], one[c, 7] = cx, cy, dx1
+            one[c, 8], one[c, 9], one[c, 10] = dy1, dx2, dy2
             for q in range(WARM):
                 w[q * LANES + j] = one[c, q]
         for j in range(m):
@@ -510,7 +529,9 @@ KERNELS = {
     "_nearest": "inline",
     "_start": "inline",
     "_global": "kernel",
-    "_recertify": "kernel",
+    "_recertify": "inline",
+    "_recheck": "kernel",
+    "_least_d2": "inline",
     "_poly": "inline",
     "_at": "inline",
     "_newton": "inline",

@@ -71,14 +71,12 @@ def _scan(curves, c, flat, a, b, px, py, reach):
     i = -1
     j = max(a, 0)
     b = min(b, m)
+    Q, q = j // CC, j // C  # the chunks of j (divided once: an integer division costs ~25 cycles)
     while j < b:
-        Q = j // CC
         q_end = min(b, Q * CC + CC)
         if _beyond(flat, os + 3 * Q, px, py, reach):
             j = q_end
-            continue
         while j < q_end:
-            q = j // C
             end = min(q_end, q * C + C)
             if not _beyond(flat, oc + 3 * q, px, py, reach):
                 was = best
@@ -89,6 +87,9 @@ def _scan(curves, c, flat, a, b, px, py, reach):
                 if best < was:
                     reach = min(reach, _reach(best))
             j = end
+            q += 1
+        Q += 1
+        q = Q * C
     return best, i
 
 

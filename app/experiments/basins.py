@@ -90,6 +90,10 @@ def lane_distance(scenario: Scenario, n: int) -> Callable[[NDArray, NDArray, NDA
     return compiled.CurveDistance(curve, n)
 
 
+CSV_COLUMNS = ("x", "y", "theta", "final_distance", "time_to_reach", "stuck", "inside", "blew_up")
+"""A basin map's CSV: a row a start."""
+
+
 @dataclass
 class BasinMap:
     """Outcomes on a grid: arrays of shape (len(headings), ny, nx)."""
@@ -135,25 +139,12 @@ class BasinMap:
     def write_csv(self, path: Path) -> None:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(
-                ["x", "y", "theta", "final_distance", "time_to_reach", "stuck", "inside", "blew_up"]
-            )
-            for h, th in enumerate(self.headings):
-                for i, y in enumerate(self.ys):
-                    for j, x in enumerate(self.xs):
-                        t = self.time[h, i, j]
-                        w.writerow(
-                            [
-                                f"{x:.6g}",
-                                f"{y:.6g}",
-                                f"{th:.6g}",
-                                f"{self.distance[h, i, j]:.6g}",
-                                "" if math.isnan(t) else f"{t:.3f}",
-                                int(self.stuck[h, i, j]),
-                                int(self.inside[h, i, j]),
-                                int(self.blew_up[h, i, j]),
-                            ]
-                        )
+            w.writerow(CSV_COLUMNS)
+            for (h, i, j), d in np.ndenumerate(self.distance):  # (in the order h, i, j)
+                t = self.time[h, i, j]
+                at = (f"{self.xs[j]:.6g}", f"{self.ys[i]:.6g}", f"{self.headings[h]:.6g}")
+                flags = (self.stuck[h, i, j], self.inside[h, i, j], self.blew_up[h, i, j])
+                w.writerow([*at, f"{d:.6g}", "" if math.isnan(t) else f"{t:.3f}", *map(int, flags)])
 
     def write_png(self, path: Path) -> None:
         plt = pyplot()

@@ -16,7 +16,8 @@ selects, so a loop of it is vectorized.
 :func:`exp` (the Gaussian bumps' e^(−r²/β)) is fdlibm's ``__ieee754_exp``: k = x/ln 2 rounded,
 r = x − k ln 2 in two parts, its rational approximation on [−ln 2/2, ln 2/2], and 2^k written
 into the exponent's bits, every step of it plain arithmetic on binary64s and their bits (a
-loop of it is vectorized: 3.6 against 4.6 ns a lane for a floor and a table of 2^k). Measured
+loop of it is vectorized: 4.0-4.5 against 4.6-5.0 ns a lane in the bumps' loop for a floor
+and a table of 2^k). Measured
 against libm on 400,000 points in [−745, 709]: at most 1 ulp apart (tests).
 """
 

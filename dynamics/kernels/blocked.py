@@ -81,10 +81,13 @@ def _rates_block(veh, terms, start, laws, curves, flat, work, one, cpb, p, z, g,
         t2 = v5 * G + v7 * tau[i] - a * u2[i]
         r1[i] = v8 * t1 + v9 * t2
         r2[i] = v10 * t1 + v11 * t2
+    # (one row a loop: with three stores and four rows read, the compiler's checks that the
+    # rows do not overlap were too many, and the loop stayed scalar)
     for i in range(m):
-        v = v0 * u1[i] + v1 * u2[i]
-        rx[i] = v * c[i]
-        ry[i] = v * s[i]
+        rx[i] = (v0 * u1[i] + v1 * u2[i]) * c[i]
+    for i in range(m):
+        ry[i] = (v0 * u1[i] + v1 * u2[i]) * s[i]
+    for i in range(m):
         rt[i] = v2 * u1[i] + v3 * u2[i]
 
 

@@ -185,10 +185,21 @@ def _recheck(curves, c, flat, i0, d_far, px, py, dd):
 
 
 def _least_d2(flat, od, a, b, px, py, best):
-    """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1."""
-    for j in range(a, b):
-        best = min(best, _d2(flat, od, j, px, py))
-    return best
+    """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1,
+    in four running minima (one chain of dependent minima was ~10 % of a demo batch's time;
+    the least is the same in any order)."""
+    b0 = b1 = b2 = b3 = best
+    j = a
+    while j + 4 <= b:
+        b0 = min(b0, _d2(flat, od, j, px, py))
+        b1 = min(b1, _d2(flat, od, j + 1, px, py))
+        b2 = min(b2, _d2(flat, od, j + 2, px, py))
+        b3 = min(b3, _d2(flat, od, j + 3, px, py))
+        j += 4
+    while j < b:
+        b0 = min(b0, _d2(flat, od, j, px, py))
+        j += 1
+    return min(min(b0, b1), min(b2, b3))
 
 
 def _poly(ax, bx, cx_, dx_, ay, by, cy_, dy_, h):

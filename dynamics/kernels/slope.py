@@ -146,11 +146,11 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
                 gx[i] += p1
                 gy[i] += p2
         elif kind == 5:  # Gaussian bump (every lane's e^(−r²/β), kept where r² < R²)
-            near = math.inf  # (a bump no lane is near costs one pass, not an e^x a lane)
-            for i in range(m):
-                dx, dy = x[i] - p1, y[i] - p2
-                near = min(near, dx * dx + dy * dy)
-            if not near < p5:
+            near = 0  # (a bump no lane is near costs one pass, not an e^x a lane)
+            for i in range(m):  # (a count, vectorized: a running minimum was one chain of
+                dx, dy = x[i] - p1, y[i] - p2  # dependent minima, ~10 % of a demo batch)
+                near += 1 if dx * dx + dy * dy < p5 else 0
+            if near == 0:
                 continue
             q = -2.0 * p3 / p4
             for i in range(m):

@@ -16,6 +16,16 @@ _exp = exp
 """e^x: :func:`dynamics.trig.exp` (libm's is not vectorized)."""
 
 
+def _barrier(rr, R, e, iw, c):
+    """k of a keep-out barrier's gradient k·(dx, dy) at rr from its centre (R < rr < R + w):
+    c (1/u − 1/w) / (u² rr), u = max(rr − R, e), c = −2 strength, iw = 1/w. One division,
+    1/(u² rr), with 1/u as u rr times it (a few ulps; three divisions were ~a quarter of a
+    keep-out batch's time)."""
+    u = max(rr - R, e)
+    t = 1.0 / (u * u * rr)
+    return c * (u * rr * t - iw) * t
+
+
 def gradient(terms, lo, hi, x, y, cp):
     """∇V* of the table's rows lo to hi at one point, term by term in the table's order
     (``cp``: the curves' closest points to it, by :func:`_closest_all`)."""
@@ -81,17 +91,14 @@ def gradient(terms, lo, hi, x, y, cp):
             if r2 < p2 * p2 and r2 != 0.0:  # as MovingBarriers.gradient_at
                 rr = math.sqrt(r2)
                 if rr < p2:
-                    u = max(rr - p1, p3)
-                    f = p5 * (1.0 / u - p4) / (u * u) / rr
+                    f = _barrier(rr, p1, p3, p4, p5)
                     gx += f * dx
                     gy += f * dy
         else:  # keep-out barrier (x_o, y_o, R, width, strength)
             dx, dy = x - p1, y - p2
             rr = math.sqrt(dx * dx + dy * dy)  # (hypot is a call: not vectorized)
             if rr < p3 + p4 and rr != 0.0:
-                u = max(rr - p3, 1e-3 * p4)
-                inv = 1.0 / u - 1.0 / p4
-                k = -2.0 * p5 * inv / (u * u) / rr
+                k = _barrier(rr, p3, 1e-3 * p4, 1.0 / p4, -2.0 * p5)
                 gx += k * dx
                 gy += k * dy
     return gx, gy
@@ -179,13 +186,19 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
                 gx[i] += k * ctx[i]
                 gy[i] += k * cty[i]
         else:  # keep-out barrier
+            reach, e, iw, c = p3 + p4, 1e-3 * p4, 1.0 / p4, -2.0 * p5
+            far2 = reach * reach * (1.0 + 1e-9)  # (room for the rounding of √ against ²)
+            near = 0  # (a barrier no lane is near costs one pass: a count, vectorized)
+            for i in range(m):
+                dx, dy = x[i] - p1, y[i] - p2
+                near += 1 if dx * dx + dy * dy < far2 else 0
+            if near == 0:
+                continue
             for i in range(m):
                 dx, dy = x[i] - p1, y[i] - p2
                 rr = math.sqrt(dx * dx + dy * dy)  # (hypot is a call: not vectorized)
-                if rr < p3 + p4 and rr != 0.0:
-                    u = max(rr - p3, 1e-3 * p4)
-                    inv = 1.0 / u - 1.0 / p4
-                    k = -2.0 * p5 * inv / (u * u) / rr
+                if rr < reach and rr != 0.0:
+                    k = _barrier(rr, p3, e, iw, c)
                     gx[i] += k * dx
                     gy[i] += k * dy
 
@@ -193,6 +206,7 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
 KERNELS = {
     "_sincos": "inline",
     "_exp": "inline",
+    "_barrier": "inline",
     "gradient": "inline",
     "gradient_block": "inline",
 }

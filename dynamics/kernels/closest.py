@@ -418,10 +418,13 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
         extra0 = 2.0 * int(curves[c, 2])
         ns, osk, osc, per_u = _arc_table(curves, c)
         w = work[c]
+        beyond = 0
         for j in range(m):  # :func:`_start`: within the radius, the warm start holds
             ex, ey, r = x[j] - w[X0 + j], y[j] - w[Y0 + j], w[R + j]
-            w[DONE + j] = 0.0 if r >= 0.0 and ex * ex + ey * ey < r * r else 1.0
-        for j in range(m):  # the others, one by one: recertified, or a global search
+            holds = r >= 0.0 and ex * ex + ey * ey < r * r
+            w[DONE + j] = 0.0 if holds else 1.0
+            beyond += 0 if holds else 1
+        for j in range(m if beyond else 0):  # the others, one by one: recertified, or searched
             if w[DONE + j] == 0.0:
                 continue
             px, py = x[j], y[j]
@@ -503,7 +506,11 @@ def closest_block(curves, flat, work, x, y, cpb, one, m):
                 more += 1 if again else 0
             if more == 0:
                 break
-        for j in range(m):  # the arc-length spline's piece of each lane (where it moved out)
+        out = 0  # (counted first, vectorized: mostly no lane left its piece)
+        for j in range(m):
+            u = w[U + j]
+            out += 0 if w[ALO + j] <= u < w[AHI + j] else 1
+        for j in range(m if out else 0):  # the arc-length spline's piece of each lane that left it
             u = w[U + j]
             if not (w[ALO + j] <= u < w[AHI + j]):
                 i = _piece(flat, osk, ns, u, min(int(u * per_u), ns - 2))

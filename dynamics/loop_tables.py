@@ -124,8 +124,9 @@ def term_table(
                 ell, ease_from, u_from = t._easing
                 rows.append((CURVE_DRIVE, k, -t.weight * t.c, ell, ease_from, u_from))
             continue
-        if kind == "goal":
-            rows.append((GOAL, t.x_f, t.y_f, t.weight, t.max_slope))
+        if kind == "goal":  # (1/δ², δ = max_slope / weight: the cone's r²/δ² without a division)
+            d = t.max_slope / t.weight if t.max_slope else 0.0
+            rows.append((GOAL, t.x_f, t.y_f, t.weight, t.max_slope, 1.0 / (d * d) if d else 0.0))
         elif kind == "line":  # sin β, cos β once (as gradient_at computes them)
             b = t.beta
             rows.append((LINE, t.x_f, t.y_f, t.weight, t.max_slope, 0.0, math.sin(b), math.cos(b)))

@@ -288,13 +288,14 @@ def _answer_of(closed, u_end, x0, y0, t0x, t0y, u, px, py, cx, cy, dx1, dy1, dx2
         elif u <= 0.0:
             scale = 1.0
     speed = math.sqrt(speed2)
-    tx, ty = dx1 / speed, dy1 / speed
+    inv = 1.0 / speed  # (one division for t and κ, not three: a few ulps from the reference's)
+    tx, ty = dx1 * inv, dy1 * inv
     if not closed and u <= 0.0:  # behind the start s runs on along the start's tangent
         s = (px - x0) * t0x + (py - y0) * t0y
     else:
         h, a, b, c_, d = arc
         s = ((a * h + b) * h + c_) * h + d
-    kappa = (dx1 * dy2 - dy1 * dx2) / (speed2 * speed)
+    kappa = (dx1 * dy2 - dy1 * dx2) * (inv * inv * inv)
     offset = (px - cx) * -ty + (py - cy) * tx  # along the left normal (−t_y, t_x)
     return u, cx, cy, tx, ty, scale, kappa, offset, s
 

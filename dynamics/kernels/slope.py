@@ -34,14 +34,13 @@ def gradient(terms, lo, hi, x, y, cp):
     for r in range(lo, hi):
         kind = int(terms[r, 0])
         p1, p2, p3, p4, p5 = terms[r, 1], terms[r, 2], terms[r, 3], terms[r, 4], terms[r, 5]
-        if kind == 0:  # goal bowl (x_f, y_f, w, max_slope)
+        if kind == 0:  # goal bowl (x_f, y_f, w, max_slope, 1/δ²)
             dx, dy = x - p1, y - p2
             if p4 == 0.0:
                 gx += p3 * dx
                 gy += p3 * dy
             else:
-                d = p4 / p3
-                k = p3 / math.sqrt(1.0 + (dx * dx + dy * dy) / (d * d))
+                k = p3 / math.sqrt(1.0 + (dx * dx + dy * dy) * p5)
                 gx += k * dx
                 gy += k * dy
         elif kind == 1:  # line trough (x_f, y_f, w, max_slope, -, sin β, cos β)
@@ -121,11 +120,9 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
                     gx[i] += p3 * (x[i] - p1)
                     gy[i] += p3 * (y[i] - p2)
             else:
-                d = p4 / p3
-                dd = d * d
                 for i in range(m):
                     dx, dy = x[i] - p1, y[i] - p2
-                    k = p3 / math.sqrt(1.0 + (dx * dx + dy * dy) / dd)
+                    k = p3 / math.sqrt(1.0 + (dx * dx + dy * dy) * p5)
                     gx[i] += k * dx
                     gy[i] += k * dy
         elif kind == 1:  # line trough

@@ -140,7 +140,8 @@ def term_table(
         elif kind == "obstacle":  # truncated at the radius the obstacle index uses
             h = abs(t.weight * t.alpha)
             R = type(t)(alpha=2 * h, beta=t.beta).radius()  # its default tolerance, as there
-            rows.append((BUMP, t.x_o, t.y_o, 0.5 * t.weight * t.alpha, t.beta, R * R))
+            amp, b = 0.5 * t.weight * t.alpha, t.beta  # (−1/β and −2 amp/β: no division a lane)
+            rows.append((BUMP, t.x_o, t.y_o, amp, b, R * R, -1.0 / b, -2.0 * amp / b))
         elif kind == "barrier":
             rows.append((BARRIER, t.x_o, t.y_o, t.radius, t.width, t.strength))
         else:

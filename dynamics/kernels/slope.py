@@ -63,11 +63,11 @@ def gradient(terms, lo, hi, x, y, cp):
         elif kind == 4:  # drive (its gradient)
             gx += p1
             gy += p2
-        elif kind == 5:  # Gaussian bump (x_o, y_o, amp, beta, R²)
+        elif kind == 5:  # Gaussian bump (x_o, y_o, amp, β, R², −1/β, −2 amp/β)
             dx, dy = x - p1, y - p2
             r2 = dx * dx + dy * dy
             if r2 < p5:
-                g = -2.0 * p3 / p4 * _exp(-r2 / p4)
+                g = terms[r, 7] * _exp(r2 * terms[r, 6])
                 gx += g * dx
                 gy += g * dy
         elif kind == 7:  # curve trough (curve, w): w (p − c(p))
@@ -156,11 +156,11 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
                 near += 1 if dx * dx + dy * dy < p5 else 0
             if near == 0:
                 continue
-            q = -2.0 * p3 / p4
+            e, q = terms[r, 6], terms[r, 7]
             for i in range(m):
                 dx, dy = x[i] - p1, y[i] - p2
                 r2 = dx * dx + dy * dy
-                g = q * _exp(-r2 / p4)
+                g = q * _exp(r2 * e)
                 g = g if r2 < p5 else 0.0
                 gx[i] += g * dx
                 gy[i] += g * dy

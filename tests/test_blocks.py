@@ -130,3 +130,28 @@ def test_vehicles_that_leave_a_block_on_curves_leave_the_others_their_own_warm_s
         one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
         one.advance(100)
         assert np.array_equal(one.b[:, 0], fleet.b[:, i]) and one.status[0] == fleet.status[i], i
+
+
+@pytest.mark.parametrize("near", [6, 200])
+def test_a_barrier_few_or_many_lanes_are_near_is_the_single_runs(near):
+    """A block sums a keep-out barrier over its near lanes alone when they are few, over every
+    lane (vectorized) when they are many: each lane is, bit for bit, the vehicle stepped alone."""
+    s = BUILTINS["compare-keep-out"]
+    rng = np.random.default_rng(5)
+    y0 = np.tile(s.initial_state(), (256, 1))
+    y0[:, 0] = rng.uniform(20.0, 30.0, 256)  # far from every barrier
+    y0[:, 1] = rng.uniform(-5.0, 5.0, 256)
+    bar = s.terms[0]  # near its rim: inside R + width
+    a = rng.uniform(0, 2 * math.pi, near)
+    r = bar.radius + rng.uniform(0.05, 0.95, near) * bar.width
+    y0[:near, 0], y0[:near, 1] = bar.x_o + r * np.cos(a), bar.y_o + r * np.sin(a)
+    law = compiled.law_for(s.vehicle, s.strategy_object())
+    assert law is not None and law.blockable.all()
+    fleet = compiled.Engine(s.vehicle, law, y0, 0.01)
+    fleet.advance(5)
+    moved = np.hypot(*(fleet.b[:2, :near] - y0[:near, :2].T))
+    assert np.all(moved > 0.0)  # (the barrier pushed them)
+    for i in range(0, 256, 5):
+        one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
+        one.advance(5)
+        assert np.array_equal(one.b[:, 0], fleet.b[:, i]), i

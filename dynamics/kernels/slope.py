@@ -103,6 +103,12 @@ def gradient(terms, lo, hi, x, y, cp):
     return gx, gy
 
 
+FEW_NEAR = 5
+"""A block's keep-out barrier is summed over its near lanes alone, one by one, when at most
+1/FEW_NEAR of them are near it; else over every lane in one vectorized loop (a square root and
+a division a lane, near or not)."""
+
+
 def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
     """∇V* of the table's rows lo to hi at the block's m points into gx, gy: :func:`_gradient`'s
     arithmetic term by term, each term one loop over the block (which the compiler vectorizes;
@@ -191,7 +197,17 @@ def gradient_block(terms, lo, hi, x, y, cpb, gx, gy, m):
                 near += 1 if dx * dx + dy * dy < far2 else 0
             if near == 0:
                 continue
-            for i in range(m):
+            if near * FEW_NEAR <= m:  # a few near: those alone (a √ and a division each)
+                for i in range(m):
+                    dx, dy = x[i] - p1, y[i] - p2
+                    if dx * dx + dy * dy < far2:
+                        rr = math.sqrt(dx * dx + dy * dy)
+                        if rr < reach and rr != 0.0:
+                            k = _barrier(rr, p3, e, iw, c)
+                            gx[i] += k * dx
+                            gy[i] += k * dy
+                continue
+            for i in range(m):  # many near: every lane, vectorized
                 dx, dy = x[i] - p1, y[i] - p2
                 rr = math.sqrt(dx * dx + dy * dy)  # (hypot is a call: not vectorized)
                 if rr < reach and rr != 0.0:

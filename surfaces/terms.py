@@ -37,6 +37,8 @@ def check_cap(kind: str, max_slope: float, weight: float) -> None:
     number (a denormal cap, 5e-324, made δ² = 0 and every slope a division by zero)."""
     if not max_slope >= 0:
         raise ValueError(f"{kind}.max_slope = {max_slope!r}: must be >= 0")
+    if max_slope > 0 and weight == 0:  # (δ = max_slope / weight: none)
+        raise ValueError(f"{kind}.weight = {weight!r}: must be non-zero with a slope cap")
     if max_slope > 0 and not (max_slope / weight) ** 2 >= 1e-300:
         raise ValueError(
             f"{kind}.max_slope = {max_slope!r}: 0 (no cap) or at least 1e-150 × weight "

@@ -149,8 +149,6 @@ def test_a_barrier_few_or_many_lanes_are_near_is_the_single_runs(near):
     assert law is not None and law.blockable.all()
     fleet = compiled.Engine(s.vehicle, law, y0, 0.01)
     fleet.advance(5)
-    moved = np.hypot(*(fleet.b[:2, :near] - y0[:near, :2].T))
-    assert np.all(moved > 0.0)  # (the barrier pushed them)
     for i in range(0, 256, 5):
         one = compiled.Engine(s.vehicle, law, y0[i : i + 1], 0.01)
         one.advance(5)

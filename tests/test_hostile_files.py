@@ -45,6 +45,8 @@ CASES = {
     # round 3, item 7: a denormal cap on a goal bowl or a line trough divided by zero
     "a goal bowl's max_slope 5e-324": LINE + '\n[[surface]]\nkind = "goal"\nmax_slope = 5e-324\n',
     "a line's max_slope 5e-324": LINE + '\n[[surface]]\nkind = "line"\nmax_slope = 5e-324\n',
+    "a capped goal bowl of weight 0": LINE
+    + '\n[[surface]]\nkind = "goal"\nmax_slope = 1.0\nweight = 0.0\n',
     "park's speed limit 5e-324": swap(PARK, "max_speed = 0.0", "max_speed = 5e-324"),
     "navigate x_f = 1e7": swap(KEEP_OUT, "x_f = 12.0", "x_f = 10000000.0"),
     "navigate x_f = 1e300": swap(KEEP_OUT, "x_f = 12.0", "x_f = 1e300"),

@@ -510,3 +510,10 @@ def test_positional_diff_and_merged_boxes():
     assert positional_diff((a, b, c), (d, e)) is None  # not one simple edit: the set diff
     boxes = merged_boxes([(0, 2, 0, 2), (1, 3, 1, 3), (10, 11, 10, 11)])
     assert sorted(boxes) == [(0, 3, 0, 3), (10, 11, 10, 11)]
+
+
+@pytest.mark.parametrize("make", [GoalBowl, lambda **k: LineTrough(0.0, 0.0, 0.0, **k)])
+def test_a_slope_cap_on_a_term_of_weight_zero_is_refused_in_one_line(make):
+    with pytest.raises(ValueError, match=r"weight = 0\.0: must be non-zero with a slope cap"):
+        make(weight=0.0, max_slope=1.0)
+    assert make(weight=0.0).weight == 0.0  # (without a cap, a flat term is allowed)

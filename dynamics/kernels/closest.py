@@ -186,8 +186,8 @@ def _recheck(curves, c, flat, i0, d_far, px, py, dd):
 
 def _least_d2(flat, od, a, b, px, py, best):
     """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1,
-    in four running minima (one chain of dependent minima was ~10 % of a demo batch's time;
-    the least is the same in any order)."""
+    in four running minima (four chains of dependent minima, not one; the least is the same in
+    any order, and no change in speed was measured: the checks are ~2 % of keep-out's map)."""
     b0 = b1 = b2 = b3 = best
     j = a
     while j + 4 <= b:

@@ -185,21 +185,10 @@ def _recheck(curves, c, flat, i0, d_far, px, py, dd):
 
 
 def _least_d2(flat, od, a, b, px, py, best):
-    """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1,
-    in four running minima (four chains of dependent minima, not one; the least is the same in
-    any order, and no change in speed was measured: the checks are ~2 % of keep-out's map)."""
-    b0 = b1 = b2 = b3 = best
-    j = a
-    while j + 4 <= b:
-        b0 = min(b0, _d2(flat, od, j, px, py))
-        b1 = min(b1, _d2(flat, od, j + 1, px, py))
-        b2 = min(b2, _d2(flat, od, j + 2, px, py))
-        b3 = min(b3, _d2(flat, od, j + 3, px, py))
-        j += 4
-    while j < b:
-        b0 = min(b0, _d2(flat, od, j, px, py))
-        j += 1
-    return min(min(b0, b1), min(b2, b3))
+    """The least of ``best`` and the squared distances from (px, py) to dense samples a to b − 1."""
+    for j in range(a, b):
+        best = min(best, _d2(flat, od, j, px, py))
+    return best
 
 
 def _poly(ax, bx, cx_, dx_, ay, by, cy_, dy_, h):

@@ -100,11 +100,17 @@ compile_seconds: float | None = None
 _preparing: dict[str, Any] = {}
 
 
-def cache_key(sources: list[Path], numba_version: str) -> str:
+JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
+"""numba's options for every kernel (besides ``inline="always"`` or ``nogil``, as ``KERNELS``
+says): part of :func:`cache_key`, as numba's own check of a cached function does not see them."""
+
+
+def cache_key(sources: list[Path], numba_version: str, options: str = "") -> str:
     """A name for the kernels' machine code: a hash of every source file they are compiled
-    from and of numba's version. (numba checks a cached function against its own file only:
-    a change in a function it inlines or calls from another file would load stale code.)"""
-    h = hashlib.sha256(numba_version.encode())
+    from, of numba's version and of the options they are compiled with. (numba checks a cached
+    function against its own file only: a change in a function it inlines or calls from
+    another file, or in the options, would load stale code.)"""
+    h = hashlib.sha256(f"{numba_version} {options}".encode())
     for path in sources:
         h.update(path.name.encode())
         h.update(path.read_bytes())
@@ -119,7 +125,7 @@ def cache_dir() -> Path:
 
     modules = (*KERNEL_MODULES, trig, loop_tables)
     sources = [Path(str(m.__file__)) for m in modules]
-    key = cache_key(sources, str(numba.__version__))
+    key = cache_key(sources, str(numba.__version__), repr(sorted(JIT.items())))
     base = Path(str(closest.__file__)).parent / "__pycache__"
     try:
         base.mkdir(exist_ok=True)
@@ -180,9 +186,9 @@ def _decorate() -> Path:
             for name, kind in module.KERNELS.items():
                 f = getattr(module, name)
                 if kind == "inline":
-                    f = numba.njit(cache=True, error_model="numpy", inline="always")(f)
+                    f = numba.njit(**JIT, inline="always")(f)
                 else:
-                    f = numba.njit(cache=True, error_model="numpy", nogil=kind == "nogil")(f)
+                    f = numba.njit(**JIT, nogil=kind == "nogil")(f)
                 setattr(module, name, f)
     finally:
         numba.config.CACHE_DIR = saved  # type: ignore[attr-defined]

@@ -284,6 +284,10 @@ def test_the_machine_code_is_named_by_every_source_it_is_compiled_from(tmp_path)
     files[0].write_text("a = 1\n")
     assert compiled.cache_key(files, "0.68.1") == key
     assert compiled.cache_key(files, "0.69.0") != key  # another numba, another build
+    # other options (which numba's own check does not see): another build
+    ours = compiled.cache_key(files, "0.68.1", repr(sorted(compiled.JIT.items())))
+    fast = repr(sorted({**compiled.JIT, "fastmath": True}.items()))
+    assert compiled.cache_key(files, "0.68.1", fast) != ours
     here = compiled.cache_dir()
     assert here.name.startswith("loop-") and compiled.cached()  # (the kernels are loaded)
     assert any(here.rglob("blocked._block-*.nbi"))

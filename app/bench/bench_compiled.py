@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from app.bench.measure import Figure
-from app.experiments.basins import basin_map
+from app.experiments.basins import BasinError, basin_map, check_mappable
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from app.server import start
@@ -150,7 +150,9 @@ def basins(quick: bool) -> list[Figure]:
     out = []
     for name in _written():
         s = BUILTINS[name]
-        if s.goal() is None and not any(t.kind in ("path", "line") for t in s.terms):
+        try:  # the map's own test of what it can measure against (a goal, a line, any path)
+            check_mappable(s)
+        except BasinError:
             continue
         for kind in ("disk", "robot"):
             sk = s.with_vehicle_kind(kind)

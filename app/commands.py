@@ -22,12 +22,13 @@ from tqdm import tqdm
 
 from app import budget
 from app.bench import bench
-from app.experiments.basins import BasinError, basin_map
+from app.experiments.basins import basin_map
 from app.experiments.crossing import crossing, crossing_table
 from app.experiments.obstacles import OBSTACLE_VARIANTS, obstacles_table, random_obstacles
 from app.experiments.parking import STRATEGIES, VARIANTS, sweep, table
 from app.experiments.pool import to_json
 from app.experiments.reproduce import FIGURES, reproduce
+from app.experiments.targets import BasinError
 from app.experiments.tracking import path_tracking, tracking_table
 from app.live.autosave import resume
 from app.live.video import FORMATS as VIDEO_FORMATS

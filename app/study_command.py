@@ -14,9 +14,9 @@ from tqdm import tqdm
 
 from app import budget
 from app.commands import UsageError, scenario_arg, writable_folder
-from app.experiments.basins import BasinError
 from app.experiments.study import CHUNK, Study, StudyError, parse_vary
 from app.experiments.study_run import ANSWER_SECONDS, run_study
+from app.experiments.targets import BasinError
 from app.scenario.fields import shown
 from app.text import file_stem
 

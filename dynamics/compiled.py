@@ -398,6 +398,18 @@ class Engine:
         u = self._rates_u(lanes)
         return self.law.vehicle[2] * u[0] + self.law.vehicle[3] * u[1]
 
+    def curve_points(self, curve, lanes: NDArray) -> tuple[NDArray, NDArray] | None:
+        """Each vehicle's last closest point on ``curve`` (its warm start's, a point on the
+        curve: NaN where it has none yet), or None if the loop does not use the curve."""
+        k = next((k for k, c in enumerate(self.law.curve_objects) if c is curve), None)
+        if k is None:
+            return None
+        none = self.warm[lanes, k, 3] < 0.0  # (r < 0: no answer yet)
+        return (
+            np.where(none, np.nan, self.warm[lanes, k, 5]),
+            np.where(none, np.nan, self.warm[lanes, k, 6]),
+        )
+
     def _rates_u(self, lanes: NDArray | None) -> NDArray:
         """The rows u₁, u₂ of the vehicles ``lanes`` (only those two gathered; ``take``: a
         fancy index on the second axis costs ~5x as much)."""

@@ -241,8 +241,11 @@ class Law:
         members: list[int] | None = None,
         moving: Moving | None = None,
     ):
-        self.curves, self.flat = (curves or Curves()).tables()
+        curves = curves or Curves()
+        self.curves, self.flat = curves.tables()
         """The curves' headers and numbers (:meth:`Curves.tables`)."""
+        self.curve_objects = tuple(curves.found)
+        """The curves themselves, in the tables' order."""
         counts = np.array(members or [len(laws)], dtype=np.int64)
         self.first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         self.last = (self.first + counts - 1).astype(np.int64)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.experiments.basins import BasinError, basin_map, target_distance, trap_level
+from app.experiments.basins import basin_map, trap_level
+from app.experiments.targets import BasinError, target_distance
 from app.scenario.builtins import BUILTINS
 from dynamics.batch import batch_for
 from dynamics.loop_tables import U2
@@ -247,3 +248,36 @@ def test_the_basin_and_study_buttons_follow_their_jobs():
         assert wait_for(lambda: not study.go.disabled and study.cancel.disabled)
     finally:
         app.stop()
+
+
+def test_a_path_map_decides_within_tol_as_measuring_every_start_does():
+    """PathSide decides most starts by two bounds (the batch's own closest point above, the
+    last measure less the way moved since below): on the figure-eight, each check's side of
+    tol is the measured distance's, and few starts are measured."""
+    from app.experiments.targets import PathSide, lane_distance
+    from dynamics.compiled import CurveDistance
+
+    s = BUILTINS["figure-eight"]
+    rng = np.random.default_rng(3)
+    n, tol = 300, 0.05
+    starts = np.tile(s.initial_state(), (n, 1))
+    starts[:, 0] += rng.uniform(-3, 3, n)
+    starts[:, 1] += rng.uniform(-2, 2, n)
+    batch = batch_for(s.vehicle, s.strategy_object(), starts, LIVE_DT)
+    side = lane_distance(s, n, batch)
+    assert isinstance(side, PathSide)
+    exact = CurveDistance(next(t.curve for t in s.terms if t.kind == "curve"), n)
+    lanes = np.arange(n)
+    measured, inner = [], side.measure
+    side.measure = lambda x, y, lanes: (measured.append(len(lanes)), inner(x, y, lanes))[1]
+    near = 0
+    for _ in range(150):
+        batch.advance(10, lanes)
+        x, y = batch.b[0], batch.b[1]
+        got = side(x, y, lanes, tol)
+        d = exact(x, y, lanes)
+        np.testing.assert_array_equal(got > tol, d > tol)
+        near += int(np.sum(d <= tol))
+    assert near > 0.5 * 150 * n  # most of the checks see starts on the path
+    assert sum(measured) < 0.2 * 150 * n  # and most are decided without a measure
+    np.testing.assert_allclose(side(x, y, lanes), d, rtol=0, atol=1e-12)  # tol None: measured

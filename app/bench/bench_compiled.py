@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from app.bench.measure import Figure
-from app.experiments.basins import BasinError, basin_map, check_mappable
+from app.experiments.basins import basin_map, check_mappable
+from app.experiments.targets import BasinError
 from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS
 from app.server import start

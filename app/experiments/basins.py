@@ -35,9 +35,10 @@ from numpy.typing import NDArray
 
 from app.experiments.plotting import pyplot
 from app.experiments.pool import run_pool
+from app.experiments.targets import lane_distance, target_distance
 from app.scenario.model import Scenario
 from app.scenario.region import fit_region
-from dynamics import compiled, controller
+from dynamics import controller
 from dynamics.batch import batch_for
 from dynamics.loop_tables import pack, translational_mass, unpack, vehicle_row
 from dynamics.simulate import LIVE_DT
@@ -47,47 +48,6 @@ CHECK_EVERY = 10
 TRAP_EVERY = 5
 """Outcome checks between two trap tests (:func:`trap_level`; V* in Python, ~15 % of a 50²
 map at every check): a trapped start leaves at most that many checks later, within tol."""
-
-
-class BasinError(ValueError):
-    """The scenario cannot be mapped (no goal or path to measure against, not a disk)."""
-
-
-def target_distance(scenario: Scenario) -> tuple[str, Callable[[NDArray, NDArray], NDArray]]:
-    """What the map measures against and the distance to it: the goal, else the path."""
-    goal = scenario.goal()
-    if goal is not None:
-        gx, gy = goal
-        return f"goal ({gx:g}, {gy:g})", lambda x, y: np.hypot(x - gx, y - gy)
-    for t in scenario.terms:
-        if t.kind == "path":
-            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t.centre_line(x)[0])
-        if t.kind == "line":
-            return "line", lambda x, y, t=t: np.abs(t.signed_distance(x, y))
-        if t.kind == "curve":
-
-            def d(x, y, t=t):
-                cp = t.curve.closest(x, y)
-                return np.hypot(x - cp.x, y - cp.y)
-
-            return "curve", d
-    raise BasinError(f"scenario {scenario.name!r} has no goal or path to measure a basin against")
-
-
-def lane_distance(scenario: Scenario, n: int) -> Callable[[NDArray, NDArray, NDArray], NDArray]:
-    """:func:`target_distance` for a batch of n starts: ``d(x, y, lanes)``, the points being the
-    starts ``lanes``. To a curve each start's closest point is found from its last one
-    (:class:`dynamics.compiled.CurveDistance`: a few Newton steps, not a global search)."""
-    _, d = target_distance(scenario)
-    curve = next((t.curve for t in scenario.terms if t.kind == "curve"), None)
-    if scenario.goal() is not None or curve is None or not compiled.available():
-        return lambda x, y, lanes: d(x, y)
-    for t in scenario.terms:
-        if t.kind in ("path", "line"):  # target_distance measures against the first of these
-            return lambda x, y, lanes: d(x, y)
-        if t.kind == "curve":
-            break
-    return compiled.CurveDistance(curve, n)
 
 
 CSV_COLUMNS = ("x", "y", "theta", "final_distance", "time_to_reach", "stuck", "inside", "blew_up")
@@ -344,8 +304,8 @@ def _outcomes(
     that blew up."""
     scenario, starts, steps, dt, tol, still, trap, engine = task
     strategy = scenario.strategy_object()
-    distance_to = lane_distance(scenario, starts.shape[0])
     batch = batch_for(scenario.vehicle, strategy, starts, dt, engine)
+    distance_to = lane_distance(scenario, starts.shape[0], batch)
     last_phase = len(strategy.phases) - 1
     level = trap_level(scenario, strategy, tol) if trap else None
     last_surface = strategy.phases[-1].surface
@@ -365,7 +325,7 @@ def _outcomes(
         bad = batch.status[active] != 0
         blown[active[bad]] = True
         with np.errstate(invalid="ignore"):
-            d = distance_to(x, y, active)
+            d = distance_to(x, y, active, tol)
         far = d > tol
         last_out[active[far]] = batch.t
         v, w = batch.speed(active), batch.turn_rate(active)

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes, lane_distance
+from app.experiments.basins import CHECK_EVERY, check_mappable, grid_axes
+from app.experiments.targets import lane_distance
 from app.scenario.model import Scenario
 from app.scenario.toml import dumps, from_dict, loads, to_dict
 from dynamics import compiled, controller
@@ -241,10 +242,10 @@ def run_chunk(task: tuple) -> dict:
     k, first, text, starts, t_end, tol, dt, engine = task
     scenario = loads(text)
     vehicle = check_mappable(scenario)
-    distance_to = lane_distance(scenario, starts.shape[0])
     discs = [(t.x_o, t.y_o, t.radius) for t in scenario.terms if t.kind == "barrier"]
     strategy = scenario.strategy_object()
     batch = batch_for(vehicle, strategy, starts, dt, engine)
+    distance_to = lane_distance(scenario, starts.shape[0], batch)
     last_phase = len(strategy.phases) - 1
     n = starts.shape[0]
     last_out = np.zeros(n)
@@ -266,7 +267,7 @@ def run_chunk(task: tuple) -> dict:
             peak_torque[active] = np.maximum(peak_torque[active], np.where(bad, 0, torque))
             for cx, cy, R in discs:
                 entered[active] |= np.hypot(b[0] - cx, b[1] - cy) < R
-            d = distance_to(b[0], b[1], active)
+            d = distance_to(b[0], b[1], active, tol)
             far = d > tol
             last_out[active[far]] = batch.t
             still = np.abs(batch.turn_rate(active)) < 1e-3

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import time
 
-from app.experiments.basins import BasinError, BasinMap
+from app.experiments.basins import BasinMap
+from app.experiments.targets import BasinError
 from app.live.jobs import LiveBasinWorker
 
 LIVE_GRID = 50

@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from app.experiments.basins import BasinError, BasinMap
+from app.experiments.basins import BasinMap
+from app.experiments.targets import BasinError
 from app.live.jobs import BasinJob
 from app.live.simulation import Moment
 from app.live.snapshot import Snapshot

@@ -182,17 +182,22 @@ class PathTrough:
         if self.shape not in self.SHAPES:
             raise ValueError(f"PathTrough.shape = {self.shape!r}: must be one of {self.SHAPES}")
 
-    def centre_line(self, x):
-        """The centre line y = f(x) with f' and f'' (PT-1: a line; PT-2: a sine)."""
+    def centre(self, x):
+        """The centre line y = f(x) (PT-1: a line; PT-2: a sine)."""
         if self.shape == "line":
-            return self.y0 + 0.0 * x, 0.0 * x, 0.0 * x
+            return self.y0 + 0.0 * x
+        return self.y0 + self.amplitude * np.sin(self.wavenumber * x)
+
+    def centre_line(self, x):
+        """f(x) with f' and f''."""
+        if self.shape == "line":
+            return self.centre(x), 0.0 * x, 0.0 * x
         k, A = self.wavenumber, self.amplitude
-        return self.y0 + A * np.sin(k * x), A * k * np.cos(k * x), -A * k * k * np.sin(k * x)
+        return self.centre(x), A * k * np.cos(k * x), -A * k * k * np.sin(k * x)
 
     def value(self, x, y):
         x, y = as_xy(x, y)
-        f, _, _ = self.centre_line(x)
-        return 0.5 * self.weight * (y - f) ** 2
+        return 0.5 * self.weight * (y - self.centre(x)) ** 2
 
     def gradient(self, x, y):
         x, y = as_xy(x, y)

@@ -27,7 +27,7 @@ def target_distance(scenario: Scenario) -> tuple[str, Callable[[NDArray, NDArray
         return f"goal ({gx:g}, {gy:g})", lambda x, y: np.hypot(x - gx, y - gy)
     for t in scenario.terms:
         if t.kind == "path":
-            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t.centre_line(x)[0])
+            return f"{t.shape} path", lambda x, y, t=t: np.abs(y - t.centre(x))
         if t.kind == "line":
             return "line", lambda x, y, t=t: np.abs(t.signed_distance(x, y))
         if t.kind == "curve":

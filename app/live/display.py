@@ -105,7 +105,7 @@ def centre_lines(terms, grid: Grid) -> list[NDArray]:
                 seen.add(key)
                 out.append(t.curve.points(max(60, 8 * len(t.waypoints))))
         elif t.kind == "path":
-            out.append(np.column_stack([xs, t.centre_line(xs)[0]]))
+            out.append(np.column_stack([xs, t.centre(xs)]))
         elif t.kind == "line":
             u = np.linspace(-size, size, 2)
             out.append(

@@ -404,7 +404,8 @@ class Engine:
         k = next((k for k, c in enumerate(self.law.curve_objects) if c is curve), None)
         if k is None:
             return None
-        none = self.warm[lanes, k, 3] < 0.0  # (r < 0: no answer yet)
+        # (in closest.WARM's order: r at 3, r < 0 before the first answer; the curve at u at 5, 6)
+        none = self.warm[lanes, k, 3] < 0.0
         return (
             np.where(none, np.nan, self.warm[lanes, k, 5]),
             np.where(none, np.nan, self.warm[lanes, k, 6]),

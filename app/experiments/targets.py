@@ -66,12 +66,13 @@ class PathSide:
     """Whether each start is within tol of a path, mostly without a closest point of its own.
 
     The distance to the path is at most that to any point of it: the batch's own last closest
-    point of the vehicle (``points``, :meth:`dynamics.compiled.Engine.curve_points`: at its last
-    RK4 stage, a hundredth of a second back). And since a distance is 1-Lipschitz, it is at least
-    the last one measured less how far the start has moved since. Only the starts these two
-    leave undecided (within :data:`MARGIN` of tol either way) are measured
-    (:class:`dynamics.compiled.CurveDistance`), so the outcome is the one that measuring every
-    start at every check gives. (On the figure-eight's map the measure was a fifth of the time.)
+    point of the vehicle (``points``, :meth:`dynamics.compiled.Engine.curve_points`: that of
+    its last RK4 stage, the step's end as the third stage predicted it). And since a distance
+    is 1-Lipschitz, it is at least the last one measured less how far the start has moved
+    since. Only the starts these two leave undecided (within :data:`MARGIN` of tol either way)
+    are measured (:class:`dynamics.compiled.CurveDistance`), so the outcome is the one that
+    measuring every start at every check gives. (On the figure-eight's map the measure was a
+    fifth of the time.)
     """
 
     MARGIN = 1e-9

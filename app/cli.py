@@ -160,7 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a scenario with the accurate integrator; print the end or write a CSV",
         description=(
             "Simulate SCENARIO (a built-in name or a scenario file) with scipy's adaptive "
-            "integrator (DOP853, rtol 1e-10, atol 1e-12; switches located by event detection)."
+            "integrator (DOP853, rtol 1e-10, atol 1e-12; switches located by event detection). "
+            "A fleet (other vehicles or movers, as crossing and swarm) runs every vehicle on the "
+            "live loop instead (RK4, 10 ms steps, each seeing the others where they were at the "
+            "step's start, as the app runs it), its CSV a column of each number for each "
+            "vehicle: x_1, y_1, ..., x_2, ..."
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO")

@@ -35,6 +35,7 @@ from app.live.video import FORMATS as VIDEO_FORMATS
 from app.live.video import GIF_MAX_FPS, MissingExtra, encoder, video
 from app.paths import autosave_path, whole
 from app.recording import FORMATS, record
+from app.scenario.build import run_for
 from app.scenario.builtins import BUILTINS, DEFAULT, resolve
 from app.scenario.fields import field, shown
 from app.scenario.model import Scenario, ScenarioError
@@ -43,6 +44,7 @@ from app.server import serve
 from app.text import file_stem
 from dynamics import engine, mujoco_plant
 from dynamics.controller import Controller
+from dynamics.fleet import sample_run
 from dynamics.geometry import controllability, evaluate
 from dynamics.integrate import BlowUpError
 from dynamics.simulate import LIVE_DT, simulate, simulate_fixed
@@ -164,6 +166,64 @@ def cmd_scenario_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_csv(out: str, header: list[str], rows: np.ndarray) -> None:
+    """``simulate --out``: the rows, every digit of each number, written whole or not at all."""
+    try:
+        with whole(out) as tmp:
+            np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    except OSError as exc:
+        raise UsageError(f"cannot write {out}: {exc.strerror}") from None
+    print(f"wrote {len(rows)} rows to {out}")
+
+
+def _check_fleet_sampling(s: Scenario, sample_dt: float) -> None:
+    """A fleet is sampled at its live steps: refuse a ``sample_dt`` between them, else say how
+    it runs."""
+    every = sample_dt / LIVE_DT
+    if abs(every - round(every)) > 1e-9 or round(every) < 1:
+        raise UsageError(
+            f"--sample-dt {sample_dt:g}: {s.name} is a fleet, stepped in {LIVE_DT * 1e3:g} ms "
+            "steps; must be a whole number of them"
+        )
+    print(
+        f"virtual-surfaces simulate: note: {s.name} is a fleet of {1 + len(s.others)} "
+        f"vehicle(s): every vehicle on the live loop (RK4, {LIVE_DT * 1e3:g} ms steps, the "
+        "others held for a step), not the adaptive integrator",
+        file=sys.stderr,
+    )
+
+
+def _simulate_fleet(s: Scenario, t_end: float, sample_dt: float, out: str | None, progress) -> int:
+    """``simulate`` of a fleet (others or movers): every vehicle on the live loop, each seeing
+    the others where they were at the step's start (as the app runs it: the fleet's model is
+    that hold, so there is no adaptive integration of it), sampled every ``sample_dt``."""
+    _, fleet = run_for(s, s.strategy_object(), s.initial_state())
+    assert fleet is not None  # (is_fleet)
+    try:
+        t, y, tau = sample_run(fleet, t_end, round(sample_dt / LIVE_DT), progress)
+    except BlowUpError as exc:
+        print(f"virtual-surfaces simulate: {exc}", file=sys.stderr)
+        return 1
+    v = s.vehicle
+    names = [*v.coordinates, *(f"{c}dot" for c in v.coordinates), *v.torques]
+    if out:
+        header = ["t", *(f"{n}_{k + 1}" for k in range(y.shape[1]) for n in names)]
+        _write_csv(
+            out, header, np.column_stack([t, np.concatenate([y, tau], 2).reshape(len(t), -1)])
+        )
+    goals = [s.goal(), *((o.x_f, o.y_f) for o in s.others)]
+    for k, goal in enumerate(goals):
+        x, yy = y[-1, k, 0], y[-1, k, 1]
+        where = f", {np.hypot(x - goal[0], yy - goal[1]):.3g} from its goal" if goal else ""
+        print(f"  vehicle {k + 1}: ended at ({x:.4g}, {yy:.4g}){where}")
+    print(
+        f"{s.name}: {len(goals)} vehicle(s), {len(t)} samples to t = {t[-1]:g} s; the closest "
+        f"two came {fleet.closest:.3g} apart (centre to centre; keep-out radius "
+        f"{s.separation.radius:g})"
+    )
+    return 0
+
+
 def _on_mujoco(s: Scenario, t_end: float, sample_dt: float, progress):
     """The scenario's controller run on the MuJoCo plant of its vehicle (1 ms steps, the
     controller shown the state every step)."""
@@ -195,12 +255,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{MAX_SAMPLES:,} samples; sample less often"
         )
     samples = t_end / args.sample_dt
-    budget.check(budget.simulate_cost(s.name, 1, t_end, samples), args.force)  # (one vehicle)
+    budget.check(budget.simulate_cost(s.name, 1 + len(s.others), t_end, samples), args.force)
+    fleet = s.is_fleet and getattr(args, "plant", "ours") != "mujoco"
+    if fleet:
+        _check_fleet_sampling(s, args.sample_dt)
     bar = tqdm(total=t_end, unit="s", desc=f"simulating {s.name}", bar_format=SIM_BAR, leave=False)
 
     def progress(t: float) -> None:
         bar.update(min(t, t_end) - bar.n)
 
+    if fleet:
+        try:
+            return _simulate_fleet(s, t_end, args.sample_dt, args.out, progress)
+        finally:
+            bar.close()
     try:
         if getattr(args, "plant", "ours") == "mujoco":
             tr = _on_mujoco(s, t_end, args.sample_dt, progress)
@@ -239,13 +307,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     if args.out:
-        header = ",".join(tr.header())
-        try:
-            with whole(args.out) as tmp:
-                np.savetxt(tmp, tr.table(), delimiter=",", header=header, comments="", fmt="%.17g")
-        except OSError as exc:
-            raise UsageError(f"cannot write {args.out}: {exc.strerror}") from None
-        print(f"wrote {len(tr.t)} rows to {args.out}")
+        _write_csv(args.out, tr.header(), tr.table())
     else:
         names = tr.header()[1 : 1 + 2 * s.vehicle.n]
         print(f"final state at t = {tr.t[-1]:g} s:")

@@ -192,3 +192,25 @@ class Fleet:
             eng.status[:] = 0
             self._left = ()
             self.steppers[bad].step()
+
+
+def sample_run(
+    fleet: Fleet, t_end: float, every: int, progress: Callable[[float], None] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The fleet stepped to ``t_end`` (its live steps, the others held for a step), kept every
+    ``every``-th step from the start: (times (N,), each vehicle's state (N, vehicles, 2n) and
+    torques (N, vehicles, k)). A blow-up raises :class:`dynamics.integrate.BlowUpError`."""
+    rows = round(t_end / fleet.dt) // every + 1
+    first = fleet.steppers[0].vehicle
+    t = np.empty(rows)
+    y = np.empty((rows, len(fleet.steppers), 2 * first.n))
+    tau = np.empty((rows, len(fleet.steppers), len(first.torques)))
+    for k in range(rows):
+        if k:
+            fleet.step(every)
+            if progress is not None:
+                progress(fleet.t)
+        t[k] = fleet.t
+        for i, st in enumerate(fleet.steppers):
+            y[k, i], tau[k, i] = st.y, st.torques()
+    return t, y, tau

@@ -254,3 +254,36 @@ def test_a_full_disk_leaves_no_part_of_a_file_behind(small_disk, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "No space left on device" in err
     assert sorted(p.name for p in small_disk.iterdir()) == ["b.csv"]
+
+
+def test_simulate_of_a_fleet_steps_every_vehicle_as_the_app_does(tmp_path):
+    """A fleet's `simulate` writes every vehicle, stepped as the app steps the fleet (it used
+    to integrate vehicle 1 alone, the others absent); a sample step between the fleet's live
+    steps is refused in one line."""
+    import numpy as np
+
+    from app.scenario.build import run_for
+    from app.scenario.builtins import BUILTINS
+    from dynamics.fleet import sample_run
+
+    path = tmp_path / "fleet.csv"
+    out = run("simulate", "crossing", "--t-end", "16", "--sample-dt", "0.5", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "crossing is a fleet of 5 vehicle(s)" in out.stderr
+    assert "crossing: 5 vehicle(s), 33 samples to t = 16 s" in out.stdout
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t", "x_1", "y_1"] and header[-1] == "tau_phi_5" and len(header) == 51
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    s = BUILTINS["crossing"]
+    _, fleet = run_for(s, s.strategy_object(), s.initial_state())
+    assert fleet is not None
+    t, y, _ = sample_run(fleet, 16.0, 50)
+    np.testing.assert_array_equal(data[:, 0], t)
+    np.testing.assert_allclose(data[:, 1:].reshape(len(t), 5, 10)[:, :, :8], y, rtol=0, atol=1e-9)
+    xy = y[:, :, :2]
+    gaps = [np.hypot(*(xy[:, i] - xy[:, j]).T).min() for i in range(5) for j in range(i + 1, 5)]
+    assert 2.5 < min(gaps) < 6  # they met in the middle, and each kept out of the others' way
+    bad = run("simulate", "crossing", "--t-end", "1", "--sample-dt", "0.015")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().endswith("must be a whole number of them")
+    assert "--sample-dt 0.015: crossing is a fleet" in bad.stderr

@@ -186,9 +186,9 @@ def _check_fleet_sampling(s: Scenario, sample_dt: float) -> None:
             "steps; must be a whole number of them"
         )
     print(
-        f"virtual-surfaces simulate: note: {s.name} is a fleet of {1 + len(s.others)} "
-        f"vehicle(s): every vehicle on the live loop (RK4, {LIVE_DT * 1e3:g} ms steps, the "
-        "others held for a step), not the adaptive integrator",
+        f"virtual-surfaces simulate: note: {s.name} is a fleet ({1 + len(s.others)} "
+        f"vehicle(s), {len(s.movers)} mover(s)): every vehicle on the live loop (RK4, "
+        f"{LIVE_DT * 1e3:g} ms steps, the others held for a step), not the adaptive integrator",
         file=sys.stderr,
     )
 
@@ -216,11 +216,16 @@ def _simulate_fleet(s: Scenario, t_end: float, sample_dt: float, out: str | None
         x, yy = y[-1, k, 0], y[-1, k, 1]
         where = f", {np.hypot(x - goal[0], yy - goal[1]):.3g} from its goal" if goal else ""
         print(f"  vehicle {k + 1}: ended at ({x:.4g}, {yy:.4g}){where}")
-    print(
-        f"{s.name}: {len(goals)} vehicle(s), {len(t)} samples to t = {t[-1]:g} s; the closest "
-        f"two came {fleet.closest:.3g} apart (centre to centre; keep-out radius "
-        f"{s.separation.radius:g})"
-    )
+    near = []
+    if len(goals) > 1:
+        near.append(
+            f"the closest two came {fleet.closest:.3g} apart (centre to centre; keep-out radius "
+            f"{s.separation.radius:g})"
+        )
+    if s.movers:
+        near.append(f"the least clearance to a mover's keep-out disc {fleet.closest_mover:.3g}")
+    where = "".join(f"; {n}" for n in near)
+    print(f"{s.name}: {len(goals)} vehicle(s), {len(t)} samples to t = {t[-1]:g} s{where}")
     return 0
 
 

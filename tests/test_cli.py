@@ -269,8 +269,8 @@ def test_simulate_of_a_fleet_steps_every_vehicle_as_the_app_does(tmp_path):
     path = tmp_path / "fleet.csv"
     out = run("simulate", "crossing", "--t-end", "16", "--sample-dt", "0.5", "--out", str(path))
     assert out.returncode == 0, out.stderr
-    assert "crossing is a fleet of 5 vehicle(s)" in out.stderr
-    assert "crossing: 5 vehicle(s), 33 samples to t = 16 s" in out.stdout
+    assert "crossing is a fleet (5 vehicle(s), 1 mover(s))" in out.stderr
+    assert "crossing: 5 vehicle(s), 33 samples to t = 16 s; the closest two came 3.0" in out.stdout
     header = path.read_text().splitlines()[0].split(",")
     assert header[:3] == ["t", "x_1", "y_1"] and header[-1] == "tau_phi_5" and len(header) == 51
     data = np.loadtxt(path, delimiter=",", skiprows=1)
